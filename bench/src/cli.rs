@@ -1,0 +1,361 @@
+//! The `bench` command line.
+
+use crate::scenario_file;
+use clap::{Args, Parser, Subcommand};
+use qc_stages::design::{design_osmc, iosmc_closed_loop_eigenvalues, DEFAULT_DELTA};
+use qc_stages::params::{CarParams, DS0_UNLOADED};
+use qc_stages::runner::run_in_process;
+use qc_stages::scenario::{IosmcCfg, Scenario};
+use qc_stages::score::{score, RunMetrics};
+use serde_json::{json, Map, Value};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// An error for the user: one line, and the exit code (2: bad input; 1: a run that failed).
+#[derive(Debug)]
+pub struct CliError {
+    pub code: u8,
+    pub msg: String,
+}
+
+impl CliError {
+    pub fn input(msg: impl Into<String>) -> Self {
+        CliError {
+            code: 2,
+            msg: msg.into(),
+        }
+    }
+    pub fn run(msg: impl Into<String>) -> Self {
+        CliError {
+            code: 1,
+            msg: msg.into(),
+        }
+    }
+}
+
+impl From<qc_stages::scenario::ScenarioError> for CliError {
+    fn from(e: qc_stages::scenario::ScenarioError) -> Self {
+        CliError::input(e.to_string())
+    }
+}
+
+#[derive(Parser, Debug)]
+#[command(name = "bench", version, about = "qcbench: a HIL-style test bench for active-suspension controllers", long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Cmd {
+    /// Design the OSMC sliding surface for a load and print C, the sliding-motion eigenvalues,
+    /// the CARE residual, the open-loop eigenvalues and the controllability rank.
+    Design(DesignArgs),
+    /// Run a scenario and print its metrics.
+    Run(RunArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct DesignArgs {
+    /// Static deflection d_s0 in m (the sprung mass is ms(d_s0) = -(k1s d + k2s d^3)/g).
+    #[arg(long, default_value_t = DS0_UNLOADED, allow_hyphen_values = true)]
+    pub ds0: f64,
+    /// Weights d1,d2,d3 of Q = diag(d1, d2, 0, d3).
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    pub delta: Option<Vec<f64>>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The scenario file (TOML).
+    pub scenario: PathBuf,
+    /// Run the four stages in this process (no IPC).
+    #[arg(long)]
+    pub in_process: bool,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run seeds 1..=N and print the mean and standard deviation of each metric.
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Override a scenario key by its dotted path, e.g. --set road.class=C (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let res = match cli.cmd {
+        Cmd::Design(a) => cmd_design(&a),
+        Cmd::Run(a) => cmd_run(&a),
+    };
+    match res {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bench: error: {}", e.msg);
+            ExitCode::from(e.code)
+        }
+    }
+}
+
+fn fmt_eigs(e: &[[f64; 2]]) -> String {
+    e.iter()
+        .map(|[re, im]| {
+            if *im == 0.0 {
+                format!("{re:.4}")
+            } else {
+                format!("{re:.4}{:+.4}i", im)
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn cmd_design(a: &DesignArgs) -> Result<(), CliError> {
+    let car = CarParams::default();
+    let delta = match &a.delta {
+        Some(d) if d.len() == 3 => [d[0], d[1], d[2]],
+        Some(d) => {
+            return Err(CliError::input(format!(
+                "--delta: expected 3 values, got {}",
+                d.len()
+            )))
+        }
+        None => DEFAULT_DELTA,
+    };
+    if !(a.ds0.is_finite() && a.ds0 < 0.0 && car.ms(a.ds0) > 0.0) {
+        return Err(CliError::input(format!(
+            "--ds0: must be a static deflection < 0 (got {})",
+            a.ds0
+        )));
+    }
+    let ms = car.ms(a.ds0);
+    let d = design_osmc(&car, ms, delta)
+        .map_err(|e| CliError::input(format!("design for ds0 = {}: {e}", a.ds0)))?;
+    let io = IosmcCfg::default();
+    let iosmc = iosmc_closed_loop_eigenvalues(&car, ms, io.g, io.a, io.b);
+    if a.json {
+        let v = json!({
+            "ds0": a.ds0, "ms": ms, "delta": delta, "C": d.c, "S0": d.s0, "P": d.p,
+            "sliding_eigenvalues": d.sliding_eigenvalues, "care_residual": d.care_residual,
+            "open_loop_eigenvalues": d.open_loop_eigenvalues,
+            "controllability_rank": d.controllability_rank, "CB": d.cb, "E": d.e,
+            "iosmc_closed_loop_eigenvalues": iosmc,
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "OSMC design for ds0 = {} m (ms = {:.3} kg), delta = {:?}",
+            a.ds0, ms, delta
+        );
+        println!(
+            "  sliding surface C     = [{:.6}, {:.6}, {:.6}, {:.6}]",
+            d.c[0], d.c[1], d.c[2], d.c[3]
+        );
+        println!(
+            "  S0                    = [{:.6}, {:.6}, {:.6}]",
+            d.s0[0], d.s0[1], d.s0[2]
+        );
+        println!(
+            "  sliding eigenvalues   = {}",
+            fmt_eigs(&d.sliding_eigenvalues)
+        );
+        println!("  CARE residual (rel.)  = {:.3e}", d.care_residual);
+        println!(
+            "  open-loop eigenvalues = {}",
+            fmt_eigs(&d.open_loop_eigenvalues)
+        );
+        println!("  controllability rank  = {}", d.controllability_rank);
+        println!("  C B                   = {:.15}", d.cb);
+        println!(
+            "  E = (CB)^-1 C A       = [{:.4}, {:.4}, {:.4}, {:.4}]",
+            d.e[0], d.e[1], d.e[2], d.e[3]
+        );
+        println!(
+            "IOSMC (fixed G) linearised closed loop for this ms: {}",
+            fmt_eigs(&iosmc)
+        );
+        if iosmc.iter().any(|e| e[0] > 0.0) {
+            println!("  WARNING: the IOSMC's fixed G gives an UNSTABLE linear closed loop for ms = {ms:.1} kg");
+        }
+    }
+    Ok(())
+}
+
+/// The metrics of one run as a JSON object (the documented keys), with run facts.
+pub fn metrics_json(m: &RunMetrics) -> Map<String, Value> {
+    match serde_json::to_value(m) {
+        Ok(Value::Object(o)) => o,
+        _ => Map::new(),
+    }
+}
+
+fn run_one(scn: &Scenario) -> RunMetrics {
+    let recs = run_in_process(scn);
+    score(&recs, scn.plant.ds0(), &scn.plant.car())
+}
+
+/// Mean and sample standard deviation of every numeric key over the runs.
+pub fn aggregate(runs: &[Map<String, Value>]) -> (Map<String, Value>, Map<String, Value>) {
+    let mut mean = Map::new();
+    let mut std = Map::new();
+    if let Some(first) = runs.first() {
+        for (k, v) in first {
+            if !v.is_number() {
+                continue;
+            }
+            let xs: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| r.get(k).and_then(Value::as_f64))
+                .collect();
+            let n = xs.len() as f64;
+            let m = xs.iter().sum::<f64>() / n;
+            let s = if xs.len() > 1 {
+                (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt()
+            } else {
+                0.0
+            };
+            mean.insert(k.clone(), json!(m));
+            std.insert(k.clone(), json!(s));
+        }
+    }
+    (mean, std)
+}
+
+fn print_metrics_table(title: &str, rows: &[(String, String)]) {
+    println!("{title}");
+    let w = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
+    for (k, v) in rows {
+        println!("  {k:<w$}  {v}");
+    }
+}
+
+fn value_str(v: &Value) -> String {
+    match v {
+        Value::Number(n) => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            if x.fract() == 0.0 && x.abs() < 1e15 {
+                format!("{x}")
+            } else {
+                format!("{x:.6}")
+            }
+        }
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
+    let mut sets = a.sets.clone();
+    if let Some(seed) = a.seed {
+        sets.push(format!("seed={seed}"));
+    }
+    let loaded = scenario_file::load(&a.scenario, &sets)?;
+    let scn = loaded.scenario;
+    if !a.in_process {
+        return Err(CliError::input(
+            "the multi-process bench is not available yet: use --in-process",
+        ));
+    }
+    if let Some(n) = a.seeds {
+        if n == 0 {
+            return Err(CliError::input("--seeds: must be at least 1"));
+        }
+        let scns: Vec<Scenario> = (1..=n)
+            .map(|s| Scenario {
+                seed: s,
+                ..scn.clone()
+            })
+            .collect();
+        let metrics = parallel_map(&scns, run_one);
+        let runs: Vec<Map<String, Value>> = metrics.iter().map(metrics_json).collect();
+        let (mean, std) = aggregate(&runs);
+        if a.json {
+            let runs: Vec<Value> = runs
+                .into_iter()
+                .zip(1..)
+                .map(|(mut r, s): (Map<String, Value>, u64)| {
+                    r.insert("seed".into(), json!(s));
+                    Value::Object(r)
+                })
+                .collect();
+            println!(
+                "{}",
+                json!({"scenario": scn.name, "seeds": n, "mean": mean, "std": std, "runs": runs})
+            );
+        } else {
+            let rows: Vec<(String, String)> = mean
+                .iter()
+                .map(|(k, v)| {
+                    (
+                        k.clone(),
+                        format!("{} ± {}", value_str(v), value_str(&std[k])),
+                    )
+                })
+                .collect();
+            print_metrics_table(
+                &format!("{} (in-process, seeds 1..={n}): mean ± sd", scn.name),
+                &rows,
+            );
+            let stops: Vec<String> = metrics.iter().filter_map(|m| m.ds0_stop.clone()).collect();
+            if !stops.is_empty() {
+                let count = |s: &str| stops.iter().filter(|x| x.as_str() == s).count();
+                println!(
+                    "  ds0 phase ended by: rule {}, max_time {}, rejected {} (of {n})",
+                    count("rule"),
+                    count("max_time"),
+                    count("rejected")
+                );
+            }
+        }
+        return Ok(());
+    }
+    let m = run_one(&scn);
+    let mut obj = metrics_json(&m);
+    if a.json {
+        obj.insert("scenario".into(), json!(scn.name));
+        obj.insert("seed".into(), json!(scn.seed));
+        obj.insert("mode".into(), json!("in-process"));
+        println!("{}", Value::Object(obj));
+    } else {
+        let rows: Vec<(String, String)> =
+            obj.iter().map(|(k, v)| (k.clone(), value_str(v))).collect();
+        print_metrics_table(
+            &format!("{} (in-process, seed {})", scn.name, scn.seed),
+            &rows,
+        );
+    }
+    Ok(())
+}
+
+/// Maps `f` over `items` on all cores (order kept).
+pub fn parallel_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let workers = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .min(items.len().max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut out: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
+    let results = std::sync::Mutex::new(&mut out);
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if i >= items.len() {
+                    break;
+                }
+                let r = f(&items[i]);
+                if let Ok(mut g) = results.lock() {
+                    g[i] = Some(r);
+                }
+            });
+        }
+    });
+    out.into_iter().flatten().collect()
+}

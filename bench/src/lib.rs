@@ -1,0 +1,8 @@
+//! qc-bench: the bench's library: scenarios on disk, orchestration of the stage processes, the
+//! scheduler, timing statistics, the MCAP recorder, scoring, replay and reports.
+
+pub mod cli;
+pub mod mcap_log;
+pub mod orchestrator;
+pub mod scenario_file;
+pub mod timing;

@@ -1,0 +1,1 @@
+//! The iceoryx2 stage runtime (in progress).

@@ -1,0 +1,18 @@
+//! qc-stages: the physics, estimation, control and scoring of the qcbench quarter car, as pure
+//! stages (SPEC.md). No I/O and no transport: the same code runs in one process and in four.
+
+pub mod design;
+pub mod ekf;
+pub mod metrics;
+pub mod params;
+pub mod plant;
+pub mod rng;
+pub mod road;
+pub mod sensor;
+pub mod types;
+
+pub use types::*;
+pub mod controller;
+pub mod runner;
+pub mod scenario;
+pub mod score;

@@ -1,0 +1,185 @@
+//! The non-linear quarter car of SPEC section 2, integrated by classical RK4 at 0.1 ms sub-steps
+//! with the actuator force held over each 1 ms interval (zero-order hold).
+
+use crate::params::{CarParams, PLANT_SUBSTEPS, TAU};
+use crate::road::{RoadNoise, RoadParams, TICKS_PER_W};
+use crate::types::{PlantSample, Stage, Tick};
+use nalgebra::SVector;
+
+/// [x1, x2, x3, x4, zr].
+pub type PlantState = SVector<f64, 5>;
+
+/// The plant stage. Input of tick k: Fa_{k-1} (0 at k = 0). Output: the true sample k.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    car: CarParams,
+    /// True static deflection and the sprung mass it implies.
+    ds0: f64,
+    ms: f64,
+    alpha_v: f64,
+    noise: RoadNoise,
+    x: PlantState,
+    w: f64,
+}
+
+impl Plant {
+    pub fn new(car: CarParams, ds0: f64, road: &RoadParams, noise: RoadNoise) -> Self {
+        Plant {
+            car,
+            ds0,
+            ms: car.ms(ds0),
+            alpha_v: road.alpha_v(),
+            noise,
+            x: PlantState::zeros(),
+            w: 0.0,
+        }
+    }
+
+    pub fn ms(&self) -> f64 {
+        self.ms
+    }
+
+    pub fn state(&self) -> &PlantState {
+        &self.x
+    }
+
+    /// State derivative with the force `fa` and the road noise `w` held.
+    #[inline]
+    pub fn deriv(&self, s: &PlantState, fa: f64, w: f64) -> PlantState {
+        let (x1, x2, x3, x4, zr) = (s[0], s[1], s[2], s[3], s[4]);
+        let zr_dot = -self.alpha_v * zr + w;
+        let (a3, a4) = self.accels(x1, x2, x3, x4, fa);
+        PlantState::new(zr_dot - x3, x3 - x4, a3, a4, zr_dot)
+    }
+
+    /// (x3', x4') of SPEC section 2.
+    #[inline]
+    fn accels(&self, x1: f64, x2: f64, x3: f64, x4: f64, fa: f64) -> (f64, f64) {
+        let f = self.car.susp_force(self.ds0, x2, x4 - x3);
+        (
+            (self.car.kt * x1 + f - fa) / self.car.mu,
+            (-f + fa) / self.ms,
+        )
+    }
+
+    fn sample(&self, fa: f64) -> PlantSample {
+        let s = &self.x;
+        let (acc_u, acc_s) = self.accels(s[0], s[1], s[2], s[3], fa);
+        PlantSample {
+            x1: s[0],
+            x2: s[1],
+            x3: s[2],
+            x4: s[3],
+            zr: s[4],
+            w: self.w,
+            acc_u,
+            acc_s,
+            fa_applied: fa,
+        }
+    }
+}
+
+impl Stage for Plant {
+    type Input = f64;
+    type Output = PlantSample;
+
+    /// Tick 0 reports the initial state (static equilibrium, at rest). Tick k >= 1 integrates
+    /// [t_{k-1}, t_k] with Fa_{k-1} held; a new road noise value starts every 5 ms.
+    fn step(&mut self, k: Tick, fa: &f64) -> PlantSample {
+        let fa = *fa;
+        if k > 0 {
+            if (k - 1).is_multiple_of(TICKS_PER_W) {
+                self.w = self.noise.next_w();
+            }
+            let h = TAU / PLANT_SUBSTEPS as f64;
+            let w = self.w;
+            for _ in 0..PLANT_SUBSTEPS {
+                let x = self.x;
+                let k1 = self.deriv(&x, fa, w);
+                let k2 = self.deriv(&(x + k1 * (0.5 * h)), fa, w);
+                let k3 = self.deriv(&(x + k2 * (0.5 * h)), fa, w);
+                let k4 = self.deriv(&(x + k3 * h), fa, w);
+                self.x = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+            }
+        }
+        self.sample(fa)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::DS0_UNLOADED;
+    use crate::rng::{stream, StreamId};
+    use crate::road::{RoadClass, RoadModel};
+
+    fn flat() -> RoadParams {
+        RoadParams {
+            class: RoadClass::B,
+            speed: 20.0,
+            alpha: 0.1101,
+            model: RoadModel::Flat,
+        }
+    }
+
+    #[test]
+    fn plant_at_rest_stays_at_rest_on_a_flat_road() {
+        let r = flat();
+        let mut p = Plant::new(
+            CarParams::default(),
+            DS0_UNLOADED,
+            &r,
+            RoadNoise::new(&r, stream(1, StreamId::Road)),
+        );
+        for k in 0..5000 {
+            let s = p.step(k, &0.0);
+            for v in [s.x1, s.x2, s.x3, s.x4, s.zr, s.acc_u, s.acc_s] {
+                assert!(v.abs() < 1e-12, "tick {k}: {s:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_constant_force_settles_at_the_static_solution() {
+        // With Fa held, the body rises until the spring takes up the difference:
+        // Fs(ds0 - x2) - Fs(ds0) = Fa and kt x1 = 0: check the final state against the statics.
+        let r = flat();
+        let car = CarParams::default();
+        let mut p = Plant::new(
+            car,
+            DS0_UNLOADED,
+            &r,
+            RoadNoise::new(&r, stream(1, StreamId::Road)),
+        );
+        let fa = 500.0;
+        let mut s = p.step(0, &0.0);
+        for k in 1..20_000 {
+            s = p.step(k, &fa);
+        }
+        let spring = car.fs(DS0_UNLOADED - s.x2) - car.fs(DS0_UNLOADED);
+        assert!((spring - fa).abs() < 1e-3, "spring {spring} vs Fa {fa}");
+        assert!((car.kt * s.x1).abs() < 1e-3);
+        assert!(s.acc_s.abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_plant_is_seed_deterministic() {
+        let r = RoadParams {
+            model: RoadModel::Shaped,
+            ..flat()
+        };
+        let run = |seed| {
+            let mut p = Plant::new(
+                CarParams::default(),
+                DS0_UNLOADED,
+                &r,
+                RoadNoise::new(&r, stream(seed, StreamId::Road)),
+            );
+            (0..2000)
+                .map(|k| p.step(k, &0.0).acc_s.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(run(3), run(3));
+        assert_ne!(run(3), run(4));
+    }
+}

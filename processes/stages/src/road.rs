@@ -1,0 +1,112 @@
+//! The road of SPEC section 3: zr' = -alpha V zr + w, with w Gaussian white noise held for 5 ms
+//! (200 Hz), sigma_w = sqrt(2 alpha V sigma^2 (wN - w1)), sigma^2 = 4.5966 Gd(Omega0). The plant
+//! integrates zr with its other states; this module owns the noise stream and the constants.
+
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// Ticks (1 ms) per held noise value (200 Hz).
+pub const TICKS_PER_W: u64 = 5;
+
+/// ISO 8608 road classes; Gd(Omega0) is the geometric mean of each class, 1e-6 m^3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RoadClass {
+    A,
+    B,
+    C,
+    D,
+    E,
+    F,
+    G,
+    H,
+}
+
+impl RoadClass {
+    /// Gd(Omega0), m^3.
+    pub fn gd0(self) -> f64 {
+        let i = self as i32; // A = 0
+        1e-6 * 4f64.powi(i)
+    }
+}
+
+/// How the road is generated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RoadModel {
+    /// The shaped filter of SPEC section 3.
+    Shaped,
+    /// A flat road (w = 0): for tests and for the plant at rest.
+    Flat,
+}
+
+/// Road parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadParams {
+    pub class: RoadClass,
+    /// Vehicle speed V, m/s.
+    pub speed: f64,
+    /// alpha, rad/m.
+    pub alpha: f64,
+    pub model: RoadModel,
+}
+
+impl RoadParams {
+    /// alpha V, 1/s: the filter's pole.
+    pub fn alpha_v(&self) -> f64 {
+        self.alpha * self.speed
+    }
+    /// sigma^2 = 4.5966 Gd(Omega0), m^2.
+    pub fn sigma2(&self) -> f64 {
+        4.5966 * self.class.gd0()
+    }
+    /// Standard deviation of the held white noise, m/s.
+    pub fn sigma_w(&self) -> f64 {
+        if self.model == RoadModel::Flat {
+            return 0.0;
+        }
+        let pi = std::f64::consts::PI;
+        let w1 = 0.022 * pi * self.speed;
+        let wn = 5.66 * pi * self.speed;
+        (2.0 * self.alpha_v() * self.sigma2() * (wn - w1)).sqrt()
+    }
+}
+
+/// The road's noise source: a new held value every 5 ticks, from the road's own stream.
+#[derive(Debug, Clone)]
+pub struct RoadNoise {
+    sigma_w: f64,
+    rng: ChaCha8Rng,
+}
+
+impl RoadNoise {
+    pub fn new(params: &RoadParams, rng: ChaCha8Rng) -> Self {
+        RoadNoise {
+            sigma_w: params.sigma_w(),
+            rng,
+        }
+    }
+    /// The next held value of w.
+    pub fn next_w(&mut self) -> f64 {
+        let n: f64 = StandardNormal.sample(&mut self.rng);
+        self.sigma_w * n
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn class_b_sigma_w_matches_spec() {
+        let p = RoadParams {
+            class: RoadClass::B,
+            speed: 20.0,
+            alpha: 0.1101,
+            model: RoadModel::Shaped,
+        };
+        assert!((p.sigma_w() - 0.1694).abs() < 1e-4, "{}", p.sigma_w());
+        assert_eq!(RoadClass::A.gd0(), 1e-6);
+        assert!((RoadClass::H.gd0() - 16384e-6).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,96 @@
+//! The in-process runner: the four stages stepped in the tick order of DESIGN.md, no IPC.
+
+use crate::controller::Controller;
+use crate::ekf::Estimator;
+use crate::plant::Plant;
+use crate::scenario::Scenario;
+use crate::sensor::Sensor;
+use crate::types::{Stage, Tick, TickRecord};
+
+/// The four stages of a scenario, chained.
+#[derive(Debug, Clone)]
+pub struct Chain {
+    pub plant: Plant,
+    pub sensor: Sensor,
+    pub estimator: Estimator,
+    pub controller: Controller,
+    fa_prev: f64,
+}
+
+impl Chain {
+    pub fn new(scn: &Scenario) -> Self {
+        Chain {
+            plant: scn.plant_stage(),
+            sensor: scn.sensor_stage(),
+            estimator: scn.estimator_stage(),
+            controller: scn.controller_stage(),
+            fa_prev: 0.0,
+        }
+    }
+
+    /// One tick: plant (with Fa_{k-1}) -> sensor -> estimator -> controller.
+    #[inline]
+    pub fn tick(&mut self, k: Tick) -> TickRecord {
+        let plant = self.plant.step(k, &self.fa_prev);
+        let meas = self.sensor.step(k, &plant);
+        let est = self.estimator.step(k, &meas);
+        let cmd = self.controller.step(k, &est);
+        self.fa_prev = cmd.fa;
+        TickRecord {
+            k,
+            plant,
+            meas,
+            est,
+            cmd,
+        }
+    }
+}
+
+/// Tells, tick by tick, when a run is over: after the tick at which the number of active
+/// commands reaches the scenario's active ticks (or at the bound `max_ticks`). The in-process
+/// runner and the multi-process scheduler both use it, so both end on the same tick.
+#[derive(Debug, Clone)]
+pub struct RunEnd {
+    active_target: u64,
+    max_ticks: u64,
+    active: u64,
+}
+
+impl RunEnd {
+    pub fn new(scn: &Scenario) -> Self {
+        RunEnd {
+            active_target: scn.active_ticks(),
+            max_ticks: scn.max_ticks(),
+            active: 0,
+        }
+    }
+    /// Feeds command k's `active` flag; true when tick k is the run's last.
+    #[inline]
+    pub fn is_last(&mut self, k: Tick, cmd_active: u32) -> bool {
+        self.active += u64::from(cmd_active != 0);
+        self.active >= self.active_target || k + 1 >= self.max_ticks
+    }
+}
+
+/// Runs a scenario in one process, handing every tick's record to `sink` (no allocation per
+/// tick here). Returns the number of ticks.
+pub fn run_with(scn: &Scenario, mut sink: impl FnMut(&TickRecord)) -> u64 {
+    let mut chain = Chain::new(scn);
+    let mut end = RunEnd::new(scn);
+    let mut k: Tick = 0;
+    loop {
+        let rec = chain.tick(k);
+        sink(&rec);
+        if end.is_last(k, rec.cmd.active) {
+            return k + 1;
+        }
+        k += 1;
+    }
+}
+
+/// Runs a scenario in one process and returns every tick's record.
+pub fn run_in_process(scn: &Scenario) -> Vec<TickRecord> {
+    let mut out = Vec::with_capacity(scn.max_ticks() as usize);
+    run_with(scn, |r| out.push(*r));
+    out
+}

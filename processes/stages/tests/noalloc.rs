@@ -1,0 +1,51 @@
+//! The step loop allocates nothing: a counting global allocator around a whole run of the four
+//! stages (OSMC with the d_s0 phase, and IOSMC), after start-up.
+
+use qc_stages::runner::{Chain, RunEnd};
+use qc_stages::scenario::Scenario;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn the_step_loop_does_not_allocate() {
+    for kind in ["osmc", "iosmc", "passive"] {
+        let text = format!("duration = 1.0\n[estimator]\nds0_phase = true\nmax_time = 1.0\n[controller]\nkind = \"{kind}\"\n");
+        let scn = Scenario::from_toml_str(&text, "t").unwrap();
+        let mut chain = Chain::new(&scn);
+        let mut end = RunEnd::new(&scn);
+        let mut sum = 0.0;
+        let before = ALLOCS.load(Ordering::SeqCst);
+        let mut k = 0;
+        loop {
+            let r = chain.tick(k);
+            sum += r.plant.acc_s;
+            if end.is_last(k, r.cmd.active) {
+                break;
+            }
+            k += 1;
+        }
+        let after = ALLOCS.load(Ordering::SeqCst);
+        assert!(sum.is_finite());
+        assert_eq!(k + 1, 2000);
+        assert_eq!(
+            after - before,
+            0,
+            "{kind}: {} allocations in the step loop",
+            after - before
+        );
+    }
+}

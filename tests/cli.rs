@@ -1,0 +1,139 @@
+//! The `bench` command line: bad input gives one clear line naming the file and the key, exit
+//! code 2 and no panic; good input gives the documented JSON.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bench() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_bench"))
+}
+
+fn tmp_scenario(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("qcbench-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Runs `bench run FILE --in-process [extra]` and returns (exit code, stderr).
+fn run_bad(file: &std::path::Path, extra: &[&str]) -> (i32, String) {
+    let out = bench()
+        .arg("run")
+        .arg(file)
+        .arg("--in-process")
+        .args(extra)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn assert_one_clear_line(code: i32, err: &str, file: &str, key: &str) {
+    assert_eq!(code, 2, "exit code for {key}: stderr {err}");
+    assert!(!err.contains("panicked"), "panic: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.contains(file), "names the file {file}: {err}");
+    assert!(err.contains(key), "names the key {key}: {err}");
+}
+
+#[test]
+fn bad_scenarios_give_one_line_naming_file_and_key_and_exit_2() {
+    let cases = [
+        ("unknown.toml", "[road]\nclas = \"B\"\n", "road.clas"),
+        ("type.toml", "[road]\nspeed = \"fast\"\n", "road.speed"),
+        ("mass.toml", "[plant]\nmu = -100.0\n", "plant.mu"),
+        ("speed.toml", "[road]\nspeed = -20.0\n", "road.speed"),
+        ("class.toml", "[road]\nclass = \"Z\"\n", "road.class"),
+        ("nan.toml", "[sensor]\nr2 = nan\n", "sensor.r2"),
+        ("ds0.toml", "[plant]\nds0 = 0.2\n", "plant.ds0"),
+        ("syntax.toml", "[road\nclass = \"B\"\n", "line 1"),
+    ];
+    for (name, text, key) in cases {
+        let f = tmp_scenario(name, text);
+        let (code, err) = run_bad(&f, &[]);
+        assert_one_clear_line(code, &err, name, key);
+    }
+}
+
+#[test]
+fn missing_file_and_bad_set_paths_exit_2() {
+    let (code, err) = run_bad(std::path::Path::new("no/such/scenario.toml"), &[]);
+    assert_one_clear_line(code, &err, "no/such/scenario.toml", "cannot read");
+    let f = tmp_scenario("good.toml", "duration = 0.1\n");
+    let (code, err) = run_bad(&f, &["--set", "road.colour=red"]);
+    assert_one_clear_line(code, &err, "good.toml", "road.colour");
+    let (code, err) = run_bad(&f, &["--set", "road.class=Q"]);
+    assert_one_clear_line(code, &err, "good.toml", "road.class");
+    let (code, err) = run_bad(&f, &["--set", "novalue"]);
+    assert_one_clear_line(code, &err, "good.toml", "novalue");
+}
+
+#[test]
+fn run_json_has_the_documented_keys_and_set_changes_the_run() {
+    let f = tmp_scenario("json.toml", "duration = 0.5\n[estimator]\nds0_phase = true\nmax_time = 0.5\n[controller]\nkind = \"osmc\"\n");
+    let run = |extra: &[&str]| {
+        let out = bench()
+            .arg("run")
+            .arg(&f)
+            .arg("--in-process")
+            .arg("--json")
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let v = run(&[]);
+    for key in [
+        "accel_iso_rms_psd",
+        "accel_iso_rms_time",
+        "susp_defl_rms_mm",
+        "susp_defl_max_mm",
+        "tyre_defl_rms_mm",
+        "tyre_defl_max_mm",
+        "force_rms_n",
+        "saturation_fraction",
+        "ds0_estimate",
+        "ds0_stop_time_s",
+        "ds0_stop",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    let stop = v["ds0_stop"].as_str().unwrap();
+    assert!(["rule", "max_time", "rejected"].contains(&stop), "{stop}");
+    let c = run(&["--set", "road.class=C"]);
+    assert!(c["accel_iso_rms_psd"].as_f64().unwrap() > v["accel_iso_rms_psd"].as_f64().unwrap());
+    let seeds = bench()
+        .arg("run")
+        .arg(&f)
+        .args(["--in-process", "--json", "--seeds", "3"])
+        .output()
+        .unwrap();
+    let s: serde_json::Value = serde_json::from_slice(&seeds.stdout).unwrap();
+    assert_eq!(s["runs"].as_array().unwrap().len(), 3);
+    assert!(s["mean"]["accel_iso_rms_psd"].as_f64().unwrap() > 0.0);
+    assert!(s["std"]["accel_iso_rms_psd"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn design_json_reports_the_surface() {
+    let out = bench()
+        .args(["design", "--ds0", "-0.1519", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["C"].as_array().unwrap().len(), 4);
+    assert_eq!(v["sliding_eigenvalues"].as_array().unwrap().len(), 3);
+    assert!(v["care_residual"].as_f64().unwrap() < 1e-9);
+    assert!((v["ms"].as_f64().unwrap() - 1250.17).abs() < 0.01);
+    let out = bench().args(["design", "--ds0", "0.3"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
