@@ -53,6 +53,34 @@ pub enum Cmd {
     Design(DesignArgs),
     /// Run a scenario and print its metrics.
     Run(RunArgs),
+    /// Run every scenario of the folders (all sweep cases and seeds), check the bands and the
+    /// committed baseline, print one table, write reports/regress.md and reports/regress.json.
+    /// Exits with 1 if any check fails.
+    Regress(RegressArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct RegressArgs {
+    /// Scenario folders or files (default: scenarios/).
+    pub paths: Vec<PathBuf>,
+    /// Run the stages in this process (the default, and the only mode for now).
+    #[arg(long)]
+    pub in_process: bool,
+    /// Override a key in every scenario (e.g. --set duration=2), repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Where the reports and the baseline live.
+    #[arg(long, default_value = "reports")]
+    pub reports: PathBuf,
+    /// The baseline file (default: REPORTS/baseline.json).
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
+    /// Rewrite the baseline from this run (on purpose: review the diff before committing).
+    #[arg(long)]
+    pub update_baseline: bool,
+    /// Print the JSON summary instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -94,6 +122,7 @@ pub fn main() -> ExitCode {
     let res = match cli.cmd {
         Cmd::Design(a) => cmd_design(&a),
         Cmd::Run(a) => cmd_run(&a),
+        Cmd::Regress(a) => cmd_regress(&a),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,
@@ -358,4 +387,104 @@ pub fn parallel_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -
         }
     });
     out.into_iter().flatten().collect()
+}
+
+fn cmd_regress(a: &RegressArgs) -> Result<(), CliError> {
+    use crate::regress;
+    let paths = if a.paths.is_empty() {
+        vec![PathBuf::from("scenarios")]
+    } else {
+        a.paths.clone()
+    };
+    let files = regress::discover(&paths).map_err(CliError::input)?;
+    let mut cases = Vec::new();
+    for f in &files {
+        cases.extend(regress::expand(f, &a.sets)?);
+    }
+    let baseline_path = a
+        .baseline
+        .clone()
+        .unwrap_or_else(|| a.reports.join("baseline.json"));
+    let baseline: regress::Baseline = match std::fs::read_to_string(&baseline_path) {
+        Ok(t) => serde_json::from_str(&t).map_err(|e| {
+            CliError::input(format!(
+                "{}: not a baseline file: {e}",
+                baseline_path.display()
+            ))
+        })?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => regress::Baseline::default(),
+        Err(e) => {
+            return Err(CliError::input(format!(
+                "{}: cannot read: {e}",
+                baseline_path.display()
+            )))
+        }
+    };
+    let mode = "in-process";
+    let pb = indicatif::ProgressBar::new(0);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("regress {bar:40} {pos}/{len} runs {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let outcome = regress::run_all(
+        cases,
+        &baseline,
+        &|c, seed| regress::run_case_in_process(&c.scenario, seed),
+        &pb,
+    );
+    let failed = outcome.rows.iter().filter(|r| r.failed()).count();
+    std::fs::create_dir_all(&a.reports)
+        .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.reports.display())))?;
+    let md = a.reports.join("regress.md");
+    let js = a.reports.join("regress.json");
+    let summary = regress::summary_json(&outcome, mode);
+    write_file(
+        &md,
+        &regress::markdown(&outcome.rows, &outcome.results, mode),
+    )?;
+    write_file(&js, &format!("{:#}\n", summary))?;
+    if a.update_baseline {
+        let b = regress::baseline_of(&outcome.results);
+        write_file(
+            &baseline_path,
+            &format!("{:#}\n", serde_json::to_value(&b).unwrap_or_default()),
+        )?;
+        eprintln!(
+            "bench: baseline rewritten: {} ({} cases)",
+            baseline_path.display(),
+            b.cases.len()
+        );
+    }
+    if a.json {
+        println!("{summary}");
+    } else {
+        print!("{}", regress::table(&outcome.rows));
+        println!(
+            "{} cases, {} checks: {}. Written: {}, {}",
+            outcome.results.len(),
+            outcome.rows.len(),
+            if failed == 0 {
+                "all passed".to_string()
+            } else {
+                format!("{failed} FAILED")
+            },
+            md.display(),
+            js.display()
+        );
+    }
+    if failed > 0 && !a.update_baseline {
+        return Err(CliError::run(format!(
+            "{failed} regression check(s) failed (see {})",
+            md.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Writes a file via a temporary name and a rename, so that a reader never sees half a file.
+pub fn write_file(path: &std::path::Path, text: &str) -> Result<(), CliError> {
+    let tmp = path.with_extension("tmp~");
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| CliError::run(format!("{}: cannot write: {e}", path.display())))
 }

@@ -4,5 +4,7 @@
 pub mod cli;
 pub mod mcap_log;
 pub mod orchestrator;
+pub mod regress;
+pub mod report;
 pub mod scenario_file;
 pub mod timing;

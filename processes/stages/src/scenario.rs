@@ -73,6 +73,12 @@ pub struct Scenario {
     pub estimator: EstimatorCfg,
     pub controller: ControllerCfg,
     pub stages: StageOverrides,
+    /// Regression sweeps: seeds and parameters over lists (used by `bench regress`).
+    pub sweep: SweepCfg,
+    /// Expected bands of the metrics (checked by `bench regress`).
+    pub bands: Vec<Band>,
+    /// A deliberate stage fault (multi-process runs): the bench must catch it.
+    pub fault: Option<FaultCfg>,
 }
 
 impl Default for Scenario {
@@ -88,6 +94,9 @@ impl Default for Scenario {
             estimator: EstimatorCfg::default(),
             controller: ControllerCfg::default(),
             stages: StageOverrides::default(),
+            sweep: SweepCfg::default(),
+            bands: Vec::new(),
+            fault: None,
         }
     }
 }
@@ -302,6 +311,116 @@ pub struct StageOverrides {
     pub sensor: Option<String>,
     pub estimator: Option<String>,
     pub controller: Option<String>,
+}
+
+/// Seeds of a sweep: a count (1..=N) or a list.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Seeds {
+    Count(u64),
+    List(Vec<u64>),
+}
+
+impl Seeds {
+    pub fn list(&self) -> Vec<u64> {
+        match self {
+            Seeds::Count(n) => (1..=*n).collect(),
+            Seeds::List(v) => v.clone(),
+        }
+    }
+}
+
+/// A sweep: the scenario runs for every seed and every combination of the `vary` lists.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct SweepCfg {
+    /// Seeds (default: the scenario's `seed` alone).
+    pub seeds: Option<Seeds>,
+    pub vary: Vec<Vary>,
+}
+
+/// One swept parameter: a dotted key and its values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vary {
+    pub key: String,
+    pub values: Vec<toml::Value>,
+}
+
+/// Which statistic over the seeds a band checks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BandStat {
+    /// The mean over the seeds (default).
+    #[default]
+    Mean,
+    /// The median over the seeds (robust to the odd rejected estimate).
+    Median,
+    /// Every seed's value.
+    Each,
+}
+
+/// An expected band of a metric: absolute (`min`/`max`) or, with `relative_to`, of the ratio
+/// of this scenario's value to another scenario's on the same seeds (and the same case).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Band {
+    pub metric: String,
+    #[serde(default)]
+    pub min: Option<f64>,
+    #[serde(default)]
+    pub max: Option<f64>,
+    #[serde(default)]
+    pub stat: BandStat,
+    /// Name of another scenario (in the same run of `bench regress`).
+    #[serde(default)]
+    pub relative_to: Option<String>,
+    /// Only for the cases whose label contains this text (e.g. "road.class=\"C\"").
+    #[serde(default)]
+    pub case: Option<String>,
+    /// Why the band is what it is.
+    #[serde(default)]
+    pub note: String,
+}
+
+/// How a stage misbehaves on purpose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// The stage process exits with an error at `tick`.
+    Exit,
+    /// The stage process stops responding at `tick` (the watchdog must catch it).
+    Stall,
+}
+
+/// Which stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StageName {
+    Plant,
+    Sensor,
+    Estimator,
+    Controller,
+}
+
+impl StageName {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StageName::Plant => "plant",
+            StageName::Sensor => "sensor",
+            StageName::Estimator => "estimator",
+            StageName::Controller => "controller",
+        }
+    }
+}
+
+/// A deliberate fault (multi-process runs only).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultCfg {
+    pub stage: StageName,
+    pub tick: u64,
+    pub kind: FaultKind,
 }
 
 /// Parses a `--set` value as a TOML value (number, bool, array, quoted string); anything that
@@ -560,6 +679,43 @@ impl Scenario {
         ] {
             if v.as_deref().is_some_and(|s| s.trim().is_empty()) {
                 return bad(k, "must name an executable".into());
+            }
+        }
+        if let Some(Seeds::List(v)) = &self.sweep.seeds {
+            if v.is_empty() {
+                return bad("sweep.seeds", "must not be an empty list".into());
+            }
+        }
+        if let Some(Seeds::Count(0)) = &self.sweep.seeds {
+            return bad("sweep.seeds", "must be at least 1".into());
+        }
+        for (i, v) in self.sweep.vary.iter().enumerate() {
+            if v.values.is_empty() {
+                return bad(
+                    &format!("sweep.vary[{i}].values"),
+                    "must not be empty".into(),
+                );
+            }
+            if v.key.trim().is_empty() {
+                return bad(
+                    &format!("sweep.vary[{i}].key"),
+                    "must name a scenario key".into(),
+                );
+            }
+        }
+        for (i, b) in self.bands.iter().enumerate() {
+            if b.min.is_none() && b.max.is_none() {
+                return bad(&format!("bands[{i}]"), "needs min, max or both".into());
+            }
+            for (k, v) in [("min", b.min), ("max", b.max)] {
+                if v.is_some_and(|x| !x.is_finite()) {
+                    return bad(&format!("bands[{i}].{k}"), "must be a finite number".into());
+                }
+            }
+            if let (Some(lo), Some(hi)) = (b.min, b.max) {
+                if lo > hi {
+                    return bad(&format!("bands[{i}]"), format!("min {lo} > max {hi}"));
+                }
             }
         }
         if self.controller.kind == ControllerKind::Osmc {

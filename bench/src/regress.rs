@@ -1,0 +1,585 @@
+//! `bench regress`: runs every scenario of the given folders (every case of its sweep, every
+//! seed), checks the metric bands of each file and the committed baseline, prints one table,
+//! writes `reports/regress.md` and `reports/regress.json`.
+
+use crate::cli::parallel_map;
+use crate::scenario_file;
+use qc_stages::runner::run_in_process;
+use qc_stages::scenario::{BandStat, Scenario, ScenarioError};
+use qc_stages::score::{score, RunMetrics};
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Map, Value};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Metrics compared with the baseline (besides every metric that has a band).
+pub const BASELINE_METRICS: [&str; 6] = [
+    "accel_iso_rms_psd",
+    "accel_iso_rms_time",
+    "susp_defl_rms_mm",
+    "tyre_defl_rms_mm",
+    "force_rms_n",
+    "saturation_fraction",
+];
+
+/// Relative tolerance of the baseline check. The physics is deterministic, so a change beyond
+/// rounding differences of the platform's libm is a change of the model or the methods.
+pub const BASELINE_RTOL: f64 = 1e-6;
+
+/// One case of a scenario: the scenario with one combination of the swept values.
+#[derive(Debug, Clone)]
+pub struct Case {
+    pub file: PathBuf,
+    pub name: String,
+    /// "" for a scenario without `vary`; else `key=value, key=value`.
+    pub label: String,
+    pub sets: Vec<String>,
+    pub scenario: Scenario,
+    pub seeds: Vec<u64>,
+}
+
+impl Case {
+    pub fn id(&self) -> String {
+        if self.label.is_empty() {
+            self.name.clone()
+        } else {
+            format!("{} [{}]", self.name, self.label)
+        }
+    }
+}
+
+/// Lists the `*.toml` files of the folders (or files) given, sorted.
+pub fn discover(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_file() {
+            out.push(p.clone());
+            continue;
+        }
+        let rd = std::fs::read_dir(p)
+            .map_err(|e| format!("{}: cannot read the folder: {e}", p.display()))?;
+        let mut files: Vec<PathBuf> = rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|f| f.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        out.extend(files);
+    }
+    if out.is_empty() {
+        return Err(format!(
+            "no scenario files (*.toml) in {}",
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    Ok(out)
+}
+
+/// Expands a scenario file into its cases (the cartesian product of its `vary` lists).
+pub fn expand(file: &Path, extra_sets: &[String]) -> Result<Vec<Case>, ScenarioError> {
+    let base = scenario_file::load(file, extra_sets)?;
+    let seeds = base
+        .scenario
+        .sweep
+        .seeds
+        .as_ref()
+        .map(|s| s.list())
+        .unwrap_or_else(|| vec![base.scenario.seed]);
+    let mut combos: Vec<Vec<String>> = vec![Vec::new()];
+    for v in &base.scenario.sweep.vary {
+        let mut next = Vec::new();
+        for c in &combos {
+            for val in &v.values {
+                let mut c2 = c.clone();
+                c2.push(format!("{}={}", v.key, val));
+                next.push(c2);
+            }
+        }
+        combos = next;
+    }
+    let mut cases = Vec::new();
+    for combo in combos {
+        let mut sets = extra_sets.to_vec();
+        sets.extend(combo.iter().cloned());
+        let loaded = scenario_file::load(file, &sets)?;
+        cases.push(Case {
+            file: file.to_path_buf(),
+            name: base.scenario.name.clone(),
+            label: combo.join(", "),
+            sets,
+            scenario: loaded.scenario,
+            seeds: seeds.clone(),
+        });
+    }
+    Ok(cases)
+}
+
+/// The outcome of one case: the metrics of each seed.
+#[derive(Debug, Clone)]
+pub struct CaseResult {
+    pub case: Case,
+    pub runs: Vec<Result<Map<String, Value>, String>>,
+}
+
+impl CaseResult {
+    /// Values of a metric over the seeds that ran.
+    pub fn values(&self, metric: &str) -> Vec<f64> {
+        self.runs
+            .iter()
+            .filter_map(|r| r.as_ref().ok())
+            .filter_map(|m| m.get(metric).and_then(Value::as_f64))
+            .collect()
+    }
+    pub fn mean(&self, metric: &str) -> Option<f64> {
+        let v = self.values(metric);
+        if v.is_empty() {
+            None
+        } else {
+            Some(v.iter().sum::<f64>() / v.len() as f64)
+        }
+    }
+}
+
+/// One row of the verdict table.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Row {
+    pub scenario: String,
+    pub metric: String,
+    pub value: f64,
+    pub band: String,
+    pub verdict: String,
+    pub note: String,
+}
+
+impl Row {
+    pub fn failed(&self) -> bool {
+        self.verdict != "ok" && self.verdict != "new"
+    }
+}
+
+/// The committed baseline: per case id, the seeds and the mean of each metric.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct Baseline {
+    pub cases: BTreeMap<String, BaselineCase>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct BaselineCase {
+    pub seeds: Vec<u64>,
+    pub metrics: BTreeMap<String, f64>,
+}
+
+/// Runs one seed of a case in process.
+pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Value>, String> {
+    let scn = Scenario {
+        seed,
+        ..scn.clone()
+    };
+    let recs = run_in_process(&scn);
+    let m: RunMetrics = score(&recs, scn.plant.ds0(), &scn.plant.car());
+    match serde_json::to_value(&m) {
+        Ok(Value::Object(o)) => Ok(o),
+        _ => Err("cannot encode metrics".into()),
+    }
+}
+
+fn fmt_band(lo: Option<f64>, hi: Option<f64>, rel: Option<&str>) -> String {
+    let r = |x: f64| format!("{x}");
+    let b = match (lo, hi) {
+        (Some(l), Some(h)) => format!("[{}, {}]", r(l), r(h)),
+        (Some(l), None) => format!(">= {}", r(l)),
+        (None, Some(h)) => format!("<= {}", r(h)),
+        (None, None) => "-".into(),
+    };
+    match rel {
+        Some(o) => format!("x/{o} {b}"),
+        None => b,
+    }
+}
+
+/// Checks the bands of every case and the baseline; returns the table rows.
+pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
+    let mut rows = Vec::new();
+    // Cases by (scenario name, label), for relative bands.
+    let by_name: BTreeMap<(String, String), &CaseResult> = results
+        .iter()
+        .map(|r| ((r.case.name.clone(), r.case.label.clone()), r))
+        .collect();
+    for r in results {
+        let id = r.case.id();
+        for (i, run) in r.runs.iter().enumerate() {
+            if let Err(e) = run {
+                rows.push(Row {
+                    scenario: id.clone(),
+                    metric: format!("run (seed {})", r.case.seeds[i]),
+                    value: f64::NAN,
+                    band: "-".into(),
+                    verdict: "ERROR".into(),
+                    note: e.clone(),
+                });
+            }
+        }
+        for b in &r.case.scenario.bands {
+            if b.case
+                .as_ref()
+                .is_some_and(|c| !r.case.label.contains(c.as_str()))
+            {
+                continue;
+            }
+            let band = fmt_band(b.min, b.max, b.relative_to.as_deref());
+            let inside = |v: f64| {
+                v.is_finite() && b.min.is_none_or(|l| v >= l) && b.max.is_none_or(|h| v <= h)
+            };
+            let mut push = |value: f64, label: String, note: String| {
+                rows.push(Row {
+                    scenario: id.clone(),
+                    metric: label,
+                    value,
+                    band: band.clone(),
+                    verdict: if inside(value) {
+                        "ok".into()
+                    } else {
+                        "FAIL".into()
+                    },
+                    note,
+                });
+            };
+            let own = r.values(&b.metric);
+            if own.is_empty() {
+                push(
+                    f64::NAN,
+                    b.metric.clone(),
+                    format!(
+                        "no value of `{}` (unknown metric or every run failed)",
+                        b.metric
+                    ),
+                );
+                continue;
+            }
+            let reference: Option<Vec<f64>> = match &b.relative_to {
+                None => None,
+                Some(other) => {
+                    // `name` (the same case of another scenario, or its only case) or a
+                    // whole case id `name [key=value, ...]`.
+                    let o = by_name
+                        .get(&(other.clone(), r.case.label.clone()))
+                        .or_else(|| by_name.get(&(other.clone(), String::new())))
+                        .or_else(|| by_name.values().find(|c| c.case.id() == *other));
+                    match o {
+                        Some(o) if o.case.seeds == r.case.seeds => Some(o.values(&b.metric)),
+                        Some(_) => {
+                            push(
+                                f64::NAN,
+                                b.metric.clone(),
+                                format!("`{other}` ran on other seeds"),
+                            );
+                            continue;
+                        }
+                        None => {
+                            push(
+                                f64::NAN,
+                                b.metric.clone(),
+                                format!("relative_to `{other}`: no such scenario in this run"),
+                            );
+                            continue;
+                        }
+                    }
+                }
+            };
+            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+            let median = |v: &[f64]| {
+                let mut w = v.to_vec();
+                w.sort_by(|a, b| a.total_cmp(b));
+                let n = w.len();
+                if n % 2 == 1 {
+                    w[n / 2]
+                } else {
+                    0.5 * (w[n / 2 - 1] + w[n / 2])
+                }
+            };
+            match (b.stat, reference) {
+                (BandStat::Median, None) => push(
+                    median(&own),
+                    format!("{} (median)", b.metric),
+                    b.note.clone(),
+                ),
+                (BandStat::Median, Some(refv)) => push(
+                    median(&own) / median(&refv),
+                    format!("{} (median ratio)", b.metric),
+                    b.note.clone(),
+                ),
+                (BandStat::Mean, None) => {
+                    push(mean(&own), format!("{} (mean)", b.metric), b.note.clone())
+                }
+                (BandStat::Mean, Some(refv)) => push(
+                    mean(&own) / mean(&refv),
+                    format!("{} (mean ratio)", b.metric),
+                    b.note.clone(),
+                ),
+                (BandStat::Each, refv) => {
+                    for (i, v) in own.iter().enumerate() {
+                        let (val, lab) = match &refv {
+                            Some(rv) => (
+                                v / rv[i],
+                                format!("{} (ratio, seed {})", b.metric, r.case.seeds[i]),
+                            ),
+                            None => (*v, format!("{} (seed {})", b.metric, r.case.seeds[i])),
+                        };
+                        push(val, lab, b.note.clone());
+                    }
+                }
+            }
+        }
+        // Baseline.
+        let mut metrics: Vec<String> = BASELINE_METRICS.iter().map(|s| s.to_string()).collect();
+        for b in &r.case.scenario.bands {
+            if !metrics.contains(&b.metric) {
+                metrics.push(b.metric.clone());
+            }
+        }
+        match baseline.cases.get(&id) {
+            None => rows.push(Row {
+                scenario: id.clone(),
+                metric: "baseline".into(),
+                value: f64::NAN,
+                band: "-".into(),
+                verdict: "new".into(),
+                note: "no baseline entry (bench regress --update-baseline writes one)".into(),
+            }),
+            Some(bc) if bc.seeds != r.case.seeds => rows.push(Row {
+                scenario: id.clone(),
+                metric: "baseline".into(),
+                value: f64::NAN,
+                band: "-".into(),
+                verdict: "new".into(),
+                note: format!(
+                    "the baseline ran seeds {:?}, this run {:?}",
+                    bc.seeds, r.case.seeds
+                ),
+            }),
+            Some(bc) => {
+                for m in &metrics {
+                    let (Some(v), Some(&base)) = (r.mean(m), bc.metrics.get(m)) else {
+                        continue;
+                    };
+                    let tol = BASELINE_RTOL * base.abs().max(1e-9);
+                    let same = (v - base).abs() <= tol || (v.is_nan() && base.is_nan());
+                    if !same {
+                        rows.push(Row {
+                            scenario: id.clone(),
+                            metric: format!("{m} (baseline)"),
+                            value: v,
+                            band: format!("{base} ± {:.1e} rel", BASELINE_RTOL),
+                            verdict: "DRIFT".into(),
+                            note: format!(
+                                "baseline {base}, now {v} ({:+.3e} rel)",
+                                (v - base) / base.abs().max(1e-300)
+                            ),
+                        });
+                    }
+                }
+                rows.push(Row {
+                    scenario: id.clone(),
+                    metric: "baseline".into(),
+                    value: f64::NAN,
+                    band: format!("{} metrics, rtol {:.0e}", metrics.len(), BASELINE_RTOL),
+                    verdict: "ok".into(),
+                    note: String::new(),
+                });
+                // A DRIFT row above makes the case fail; the "ok" row says that it was checked.
+                if rows
+                    .iter()
+                    .any(|x| x.scenario == id && x.verdict == "DRIFT")
+                {
+                    if let Some(last) = rows.last_mut() {
+                        last.verdict = "DRIFT".into();
+                    }
+                }
+            }
+        }
+    }
+    rows
+}
+
+/// A new baseline from the results.
+pub fn baseline_of(results: &[CaseResult]) -> Baseline {
+    let mut b = Baseline::default();
+    for r in results {
+        let mut metrics = BTreeMap::new();
+        let mut names: Vec<String> = BASELINE_METRICS.iter().map(|s| s.to_string()).collect();
+        names.extend(r.case.scenario.bands.iter().map(|b| b.metric.clone()));
+        for m in names {
+            if let Some(v) = r.mean(&m) {
+                metrics.insert(m, v);
+            }
+        }
+        b.cases.insert(
+            r.case.id(),
+            BaselineCase {
+                seeds: r.case.seeds.clone(),
+                metrics,
+            },
+        );
+    }
+    b
+}
+
+fn fmt_value(v: f64) -> String {
+    if v.is_nan() {
+        "-".into()
+    } else if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e5) {
+        format!("{v:.4e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
+/// The verdict table for people.
+pub fn table(rows: &[Row]) -> String {
+    let hdr = ["scenario", "metric", "value", "band", "verdict"];
+    let cells: Vec<[String; 5]> = rows
+        .iter()
+        .map(|r| {
+            [
+                r.scenario.clone(),
+                r.metric.clone(),
+                fmt_value(r.value),
+                r.band.clone(),
+                r.verdict.clone(),
+            ]
+        })
+        .collect();
+    let mut w = hdr.map(str::len);
+    for c in &cells {
+        for i in 0..5 {
+            w[i] = w[i].max(c[i].chars().count());
+        }
+    }
+    let mut s = String::new();
+    let line = |s: &mut String, c: [&str; 5]| {
+        s.push_str(&format!(
+            "{:<a$}  {:<b$}  {:>c$}  {:<d$}  {}\n",
+            c[0],
+            c[1],
+            c[2],
+            c[3],
+            c[4],
+            a = w[0],
+            b = w[1],
+            c = w[2],
+            d = w[3]
+        ));
+    };
+    line(&mut s, hdr);
+    for c in &cells {
+        line(&mut s, [&c[0], &c[1], &c[2], &c[3], &c[4]]);
+    }
+    s
+}
+
+/// The Markdown report of a regression run.
+pub fn markdown(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
+    let failed = rows.iter().filter(|r| r.failed()).count();
+    let mut s = format!(
+        "# Regression run\n\nWritten by `bench regress` ({mode}). {} scenario cases, {} runs, {} checks, **{}**.\n\n",
+        results.len(),
+        results.iter().map(|r| r.runs.len()).sum::<usize>(),
+        rows.len(),
+        if failed == 0 { "all passed".to_string() } else { format!("{failed} FAILED") }
+    );
+    s.push_str(
+        "| scenario | metric | value | band | verdict | note |\n|---|---|---:|---|---|---|\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            r.scenario,
+            r.metric,
+            fmt_value(r.value),
+            r.band.replace('|', "\\|"),
+            r.verdict,
+            r.note.replace('|', "\\|")
+        ));
+    }
+    s.push_str("\n## Mean metrics per case\n\n| case | seeds | Wk RMS psd (m/s^2) | Wk RMS time | susp. defl. RMS (mm) | tyre defl. RMS (mm) | force RMS (N) | saturation |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
+    for r in results {
+        let m = |k: &str| r.mean(k).map(fmt_value).unwrap_or_else(|| "-".into());
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.case.id(),
+            r.case.seeds.len(),
+            m("accel_iso_rms_psd"),
+            m("accel_iso_rms_time"),
+            m("susp_defl_rms_mm"),
+            m("tyre_defl_rms_mm"),
+            m("force_rms_n"),
+            m("saturation_fraction")
+        ));
+    }
+    s
+}
+
+/// Everything a regression run produced.
+pub struct Outcome {
+    pub rows: Vec<Row>,
+    pub results: Vec<CaseResult>,
+}
+
+/// How one seed of a case is run: its metrics as a JSON object, or an error.
+pub type RunFn = dyn Fn(&Case, u64) -> Result<Map<String, Value>, String> + Sync;
+
+/// Runs the cases (all seeds, on all cores) with `run`, and evaluates them.
+pub fn run_all(
+    cases: Vec<Case>,
+    baseline: &Baseline,
+    run: &RunFn,
+    progress: &indicatif::ProgressBar,
+) -> Outcome {
+    let jobs: Vec<(usize, u64)> = cases
+        .iter()
+        .enumerate()
+        .flat_map(|(i, c)| c.seeds.iter().map(move |&s| (i, s)))
+        .collect();
+    progress.set_length(jobs.len() as u64);
+    let out = parallel_map(&jobs, |&(i, seed)| {
+        let r = run(&cases[i], seed);
+        progress.inc(1);
+        r
+    });
+    progress.finish_and_clear();
+    let mut results: Vec<CaseResult> = cases
+        .into_iter()
+        .map(|c| CaseResult {
+            case: c,
+            runs: Vec::new(),
+        })
+        .collect();
+    for ((i, _), r) in jobs.iter().zip(out) {
+        results[*i].runs.push(r);
+    }
+    let rows = evaluate(&results, baseline);
+    Outcome { rows, results }
+}
+
+/// The JSON summary.
+pub fn summary_json(o: &Outcome, mode: &str) -> Value {
+    let failed = o.rows.iter().filter(|r| r.failed()).count();
+    let cases: Vec<Value> = o
+        .results
+        .iter()
+        .map(|r| {
+            let mut mean = Map::new();
+            for k in BASELINE_METRICS {
+                if let Some(v) = r.mean(k) {
+                    mean.insert(k.into(), json!(v));
+                }
+            }
+            json!({"case": r.case.id(), "file": r.case.file.display().to_string(), "seeds": r.case.seeds, "mean": mean,
+                   "errors": r.runs.iter().filter(|x| x.is_err()).count()})
+        })
+        .collect();
+    json!({"mode": mode, "passed": failed == 0, "failed": failed, "checks": o.rows.len(), "rows": o.rows, "cases": cases})
+}
