@@ -118,3 +118,45 @@ fn a_drifted_baseline_fails_the_run() {
     assert_eq!(code, 1, "{out}");
     assert!(out.contains("DRIFT"), "{out}");
 }
+
+/// The README's results table is what `bench report` makes of the default scenario now
+/// (regenerate with `bench report scenarios/osmc_road_b.toml --readme README.md`).
+#[test]
+fn the_readme_results_table_is_current() {
+    let dir = tmpdir("readme");
+    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(["report", "scenarios/osmc_road_b.toml", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    let block = &readme[readme.find("<!-- results:begin -->").unwrap()
+        ..readme.find("<!-- results:end -->").unwrap()];
+    let table = |t: &str| {
+        t.lines()
+            .filter(|l| l.starts_with('|'))
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    let generated = table(&report);
+    assert!(generated.len() > 5);
+    // The report's first table is the metrics table.
+    let first: Vec<String> = generated
+        .iter()
+        .take_while(|l| !l.is_empty())
+        .take(table(block).len())
+        .cloned()
+        .collect();
+    assert_eq!(
+        table(block),
+        first,
+        "README results are stale: run bench report scenarios/osmc_road_b.toml --readme README.md"
+    );
+    assert!(std::path::Path::new("reports/osmc_road_b/timeseries.svg").exists());
+}
