@@ -1,0 +1,252 @@
+//! Recording a run to MCAP, and the commands that work on logs: score, replay, compare.
+
+use crate::mcap_log::{
+    read_run_with, LogError, LoggedRun, ReadOptions, RecordStats, Recorder, RunMeta,
+};
+use qc_stages::scenario::Scenario;
+use qc_stages::score::{score, RunMetrics};
+use qc_stages::{Stage, TickRecord};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+/// The recorder's channel capacity (ticks): a full channel blocks the sender (back-pressure).
+pub const RECORDER_CAPACITY: usize = 4096;
+
+/// A default output folder for a run: runs/NAME-seedS-YYYYmmdd-HHMMSS (UTC).
+pub fn default_out_dir(scn: &Scenario) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (d, s) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = d as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    PathBuf::from("runs").join(format!(
+        "{}-seed{}-{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        scn.name,
+        scn.seed,
+        s / 3600,
+        (s / 60) % 60,
+        s % 60
+    ))
+}
+
+/// Metadata of a run's log.
+pub fn run_meta(scn: &Scenario, given: &str, resolved: &str, mode: &str) -> RunMeta {
+    RunMeta {
+        bench_version: env!("CARGO_PKG_VERSION").to_string(),
+        scenario_name: scn.name.clone(),
+        scenario_given: given.to_string(),
+        scenario_resolved: resolved.to_string(),
+        seed: scn.seed,
+        mode: mode.to_string(),
+    }
+}
+
+/// Runs a scenario in process, recording every tick to `path` on the recorder's thread.
+/// Returns the records, the metrics and the recorder's statistics (checked complete).
+pub fn run_in_process_recorded(
+    scn: &Scenario,
+    meta: &RunMeta,
+    path: &Path,
+) -> Result<(Vec<TickRecord>, RunMetrics, RecordStats), String> {
+    let rec = Recorder::start(path, meta, RECORDER_CAPACITY).map_err(|e| e.to_string())?;
+    let tx = rec.sender();
+    let mut out = Vec::with_capacity(scn.max_ticks() as usize);
+    let mut err: Option<LogError> = None;
+    qc_stages::runner::run_with(scn, |r| {
+        out.push(*r);
+        if err.is_none() {
+            let t = r.k * scn.tau_ns();
+            if let Err(e) = tx.send_tick(r, [t; 4]) {
+                err = Some(e);
+            }
+        }
+    });
+    drop(tx);
+    let metrics = score(&out, scn.plant.ds0(), &scn.plant.car());
+    let summary = json!({"metrics": metrics, "ticks": out.len(), "mode": meta.mode});
+    if let Some(e) = err {
+        // What was written stays readable; the error says where it stopped.
+        let _ = rec.finish(&summary);
+        return Err(e.to_string());
+    }
+    let stats = rec.finish(&summary).map_err(|e| e.to_string())?;
+    stats
+        .check_complete()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok((out, metrics, stats))
+}
+
+/// Reads a log for analysis (physics only), with its warnings printed to stderr.
+pub fn read_physics(path: &Path) -> Result<LoggedRun, String> {
+    let run = read_run_with(
+        path,
+        &ReadOptions {
+            threads: None,
+            skip_timing: true,
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    for w in &run.warnings {
+        eprintln!("bench: warning: {}: {w}", path.display());
+    }
+    if run.records.is_empty() {
+        return Err(format!(
+            "{}: the log holds no complete tick",
+            path.display()
+        ));
+    }
+    Ok(run)
+}
+
+/// The scenario a log was made with (its resolved TOML), with optional overrides.
+pub fn logged_scenario(run: &LoggedRun, path: &Path, sets: &[String]) -> Result<Scenario, String> {
+    let origin = format!("{} (scenario.resolved.toml)", path.display());
+    Scenario::from_toml_with_sets(&run.meta.scenario_resolved, sets, &origin)
+        .map_err(|e| e.to_string())
+}
+
+/// The metrics recomputed from a log alone.
+pub fn score_log(path: &Path) -> Result<(LoggedRun, Scenario, RunMetrics), String> {
+    let run = read_physics(path)?;
+    let scn = logged_scenario(&run, path, &[])?;
+    let m = score(&run.records, scn.plant.ds0(), &scn.plant.car());
+    Ok((run, scn, m))
+}
+
+/// Which stages a replay re-runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StageSet {
+    pub plant: bool,
+    pub sensor: bool,
+    pub estimator: bool,
+    pub controller: bool,
+}
+
+impl StageSet {
+    pub fn parse(list: &str) -> Result<StageSet, String> {
+        let mut s = StageSet::default();
+        for name in list.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+            match name {
+                "plant" => s.plant = true,
+                "sensor" => s.sensor = true,
+                "estimator" => s.estimator = true,
+                "controller" => s.controller = true,
+                other => {
+                    return Err(format!(
+                        "--stages: unknown stage `{other}` (plant, sensor, estimator, controller)"
+                    ))
+                }
+            }
+        }
+        if s == StageSet::default() {
+            return Err("--stages: name at least one stage".into());
+        }
+        Ok(s)
+    }
+}
+
+/// Re-runs the chosen stages on the logged inputs (open loop: a stage that is not re-run gives
+/// its logged output; a re-run stage feeds the re-run stages after it). Returns the new records.
+pub fn replay(records: &[TickRecord], scn: &Scenario, stages: StageSet) -> Vec<TickRecord> {
+    let mut plant = scn.plant_stage();
+    let mut sensor = scn.sensor_stage();
+    let mut est = scn.estimator_stage();
+    let mut ctrl = scn.controller_stage();
+    let mut out = Vec::with_capacity(records.len());
+    for (i, logged) in records.iter().enumerate() {
+        let k = logged.k;
+        let mut r = *logged;
+        if stages.plant {
+            // The plant's input is the force held over the last interval: the logged command.
+            let fa = if i == 0 { 0.0 } else { records[i - 1].cmd.fa };
+            r.plant = plant.step(k, &fa);
+        }
+        if stages.sensor {
+            r.meas = sensor.step(k, &r.plant);
+        }
+        if stages.estimator {
+            r.est = est.step(k, &r.meas);
+        }
+        if stages.controller {
+            r.cmd = ctrl.step(k, &r.est);
+        }
+        out.push(r);
+    }
+    out
+}
+
+/// The first tick and field where two record sequences differ.
+pub fn first_difference(a: &[TickRecord], b: &[TickRecord]) -> Option<(u64, String)> {
+    for (x, y) in a.iter().zip(b) {
+        if let Some(f) = x.first_difference(y) {
+            return Some((x.k, f.to_string()));
+        }
+    }
+    if a.len() != b.len() {
+        let k = a.len().min(b.len()) as u64;
+        return Some((k, format!("length ({} vs {} ticks)", a.len(), b.len())));
+    }
+    None
+}
+
+/// A field of a record, by accessor.
+type Field = fn(&TickRecord) -> f64;
+
+/// Per-field comparison of the replayed outputs with the logged ones (max |difference|, RMS of
+/// each), for the topics that were re-run.
+pub fn output_comparison(logged: &[TickRecord], new: &[TickRecord], stages: StageSet) -> Value {
+    let mut fields: Vec<(&str, Field)> = Vec::new();
+    if stages.plant {
+        fields.push(("plant.acc_s", |r| r.plant.acc_s));
+        fields.push(("plant.x2", |r| r.plant.x2));
+    }
+    if stages.sensor {
+        fields.push(("meas.acc_s", |r| r.meas.acc_s));
+    }
+    if stages.estimator {
+        fields.push(("est.x1", |r| r.est.x1));
+        fields.push(("est.x2", |r| r.est.x2));
+        fields.push(("est.x3", |r| r.est.x3));
+        fields.push(("est.x4", |r| r.est.x4));
+        fields.push(("est.ds0", |r| r.est.ds0));
+    }
+    if stages.controller {
+        fields.push(("cmd.fa", |r| r.cmd.fa));
+        fields.push(("cmd.u", |r| r.cmd.u));
+    }
+    let rms = |v: &mut dyn Iterator<Item = f64>| {
+        let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+        if n == 0 {
+            0.0
+        } else {
+            (s / n as f64).sqrt()
+        }
+    };
+    let mut obj = serde_json::Map::new();
+    for (name, f) in fields {
+        let max_diff = logged
+            .iter()
+            .zip(new)
+            .map(|(a, b)| (f(a) - f(b)).abs())
+            .fold(0.0, f64::max);
+        obj.insert(
+            name.to_string(),
+            json!({
+                "logged_rms": rms(&mut logged.iter().map(f)),
+                "replayed_rms": rms(&mut new.iter().map(f)),
+                "max_abs_diff": max_diff,
+            }),
+        );
+    }
+    Value::Object(obj)
+}
