@@ -4,14 +4,26 @@
 use qc_stages::runner::{Chain, RunEnd};
 use qc_stages::scenario::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::cell::Cell;
+
+// Counted per thread: the test harness's own threads may allocate while the loop runs.
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn allocs() -> u64 {
+    ALLOCS.with(Cell::get)
+}
 
 struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
         unsafe { System.alloc(l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(p, l, n) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
@@ -28,7 +40,7 @@ fn the_step_loop_does_not_allocate() {
         let mut chain = Chain::new(&scn);
         let mut end = RunEnd::new(&scn);
         let mut sum = 0.0;
-        let before = ALLOCS.load(Ordering::SeqCst);
+        let before = allocs();
         let mut k = 0;
         loop {
             let r = chain.tick(k);
@@ -38,7 +50,7 @@ fn the_step_loop_does_not_allocate() {
             }
             k += 1;
         }
-        let after = ALLOCS.load(Ordering::SeqCst);
+        let after = allocs();
         assert!(sum.is_finite());
         assert_eq!(k + 1, 2000);
         assert_eq!(
