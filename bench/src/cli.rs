@@ -72,6 +72,21 @@ pub enum Cmd {
     /// Compare two runs' logs: metrics side by side with differences, and the first tick where
     /// their physics differ.
     Compare(CompareArgs),
+    /// Print the MCAP summary of a log (channels, message counts, size) from its summary section.
+    Info(ScoreArgs),
+    /// Benchmark the log: write a synthetic run of N ticks, read it back (as `bench score`
+    /// does: physics only) and fully, and print the size and the times.
+    LogBench(LogBenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct LogBenchArgs {
+    /// Ticks of the synthetic run (600,000 = 600 s at 1 kHz).
+    #[arg(long, default_value_t = 600_000)]
+    pub ticks: u64,
+    /// Folder for the file (removed afterwards).
+    #[arg(long, default_value = "/tmp")]
+    pub dir: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -131,9 +146,26 @@ pub struct DesignArgs {
 pub struct RunArgs {
     /// The scenario file (TOML).
     pub scenario: PathBuf,
-    /// Run the four stages in this process (no IPC).
+    /// Run the four stages in this process (no IPC). Default: four stage processes over iceoryx2.
     #[arg(long)]
     pub in_process: bool,
+    /// Multi-process pacing: `max` (lockstep, as fast as possible) or `realtime` (1 kHz
+    /// wall-clock deadlines on CLOCK_MONOTONIC).
+    #[arg(long, default_value = "max", value_parser = ["max", "realtime"])]
+    pub pace: String,
+    /// CPUs for the processes, round robin in ring order (bench, plant, sensor, estimator,
+    /// controller): `0` puts the ring on cpu0, `0,1` alternates. Default: unpinned.
+    #[arg(long, value_delimiter = ',')]
+    pub cpus: Vec<usize>,
+    /// SCHED_FIFO for the bench and the stages where permitted (a warning otherwise).
+    #[arg(long)]
+    pub fifo: bool,
+    /// Realtime pacing: sleep until this many microseconds before each deadline, then spin.
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
+    /// A stage that gives no command within this time of a release fails the run.
+    #[arg(long, default_value_t = 1000)]
+    pub watchdog_ms: u64,
     /// Override the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -201,6 +233,12 @@ pub fn main() -> ExitCode {
         Cmd::Score(a) => cmd_score(&a),
         Cmd::Replay(a) => cmd_replay(&a),
         Cmd::Compare(a) => cmd_compare(&a),
+        Cmd::LogBench(a) => crate::mcap_log::bench_log(a.ticks, &a.dir)
+            .map(|f| print!("{f}"))
+            .map_err(|e| CliError::run(e.to_string())),
+        Cmd::Info(a) => crate::mcap_log::summary_counts(&a.log)
+            .map(|s| print!("{s}"))
+            .map_err(|e| CliError::input(e.to_string())),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,
@@ -365,10 +403,8 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     }
     let loaded = scenario_file::load(&a.scenario, &sets)?;
     let scn = loaded.scenario;
-    if !a.in_process {
-        return Err(CliError::input(
-            "the multi-process bench is not available yet: use --in-process",
-        ));
+    if !a.in_process && a.seeds.is_some() {
+        return Err(CliError::input("--seeds runs in process: add --in-process"));
     }
     if let Some(n) = a.seeds {
         if n == 0 {
@@ -423,26 +459,81 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         }
         return Ok(());
     }
-    let (m, log) = if a.no_record {
-        (run_one(&scn), None)
+    let mode = if a.in_process {
+        "in-process".to_string()
     } else {
-        let dir = a
-            .out
-            .clone()
-            .unwrap_or_else(|| crate::logcmd::default_out_dir(&scn));
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", dir.display())))?;
-        let path = dir.join("run.mcap");
-        let meta = crate::logcmd::run_meta(&scn, &loaded.given, &loaded.resolved, "in-process");
-        let (_, m, _) =
-            crate::logcmd::run_in_process_recorded(&scn, &meta, &path).map_err(CliError::run)?;
-        (m, Some(path))
+        format!(
+            "multi-process, pace {}, cpus {:?}{}",
+            a.pace,
+            a.cpus,
+            if a.fifo { ", fifo" } else { "" }
+        )
+    };
+    let dir = if a.no_record {
+        None
+    } else {
+        Some(
+            a.out
+                .clone()
+                .unwrap_or_else(|| crate::logcmd::default_out_dir(&scn)),
+        )
+    };
+    if let Some(d) = &dir {
+        std::fs::create_dir_all(d)
+            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", d.display())))?;
+    }
+    let meta = crate::logcmd::run_meta(&scn, &loaded.given, &loaded.resolved, &mode);
+    let mut timing_json = None;
+    let mut timing_table = None;
+    let (m, log) = if a.in_process {
+        match &dir {
+            None => (run_one(&scn), None),
+            Some(d) => {
+                let path = d.join("run.mcap");
+                let (_, m, _) = crate::logcmd::run_in_process_recorded(&scn, &meta, &path)
+                    .map_err(CliError::run)?;
+                (m, Some(path))
+            }
+        }
+    } else {
+        let out = run_multiprocess_cli(a, &scn, &loaded.resolved, dir.as_deref())?;
+        let stats = crate::timing::TimingStats::from_ticks(
+            &out.timing,
+            out.missed_deadlines,
+            out.wall_ns,
+            scn.tau_ns(),
+        );
+        for w in &out.warnings {
+            eprintln!("bench: warning: {w}");
+        }
+        let m = score(&out.records, scn.plant.ds0(), &scn.plant.car());
+        let log = match &dir {
+            None => None,
+            Some(d) => {
+                let path = d.join("run.mcap");
+                crate::logcmd::write_log(
+                    &path,
+                    &meta,
+                    &out.records,
+                    &out.timing,
+                    &json!({"metrics": m, "timing": stats}),
+                )
+                .map_err(CliError::run)?;
+                Some(path)
+            }
+        };
+        timing_json = serde_json::to_value(&stats).ok();
+        timing_table = Some(stats.table());
+        (m, log)
     };
     let mut obj = metrics_json(&m);
     if a.json {
         obj.insert("scenario".into(), json!(scn.name));
         obj.insert("seed".into(), json!(scn.seed));
-        obj.insert("mode".into(), json!("in-process"));
+        obj.insert("mode".into(), json!(mode));
+        if let Some(t) = timing_json {
+            obj.insert("timing".into(), t);
+        }
         if let Some(p) = &log {
             obj.insert("log".into(), json!(p.display().to_string()));
         }
@@ -450,15 +541,51 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     } else {
         let rows: Vec<(String, String)> =
             obj.iter().map(|(k, v)| (k.clone(), value_str(v))).collect();
-        print_metrics_table(
-            &format!("{} (in-process, seed {})", scn.name, scn.seed),
-            &rows,
-        );
+        print_metrics_table(&format!("{} ({mode}, seed {})", scn.name, scn.seed), &rows);
+        if let Some(t) = timing_table {
+            println!("timing:\n{t}");
+        }
         if let Some(p) = &log {
             println!("log: {}", p.display());
         }
     }
     Ok(())
+}
+
+/// Runs the scenario across the four stage processes.
+fn run_multiprocess_cli(
+    a: &RunArgs,
+    scn: &Scenario,
+    resolved: &str,
+    dir: Option<&std::path::Path>,
+) -> Result<crate::orchestrator::MpOutcome, CliError> {
+    use crate::orchestrator::{run_multiprocess, MpOptions, Pace};
+    // The stages read the resolved scenario from a file of the run.
+    let scn_dir = match dir {
+        Some(d) => d.to_path_buf(),
+        None => std::env::temp_dir().join(format!("qcbench-{}", std::process::id())),
+    };
+    std::fs::create_dir_all(&scn_dir)
+        .map_err(|e| CliError::run(format!("{}: cannot create: {e}", scn_dir.display())))?;
+    let path = scn_dir.join("scenario.resolved.toml");
+    write_file(&path, resolved)?;
+    let opts = MpOptions {
+        pace: if a.pace == "realtime" {
+            Pace::Realtime
+        } else {
+            Pace::Max
+        },
+        cpus: a.cpus.clone(),
+        fifo: a.fifo,
+        spin_us: a.spin_us,
+        watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
+        ..MpOptions::default()
+    };
+    let res = run_multiprocess(scn, &path, &opts);
+    if dir.is_none() {
+        let _ = std::fs::remove_dir_all(&scn_dir);
+    }
+    res.map_err(|e| CliError::run(e.to_string()))
 }
 
 fn print_metrics(title: &str, m: &RunMetrics, json_out: bool, extra: &[(&str, Value)]) {

@@ -3764,17 +3764,4 @@ mod tests {
         stats.check_complete().unwrap();
         assert_eq!(read_run(&path).unwrap().records.len(), 2000);
     }
-
-    #[test]
-    #[ignore = "benchmark: cargo test --release -p qc-bench mcap_log_bench -- --ignored --nocapture"]
-    fn mcap_log_bench() {
-        let ticks = std::env::var("QCBENCH_MCAP_TICKS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(600_000);
-        let d = tmpdir("bench");
-        let f = bench_log(ticks, &d).unwrap();
-        println!("{f}");
-        println!("{}", summary_counts(&f.path).unwrap());
-    }
 }

@@ -1,4 +1,9 @@
+//! qc-estimator: the estimator stage as a process. It builds its stage from the scenario file and runs the
+//! qc-runtime stage loop: `qc-estimator --run-id ID --scenario FILE [--cpu N] [--fifo]`.
+
+#[global_allocator]
+static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;
+
 fn main() {
-    eprintln!("the multi-process stages are not built yet");
-    std::process::exit(2);
+    std::process::exit(qc_runtime::stage_main(qc_runtime::Role::Estimator));
 }

@@ -1,1 +1,19 @@
-//! The iceoryx2 stage runtime (in progress).
+//! qc-runtime: the iceoryx2 side of qcbench, shared by the stage binaries and the bench.
+//!
+//! - [`names`]: per-run iceoryx2 prefix, root path and service names;
+//! - [`hygiene`]: quiet logging, dead-node cleanup, end-of-run cleanup, permission checks;
+//! - [`ports`]: the ports of a topic with the run's QoS (back-pressure, no lost samples);
+//! - [`stage`]: the generic stage loop and the CLI of the stage binaries;
+//! - [`rt`]: CLOCK_MONOTONIC, absolute sleeps, pinning, SCHED_FIFO, timer slack, mlockall,
+//!   parent-death signal, termination flags;
+//! - [`alloc_count`]: a counting allocator to prove the hot loop allocation-free.
+
+pub mod alloc_count;
+pub mod hygiene;
+pub mod names;
+pub mod ports;
+pub mod rt;
+pub mod stage;
+
+pub use names::RunNames;
+pub use stage::{stage_main, Role};

@@ -1,0 +1,363 @@
+//! The ports of one topic: an [`Outbox`] (publisher + notifier) and an [`Inbox`] (subscriber +
+//! listener), with the run's quality of service. Every topic is one publish-subscribe service
+//! and one event service of the same name (`Topic::service_name`).
+//!
+//! No lost samples: safe overflow is off and the publisher's back-pressure strategy is
+//! `RetryUntilDelivered`, so a full subscriber buffer blocks the sender instead of dropping the
+//! oldest sample. The ring is lockstep (at most one tick in flight), so a buffer of
+//! [`BUFFER`] samples is never full in normal operation; a back-pressure handler turns a blocked
+//! send into an error after [`BACKPRESSURE_TIMEOUT`] (a stalled receiver), so nothing hangs for
+//! ever. On top of that every receiver checks the tick numbers: a gap or a repeat is an error.
+//!
+//! Ports of `ipc::Service` are neither Send nor Sync: create them in the thread that uses them.
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::BackpressureAction;
+use iceoryx2::prelude::*;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, Topic};
+use std::fmt::Debug;
+use std::mem::MaybeUninit;
+use std::time::Duration;
+
+use crate::names::RunNames;
+
+/// Subscriber buffer (samples) of every topic; the service's maximum too.
+pub const BUFFER: usize = 16;
+/// Publisher/subscriber slots per service: the ring needs 1 publisher and at most 2 subscribers
+/// (next stage + bench); the slack covers the ports of a dead process until they are cleaned.
+pub const MAX_SUBSCRIBERS: usize = 4;
+pub const MAX_PUBLISHERS: usize = 2;
+pub const MAX_LISTENERS: usize = 4;
+pub const MAX_NOTIFIERS: usize = 2;
+/// A send blocked by a full receiver buffer fails after this long.
+pub const BACKPRESSURE_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// A message of a topic: a header and a body.
+pub trait TopicMsg: Copy + Debug + ZeroCopySend + Default + 'static {
+    type Body: Copy;
+    const TOPIC: Topic;
+    fn header(&self) -> &Header;
+    fn body(&self) -> Self::Body;
+    fn make(hdr: Header, body: Self::Body) -> Self;
+}
+
+macro_rules! topic_impl {
+    ($msg:ty, $body:ty, $topic:expr) => {
+        impl TopicMsg for $msg {
+            type Body = $body;
+            const TOPIC: Topic = $topic;
+            #[inline]
+            fn header(&self) -> &Header {
+                &self.hdr
+            }
+            #[inline]
+            fn body(&self) -> $body {
+                self.body
+            }
+            #[inline]
+            fn make(hdr: Header, body: $body) -> Self {
+                Self { hdr, body }
+            }
+        }
+    };
+}
+
+topic_impl!(PlantMsg, qc_wire::PlantSample, Topic::Plant);
+topic_impl!(MeasMsg, qc_wire::Measurement, Topic::Meas);
+topic_impl!(EstimateMsg, qc_wire::Estimate, Topic::Estimate);
+topic_impl!(CommandMsg, qc_wire::Command, Topic::Command);
+
+impl TopicMsg for TickMsg {
+    /// The deadline of the tick (0 for `--pace max`).
+    type Body = u64;
+    const TOPIC: Topic = Topic::Tick;
+    #[inline]
+    fn header(&self) -> &Header {
+        &self.hdr
+    }
+    #[inline]
+    fn body(&self) -> u64 {
+        self.deadline_ns
+    }
+    #[inline]
+    fn make(hdr: Header, deadline_ns: u64) -> Self {
+        TickMsg { hdr, deadline_ns }
+    }
+}
+
+/// The two services of a topic, opened (or created) with the run's QoS.
+pub struct TopicServices<M: TopicMsg> {
+    pub pubsub: PubSubFactory<ipc::Service, M, ()>,
+    pub event: EventFactory<ipc::Service>,
+}
+
+/// Opens or creates the services of topic `M::TOPIC` of the run.
+pub fn open_topic<M: TopicMsg>(
+    node: &Node<ipc::Service>,
+    names: &RunNames,
+) -> Result<TopicServices<M>, String> {
+    let name = names.service_name(M::TOPIC)?;
+    let pubsub = node
+        .service_builder(&name)
+        .publish_subscribe::<M>()
+        .enable_safe_overflow(false)
+        .subscriber_max_buffer_size(BUFFER)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_publishers(MAX_PUBLISHERS)
+        .open_or_create()
+        .map_err(|e| {
+            format!(
+                "topic {}: cannot open the publish-subscribe service {name}: {e:?}",
+                M::TOPIC.name()
+            )
+        })?;
+    let event = node
+        .service_builder(&name)
+        .event()
+        .max_listeners(MAX_LISTENERS)
+        .max_notifiers(MAX_NOTIFIERS)
+        .open_or_create()
+        .map_err(|e| {
+            format!(
+                "topic {}: cannot open the event service {name}: {e:?}",
+                M::TOPIC.name()
+            )
+        })?;
+    Ok(TopicServices { pubsub, event })
+}
+
+/// Publisher + notifier of a topic.
+///
+/// iceoryx2 0.10 allocates one small `Rc` on the heap for every sample it loans
+/// (`ChunkMutSharedState`, in `Publisher::loan_uninit`; every send path goes through it). The
+/// outbox therefore loans the sample for the next message right after a publish, off the
+/// latency-critical path (input -> step -> publish), and counts these loans so that the
+/// allocation check can tell them from anything else.
+pub struct Outbox<M: TopicMsg> {
+    spare: Option<SampleMutUninit<ipc::Service, MaybeUninit<M>, ()>>,
+    publisher: Publisher<ipc::Service, M, ()>,
+    notifier: Notifier<ipc::Service>,
+    loans: u64,
+}
+
+impl<M: TopicMsg> Outbox<M> {
+    pub fn new(svc: &TopicServices<M>) -> Result<Self, String> {
+        let topic = M::TOPIC.name();
+        let publisher = svc
+            .pubsub
+            .publisher_builder()
+            .max_loaned_samples(2)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(|info: &iceoryx2::port::BackpressureInfo| {
+                if info.elapsed_time > BACKPRESSURE_TIMEOUT {
+                    BackpressureAction::DiscardDataAndFail
+                } else {
+                    BackpressureAction::Retry
+                }
+            })
+            .create()
+            .map_err(|e| format!("topic {topic}: cannot create the publisher: {e:?}"))?;
+        let notifier = svc
+            .event
+            .notifier_builder()
+            .create()
+            .map_err(|e| format!("topic {topic}: cannot create the notifier: {e:?}"))?;
+        let mut out = Outbox {
+            spare: None,
+            publisher,
+            notifier,
+            loans: 0,
+        };
+        out.preloan()?;
+        Ok(out)
+    }
+
+    fn preloan(&mut self) -> Result<(), String> {
+        let s = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| format!("topic {}: loan failed: {e:?}", M::TOPIC.name()))?;
+        self.spare = Some(s);
+        self.loans += 1;
+        Ok(())
+    }
+
+    /// Samples loaned so far (one iceoryx2 heap allocation each).
+    pub fn loans(&self) -> u64 {
+        self.loans
+    }
+
+    /// Publishes `msg` and wakes the listeners, then loans the sample for the next message.
+    #[inline]
+    pub fn publish(&mut self, msg: M) -> Result<(), String> {
+        let sample = match self.spare.take() {
+            Some(s) => s,
+            None => {
+                self.preloan()?;
+                self.spare
+                    .take()
+                    .ok_or_else(|| format!("topic {}: no sample", M::TOPIC.name()))?
+            }
+        };
+        sample.write_payload(msg).send().map_err(|e| {
+            format!(
+                "topic {}: send of tick {} failed: {e:?}",
+                M::TOPIC.name(),
+                msg.header().tick
+            )
+        })?;
+        self.notifier.notify().map_err(|e| {
+            format!(
+                "topic {}: notify of tick {} failed: {e:?}",
+                M::TOPIC.name(),
+                msg.header().tick
+            )
+        })?;
+        self.preloan()
+    }
+}
+
+/// Why [`Inbox::wait`] returned without a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitEnd {
+    /// The slice of time given to this call is over (the caller looks at its flags and may wait
+    /// again).
+    Timeout,
+    /// A signal interrupted the wait.
+    Interrupted,
+}
+
+/// Subscriber + listener of a topic.
+pub struct Inbox<M: TopicMsg> {
+    subscriber: Subscriber<ipc::Service, M, ()>,
+    listener: Option<Listener<ipc::Service>>,
+}
+
+impl<M: TopicMsg> Inbox<M> {
+    /// A subscriber that is woken by the topic's notifier (`with_listener`), or one that is only
+    /// drained (the bench's recorder subscribers).
+    pub fn new(svc: &TopicServices<M>, with_listener: bool) -> Result<Self, String> {
+        let topic = M::TOPIC.name();
+        let subscriber = svc
+            .pubsub
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| format!("topic {topic}: cannot create the subscriber: {e:?}"))?;
+        let listener = if with_listener {
+            Some(
+                svc.event
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| format!("topic {topic}: cannot create the listener: {e:?}"))?,
+            )
+        } else {
+            None
+        };
+        Ok(Inbox {
+            subscriber,
+            listener,
+        })
+    }
+
+    /// The next message, if one is there (never blocks).
+    #[inline]
+    pub fn try_recv(&self) -> Result<Option<M>, String> {
+        match self.subscriber.receive() {
+            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(format!("topic {}: receive failed: {e:?}", M::TOPIC.name())),
+        }
+    }
+
+    /// The next message; if none is there, sleeps on the listener (an event wake-up, no polling)
+    /// for at most `slice`. Notifications are drained before the subscriber is read, so a
+    /// notification is never lost between the two.
+    #[inline]
+    pub fn wait(&self, slice: Duration) -> Result<Result<M, WaitEnd>, String> {
+        if let Some(m) = self.try_recv()? {
+            return Ok(Ok(m));
+        }
+        let Some(listener) = &self.listener else {
+            return Err(format!(
+                "topic {}: wait on an inbox without a listener",
+                M::TOPIC.name()
+            ));
+        };
+        match listener.timed_wait(|_| {}, slice) {
+            Ok(_) => {}
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                return match self.try_recv()? {
+                    Some(m) => Ok(Ok(m)),
+                    None => Ok(Err(WaitEnd::Interrupted)),
+                };
+            }
+            Err(e) => {
+                return Err(format!(
+                    "topic {}: listener wait failed: {e:?}",
+                    M::TOPIC.name()
+                ))
+            }
+        }
+        match self.try_recv()? {
+            Some(m) => Ok(Ok(m)),
+            None => Ok(Err(WaitEnd::Timeout)),
+        }
+    }
+}
+
+/// The counts of the ports of one topic (for the start-up handshake).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PortCounts {
+    pub publishers: usize,
+    pub subscribers: usize,
+    pub notifiers: usize,
+    pub listeners: usize,
+}
+
+impl<M: TopicMsg> TopicServices<M> {
+    pub fn counts(&self) -> PortCounts {
+        let ps = self.pubsub.dynamic_config();
+        let ev = self.event.dynamic_config();
+        PortCounts {
+            publishers: ps.number_of_publishers(),
+            subscribers: ps.number_of_subscribers(),
+            notifiers: ev.number_of_notifiers(),
+            listeners: ev.number_of_listeners(),
+        }
+    }
+}
+
+/// The ports every topic must have once the ring is connected: (publishers, subscribers,
+/// notifiers, listeners). The bench subscribes to every topic it does not publish and listens on
+/// the command topic only.
+pub fn expected_counts(topic: Topic) -> PortCounts {
+    match topic {
+        Topic::Tick => PortCounts {
+            publishers: 1,
+            subscribers: 1,
+            notifiers: 1,
+            listeners: 1,
+        },
+        Topic::Plant | Topic::Meas | Topic::Estimate => PortCounts {
+            publishers: 1,
+            subscribers: 2,
+            notifiers: 1,
+            listeners: 1,
+        },
+        Topic::Command => PortCounts {
+            publishers: 1,
+            subscribers: 2,
+            notifiers: 1,
+            listeners: 2,
+        },
+    }
+}

@@ -1,0 +1,379 @@
+//! Real-time and process helpers: CLOCK_MONOTONIC, absolute sleeps, CPU pinning, SCHED_FIFO,
+//! timer slack, mlockall, parent-death signal, and async-signal-safe termination flags.
+//!
+//! Everything here is best effort where the system may refuse (FIFO, mlockall): the caller gets
+//! a `Result` and decides whether to warn and go on with normal scheduling.
+
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// CLOCK_MONOTONIC now, in nanoseconds. No allocation, no lock (vDSO).
+#[inline]
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: valid pointer to a timespec; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Sleeps until the absolute CLOCK_MONOTONIC time `t_ns` (clock_nanosleep, TIMER_ABSTIME).
+/// Returns early (false) when a signal interrupted the sleep, so that the caller can look at its
+/// flags; true when the time was reached.
+#[inline]
+pub fn sleep_until_ns(t_ns: u64) -> bool {
+    let ts = libc::timespec {
+        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (t_ns % 1_000_000_000) as _,
+    };
+    // SAFETY: valid timespec; a null remainder is allowed with TIMER_ABSTIME.
+    let rc = unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        )
+    };
+    match rc {
+        0 => true,
+        libc::EINTR => false,
+        _ => {
+            // EINVAL etc.: cannot sleep; spin to the deadline instead.
+            while now_ns() < t_ns {
+                std::hint::spin_loop();
+            }
+            true
+        }
+    }
+}
+
+/// Sleeps until `t_ns - spin_ns`, then spins on the clock until `t_ns` (sleep-then-spin finish;
+/// `spin_ns == 0` is a plain absolute sleep). Returns false when a signal cut the sleep short.
+#[inline]
+pub fn wait_until_ns(t_ns: u64, spin_ns: u64) -> bool {
+    if spin_ns == 0 {
+        return sleep_until_ns(t_ns);
+    }
+    let wake = t_ns.saturating_sub(spin_ns);
+    if now_ns() < wake && !sleep_until_ns(wake) {
+        return false;
+    }
+    while now_ns() < t_ns {
+        std::hint::spin_loop();
+    }
+    true
+}
+
+fn errno_str() -> String {
+    std::io::Error::last_os_error().to_string()
+}
+
+/// Pins the calling thread (and so a single-threaded process) to one CPU.
+pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(format!("cpu {cpu}: out of range"));
+    }
+    // SAFETY: cpu_set_t is plain data; CPU_SET is given an index in range.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(format!("sched_setaffinity(cpu {cpu}): {}", errno_str()));
+        }
+    }
+    Ok(())
+}
+
+/// Number of CPUs this process may run on.
+pub fn available_cpus() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// Default SCHED_FIFO priority of the bench and the stages (below the kernel's threaded IRQs at 50
+/// would starve them; 40 leaves them above normal tasks and below IRQ threads).
+pub const DEFAULT_FIFO_PRIORITY: i32 = 40;
+
+/// Switches the calling thread to SCHED_FIFO at `prio`. Fails (EPERM) where not permitted.
+pub fn set_fifo(prio: i32) -> Result<(), String> {
+    let param = libc::sched_param {
+        sched_priority: prio,
+    };
+    // SAFETY: valid sched_param.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc != 0 {
+        return Err(format!(
+            "sched_setscheduler(SCHED_FIFO, {prio}): {}",
+            errno_str()
+        ));
+    }
+    Ok(())
+}
+
+/// Timer slack of the calling thread (ns); 1 removes the default 50 us slack from every sleep.
+pub fn set_timer_slack_ns(ns: u64) -> Result<(), String> {
+    // SAFETY: prctl with integer arguments.
+    let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong, 0, 0, 0) };
+    if rc != 0 {
+        return Err(format!("prctl(PR_SET_TIMERSLACK, {ns}): {}", errno_str()));
+    }
+    Ok(())
+}
+
+/// Locks current and future pages in RAM (no page faults in the hot loop).
+pub fn lock_memory() -> Result<(), String> {
+    // SAFETY: plain syscall.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc != 0 {
+        return Err(format!("mlockall: {}", errno_str()));
+    }
+    Ok(())
+}
+
+/// Asks the kernel to send `SIGKILL` to this process when its parent dies, and checks that the
+/// parent is still `expected_parent` (the parent may have died before the prctl).
+pub fn die_with_parent(expected_parent: Option<u32>) -> Result<(), String> {
+    // SAFETY: prctl with integer arguments.
+    let rc = unsafe {
+        libc::prctl(
+            libc::PR_SET_PDEATHSIG,
+            libc::SIGKILL as libc::c_ulong,
+            0,
+            0,
+            0,
+        )
+    };
+    if rc != 0 {
+        return Err(format!("prctl(PR_SET_PDEATHSIG): {}", errno_str()));
+    }
+    if let Some(p) = expected_parent {
+        if !parent_is(p) {
+            return Err(format!("the bench (pid {p}) is gone"));
+        }
+    }
+    Ok(())
+}
+
+/// True while the parent process is `pid`.
+#[inline]
+pub fn parent_is(pid: u32) -> bool {
+    // SAFETY: getppid never fails.
+    unsafe { libc::getppid() as u32 == pid }
+}
+
+/// Options for the scheduling of a process; the defaults are what a stage does without flags.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RtOptions {
+    /// Pin to this CPU.
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO at this priority (warn and keep normal scheduling where not permitted).
+    pub fifo: Option<i32>,
+    /// mlockall (default: with FIFO only; a failure is a warning).
+    pub mlock: bool,
+    /// Timer slack in ns (default 1).
+    pub timer_slack_ns: u64,
+}
+
+impl Default for RtOptions {
+    fn default() -> Self {
+        RtOptions {
+            cpu: None,
+            fifo: None,
+            mlock: false,
+            timer_slack_ns: 1,
+        }
+    }
+}
+
+/// Applies `opts` to the calling thread. Pinning to a CPU that does not exist is an error; a
+/// refused FIFO or mlockall is a warning (returned, for the caller to print), never fatal.
+pub fn apply(opts: &RtOptions) -> Result<Vec<String>, String> {
+    let mut warnings = Vec::new();
+    if let Some(cpu) = opts.cpu {
+        pin_to_cpu(cpu)?;
+    }
+    if let Err(e) = set_timer_slack_ns(opts.timer_slack_ns) {
+        warnings.push(e);
+    }
+    if opts.mlock {
+        if let Err(e) = lock_memory() {
+            warnings.push(format!("{e}; pages are not locked"));
+        }
+    }
+    if let Some(prio) = opts.fifo {
+        if let Err(e) = set_fifo(prio) {
+            warnings.push(format!(
+                "{e}; SCHED_FIFO is not permitted here, running with normal scheduling"
+            ));
+        }
+    }
+    Ok(warnings)
+}
+
+/// The scheduling state of the calling thread (affinity, policy, timer slack), to put back after
+/// a run that changed it (the bench's scheduler thread may be a test's thread).
+pub struct SchedState {
+    mask: libc::cpu_set_t,
+    policy: libc::c_int,
+    param: libc::sched_param,
+    slack: libc::c_int,
+}
+
+/// Saves the calling thread's scheduling state.
+pub fn save_sched() -> SchedState {
+    // SAFETY: plain data out-parameters of the calling thread's own state.
+    unsafe {
+        let mut mask: libc::cpu_set_t = std::mem::zeroed();
+        libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut mask);
+        let policy = libc::sched_getscheduler(0);
+        let mut param: libc::sched_param = std::mem::zeroed();
+        libc::sched_getparam(0, &mut param);
+        let slack = libc::prctl(libc::PR_GET_TIMERSLACK, 0, 0, 0, 0);
+        SchedState {
+            mask,
+            policy,
+            param,
+            slack,
+        }
+    }
+}
+
+/// Puts a saved scheduling state back (best effort).
+pub fn restore_sched(s: &SchedState) {
+    // SAFETY: values read by save_sched.
+    unsafe {
+        libc::sched_setscheduler(0, s.policy.max(0), &s.param);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &s.mask);
+        if s.slack > 0 {
+            libc::prctl(libc::PR_SET_TIMERSLACK, s.slack as libc::c_ulong, 0, 0, 0);
+        }
+    }
+}
+
+/// The CPUs the calling thread may run on.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: plain data out-parameter.
+    unsafe {
+        let mut mask: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut mask) != 0 {
+            return Vec::new();
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &mask))
+            .collect()
+    }
+}
+
+// ---- termination flags -------------------------------------------------------------------
+
+static TERM_SIGNAL: AtomicU32 = AtomicU32::new(0);
+
+extern "C" fn on_term(sig: libc::c_int) {
+    TERM_SIGNAL.store(sig as u32, Ordering::Relaxed);
+}
+
+fn install(sig: libc::c_int, handler: extern "C" fn(libc::c_int)) -> Result<(), String> {
+    // SAFETY: the handlers only store to atomics (async-signal-safe). No SA_RESTART: a blocking
+    // wait returns EINTR, so the waiting loop looks at the flags at once.
+    unsafe {
+        let mut sa: libc::sigaction = std::mem::zeroed();
+        sa.sa_sigaction = handler as usize;
+        sa.sa_flags = 0;
+        libc::sigemptyset(&mut sa.sa_mask);
+        if libc::sigaction(sig, &sa, std::ptr::null_mut()) != 0 {
+            return Err(format!("sigaction({sig}): {}", errno_str()));
+        }
+    }
+    Ok(())
+}
+
+/// Installs SIGINT/SIGTERM handlers that only set a flag ([`termination_signal`]).
+pub fn install_termination_flags() -> Result<(), String> {
+    install(libc::SIGINT, on_term)?;
+    install(libc::SIGTERM, on_term)
+}
+
+/// Clears the termination flag (a new run in the same process).
+pub fn reset_termination_flag() {
+    TERM_SIGNAL.store(0, Ordering::Relaxed);
+}
+
+/// SIGINT/SIGTERM set the termination flag while this guard lives; on drop the previous
+/// dispositions come back (so that a bench that goes on after a run can be interrupted again).
+pub struct TermFlagsGuard {
+    old: [(libc::c_int, libc::sigaction); 2],
+}
+
+/// Clears the flag and installs the SIGINT/SIGTERM flag handlers until the guard is dropped.
+pub fn scoped_termination_flags() -> Result<TermFlagsGuard, String> {
+    reset_termination_flag();
+    let mut old: [(libc::c_int, libc::sigaction); 2] =
+        // SAFETY: sigaction is plain data.
+        unsafe { [(libc::SIGINT, std::mem::zeroed()), (libc::SIGTERM, std::mem::zeroed())] };
+    for (sig, slot) in old.iter_mut() {
+        // SAFETY: read the current disposition into `slot`.
+        if unsafe { libc::sigaction(*sig, std::ptr::null(), slot) } != 0 {
+            return Err(format!("sigaction({sig}): {}", errno_str()));
+        }
+    }
+    install_termination_flags()?;
+    Ok(TermFlagsGuard { old })
+}
+
+impl Drop for TermFlagsGuard {
+    fn drop(&mut self) {
+        for (sig, old) in &self.old {
+            // SAFETY: restores a disposition read by sigaction before.
+            unsafe { libc::sigaction(*sig, old, std::ptr::null_mut()) };
+        }
+    }
+}
+
+/// The SIGINT/SIGTERM received, if any.
+#[inline]
+pub fn termination_signal() -> Option<i32> {
+    match TERM_SIGNAL.load(Ordering::Relaxed) {
+        0 => None,
+        s => Some(s as i32),
+    }
+}
+
+/// Name of a signal number, for messages.
+pub fn signal_name(sig: i32) -> String {
+    match sig {
+        libc::SIGINT => "SIGINT".into(),
+        libc::SIGTERM => "SIGTERM".into(),
+        libc::SIGKILL => "SIGKILL".into(),
+        libc::SIGSEGV => "SIGSEGV".into(),
+        libc::SIGABRT => "SIGABRT".into(),
+        libc::SIGSTOP => "SIGSTOP".into(),
+        libc::SIGBUS => "SIGBUS".into(),
+        libc::SIGPIPE => "SIGPIPE".into(),
+        s => format!("signal {s}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clock_and_sleep() {
+        let t0 = now_ns();
+        assert!(sleep_until_ns(t0 + 200_000));
+        assert!(now_ns() >= t0 + 200_000);
+        let t1 = now_ns();
+        assert!(wait_until_ns(t1 + 300_000, 100_000));
+        assert!(now_ns() >= t1 + 300_000);
+        // A deadline in the past returns at once.
+        assert!(sleep_until_ns(t0));
+    }
+
+    #[test]
+    fn timer_slack_can_be_set() {
+        set_timer_slack_ns(1).unwrap();
+    }
+}

@@ -1,0 +1,497 @@
+//! The generic stage loop: wait for the inputs of tick k (event wake-ups on the inputs'
+//! listeners), step the stage, publish its output with the header, and the CLI of the stage
+//! binaries.
+//!
+//! Inputs per stage: plant: command k-1 (none at k = 0, Fa = 0.0) then TickMsg k; sensor:
+//! PlantMsg k; estimator: MeasMsg k; controller: EstimateMsg k. A message with `FLAG_STOP` is
+//! forwarded downstream and the stage exits 0. Tick numbers are checked: a gap or a repeat is
+//! an error naming the stage and the ticks.
+//!
+//! The hot loop allocates nothing and takes no lock: the listener's wait is a `recv` on a unix
+//! datagram socket, receive and send copy a few hundred bytes in and out of preallocated shared
+//! memory, and the stages are plain data. (iceoryx2's `WaitSet` is not used in the loop: its
+//! `wait_and_process_once_with_timeout` allocates a `Vec` of triggered descriptors on every
+//! wake-up. The inputs of a tick are waited for one after the other instead, which needs no
+//! multiplexing because a stage needs all of them anyway.)
+
+use crate::alloc_count;
+use crate::hygiene;
+use crate::names::RunNames;
+use crate::ports::{open_topic, Inbox, Outbox, TopicMsg, WaitEnd};
+use crate::rt::{self, RtOptions};
+use iceoryx2::prelude::*;
+use qc_stages::scenario::Scenario;
+use qc_stages::{Stage, Tick};
+use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, FLAG_STOP};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Environment variable through which the bench tells a stage its pid (the stage exits when its
+/// parent is no longer that process).
+pub const ENV_PARENT_PID: &str = "QCB_PARENT_PID";
+/// How long a stage waits for an input before it gives up (the bench's watchdog is much
+/// shorter; this is the stage's own last resort).
+pub const DEFAULT_INPUT_TIMEOUT: Duration = Duration::from_secs(30);
+/// A blocked wait wakes up at least this often to look at the termination flags and the parent.
+const WAIT_SLICE: Duration = Duration::from_millis(100);
+
+/// The four stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    Plant,
+    Sensor,
+    Estimator,
+    Controller,
+}
+
+impl Role {
+    pub const ALL: [Role; 4] = [Role::Plant, Role::Sensor, Role::Estimator, Role::Controller];
+    /// "plant", "sensor", ...
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Sensor => "sensor",
+            Role::Estimator => "estimator",
+            Role::Controller => "controller",
+        }
+    }
+    /// The binary name: "qc-plant", ...
+    pub fn binary(self) -> &'static str {
+        match self {
+            Role::Plant => "qc-plant",
+            Role::Sensor => "qc-sensor",
+            Role::Estimator => "qc-estimator",
+            Role::Controller => "qc-controller",
+        }
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How a stage loop ended other than by a stop message.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum StageError {
+    /// Tick numbers out of order on an input topic.
+    TickMismatch {
+        topic: &'static str,
+        expected: Tick,
+        got: Tick,
+    },
+    /// No input within the input timeout.
+    InputTimeout {
+        topic: &'static str,
+        tick: Tick,
+        after: Duration,
+    },
+    /// SIGINT/SIGTERM.
+    Terminated(i32),
+    /// The bench is gone.
+    ParentGone(u32),
+    /// The hot loop allocated (with `QCB_ALLOC_CHECK`).
+    Allocated(u64),
+    /// Anything else (iceoryx2 errors, set-up).
+    Other(String),
+}
+
+impl std::fmt::Display for StageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StageError::TickMismatch {
+                topic,
+                expected,
+                got,
+            } => {
+                let what = if got < expected {
+                    "repeated or old tick"
+                } else {
+                    "tick gap"
+                };
+                write!(
+                    f,
+                    "{what} on topic {topic}: expected tick {expected}, got tick {got}"
+                )
+            }
+            StageError::InputTimeout { topic, tick, after } => {
+                write!(
+                    f,
+                    "no input on topic {topic} for tick {tick} within {} ms",
+                    after.as_millis()
+                )
+            }
+            StageError::Terminated(sig) => write!(f, "terminated by {}", rt::signal_name(*sig)),
+            StageError::ParentGone(p) => write!(f, "the bench (pid {p}) is gone"),
+            StageError::Allocated(n) => {
+                write!(f, "the hot loop allocated {n} times besides iceoryx2's one per loaned sample (QCB_ALLOC_CHECK)")
+            }
+            StageError::Other(s) => f.write_str(s),
+        }
+    }
+}
+
+impl From<String> for StageError {
+    fn from(s: String) -> Self {
+        StageError::Other(s)
+    }
+}
+
+/// What a stage loop needs besides its ports.
+#[derive(Debug, Clone)]
+pub struct LoopCtx {
+    pub input_timeout: Duration,
+    pub parent: Option<u32>,
+}
+
+impl Default for LoopCtx {
+    fn default() -> Self {
+        LoopCtx {
+            input_timeout: DEFAULT_INPUT_TIMEOUT,
+            parent: None,
+        }
+    }
+}
+
+/// Waits for the next message of an inbox, looking at the termination flags and the parent
+/// between slices; fails after the input timeout.
+#[inline]
+fn wait_input<M: TopicMsg>(inbox: &Inbox<M>, ctx: &LoopCtx, tick: Tick) -> Result<M, StageError> {
+    let mut start = 0u64;
+    loop {
+        match inbox.wait(WAIT_SLICE)? {
+            Ok(m) => return Ok(m),
+            Err(WaitEnd::Timeout) | Err(WaitEnd::Interrupted) => {}
+        }
+        if let Some(sig) = rt::termination_signal() {
+            return Err(StageError::Terminated(sig));
+        }
+        if let Some(p) = ctx.parent {
+            if !rt::parent_is(p) {
+                return Err(StageError::ParentGone(p));
+            }
+        }
+        let now = rt::now_ns();
+        if start == 0 {
+            start = now;
+        } else if now - start > ctx.input_timeout.as_nanos() as u64 {
+            return Err(StageError::InputTimeout {
+                topic: M::TOPIC.name(),
+                tick,
+                after: ctx.input_timeout,
+            });
+        }
+    }
+}
+
+#[inline]
+fn check_tick<M: TopicMsg>(m: &M, expected: Tick) -> Result<(), StageError> {
+    let got = m.header().tick;
+    if got != expected {
+        return Err(StageError::TickMismatch {
+            topic: M::TOPIC.name(),
+            expected,
+            got,
+        });
+    }
+    Ok(())
+}
+
+/// Counts allocations between the first tick and the stop, less the one iceoryx2 makes per
+/// loaned sample (see [`Outbox`]).
+struct AllocWatch {
+    at_first_tick: Option<(u64, u64)>,
+}
+
+impl AllocWatch {
+    #[inline]
+    fn first_tick(&mut self, loans: u64) {
+        if self.at_first_tick.is_none() {
+            self.at_first_tick = alloc_count::allocations().map(|a| (a, loans));
+        }
+    }
+    fn finish(&self, loans: u64) -> Result<(), StageError> {
+        if let (Some((a, l)), Some(b)) = (self.at_first_tick, alloc_count::allocations()) {
+            let ours = (b - a).saturating_sub(loans - l);
+            if ours > 0 && alloc_count::check_requested() {
+                return Err(StageError::Allocated(ours));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The loop of a stage with one input topic `I` and one output topic `O` (sensor, estimator,
+/// controller). Returns the number of ticks stepped when the stop message arrived.
+pub fn run_chain<S, I, O>(
+    stage: &mut S,
+    node: &Node<ipc::Service>,
+    names: &RunNames,
+    ctx: &LoopCtx,
+) -> Result<u64, StageError>
+where
+    I: TopicMsg,
+    O: TopicMsg,
+    O::Body: Default,
+    S: Stage<Input = I::Body, Output = O::Body>,
+{
+    let inbox = Inbox::<I>::new(&open_topic::<I>(node, names)?, true)?;
+    let mut outbox = Outbox::<O>::new(&open_topic::<O>(node, names)?)?;
+    let mut watch = AllocWatch {
+        at_first_tick: None,
+    };
+    let mut k: Tick = 0;
+    loop {
+        let m = wait_input(&inbox, ctx, k)?;
+        let recv_ns = rt::now_ns();
+        let h = *m.header();
+        if h.flags & FLAG_STOP != 0 {
+            check_tick(&m, k)?;
+            let hdr = Header {
+                tick: h.tick,
+                publish_ns: rt::now_ns(),
+                input_recv_ns: recv_ns,
+                cmd_recv_ns: 0,
+                flags: FLAG_STOP,
+                _pad: 0,
+            };
+            // The check ends at the stop: sending to downstream ports that are already gone makes
+            // iceoryx2 update its connections, which allocates.
+            watch.finish(outbox.loans())?;
+            outbox.publish(O::make(hdr, O::Body::default()))?;
+            return Ok(k);
+        }
+        check_tick(&m, k)?;
+        if k == 1 {
+            watch.first_tick(outbox.loans());
+        }
+        let y = stage.step(k, &m.body());
+        let hdr = Header {
+            tick: k,
+            publish_ns: rt::now_ns(),
+            input_recv_ns: recv_ns,
+            cmd_recv_ns: 0,
+            flags: 0,
+            _pad: 0,
+        };
+        outbox.publish(O::make(hdr, y))?;
+        k += 1;
+    }
+}
+
+/// The plant's loop: command k-1 (from k = 1 on), then tick k; step with Fa_{k-1}; publish
+/// sample k with the time command k-1 arrived in `cmd_recv_ns`.
+pub fn run_plant<S>(
+    stage: &mut S,
+    node: &Node<ipc::Service>,
+    names: &RunNames,
+    ctx: &LoopCtx,
+) -> Result<u64, StageError>
+where
+    S: Stage<Input = f64, Output = qc_wire::PlantSample>,
+{
+    let ticks = Inbox::<TickMsg>::new(&open_topic::<TickMsg>(node, names)?, true)?;
+    let cmds = Inbox::<CommandMsg>::new(&open_topic::<CommandMsg>(node, names)?, true)?;
+    let mut outbox = Outbox::<PlantMsg>::new(&open_topic::<PlantMsg>(node, names)?)?;
+    let mut watch = AllocWatch {
+        at_first_tick: None,
+    };
+    let mut k: Tick = 0;
+    let mut fa_prev = 0.0f64;
+    let mut cmd_recv_ns = 0u64;
+    loop {
+        if k > 0 {
+            let c = wait_input(&cmds, ctx, k - 1)?;
+            cmd_recv_ns = rt::now_ns();
+            if c.hdr.flags & FLAG_STOP != 0 {
+                // The ring is being shut down from downstream: nothing more to do.
+                watch.finish(outbox.loans())?;
+                return Ok(k);
+            }
+            check_tick(&c, k - 1)?;
+            fa_prev = c.body.fa;
+        }
+        let t = wait_input(&ticks, ctx, k)?;
+        let recv_ns = rt::now_ns();
+        check_tick(&t, k)?;
+        if t.hdr.flags & FLAG_STOP != 0 {
+            let hdr = Header {
+                tick: k,
+                publish_ns: rt::now_ns(),
+                input_recv_ns: recv_ns,
+                cmd_recv_ns,
+                flags: FLAG_STOP,
+                _pad: 0,
+            };
+            watch.finish(outbox.loans())?;
+            outbox.publish(PlantMsg {
+                hdr,
+                body: Default::default(),
+            })?;
+            return Ok(k);
+        }
+        if k == 1 {
+            watch.first_tick(outbox.loans());
+        }
+        let y = stage.step(k, &fa_prev);
+        let hdr = Header {
+            tick: k,
+            publish_ns: rt::now_ns(),
+            input_recv_ns: recv_ns,
+            cmd_recv_ns: if k > 0 { cmd_recv_ns } else { 0 },
+            flags: 0,
+            _pad: 0,
+        };
+        outbox.publish(PlantMsg { hdr, body: y })?;
+        k += 1;
+    }
+}
+
+/// Command-line options of a stage binary:
+/// `--run-id ID --scenario FILE [--cpu N] [--fifo] [--fifo-prio P] [--mlock] [--input-timeout-ms N]`.
+#[derive(Debug, Clone)]
+pub struct StageArgs {
+    pub run_id: String,
+    pub scenario: PathBuf,
+    pub rt: RtOptions,
+    pub input_timeout: Duration,
+}
+
+pub const STAGE_USAGE: &str =
+    "--run-id ID --scenario FILE [--cpu N] [--fifo] [--fifo-prio P] [--mlock] [--input-timeout-ms N]";
+
+impl StageArgs {
+    pub fn parse<I: IntoIterator<Item = String>>(args: I) -> Result<StageArgs, String> {
+        let mut run_id = None;
+        let mut scenario = None;
+        let mut rt_opts = RtOptions::default();
+        let mut fifo = false;
+        let mut prio = rt::DEFAULT_FIFO_PRIORITY;
+        let mut input_timeout = DEFAULT_INPUT_TIMEOUT;
+        let mut it = args.into_iter();
+        while let Some(a) = it.next() {
+            let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value"));
+            match a.as_str() {
+                "--run-id" => run_id = Some(value("--run-id")?),
+                "--scenario" => scenario = Some(PathBuf::from(value("--scenario")?)),
+                "--cpu" => {
+                    let v = value("--cpu")?;
+                    rt_opts.cpu = Some(
+                        v.parse()
+                            .map_err(|_| format!("--cpu {v:?}: not a CPU number"))?,
+                    );
+                }
+                "--fifo" => fifo = true,
+                "--fifo-prio" => {
+                    let v = value("--fifo-prio")?;
+                    prio = v
+                        .parse()
+                        .ok()
+                        .filter(|p| (1..=99).contains(p))
+                        .ok_or_else(|| format!("--fifo-prio {v:?}: not 1..=99"))?;
+                }
+                "--mlock" => rt_opts.mlock = true,
+                "--input-timeout-ms" => {
+                    let v = value("--input-timeout-ms")?;
+                    let ms: u64 = v
+                        .parse()
+                        .map_err(|_| format!("--input-timeout-ms {v:?}: not a number"))?;
+                    input_timeout = Duration::from_millis(ms.max(1));
+                }
+                "-h" | "--help" => return Err(format!("usage: {STAGE_USAGE}")),
+                other => return Err(format!("unknown argument {other:?} (usage: {STAGE_USAGE})")),
+            }
+        }
+        if fifo {
+            rt_opts.fifo = Some(prio);
+            rt_opts.mlock = true;
+        }
+        Ok(StageArgs {
+            run_id: run_id.ok_or_else(|| format!("--run-id is required (usage: {STAGE_USAGE})"))?,
+            scenario: scenario
+                .ok_or_else(|| format!("--scenario is required (usage: {STAGE_USAGE})"))?,
+            rt: rt_opts,
+            input_timeout,
+        })
+    }
+}
+
+/// Creates the node of a process of the run (own prefix and root, iceoryx2's signal handling off:
+/// the runtime has its own flags).
+pub fn create_node(names: &RunNames, node_name: &str) -> Result<Node<ipc::Service>, String> {
+    let cfg = names.iox_config()?;
+    let nn = NodeName::new(node_name).map_err(|e| format!("node name {node_name:?}: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&nn)
+        .config(&cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("cannot create the iceoryx2 node: {e:?}"))
+}
+
+fn run_role(role: Role, args: &StageArgs) -> Result<u64, StageError> {
+    let parent = std::env::var(ENV_PARENT_PID)
+        .ok()
+        .and_then(|v| v.parse::<u32>().ok());
+    rt::die_with_parent(parent)?;
+    rt::install_termination_flags()?;
+    hygiene::quiet_iceoryx2_logging();
+    let names = RunNames::new(&args.run_id)?;
+    let text = std::fs::read_to_string(&args.scenario)
+        .map_err(|e| format!("cannot read the scenario {}: {e}", args.scenario.display()))?;
+    let origin = args.scenario.display().to_string();
+    let scn = Scenario::from_toml_str(&text, &origin).map_err(|e| e.to_string())?;
+    for w in rt::apply(&args.rt)? {
+        eprintln!("{}: warning: {w}", role.binary());
+    }
+    let node = create_node(&names, role.binary())?;
+    let ctx = LoopCtx {
+        input_timeout: args.input_timeout,
+        parent,
+    };
+    match role {
+        Role::Plant => run_plant(&mut scn.plant_stage(), &node, &names, &ctx),
+        Role::Sensor => {
+            run_chain::<_, PlantMsg, MeasMsg>(&mut scn.sensor_stage(), &node, &names, &ctx)
+        }
+        Role::Estimator => {
+            run_chain::<_, MeasMsg, EstimateMsg>(&mut scn.estimator_stage(), &node, &names, &ctx)
+        }
+        Role::Controller => run_chain::<_, EstimateMsg, CommandMsg>(
+            &mut scn.controller_stage(),
+            &node,
+            &names,
+            &ctx,
+        ),
+    }
+}
+
+/// The whole `main` of a stage binary: parse the arguments, build the stage from the scenario
+/// file, run the loop. Returns the exit code (0 after a stop message; 2 for a usage error; 1 for
+/// any other error; 128 + signal after SIGINT/SIGTERM). Errors go to stderr, naming the stage.
+pub fn stage_main(role: Role) -> i32 {
+    let args = match StageArgs::parse(std::env::args().skip(1)) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("{}: {e}", role.binary());
+            return 2;
+        }
+    };
+    match std::panic::catch_unwind(|| run_role(role, &args)) {
+        Ok(Ok(_ticks)) => 0,
+        Ok(Err(StageError::Terminated(sig))) => 128 + sig,
+        Ok(Err(e)) => {
+            eprintln!("{}: run {}: {e}", role.binary(), args.run_id);
+            1
+        }
+        Err(_) => {
+            eprintln!(
+                "{}: run {}: internal error (panic)",
+                role.binary(),
+                args.run_id
+            );
+            1
+        }
+    }
+}
