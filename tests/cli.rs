@@ -80,6 +80,7 @@ fn run_json_has_the_documented_keys_and_set_changes_the_run() {
             .arg(&f)
             .arg("--in-process")
             .arg("--json")
+            .arg("--no-record")
             .args(extra)
             .output()
             .unwrap();
