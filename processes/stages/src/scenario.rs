@@ -614,11 +614,10 @@ impl Scenario {
                 );
             }
         }
-        for (key, ms_key, v) in [
-            ("duration", "", self.duration),
-            ("estimator.max_time", "", self.estimator.max_time),
+        for (key, v) in [
+            ("duration", self.duration),
+            ("estimator.max_time", self.estimator.max_time),
         ] {
-            let _ = ms_key;
             let ticks = v * 1000.0;
             if (ticks - ticks.round()).abs() > 1e-6 {
                 return bad(
