@@ -5,7 +5,11 @@
 //!     caught by the watchdog; SIGINT ends the run cleanly; after each, no stage process is left,
 //!     no file of the run is left, and a new run passes;
 //! (c) two runs at once do not see each other's samples;
-//! (d) no file a run creates is writable by group or others.
+//! (d) no file a run creates is writable by group or others;
+//! (e) the run streams every completed tick to its log during the run: a run that a killed
+//!     stage or a SIGINT ends leaves those ticks in the log, bit for bit;
+//! (f) the baseline ring of `bench latency` runs empty stages, and a tick-count override runs
+//!     exactly that many ticks.
 //!
 //! Each test uses its own run id. The tests take a lock so that the timing bounds are not
 //! measured while another ring competes for the two cores. No sleep is used to synchronise:
@@ -318,7 +322,18 @@ fn sigstop_is_caught_by_the_watchdog() {
 fn sigint_to_the_bench_ends_the_stages_cleanly() {
     let _g = serial();
     let id = run_id("sigint");
-    let (h, progress) = start_long_run(&id, "sigint");
+    let (scn, path) = scenario("sigint", LONG);
+    let rec = recorder("sigint", &scn);
+    let log = rec.path().to_path_buf();
+    let progress = Arc::new(AtomicU64::new(0));
+    let o = MpOptions {
+        pace: Pace::Realtime,
+        progress: Some(progress.clone()),
+        sink: Some(rec.sender()),
+        ..opts(&id)
+    };
+    let (s2, p2) = (scn.clone(), path.clone());
+    let h = std::thread::spawn(move || run_multiprocess(&s2, &p2, &o));
     wait_progress(&progress, 300);
     let t = Instant::now();
     // The run's SIGINT handler is installed while it runs (it only sets a flag).
@@ -328,13 +343,26 @@ fn sigint_to_the_bench_ends_the_stages_cleanly() {
         0
     );
     let res = h.join().unwrap();
-    match &res {
+    let ticks = match &res {
         Err(MpError::Interrupted { signal, ticks }) => {
             assert_eq!(*signal, libc::SIGINT);
             assert!(*ticks >= 300);
+            *ticks
         }
         other => panic!("expected Interrupted, got {other:?}"),
-    }
+    };
+    // Every tick of the interrupted run is in its log, with its timing.
+    let stats = rec
+        .finish(&serde_json::json!({"error": "interrupted"}))
+        .unwrap();
+    assert_eq!(stats.ticks, ticks);
+    assert_eq!(stats.timing_ticks, ticks);
+    let logged = qc_bench::mcap_log::read_run(&log).unwrap();
+    assert_same(
+        "interrupted run's log",
+        &run_in_process(&scn)[..ticks as usize],
+        &logged.records,
+    );
     assert!(
         t.elapsed() < Duration::from_millis(500),
         "took {:?}",
@@ -342,6 +370,108 @@ fn sigint_to_the_bench_ends_the_stages_cleanly() {
     );
     assert_clean(&id);
     fresh_run_passes("a-int");
+}
+
+/// A recorder for a test run's log.
+fn recorder(tag: &str, scn: &Scenario) -> qc_bench::mcap_log::Recorder {
+    let dir = std::env::temp_dir().join(format!("qcbench-mp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let meta = qc_bench::logcmd::run_meta(scn, "", &scn.to_toml_string(), "multi-process test");
+    qc_bench::mcap_log::Recorder::start(&dir.join(format!("{tag}.mcap")), &meta, 4096).unwrap()
+}
+
+#[test]
+fn a_stage_killed_mid_run_leaves_every_completed_tick_in_the_log() {
+    let _g = serial();
+    let id = run_id("log-kill");
+    let (scn, path) = scenario("log-kill", LONG);
+    let rec = recorder("log-kill", &scn);
+    let log = rec.path().to_path_buf();
+    let progress = Arc::new(AtomicU64::new(0));
+    let o = MpOptions {
+        pace: Pace::Realtime,
+        progress: Some(progress.clone()),
+        sink: Some(rec.sender()),
+        ..opts(&id)
+    };
+    let (s2, p2) = (scn.clone(), path.clone());
+    let h = std::thread::spawn(move || run_multiprocess(&s2, &p2, &o));
+    wait_progress(&progress, 400);
+    let pid = stage_pid(Role::Estimator, &id);
+    // SAFETY: kills a child process of ours by pid.
+    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
+    let res = h.join().unwrap();
+    assert!(
+        matches!(
+            res,
+            Err(MpError::StageDied {
+                stage: Role::Estimator,
+                ..
+            })
+        ),
+        "{res:?}"
+    );
+    let done = progress.load(Ordering::Relaxed);
+    let stats = rec.finish(&serde_json::json!({"error": "killed"})).unwrap();
+    assert!(
+        stats.ticks >= done && stats.ticks >= 400,
+        "the log holds {} ticks, the run completed {done}",
+        stats.ticks
+    );
+    let logged = qc_bench::mcap_log::read_run(&log).unwrap();
+    assert_eq!(logged.records.len() as u64, stats.ticks);
+    assert_eq!(logged.timing.len() as u64, stats.ticks);
+    let reference = run_in_process(&scn);
+    assert_same(
+        "killed run's log",
+        &reference[..logged.records.len()],
+        &logged.records,
+    );
+    assert!(logged
+        .timing
+        .iter()
+        .all(|t| t.release_ns != 0 && t.plant_pub_ns != 0));
+    assert_clean(&id);
+}
+
+#[test]
+fn the_baseline_ring_runs_empty_stages_for_exactly_the_ticks_asked() {
+    let _g = serial();
+    let (scn, path) = scenario("empty", OSMC_DS0);
+    let id = run_id("empty");
+    let out = run_ok(
+        &scn,
+        &path,
+        &MpOptions {
+            empty_stages: true,
+            ticks: Some(700),
+            ..opts(&id)
+        },
+    );
+    assert_eq!(out.records.len(), 700);
+    assert_eq!(out.timing.len(), 700);
+    for (k, r) in out.records.iter().enumerate() {
+        let zero = TickRecord {
+            k: k as u64,
+            ..TickRecord::default()
+        };
+        assert!(
+            r.bits_eq(&zero),
+            "tick {k}: an empty stage computed something: {r:?}"
+        );
+    }
+    assert!(out.timing.iter().all(|t| t.cmd_recv_ns > t.plant_pub_ns));
+    // The same override with the real stages: exactly 700 ticks, the in-process prefix.
+    let id = run_id("ticks");
+    let real = run_ok(
+        &scn,
+        &path,
+        &MpOptions {
+            ticks: Some(700),
+            ..opts(&id)
+        },
+    );
+    assert_same("700 ticks", &run_in_process(&scn)[..700], &real.records);
 }
 
 #[test]

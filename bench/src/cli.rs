@@ -74,9 +74,70 @@ pub enum Cmd {
     Compare(CompareArgs),
     /// Print the MCAP summary of a log (channels, message counts, size) from its summary section.
     Info(ScoreArgs),
+    /// Latency and jitter benchmark: the real stages and, in the same invocation, the baseline
+    /// (the identical ring of processes and channels with empty stages: iceoryx2's transport and
+    /// wake-ups alone), in alternating rounds; prints loop, per-hop and release-jitter
+    /// percentiles side by side with the ratio bench/baseline, and writes reports/latency.md
+    /// with a histogram.
+    Latency(LatencyArgs),
     /// Benchmark the log: write a synthetic run of N ticks, read it back (as `bench score`
     /// does: physics only) and fully, and print the size and the times.
     LogBench(LogBenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct LatencyArgs {
+    /// The bench ring's workload.
+    #[arg(default_value = "scenarios/latency.toml")]
+    pub scenario: PathBuf,
+    /// Seconds of ticks per ring (split over the rounds).
+    #[arg(long, default_value_t = 10.0)]
+    pub duration: f64,
+    /// Rounds: the rings alternate (ABBA) so that a change of the machine's load falls on both.
+    #[arg(long, default_value_t = 2)]
+    pub rounds: u32,
+    /// `realtime` (1 kHz deadlines) or `max` (lockstep, as fast as possible).
+    #[arg(long, default_value = "realtime", value_parser = ["max", "realtime"])]
+    pub pace: String,
+    /// CPUs of the ring, round robin in ring order (bench, plant, sensor, estimator,
+    /// controller): `0` puts the whole ring on cpu0 (the floor on a 2-vCPU VM), `0,1`
+    /// alternates, `none` leaves it unpinned. The recorder thread goes to the other CPUs.
+    #[arg(long, default_value = "0")]
+    pub cpus: String,
+    /// SCHED_FIFO (priority 40) for the ring, with memory locked; refused without privileges
+    /// (a warning, and the run goes on with normal scheduling).
+    #[arg(long)]
+    pub fifo: bool,
+    /// Realtime pacing: sleep until this many microseconds before each deadline, then spin
+    /// (costs up to that much CPU per tick on the bench's core; 0: sleep only).
+    #[arg(long, default_value_t = 200)]
+    pub spin_us: u64,
+    /// The bench ring streams every tick to an MCAP log (`on`, as `bench run` does), does not
+    /// (`off`), or runs both ways (`both`: shows what recording costs).
+    #[arg(long, default_value = "on", value_parser = ["on", "off", "both"])]
+    pub recorder: String,
+    /// A ring that gives no command within this time of a release fails the benchmark.
+    #[arg(long, default_value_t = 1000)]
+    pub watchdog_ms: u64,
+    /// Override a key of the workload scenario, repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Keep the recorded rounds' logs in DIR (default: a temporary folder, removed).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Where to write the Markdown report (its histogram goes beside it as <stem>_loop.svg).
+    #[arg(long, default_value = "reports/latency.md")]
+    pub report: PathBuf,
+    /// Do not write the report.
+    #[arg(long, conflicts_with = "report")]
+    pub no_report: bool,
+    /// Also replace the latency block of this README (between `<!-- latency:begin -->` and
+    /// `<!-- latency:end -->`).
+    #[arg(long)]
+    pub readme: Option<PathBuf>,
+    /// Print one JSON object {"bench": {...}, "baseline": {...}, "ratio": {...}, ...}.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -233,6 +294,7 @@ pub fn main() -> ExitCode {
         Cmd::Score(a) => cmd_score(&a),
         Cmd::Replay(a) => cmd_replay(&a),
         Cmd::Compare(a) => cmd_compare(&a),
+        Cmd::Latency(a) => cmd_latency(&a),
         Cmd::LogBench(a) => crate::mcap_log::bench_log(a.ticks, &a.dir)
             .map(|f| print!("{f}"))
             .map_err(|e| CliError::run(e.to_string())),
@@ -496,7 +558,44 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
             }
         }
     } else {
-        let out = run_multiprocess_cli(a, &scn, &loaded.resolved, dir.as_deref())?;
+        // The recorder streams every completed tick to the log during the run, on its own
+        // thread, kept off the ring's CPUs when there is a CPU left.
+        let recorder = match &dir {
+            None => None,
+            Some(d) => {
+                let path = d.join("run.mcap");
+                let cpus = crate::orchestrator::cpus_off_ring(&a.cpus);
+                Some(
+                    crate::mcap_log::Recorder::start_on(
+                        &path,
+                        &meta,
+                        crate::logcmd::RECORDER_CAPACITY,
+                        &cpus,
+                    )
+                    .map_err(|e| CliError::run(e.to_string()))?,
+                )
+            }
+        };
+        let sink = recorder.as_ref().map(|r| r.sender());
+        let res = run_multiprocess_cli(a, &scn, &loaded.resolved, dir.as_deref(), sink);
+        let out = match res {
+            Ok(out) => out,
+            Err(e) => {
+                // Close the log with what the run completed and say so.
+                if let Some(r) = recorder {
+                    let path = r.path().to_path_buf();
+                    match r.finish(&json!({"error": e.to_string()})) {
+                        Ok(st) => eprintln!(
+                            "bench: the log {} holds the {} ticks completed before the failure",
+                            path.display(),
+                            st.ticks
+                        ),
+                        Err(le) => eprintln!("bench: the log could not be closed: {le}"),
+                    }
+                }
+                return Err(CliError::run(e.to_string()));
+            }
+        };
         let stats = crate::timing::TimingStats::from_ticks(
             &out.timing,
             out.missed_deadlines,
@@ -507,18 +606,23 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
             eprintln!("bench: warning: {w}");
         }
         let m = score(&out.records, scn.plant.ds0(), &scn.plant.car());
-        let log = match &dir {
+        let log = match recorder {
             None => None,
-            Some(d) => {
-                let path = d.join("run.mcap");
-                crate::logcmd::write_log(
-                    &path,
-                    &meta,
-                    &out.records,
-                    &out.timing,
-                    &json!({"metrics": m, "timing": stats}),
-                )
-                .map_err(CliError::run)?;
+            Some(r) => {
+                let path = r.path().to_path_buf();
+                let st = r
+                    .finish(&json!({"metrics": m, "timing": stats}))
+                    .map_err(|e| CliError::run(e.to_string()))?;
+                st.check_complete()
+                    .map_err(|e| CliError::run(format!("{}: {e}", path.display())))?;
+                if st.ticks != out.records.len() as u64 {
+                    return Err(CliError::run(format!(
+                        "{}: the log holds {} ticks, the run {}",
+                        path.display(),
+                        st.ticks,
+                        out.records.len()
+                    )));
+                }
                 Some(path)
             }
         };
@@ -558,17 +662,19 @@ fn run_multiprocess_cli(
     scn: &Scenario,
     resolved: &str,
     dir: Option<&std::path::Path>,
-) -> Result<crate::orchestrator::MpOutcome, CliError> {
+    sink: Option<crate::mcap_log::RecorderTx>,
+) -> Result<crate::orchestrator::MpOutcome, crate::orchestrator::MpError> {
     use crate::orchestrator::{run_multiprocess, MpOptions, Pace};
     // The stages read the resolved scenario from a file of the run.
     let scn_dir = match dir {
         Some(d) => d.to_path_buf(),
         None => std::env::temp_dir().join(format!("qcbench-{}", std::process::id())),
     };
+    let setup = |e: String| crate::orchestrator::MpError::Setup(e);
     std::fs::create_dir_all(&scn_dir)
-        .map_err(|e| CliError::run(format!("{}: cannot create: {e}", scn_dir.display())))?;
+        .map_err(|e| setup(format!("{}: cannot create: {e}", scn_dir.display())))?;
     let path = scn_dir.join("scenario.resolved.toml");
-    write_file(&path, resolved)?;
+    write_file(&path, resolved).map_err(|e| setup(e.msg))?;
     let opts = MpOptions {
         pace: if a.pace == "realtime" {
             Pace::Realtime
@@ -579,13 +685,14 @@ fn run_multiprocess_cli(
         fifo: a.fifo,
         spin_us: a.spin_us,
         watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
+        sink,
         ..MpOptions::default()
     };
     let res = run_multiprocess(scn, &path, &opts);
     if dir.is_none() {
         let _ = std::fs::remove_dir_all(&scn_dir);
     }
-    res.map_err(|e| CliError::run(e.to_string()))
+    res
 }
 
 fn print_metrics(title: &str, m: &RunMetrics, json_out: bool, extra: &[(&str, Value)]) {
@@ -916,12 +1023,126 @@ pub fn readme_block(report_dir: &std::path::Path, table: &str, title: &str) -> S
 
 /// Replaces the results block of a README.
 pub fn replace_readme_block(readme: &str, block: &str) -> Option<String> {
-    let b = readme.find("<!-- results:begin -->")?;
-    let e = readme.find("<!-- results:end -->")? + "<!-- results:end -->".len();
-    if e < b {
-        return None;
+    replace_marked_block(readme, "results", block)
+}
+
+/// Replaces `<!-- NAME:begin --> ... <!-- NAME:end -->` (markers included) by `block`.
+pub fn replace_marked_block(text: &str, name: &str, block: &str) -> Option<String> {
+    let begin = format!("<!-- {name}:begin -->");
+    let end = format!("<!-- {name}:end -->");
+    let b = text.find(&begin)?;
+    let e = text[b..].find(&end)? + b + end.len();
+    Some(format!("{}{}{}", &text[..b], block, &text[e..]))
+}
+
+fn cmd_latency(a: &LatencyArgs) -> Result<(), CliError> {
+    use crate::latency::{LatencyOptions, RecorderMode};
+    use crate::orchestrator::Pace;
+    if !(a.duration > 0.0 && a.duration <= 86_400.0) {
+        return Err(CliError::input(format!(
+            "--duration {}: must be in (0, 86400] seconds",
+            a.duration
+        )));
     }
-    Some(format!("{}{}{}", &readme[..b], block, &readme[e..]))
+    if a.rounds == 0 || (a.duration * 1000.0) < a.rounds as f64 {
+        return Err(CliError::input(format!(
+            "--rounds {}: must be at least 1 and at most the duration's ticks",
+            a.rounds
+        )));
+    }
+    let cpus: Vec<usize> = if a.cpus == "none" {
+        Vec::new()
+    } else {
+        a.cpus
+            .split(',')
+            .map(|c| {
+                c.trim().parse::<usize>().map_err(|_| {
+                    CliError::input(format!(
+                        "--cpus {:?}: expected CPU numbers like 0 or 0,1, or none",
+                        a.cpus
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    // The workload must cover a round: its active duration is set to the round's length.
+    let per_round_s = a.duration / a.rounds as f64;
+    let mut sets = vec![format!("duration={}", per_round_s.ceil().max(1.0))];
+    sets.extend(a.sets.iter().cloned());
+    let loaded = scenario_file::load(&a.scenario, &sets)?;
+    let opts = LatencyOptions {
+        scenario: loaded.scenario,
+        resolved: loaded.resolved,
+        duration_s: a.duration,
+        rounds: a.rounds,
+        pace: if a.pace == "max" {
+            Pace::Max
+        } else {
+            Pace::Realtime
+        },
+        cpus,
+        fifo: a.fifo,
+        spin_us: a.spin_us,
+        watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
+        recorder: a
+            .recorder
+            .parse::<RecorderMode>()
+            .map_err(CliError::input)?,
+        out: a.out.clone(),
+        progress: !a.json,
+    };
+    if let Some(d) = &a.out {
+        std::fs::create_dir_all(d)
+            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", d.display())))?;
+    }
+    let run = crate::latency::run(&opts).map_err(CliError::run)?;
+    for r in &run.results {
+        let mut seen = std::collections::BTreeSet::new();
+        for w in &r.warnings {
+            if seen.insert(w) {
+                eprintln!("bench: warning: {} ring: {w}", r.ring.key());
+            }
+        }
+    }
+    let command = std::iter::once("bench".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    if a.json {
+        println!("{}", crate::latency::to_json(&opts, &run));
+    } else {
+        print!("{}", crate::latency::table(&opts, &run));
+    }
+    if !a.no_report {
+        if let Some(dir) = a.report.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| CliError::run(format!("{}: cannot create: {e}", dir.display())))?;
+        }
+        crate::latency::write_report(&a.report, &command, &opts, &run).map_err(CliError::run)?;
+        if !a.json {
+            println!("report: {}", a.report.display());
+        }
+    }
+    if let Some(readme) = &a.readme {
+        let text = std::fs::read_to_string(readme)
+            .map_err(|e| CliError::input(format!("{}: cannot read: {e}", readme.display())))?;
+        let new = replace_marked_block(
+            &text,
+            "latency",
+            &crate::latency::readme_block(&command, &run),
+        )
+        .ok_or_else(|| {
+            CliError::input(format!(
+                "{}: no <!-- latency:begin --> ... <!-- latency:end --> block",
+                readme.display()
+            ))
+        })?;
+        write_file(readme, &new)?;
+        if !a.json {
+            println!("readme: {} (latency block replaced)", readme.display());
+        }
+    }
+    Ok(())
 }
 
 fn cmd_report(a: &ReportArgs) -> Result<(), CliError> {

@@ -2,6 +2,7 @@
 //! scheduler, timing statistics, the MCAP recorder, scoring, replay and reports.
 
 pub mod cli;
+pub mod latency;
 pub mod logcmd;
 pub mod mcap_log;
 pub mod orchestrator;

@@ -64,7 +64,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crossbeam::channel::{self, Receiver, Sender, TrySendError};
+use crossbeam::channel::{self, Receiver, Sender, TryRecvError, TrySendError};
 use mcap::records::{op, MessageHeader, Metadata};
 use mcap::sans_io::{
     LinearReadEvent, LinearReader, LinearReaderOptions, SummaryReadEvent, SummaryReader,
@@ -1037,6 +1037,8 @@ struct Hooks {
     /// Sleep after each message (a deliberately slow consumer).
     per_message_delay: Duration,
     chunk_size: u64,
+    /// CPUs the writer thread is pinned to (empty: inherited).
+    cpus: Vec<usize>,
 }
 
 impl Default for Hooks {
@@ -1045,6 +1047,7 @@ impl Default for Hooks {
             open: Box::new(|p: &Path| Ok(Box::new(File::create(p)?) as Box<dyn Sink>)),
             per_message_delay: Duration::ZERO,
             chunk_size: CHUNK_SIZE,
+            cpus: Vec::new(),
         }
     }
 }
@@ -1444,8 +1447,10 @@ pub struct Recorder {
 }
 
 /// A cheap, clonable handle to hand samples to the recorder from the control path: it copies
-/// the plain sample structs into a bounded channel (no allocation, no serialisation). When the
-/// channel is full it blocks until the recorder has made room (back-pressure, counted in
+/// the plain sample structs into a bounded channel (no allocation, no serialisation). The
+/// writer thread polls the channel (it never sleeps inside `recv`), so a send finds no waiting
+/// receiver to wake: it is a few atomic operations, with no lock and no system call. When the
+/// channel is full the send blocks until the recorder has made room (back-pressure, counted in
 /// [`RecordStats::sender_blocked`]); it never drops a sample.
 #[derive(Clone)]
 pub struct RecorderTx {
@@ -1453,12 +1458,40 @@ pub struct RecorderTx {
     shared: Arc<Shared>,
 }
 
+impl fmt::Debug for RecorderTx {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("RecorderTx")
+            .field("path", &self.shared.path)
+            .finish_non_exhaustive()
+    }
+}
+
+/// How long the writer thread sleeps when the channel is empty. At 1 kHz that is a batch of
+/// about 5 ticks per wake-up; the channel (`RECORDER_CAPACITY` in logcmd) holds seconds.
+const POLL_INTERVAL: Duration = Duration::from_millis(5);
+
 impl Recorder {
     /// Creates the file at `path`, writes the header, schemas, channels, attachments and the
     /// `qcbench` metadata (all on the recorder thread) and returns once that is done (or failed).
     /// `capacity` is the bounded channel's size in samples (at least 1).
     pub fn start(path: &Path, meta: &RunMeta, capacity: usize) -> Result<Recorder, LogError> {
         Self::start_with(path, meta, capacity, Hooks::default())
+    }
+
+    /// As [`Recorder::start`], with the writer thread pinned to `cpus` (the multi-process bench
+    /// keeps JSON encoding and compression off the cores of the ring). An empty list leaves the
+    /// thread where it is.
+    pub fn start_on(
+        path: &Path,
+        meta: &RunMeta,
+        capacity: usize,
+        cpus: &[usize],
+    ) -> Result<Recorder, LogError> {
+        let hooks = Hooks {
+            cpus: cpus.to_vec(),
+            ..Hooks::default()
+        };
+        Self::start_with(path, meta, capacity, hooks)
     }
 
     fn start_with(
@@ -1631,6 +1664,10 @@ fn writer_thread(
 ) -> Result<(RecordStats, u64), LogError> {
     let path = shared.path.clone();
     let delay = hooks.per_message_delay;
+    if !hooks.cpus.is_empty() {
+        // Best effort: a refused pinning leaves the thread where the scheduler puts it.
+        let _ = qc_runtime::rt::pin_to_cpus(&hooks.cpus);
+    }
     let mut st = match WriterState::open(&path, &meta, hooks.open, hooks.chunk_size) {
         Ok(st) => {
             let _ = init_tx.send(Ok(()));
@@ -1654,7 +1691,17 @@ fn writer_thread(
         Err(e)
     };
     loop {
-        let msg = rx.recv().unwrap_or(Msg::Abort);
+        // Poll rather than block in recv(): a blocked receiver registers with the channel's
+        // waker, and every send would then lock it and wake this thread (a system call and a
+        // wake-up per sample on the control path).
+        let msg = match rx.try_recv() {
+            Ok(m) => m,
+            Err(TryRecvError::Empty) => {
+                std::thread::sleep(POLL_INTERVAL);
+                continue;
+            }
+            Err(TryRecvError::Disconnected) => Msg::Abort,
+        };
         let r = match msg {
             Msg::Tick(rec, pub_ns) => {
                 received += 1;

@@ -23,6 +23,7 @@
 //! path the children are terminated (SIGTERM + SIGCONT, SIGKILL after 300 ms) and reaped, and the
 //! run's files are removed (`qc_runtime::hygiene::finish_run`).
 
+use crate::mcap_log::RecorderTx;
 use qc_runtime::hygiene::{self, Cleanup};
 use qc_runtime::names::{iox_base, RunNames};
 use qc_runtime::ports::{
@@ -91,6 +92,14 @@ pub struct MpOptions {
     /// Set to the number of ticks completed after each tick (one relaxed store per tick), for
     /// callers that watch a run (tests, progress displays).
     pub progress: Option<Arc<AtomicU64>>,
+    /// The baseline ring: the stages run with `--empty` (no math, default bodies), so the run
+    /// measures the transport and the wake-ups alone. Its records are not physics.
+    pub empty_stages: bool,
+    /// Run exactly this many ticks (instead of the scenario's end), e.g. a latency benchmark.
+    pub ticks: Option<u64>,
+    /// Stream every completed tick (records and timing) to this recorder during the run, so a
+    /// run that fails or is interrupted leaves every tick it completed in the log.
+    pub sink: Option<RecorderTx>,
 }
 
 impl Default for MpOptions {
@@ -106,8 +115,23 @@ impl Default for MpOptions {
             connect_timeout: Duration::from_secs(20),
             stage_env: Vec::new(),
             progress: None,
+            empty_stages: false,
+            ticks: None,
+            sink: None,
         }
     }
+}
+
+/// The CPUs left for helper threads (the recorder) when the ring is pinned to `ring`: the
+/// allowed CPUs not in `ring`; empty (no pinning) when the ring is unpinned or uses them all.
+pub fn cpus_off_ring(ring: &[usize]) -> Vec<usize> {
+    if ring.is_empty() {
+        return Vec::new();
+    }
+    rt::allowed_cpus()
+        .into_iter()
+        .filter(|c| !ring.contains(c))
+        .collect()
 }
 
 /// The directory of the running executable (where cargo puts all the binaries of the package).
@@ -167,6 +191,8 @@ pub enum MpError {
     Interrupted { signal: i32, ticks: u64 },
     /// Tick numbers out of order, lost samples, iceoryx2 errors during the run.
     Protocol(String),
+    /// The run's recorder failed (its thread stopped: a write error); the run was ended.
+    Recorder(String),
 }
 
 impl fmt::Display for MpError {
@@ -214,6 +240,7 @@ impl fmt::Display for MpError {
                 )
             }
             MpError::Protocol(s) => write!(f, "{s}"),
+            MpError::Recorder(s) => write!(f, "the recorder failed, run ended: {s}"),
         }
     }
 }
@@ -348,8 +375,8 @@ impl Drop for Children {
     }
 }
 
-/// Per-topic receive state of the recorder.
-struct Recorder {
+/// Per-topic receive state of the bench's collector (the preallocated records of the run).
+struct Collector {
     records: Vec<TickRecord>,
     timing: Vec<TickTiming>,
     /// Next expected tick per topic: plant, meas, estimate, command.
@@ -362,9 +389,9 @@ struct Recorder {
     cmd_stopped: bool,
 }
 
-impl Recorder {
-    fn new(max_ticks: usize) -> Recorder {
-        Recorder {
+impl Collector {
+    fn new(max_ticks: usize) -> Collector {
+        Collector {
             records: vec![TickRecord::default(); max_ticks],
             timing: vec![TickTiming::default(); max_ticks],
             next: [0; 4],
@@ -466,6 +493,56 @@ impl Recorder {
     }
 }
 
+impl Collector {
+    /// Ticks whose four samples and whose timing are all in (the command's arrival at the plant,
+    /// the end of the loop latency, comes with the plant's sample of the next tick).
+    #[inline]
+    fn complete(&self) -> u64 {
+        self.next[0]
+            .saturating_sub(1)
+            .min(self.next[1])
+            .min(self.next[2])
+            .min(self.next[3])
+    }
+
+    /// Ticks whose four samples are in (timing possibly without its last end point).
+    fn physics_complete(&self) -> u64 {
+        self.next.iter().copied().min().unwrap_or(0)
+    }
+}
+
+/// Streams completed ticks from the collector to the run's recorder, in tick order, each once.
+struct Stream<'a> {
+    tx: Option<&'a RecorderTx>,
+    sent: u64,
+}
+
+impl Stream<'_> {
+    /// Sends the ticks below `upto` not sent yet (a copy into the recorder's bounded channel per
+    /// message: no allocation, no lock; blocks only when the recorder is seconds behind).
+    #[inline]
+    fn push(&mut self, c: &Collector, upto: u64) -> Result<(), MpError> {
+        let Some(tx) = self.tx else {
+            return Ok(());
+        };
+        while self.sent < upto {
+            let i = self.sent as usize;
+            let t = &c.timing[i];
+            let pub_ns = [
+                t.plant_pub_ns,
+                t.sensor_pub_ns,
+                t.estimator_pub_ns,
+                t.controller_pub_ns,
+            ];
+            let err = |e: crate::mcap_log::LogError| MpError::Recorder(e.to_string());
+            tx.send_tick(&c.records[i], pub_ns).map_err(err)?;
+            tx.send_timing(t).map_err(err)?;
+            self.sent += 1;
+        }
+        Ok(())
+    }
+}
+
 /// The bench's ports. Declared after the services they come from, dropped before the node.
 struct BenchPorts {
     tick_out: Outbox<TickMsg>,
@@ -478,7 +555,7 @@ struct BenchPorts {
 impl BenchPorts {
     /// Drains the recorder subscribers (never blocks).
     #[inline]
-    fn drain(&self, rec: &mut Recorder) -> Result<(), MpError> {
+    fn drain(&self, rec: &mut Collector) -> Result<(), MpError> {
         let p = |e: String| MpError::Protocol(format!("bench: {e}"));
         while let Some(m) = self.plant_in.try_recv().map_err(p)? {
             rec.plant(&m)?;
@@ -531,7 +608,7 @@ impl Services {
 }
 
 /// The stage that should have produced tick `k` but did not, from what the bench received.
-fn stalled_stage(rec: &Recorder, k: Tick) -> Role {
+fn stalled_stage(rec: &Collector, k: Tick) -> Role {
     if rec.next[0] <= k {
         Role::Plant
     } else if rec.next[1] <= k {
@@ -574,6 +651,14 @@ pub fn run_multiprocess(
     }
     if scn.max_ticks() == 0 {
         return Err(MpError::Setup("the scenario has no ticks".into()));
+    }
+    if let Some(n) = opts.ticks {
+        if n == 0 || n > scn.max_ticks() {
+            return Err(MpError::Setup(format!(
+                "{n} ticks requested; the scenario allows 1..={}",
+                scn.max_ticks()
+            )));
+        }
     }
     let cfg = names.iox_config().map_err(MpError::Setup)?;
 
@@ -678,6 +763,9 @@ fn run_inner(
         if opts.fifo {
             cmd.arg("--fifo");
         }
+        if opts.empty_stages {
+            cmd.arg("--empty");
+        }
         cmd.env(ENV_PARENT_PID, std::process::id().to_string());
         for (k, v) in &opts.stage_env {
             cmd.env(k, v);
@@ -739,9 +827,20 @@ fn run_inner(
         std::thread::sleep(Duration::from_millis(1));
     }
 
-    let out = schedule(scn, opts, &mut ports, &mut children);
+    let mut rec = Collector::new(scn.max_ticks() as usize);
+    let mut stream = Stream {
+        tx: opts.sink.as_ref(),
+        sent: 0,
+    };
+    let out = schedule(scn, opts, &mut ports, &mut children, &mut rec, &mut stream);
+    if out.is_err() {
+        // Log every tick the ring completed before the failure (nothing recorded is lost).
+        let _ = ports.drain(&mut rec);
+        let done = rec.physics_complete();
+        let _ = stream.push(&rec, done);
+    }
     match out {
-        Ok((rec, n, missed, wall_ns)) => {
+        Ok((n, missed, wall_ns)) => {
             // The stop message went round: the stages exit by themselves.
             if !children.wait_all(Instant::now() + STOP_GRACE) {
                 children.terminate_all();
@@ -760,8 +859,8 @@ fn run_inner(
                     }
                 }
             }
-            let mut records = rec.records;
-            let mut timing = rec.timing;
+            let mut records = std::mem::take(&mut rec.records);
+            let mut timing = std::mem::take(&mut rec.timing);
             records.truncate(n as usize);
             timing.truncate(n as usize);
             drop(ports);
@@ -790,7 +889,7 @@ fn run_inner(
 #[inline]
 fn wait_command(
     ports: &BenchPorts,
-    rec: &mut Recorder,
+    rec: &mut Collector,
     children: &mut Children,
     k: Tick,
     released_ns: u64,
@@ -837,7 +936,7 @@ fn wait_command(
     }
 }
 
-type Scheduled = (Recorder, u64, u64, u64);
+type Scheduled = (u64, u64, u64);
 
 /// The scheduler loop. On success the stop message has gone round the ring.
 fn schedule(
@@ -845,10 +944,11 @@ fn schedule(
     opts: &MpOptions,
     ports: &mut BenchPorts,
     children: &mut Children,
+    rec: &mut Collector,
+    stream: &mut Stream,
 ) -> Result<Scheduled, MpError> {
     let max_ticks = scn.max_ticks() as usize;
     let tau = scn.tau_ns();
-    let mut rec = Recorder::new(max_ticks);
     let mut end = RunEnd::new(scn);
     let paced = opts.pace == Pace::Realtime;
     let spin_ns = opts.spin_us * 1000;
@@ -890,18 +990,12 @@ fn schedule(
             .map_err(proto)?;
         rec.timing[k as usize].deadline_ns = deadline;
         rec.timing[k as usize].release_ns = release_ns;
-        // Record the ticks before while the ring works on this one.
-        ports.drain(&mut rec)?;
+        // Record the ticks before while the ring works on this one, and stream the completed
+        // ones to the log.
+        ports.drain(rec)?;
+        stream.push(rec, rec.complete())?;
         // The tick in flight is completed even after a SIGINT: the ring then stops cleanly.
-        let (c, recv_ns) = wait_command(
-            ports,
-            &mut rec,
-            children,
-            k,
-            release_ns,
-            opts.watchdog,
-            true,
-        )?;
+        let (c, recv_ns) = wait_command(ports, rec, children, k, release_ns, opts.watchdog, true)?;
         if c.hdr.tick != k || c.hdr.flags & FLAG_STOP != 0 {
             return Err(MpError::Protocol(format!(
                 "bench: topic command: expected tick {k}, got tick {}{}",
@@ -921,7 +1015,11 @@ fn schedule(
         if let Some(p) = &opts.progress {
             p.store(k + 1, Ordering::Relaxed);
         }
-        if end.is_last(k, c.body.active) {
+        let last = match opts.ticks {
+            Some(n) => k + 1 >= n,
+            None => end.is_last(k, c.body.active),
+        };
+        if last {
             k += 1;
             break;
         }
@@ -949,7 +1047,7 @@ fn schedule(
         .tick_out
         .publish(TickMsg::make(hdr, 0))
         .map_err(proto)?;
-    let (c, _) = wait_command(ports, &mut rec, children, n, stop_ns, STOP_GRACE, true)?;
+    let (c, _) = wait_command(ports, rec, children, n, stop_ns, STOP_GRACE, true)?;
     if c.hdr.flags & FLAG_STOP == 0 {
         return Err(MpError::Protocol(format!(
             "bench: topic command: expected the stop message, got tick {}",
@@ -957,7 +1055,7 @@ fn schedule(
         )));
     }
     rec.cmd(&c)?;
-    ports.drain(&mut rec)?;
+    ports.drain(rec)?;
     if n > 0 {
         let last = &mut rec.timing[n as usize - 1];
         if rec.stop_cmd_recv_ns != 0 {
@@ -974,9 +1072,10 @@ fn schedule(
             counts[0], counts[1], counts[2], counts[3]
         )));
     }
+    stream.push(rec, n)?;
     if let Some(signal) = interrupted {
         children.wait_all(Instant::now() + STOP_GRACE);
         return Err(MpError::Interrupted { signal, ticks: n });
     }
-    Ok((rec, n, missed, wall_ns))
+    Ok((n, missed, wall_ns))
 }

@@ -205,6 +205,26 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
     Ok(path)
 }
 
+/// Writes the loop-latency histogram figure alone (one panel per series, as in a report) to
+/// `dir/file`; returns its path, or `None` when no series has a value.
+pub fn write_latency_figure(
+    dir: &Path,
+    file: &str,
+    data: &[LatencyData],
+) -> Result<Option<PathBuf>, String> {
+    let lat: Vec<LatencyStats> = data
+        .iter()
+        .filter_map(|l| LatencyStats::of(&l.label, l.loop_latency_us))
+        .collect();
+    if lat.is_empty() {
+        return Ok(None);
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    let h = 110 + 380 * lat.len() as u32;
+    write_svg(dir, file, (1200, h), |root| draw_latency(root, &lat))?;
+    Ok(Some(dir.join(file)))
+}
+
 /// The Markdown metrics table: one row per metric, the runs side by side, then the ratio of each
 /// run to the first (for the metrics where a ratio means something).
 pub fn metrics_table_md(runs: &[ReportRun]) -> String {

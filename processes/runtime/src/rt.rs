@@ -86,6 +86,27 @@ pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
     Ok(())
 }
 
+/// Pins the calling thread to a set of CPUs (e.g. a helper thread kept off the ring's cores).
+pub fn pin_to_cpus(cpus: &[usize]) -> Result<(), String> {
+    if cpus.is_empty() {
+        return Err("no CPU given".into());
+    }
+    // SAFETY: cpu_set_t is plain data; CPU_SET is given indices in range (checked).
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &cpu in cpus {
+            if cpu >= libc::CPU_SETSIZE as usize {
+                return Err(format!("cpu {cpu}: out of range"));
+            }
+            libc::CPU_SET(cpu, &mut set);
+        }
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(format!("sched_setaffinity(cpus {cpus:?}): {}", errno_str()));
+        }
+    }
+    Ok(())
+}
+
 /// Number of CPUs this process may run on.
 pub fn available_cpus() -> usize {
     std::thread::available_parallelism()

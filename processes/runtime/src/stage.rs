@@ -222,6 +222,26 @@ impl AllocWatch {
     }
 }
 
+/// The stage of the baseline ring (`--empty`): it does no work and outputs the default body, so
+/// a ring of empty stages measures iceoryx2's transport and the wake-ups alone, with the same
+/// processes, channels, loops and tick checks as the real stages.
+pub struct EmptyStage<I, O>(std::marker::PhantomData<fn(I) -> O>);
+
+impl<I, O> Default for EmptyStage<I, O> {
+    fn default() -> Self {
+        EmptyStage(std::marker::PhantomData)
+    }
+}
+
+impl<I: Copy, O: Copy + Default> Stage for EmptyStage<I, O> {
+    type Input = I;
+    type Output = O;
+    #[inline]
+    fn step(&mut self, _k: Tick, _input: &I) -> O {
+        O::default()
+    }
+}
+
 /// The loop of a stage with one input topic `I` and one output topic `O` (sensor, estimator,
 /// controller). Returns the number of ticks stepped when the stop message arrived.
 pub fn run_chain<S, I, O>(
@@ -349,17 +369,19 @@ where
 }
 
 /// Command-line options of a stage binary:
-/// `--run-id ID --scenario FILE [--cpu N] [--fifo] [--fifo-prio P] [--mlock] [--input-timeout-ms N]`.
+/// `--run-id ID --scenario FILE [--cpu N] [--fifo] [--fifo-prio P] [--mlock] [--input-timeout-ms N] [--empty]`.
 #[derive(Debug, Clone)]
 pub struct StageArgs {
     pub run_id: String,
     pub scenario: PathBuf,
     pub rt: RtOptions,
     pub input_timeout: Duration,
+    /// The baseline ring: forward empty messages, no math ([`EmptyStage`]).
+    pub empty: bool,
 }
 
 pub const STAGE_USAGE: &str =
-    "--run-id ID --scenario FILE [--cpu N] [--fifo] [--fifo-prio P] [--mlock] [--input-timeout-ms N]";
+    "--run-id ID --scenario FILE [--cpu N] [--fifo] [--fifo-prio P] [--mlock] [--input-timeout-ms N] [--empty]";
 
 impl StageArgs {
     pub fn parse<I: IntoIterator<Item = String>>(args: I) -> Result<StageArgs, String> {
@@ -369,6 +391,7 @@ impl StageArgs {
         let mut fifo = false;
         let mut prio = rt::DEFAULT_FIFO_PRIORITY;
         let mut input_timeout = DEFAULT_INPUT_TIMEOUT;
+        let mut empty = false;
         let mut it = args.into_iter();
         while let Some(a) = it.next() {
             let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value"));
@@ -392,6 +415,7 @@ impl StageArgs {
                         .ok_or_else(|| format!("--fifo-prio {v:?}: not 1..=99"))?;
                 }
                 "--mlock" => rt_opts.mlock = true,
+                "--empty" => empty = true,
                 "--input-timeout-ms" => {
                     let v = value("--input-timeout-ms")?;
                     let ms: u64 = v
@@ -413,6 +437,7 @@ impl StageArgs {
                 .ok_or_else(|| format!("--scenario is required (usage: {STAGE_USAGE})"))?,
             rt: rt_opts,
             input_timeout,
+            empty,
         })
     }
 }
@@ -450,6 +475,26 @@ fn run_role(role: Role, args: &StageArgs) -> Result<u64, StageError> {
         input_timeout: args.input_timeout,
         parent,
     };
+    if args.empty {
+        return match role {
+            Role::Plant => run_plant(&mut EmptyStage::default(), &node, &names, &ctx),
+            Role::Sensor => {
+                run_chain::<_, PlantMsg, MeasMsg>(&mut EmptyStage::default(), &node, &names, &ctx)
+            }
+            Role::Estimator => run_chain::<_, MeasMsg, EstimateMsg>(
+                &mut EmptyStage::default(),
+                &node,
+                &names,
+                &ctx,
+            ),
+            Role::Controller => run_chain::<_, EstimateMsg, CommandMsg>(
+                &mut EmptyStage::default(),
+                &node,
+                &names,
+                &ctx,
+            ),
+        };
+    }
     match role {
         Role::Plant => run_plant(&mut scn.plant_stage(), &node, &names, &ctx),
         Role::Sensor => {

@@ -1,0 +1,982 @@
+//! `bench latency`: the loop latency and jitter of the real stages, measured side by side with a
+//! baseline: the identical ring of processes and channels with empty stages (`--empty`: no math,
+//! default bodies), i.e. iceoryx2's transport and the wake-ups alone.
+//!
+//! The rings are run in alternating rounds (ABBA order: round 1 baseline then bench, round 2
+//! bench then baseline, ...), each round `duration / rounds` seconds per ring, so that a drift of
+//! the machine's load falls on both. The timing of all rounds of a ring is pooled into one
+//! hdrhistogram per quantity (see [`crate::timing`]).
+//!
+//! With `--recorder on` the bench ring streams every tick to an MCAP log on the recorder's
+//! thread, as `bench run` does (kept off the ring's CPUs when the ring is pinned); `both` runs
+//! the bench ring twice per round, with and without the recorder, to show what recording costs.
+//! The baseline never records: it is the transport floor.
+
+use crate::mcap_log::{RecordStats, Recorder};
+use crate::orchestrator::{cpus_off_ring, run_multiprocess, MpOptions, Pace};
+use crate::report::LatencyData;
+use crate::timing::{Percentiles, TimingStats};
+use qc_stages::scenario::Scenario;
+use qc_wire::TickTiming;
+use serde_json::{json, Map, Value};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicU64;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Whether the bench ring records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RecorderMode {
+    On,
+    Off,
+    /// Both: the bench ring runs with and without the recorder.
+    Both,
+}
+
+impl std::str::FromStr for RecorderMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "on" => Ok(RecorderMode::On),
+            "off" => Ok(RecorderMode::Off),
+            "both" => Ok(RecorderMode::Both),
+            _ => Err(format!("recorder {s:?}: expected on, off or both")),
+        }
+    }
+}
+
+/// One ring of the benchmark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ring {
+    /// Empty stages, no recorder.
+    Baseline,
+    /// The real stages; `recorder`: streaming to an MCAP log.
+    Bench { recorder: bool },
+}
+
+impl Ring {
+    /// The key in the JSON output.
+    pub fn key(self) -> &'static str {
+        match self {
+            Ring::Baseline => "baseline",
+            Ring::Bench { recorder: true } => "bench",
+            Ring::Bench { recorder: false } => "bench_no_recorder",
+        }
+    }
+    /// The label in tables and figures.
+    pub fn label(self) -> &'static str {
+        match self {
+            Ring::Baseline => "baseline (empty stages)",
+            Ring::Bench { recorder: true } => "bench (recorder on)",
+            Ring::Bench { recorder: false } => "bench (recorder off)",
+        }
+    }
+}
+
+/// Settings of a latency benchmark.
+#[derive(Debug, Clone)]
+pub struct LatencyOptions {
+    /// The bench ring's workload.
+    pub scenario: Scenario,
+    /// The resolved scenario text (what the stages read).
+    pub resolved: String,
+    /// Seconds per ring (all rounds together).
+    pub duration_s: f64,
+    pub rounds: u32,
+    pub pace: Pace,
+    pub cpus: Vec<usize>,
+    pub fifo: bool,
+    pub spin_us: u64,
+    pub watchdog: Duration,
+    pub recorder: RecorderMode,
+    /// Keep the logs of the recorded rounds here (default: a temporary folder, removed).
+    pub out: Option<PathBuf>,
+    /// Show a progress bar on stderr (when it is a terminal).
+    pub progress: bool,
+}
+
+impl LatencyOptions {
+    /// Ticks per round and ring.
+    pub fn ticks_per_round(&self) -> u64 {
+        ((self.duration_s * 1000.0).round() as u64 / self.rounds.max(1) as u64).max(1)
+    }
+
+    /// The rings, in the order of round `r` (0-based): ABBA.
+    pub fn order(&self, r: u32) -> Vec<Ring> {
+        let mut rings = vec![Ring::Baseline];
+        match self.recorder {
+            RecorderMode::On => rings.push(Ring::Bench { recorder: true }),
+            RecorderMode::Off => rings.push(Ring::Bench { recorder: false }),
+            RecorderMode::Both => {
+                rings.push(Ring::Bench { recorder: false });
+                rings.push(Ring::Bench { recorder: true });
+            }
+        }
+        if r % 2 == 1 {
+            rings.reverse();
+        }
+        rings
+    }
+
+    /// The rings in display order: bench first, baseline last.
+    pub fn rings(&self) -> Vec<Ring> {
+        let mut r = self.order(0);
+        r.reverse();
+        r
+    }
+}
+
+/// The pooled result of one ring over all rounds.
+#[derive(Debug, Clone)]
+pub struct RingResult {
+    pub ring: Ring,
+    pub timing: Vec<TickTiming>,
+    pub missed_deadlines: u64,
+    pub wall_ns: u64,
+    /// Recorder back-pressure events (recorded rings).
+    pub recorder_blocked: u64,
+    /// MCAP bytes written (recorded rings).
+    pub log_bytes: u64,
+    pub warnings: Vec<String>,
+}
+
+impl RingResult {
+    pub fn stats(&self) -> TimingStats {
+        TimingStats::from_ticks(
+            &self.timing,
+            self.missed_deadlines,
+            self.wall_ns,
+            qc_stages::params::TAU_NS,
+        )
+    }
+}
+
+/// The whole benchmark.
+#[derive(Debug, Clone)]
+pub struct LatencyRun {
+    pub results: Vec<RingResult>,
+}
+
+impl LatencyRun {
+    pub fn get(&self, ring: Ring) -> Option<&RingResult> {
+        self.results.iter().find(|r| r.ring == ring)
+    }
+}
+
+fn run_dir(opts: &LatencyOptions) -> (PathBuf, bool) {
+    match &opts.out {
+        Some(d) => (d.clone(), false),
+        None => (
+            std::env::temp_dir().join(format!("qcbench-latency-{}", std::process::id())),
+            true,
+        ),
+    }
+}
+
+/// Runs the benchmark: `rounds` rounds of every ring. A ring that fails ends the benchmark with
+/// an error naming the ring, the round and the cause.
+pub fn run(opts: &LatencyOptions) -> Result<LatencyRun, String> {
+    let (dir, temporary) = run_dir(opts);
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    let scn_path = dir.join("scenario.resolved.toml");
+    std::fs::write(&scn_path, &opts.resolved)
+        .map_err(|e| format!("{}: cannot write: {e}", scn_path.display()))?;
+    let res = run_rounds(opts, &dir, &scn_path);
+    if temporary {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    res
+}
+
+fn run_rounds(opts: &LatencyOptions, dir: &Path, scn_path: &Path) -> Result<LatencyRun, String> {
+    let ticks = opts.ticks_per_round();
+    let rounds = opts.rounds.max(1);
+    let mut results: Vec<RingResult> = opts
+        .rings()
+        .into_iter()
+        .map(|ring| RingResult {
+            ring,
+            timing: Vec::with_capacity((ticks * rounds as u64) as usize),
+            missed_deadlines: 0,
+            wall_ns: 0,
+            recorder_blocked: 0,
+            log_bytes: 0,
+            warnings: Vec::new(),
+        })
+        .collect();
+    let total = results.len() as u64 * rounds as u64;
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(total * ticks)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} {msg} [{bar:30}] {pos}/{len} ticks, {elapsed} (eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let mut done_ticks = 0u64;
+    for r in 0..rounds {
+        for ring in opts.order(r) {
+            bar.set_message(format!("round {}/{rounds}: {}", r + 1, ring.label()));
+            let progress = Arc::new(AtomicU64::new(0));
+            let watcher = (!bar.is_hidden()).then(|| {
+                let p = progress.clone();
+                let bar = bar.clone();
+                let base = done_ticks;
+                let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+                let s2 = stop.clone();
+                let h = std::thread::spawn(move || {
+                    while !s2.load(std::sync::atomic::Ordering::Relaxed) {
+                        bar.set_position(base + p.load(std::sync::atomic::Ordering::Relaxed));
+                        std::thread::sleep(Duration::from_millis(200));
+                    }
+                });
+                (stop, h)
+            });
+            let out = run_ring(opts, ring, r, ticks, dir, scn_path, progress);
+            if let Some((stop, h)) = watcher {
+                stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                let _ = h.join();
+            }
+            let out = out.map_err(|e| {
+                bar.abandon();
+                format!("{} ring, round {}: {e}", ring.key(), r + 1)
+            })?;
+            done_ticks += ticks;
+            bar.set_position(done_ticks);
+            let slot = results
+                .iter_mut()
+                .find(|x| x.ring == ring)
+                .ok_or("internal: ring missing")?;
+            slot.timing.extend_from_slice(&out.timing);
+            slot.missed_deadlines += out.missed_deadlines;
+            slot.wall_ns += out.wall_ns;
+            slot.recorder_blocked += out.recorder_blocked;
+            slot.log_bytes += out.log_bytes;
+            slot.warnings.extend(out.warnings);
+        }
+    }
+    bar.finish_and_clear();
+    Ok(LatencyRun { results })
+}
+
+fn run_ring(
+    opts: &LatencyOptions,
+    ring: Ring,
+    round: u32,
+    ticks: u64,
+    dir: &Path,
+    scn_path: &Path,
+    progress: Arc<AtomicU64>,
+) -> Result<RingResult, String> {
+    let record = matches!(ring, Ring::Bench { recorder: true });
+    let recorder = if record {
+        let path = dir.join(format!("round{}-{}.mcap", round + 1, ring.key()));
+        let meta = crate::logcmd::run_meta(
+            &opts.scenario,
+            &opts.resolved,
+            &opts.resolved,
+            &format!("bench latency, {} round {}", ring.key(), round + 1),
+        );
+        Some(
+            Recorder::start_on(
+                &path,
+                &meta,
+                crate::logcmd::RECORDER_CAPACITY,
+                &cpus_off_ring(&opts.cpus),
+            )
+            .map_err(|e| e.to_string())?,
+        )
+    } else {
+        None
+    };
+    let mp = MpOptions {
+        pace: opts.pace,
+        cpus: opts.cpus.clone(),
+        fifo: opts.fifo,
+        spin_us: opts.spin_us,
+        watchdog: opts.watchdog,
+        progress: Some(progress),
+        empty_stages: ring == Ring::Baseline,
+        ticks: Some(ticks),
+        sink: recorder.as_ref().map(|r| r.sender()),
+        ..MpOptions::default()
+    };
+    let out = run_multiprocess(&opts.scenario, scn_path, &mp).map_err(|e| e.to_string())?;
+    drop(mp);
+    let mut blocked = 0;
+    let mut bytes = 0;
+    if let Some(rec) = recorder {
+        let path = rec.path().to_path_buf();
+        let stats: RecordStats = rec
+            .finish(&json!({"mode": "bench latency", "ticks": out.records.len()}))
+            .map_err(|e| e.to_string())?;
+        stats
+            .check_complete()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        blocked = stats.sender_blocked;
+        bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    }
+    Ok(RingResult {
+        ring,
+        timing: out.timing,
+        missed_deadlines: out.missed_deadlines,
+        wall_ns: out.wall_ns,
+        recorder_blocked: blocked,
+        log_bytes: bytes,
+        warnings: out.warnings,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Output
+
+/// The quantities of the table and the JSON: (JSON key, label, accessor).
+type Quantity = (&'static str, &'static str, fn(&TimingStats) -> Percentiles);
+
+const QUANTITIES: [Quantity; 7] = [
+    ("loop_us", "loop (plant pub -> cmd at plant)", |s| {
+        s.loop_latency
+    }),
+    ("release_to_plant_us", "hop release -> plant", |s| {
+        s.hops.release_to_plant
+    }),
+    ("plant_to_sensor_us", "hop plant -> sensor", |s| {
+        s.hops.plant_to_sensor
+    }),
+    ("sensor_to_estimator_us", "hop sensor -> estimator", |s| {
+        s.hops.sensor_to_estimator
+    }),
+    (
+        "estimator_to_controller_us",
+        "hop estimator -> controller",
+        |s| s.hops.estimator_to_controller,
+    ),
+    ("controller_to_plant_us", "hop controller -> plant", |s| {
+        s.hops.controller_to_plant
+    }),
+    (
+        "release_jitter_us",
+        "release jitter (release - deadline)",
+        |s| s.release_jitter,
+    ),
+];
+
+fn pct_json(p: &Percentiles) -> Value {
+    if p.count == 0 {
+        return json!({"p50": null, "p90": null, "p99": null, "p999": null, "max": null, "count": 0});
+    }
+    json!({"p50": p.p50, "p90": p.p90, "p99": p.p99, "p999": p.p999, "max": p.max, "count": p.count})
+}
+
+fn ring_json(r: &RingResult) -> Value {
+    let s = r.stats();
+    let mut o = Map::new();
+    for (key, _, get) in QUANTITIES {
+        o.insert(key.into(), pct_json(&get(&s)));
+    }
+    o.insert("stage_plant_us".into(), pct_json(&s.stage.plant));
+    o.insert("stage_sensor_us".into(), pct_json(&s.stage.sensor));
+    o.insert("stage_estimator_us".into(), pct_json(&s.stage.estimator));
+    o.insert("stage_controller_us".into(), pct_json(&s.stage.controller));
+    o.insert("ticks".into(), json!(s.ticks));
+    o.insert("missed_deadlines".into(), json!(s.missed_deadlines));
+    o.insert("ticks_per_s".into(), json!(s.ticks_per_s));
+    o.insert("realtime_factor".into(), json!(s.realtime_factor));
+    o.insert("wall_s".into(), json!(s.wall_s));
+    if matches!(r.ring, Ring::Bench { recorder: true }) {
+        o.insert("recorder_blocked".into(), json!(r.recorder_blocked));
+        o.insert("log_bytes".into(), json!(r.log_bytes));
+    }
+    Value::Object(o)
+}
+
+fn ratio(a: f64, b: f64) -> Option<f64> {
+    (b > 0.0 && a.is_finite() && b.is_finite()).then(|| a / b)
+}
+
+fn ratio_json(a: &TimingStats, b: &TimingStats) -> Value {
+    let mut o = Map::new();
+    for (key, _, get) in QUANTITIES {
+        let (pa, pb) = (get(a), get(b));
+        if pa.count == 0 || pb.count == 0 {
+            o.insert(key.into(), Value::Null);
+            continue;
+        }
+        o.insert(
+            key.into(),
+            json!({
+                "p50": ratio(pa.p50, pb.p50), "p90": ratio(pa.p90, pb.p90),
+                "p99": ratio(pa.p99, pb.p99), "p999": ratio(pa.p999, pb.p999),
+                "max": ratio(pa.max, pb.max),
+            }),
+        );
+    }
+    o.insert(
+        "ticks_per_s".into(),
+        json!(ratio(a.ticks_per_s, b.ticks_per_s)),
+    );
+    Value::Object(o)
+}
+
+/// The settings, as printed and as stored in the JSON.
+pub fn settings_json(opts: &LatencyOptions) -> Value {
+    json!({
+        "scenario": opts.scenario.name,
+        "duration_s": opts.duration_s,
+        "rounds": opts.rounds,
+        "ticks_per_round": opts.ticks_per_round(),
+        "pace": match opts.pace { Pace::Max => "max", Pace::Realtime => "realtime" },
+        "cpus": opts.cpus,
+        "fifo": opts.fifo,
+        "spin_us": opts.spin_us,
+        "recorder": match opts.recorder {
+            RecorderMode::On => "on", RecorderMode::Off => "off", RecorderMode::Both => "both",
+        },
+    })
+}
+
+/// `{"bench": {...}, "baseline": {...}, ["bench_no_recorder": {...},] "ratio": {...},
+/// "settings": {...}}`; "bench" is the recorded bench ring when there is one.
+pub fn to_json(opts: &LatencyOptions, run: &LatencyRun) -> Value {
+    let mut o = Map::new();
+    for r in &run.results {
+        o.insert(r.ring.key().into(), ring_json(r));
+    }
+    // `bench` is always present: without the recorder it is the unrecorded ring.
+    if !o.contains_key("bench") {
+        if let Some(v) = o.remove("bench_no_recorder") {
+            o.insert("bench".into(), v);
+        }
+    }
+    let base = run.get(Ring::Baseline).map(|r| r.stats());
+    if let (Some(b), Some(main)) = (&base, main_bench(run)) {
+        o.insert("ratio".into(), ratio_json(&main.stats(), b));
+    }
+    if let (Some(on), Some(off)) = (
+        run.get(Ring::Bench { recorder: true }),
+        run.get(Ring::Bench { recorder: false }),
+    ) {
+        o.insert(
+            "ratio_recorder_on_off".into(),
+            ratio_json(&on.stats(), &off.stats()),
+        );
+    }
+    o.insert("settings".into(), settings_json(opts));
+    Value::Object(o)
+}
+
+/// The bench ring the headline compares with the baseline: the recorded one if any.
+fn main_bench(run: &LatencyRun) -> Option<&RingResult> {
+    run.get(Ring::Bench { recorder: true })
+        .or_else(|| run.get(Ring::Bench { recorder: false }))
+}
+
+fn fmt_us(p: &Percentiles, f: fn(&Percentiles) -> f64) -> String {
+    if p.count == 0 {
+        "-".into()
+    } else {
+        format!("{:.1}", f(p))
+    }
+}
+
+fn fmt_ratio(x: Option<f64>) -> String {
+    x.map_or("-".into(), |r| format!("{r:.2}"))
+}
+
+/// A column of the tables: (header, accessor).
+type Column = (&'static str, fn(&Percentiles) -> f64);
+
+const COLS: [Column; 5] = [
+    ("p50", |p| p.p50),
+    ("p90", |p| p.p90),
+    ("p99", |p| p.p99),
+    ("p99.9", |p| p.p999),
+    ("max", |p| p.max),
+];
+
+/// The checks of the issue's targets, as (text, met).
+pub fn checks(opts: &LatencyOptions, run: &LatencyRun) -> Vec<(String, bool)> {
+    let mut out = Vec::new();
+    let (Some(b), Some(m)) = (run.get(Ring::Baseline), main_bench(run)) else {
+        return out;
+    };
+    let (bs, ms) = (b.stats(), m.stats());
+    match opts.pace {
+        Pace::Realtime => {
+            if let Some(r) = ratio(ms.loop_latency.p50, bs.loop_latency.p50) {
+                out.push((
+                    format!("loop p50 within 1.2x of the baseline's: {r:.2}x"),
+                    r <= 1.2,
+                ));
+            }
+            out.push((
+                format!("loop p99.9 under 250 us: {:.1} us", ms.loop_latency.p999),
+                ms.loop_latency.p999 < 250.0,
+            ));
+            out.push((
+                format!(
+                    "missed deadlines{}: {} of {} ticks",
+                    if opts.fifo {
+                        " (SCHED_FIFO: target 0)"
+                    } else {
+                        ""
+                    },
+                    ms.missed_deadlines,
+                    ms.ticks
+                ),
+                ms.missed_deadlines == 0,
+            ));
+        }
+        Pace::Max => {
+            if let Some(r) = ratio(ms.ticks_per_s, bs.ticks_per_s) {
+                out.push((
+                    format!(
+                        "ticks per second at least 0.8x the baseline's: {:.0} / {:.0} = {r:.2}x",
+                        ms.ticks_per_s, bs.ticks_per_s
+                    ),
+                    r >= 0.8,
+                ));
+            }
+        }
+    }
+    if let (Some(on), Some(off)) = (
+        run.get(Ring::Bench { recorder: true }),
+        run.get(Ring::Bench { recorder: false }),
+    ) {
+        if let Some(r) = ratio(on.stats().loop_latency.p50, off.stats().loop_latency.p50) {
+            out.push((
+                format!("recorder adds under 10 % to the loop p50: on/off = {r:.3}"),
+                r < 1.10,
+            ));
+        }
+    }
+    out
+}
+
+/// The table for people.
+pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
+    let mut s = String::new();
+    let set = settings_json(opts);
+    let _ = writeln!(
+        s,
+        "bench latency: {} ticks per ring ({} round(s) of {}), pace {}, cpus {}, fifo {}, spin {} us, recorder {}",
+        opts.ticks_per_round() * opts.rounds as u64,
+        opts.rounds,
+        opts.ticks_per_round(),
+        set["pace"].as_str().unwrap_or(""),
+        if opts.cpus.is_empty() { "unpinned".to_string() } else { format!("{:?}", opts.cpus) },
+        if opts.fifo { "on" } else { "off" },
+        opts.spin_us,
+        set["recorder"].as_str().unwrap_or(""),
+    );
+    let stats: Vec<(Ring, TimingStats)> = run.results.iter().map(|r| (r.ring, r.stats())).collect();
+    let base = stats
+        .iter()
+        .find(|(r, _)| *r == Ring::Baseline)
+        .map(|x| &x.1);
+    let lw = 38;
+    let rw = 24;
+    let _ = write!(s, "{:<lw$} {:<rw$}", "latency, us", "");
+    for (c, _) in COLS {
+        let _ = write!(s, " {c:>9}");
+    }
+    s.push('\n');
+    for (_, label, get) in QUANTITIES {
+        if get(&stats[0].1).count == 0 && stats.iter().all(|(_, st)| get(st).count == 0) {
+            continue;
+        }
+        let mut first = true;
+        for (ring, st) in &stats {
+            let p = get(st);
+            let _ = write!(
+                s,
+                "{:<lw$} {:<rw$}",
+                if first { label } else { "" },
+                ring.label()
+            );
+            first = false;
+            for (_, f) in COLS {
+                let _ = write!(s, " {:>9}", fmt_us(&p, f));
+            }
+            s.push('\n');
+        }
+        if let Some(b) = base {
+            for (ring, st) in &stats {
+                if *ring == Ring::Baseline {
+                    continue;
+                }
+                let (p, q) = (get(st), get(b));
+                let _ = write!(s, "{:<lw$} {:<rw$}", "", format!("ratio {}", short(*ring)));
+                for (_, f) in COLS {
+                    let r = (p.count > 0 && q.count > 0)
+                        .then(|| ratio(f(&p), f(&q)))
+                        .flatten();
+                    let _ = write!(s, " {:>9}", fmt_ratio(r));
+                }
+                s.push('\n');
+            }
+        }
+    }
+    s.push('\n');
+    let _ = write!(s, "{:<lw$}", "");
+    for (ring, _) in &stats {
+        let _ = write!(s, " {:>24}", ring.label());
+    }
+    s.push('\n');
+    let row = |s: &mut String, name: &str, f: &dyn Fn(&TimingStats) -> String| {
+        let _ = write!(s, "{name:<lw$}");
+        for (_, st) in &stats {
+            let _ = write!(s, " {:>24}", f(st));
+        }
+        s.push('\n');
+    };
+    row(&mut s, "ticks", &|st| st.ticks.to_string());
+    row(&mut s, "missed deadlines", &|st| {
+        if st.paced {
+            st.missed_deadlines.to_string()
+        } else {
+            "- (not paced)".into()
+        }
+    });
+    row(&mut s, "ticks per second", &|st| {
+        format!("{:.0}", st.ticks_per_s)
+    });
+    row(&mut s, "real-time factor", &|st| {
+        format!("{:.2}", st.realtime_factor)
+    });
+    if let (Some(b), Some(m)) = (base, main_bench(run)) {
+        let _ = writeln!(
+            s,
+            "{:<lw$} {:>24}",
+            "ticks per second, bench / baseline",
+            fmt_ratio(ratio(m.stats().ticks_per_s, b.ticks_per_s))
+        );
+    }
+    for r in &run.results {
+        if matches!(r.ring, Ring::Bench { recorder: true }) {
+            let _ = writeln!(
+                s,
+                "recorder: {:.1} MiB of MCAP, sender blocked {} times",
+                r.log_bytes as f64 / (1 << 20) as f64,
+                r.recorder_blocked
+            );
+        }
+    }
+    let checks = checks(opts, run);
+    if !checks.is_empty() {
+        s.push_str("targets:\n");
+        for (text, met) in checks {
+            let _ = writeln!(s, "  [{}] {text}", if met { "met" } else { "NOT met" });
+        }
+    }
+    s
+}
+
+fn short(r: Ring) -> &'static str {
+    match r {
+        Ring::Baseline => "baseline",
+        Ring::Bench { recorder: true } => "rec on / baseline",
+        Ring::Bench { recorder: false } => "rec off / baseline",
+    }
+}
+
+/// The Markdown table (for reports/latency.md and the README).
+pub fn markdown_table(run: &LatencyRun) -> String {
+    let mut s = String::new();
+    let stats: Vec<(Ring, TimingStats)> = run.results.iter().map(|r| (r.ring, r.stats())).collect();
+    let base = stats
+        .iter()
+        .find(|(r, _)| *r == Ring::Baseline)
+        .map(|x| x.1.clone());
+    s.push_str(
+        "| quantity (µs) | ring | p50 | p90 | p99 | p99.9 | max |\n|---|---|--:|--:|--:|--:|--:|\n",
+    );
+    for (_, label, get) in QUANTITIES {
+        if stats.iter().all(|(_, st)| get(st).count == 0) {
+            continue;
+        }
+        for (ring, st) in &stats {
+            let p = get(st);
+            let _ = write!(s, "| {label} | {} |", ring.label());
+            for (_, f) in COLS {
+                let _ = write!(s, " {} |", fmt_us(&p, f));
+            }
+            s.push('\n');
+            if let (Some(b), true) = (&base, *ring != Ring::Baseline) {
+                let q = get(b);
+                let _ = write!(s, "| | *{}* |", short(*ring));
+                for (_, f) in COLS {
+                    let r = (p.count > 0 && q.count > 0)
+                        .then(|| ratio(f(&p), f(&q)))
+                        .flatten();
+                    let _ = write!(s, " *{}* |", fmt_ratio(r));
+                }
+                s.push('\n');
+            }
+        }
+    }
+    s.push_str("\n| | ");
+    s.push_str(
+        &stats
+            .iter()
+            .map(|(r, _)| r.label())
+            .collect::<Vec<_>>()
+            .join(" | "),
+    );
+    s.push_str(" |\n|---|");
+    s.push_str(&"--:|".repeat(stats.len()));
+    s.push('\n');
+    let line = |s: &mut String, name: &str, f: &dyn Fn(&TimingStats) -> String| {
+        let _ = write!(s, "| {name} |");
+        for (_, st) in &stats {
+            let _ = write!(s, " {} |", f(st));
+        }
+        s.push('\n');
+    };
+    line(&mut s, "ticks", &|st| st.ticks.to_string());
+    line(&mut s, "missed deadlines", &|st| {
+        if st.paced {
+            st.missed_deadlines.to_string()
+        } else {
+            "not paced".into()
+        }
+    });
+    line(&mut s, "ticks per second", &|st| {
+        format!("{:.0}", st.ticks_per_s)
+    });
+    line(&mut s, "real-time factor", &|st| {
+        format!("{:.2}", st.realtime_factor)
+    });
+    s
+}
+
+/// The loop latency of every ring, µs per tick, for the histogram.
+pub fn loop_latency_us(r: &RingResult) -> Vec<f64> {
+    r.timing
+        .iter()
+        .filter(|t| t.cmd_recv_ns != 0 && t.plant_pub_ns != 0)
+        .map(|t| t.cmd_recv_ns.saturating_sub(t.plant_pub_ns) as f64 / 1000.0)
+        .collect()
+}
+
+/// A description of the machine for the report (kernel, CPU model, CPUs).
+pub fn machine() -> String {
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "?".into());
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "?".into());
+    format!(
+        "Linux {kernel}, {} CPUs ({model})",
+        qc_runtime::rt::allowed_cpus().len()
+    )
+}
+
+/// Writes `path` (Markdown) and the histogram beside it (`<stem>_loop.svg`); returns the
+/// figure's path.
+pub fn write_report(
+    path: &Path,
+    command: &str,
+    opts: &LatencyOptions,
+    run: &LatencyRun,
+) -> Result<Option<PathBuf>, String> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("latency");
+    let fig_name = format!("{stem}_loop.svg");
+    let series: Vec<(String, Vec<f64>)> = run
+        .results
+        .iter()
+        .map(|r| (r.ring.label().to_string(), loop_latency_us(r)))
+        .collect();
+    let data: Vec<LatencyData> = series
+        .iter()
+        .map(|(l, v)| LatencyData {
+            label: l.clone(),
+            loop_latency_us: v,
+        })
+        .collect();
+    let fig = crate::report::write_latency_figure(dir, &fig_name, &data)?;
+    let mut md = String::new();
+    md.push_str("# Loop latency and jitter: the bench against the bare-transport baseline\n\n");
+    let _ = writeln!(md, "Generated by `{command}`.\n");
+    let _ = writeln!(md, "- machine: {}", machine());
+    let _ = writeln!(
+        md,
+        "- the baseline is the same ring of five processes and channels with empty stages \
+         (`--empty`: no math, default message bodies): iceoryx2's transport and the wake-ups alone"
+    );
+    let _ = writeln!(
+        md,
+        "- rings run in alternating rounds (ABBA), pooled per ring; settings: `{}`\n",
+        settings_json(opts)
+    );
+    md.push_str(&markdown_table(run));
+    md.push('\n');
+    let checks = checks(opts, run);
+    if !checks.is_empty() {
+        md.push_str("Targets:\n\n");
+        for (text, met) in checks {
+            let _ = writeln!(md, "- {}: {text}", if met { "met" } else { "**not met**" });
+        }
+        md.push('\n');
+    }
+    if fig.is_some() {
+        let _ = writeln!(
+            md,
+            "![loop latency]({fig_name})\n\n*Loop latency per tick (plant publishes sample k -> \
+             command k reaches the plant), one panel per ring: histogram with log-scaled counts, \
+             p50, p99 and p99.9 marked.*\n"
+        );
+    }
+    std::fs::write(path, md).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    Ok(fig)
+}
+
+/// The README's latency block (between `<!-- latency:begin -->` and `<!-- latency:end -->`).
+pub fn readme_block(command: &str, run: &LatencyRun) -> String {
+    format!(
+        "<!-- latency:begin -->\n<!-- generated by `bench latency --readme`; do not edit by hand -->\n`{command}` on {}:\n\n{}<!-- latency:end -->",
+        machine(),
+        markdown_table(run)
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(recorder: RecorderMode, pace: Pace) -> LatencyOptions {
+        LatencyOptions {
+            scenario: Scenario::default(),
+            resolved: String::new(),
+            duration_s: 2.0,
+            rounds: 2,
+            pace,
+            cpus: vec![0],
+            fifo: false,
+            spin_us: 0,
+            watchdog: Duration::from_secs(1),
+            recorder,
+            out: None,
+            progress: false,
+        }
+    }
+
+    fn ring(ring: Ring, loop_ns: u64, n: u64) -> RingResult {
+        let timing = (0..n)
+            .map(|k| {
+                let base = 1_000_000 * (k + 1);
+                TickTiming {
+                    tick: k,
+                    deadline_ns: base,
+                    release_ns: base + 500,
+                    plant_in_ns: base + 5_000,
+                    plant_pub_ns: base + 6_000,
+                    sensor_in_ns: base + 10_000,
+                    sensor_pub_ns: base + 11_000,
+                    estimator_in_ns: base + 15_000,
+                    estimator_pub_ns: base + 16_000,
+                    controller_in_ns: base + 20_000,
+                    controller_pub_ns: base + 21_000,
+                    cmd_recv_ns: base + 6_000 + loop_ns,
+                }
+            })
+            .collect();
+        RingResult {
+            ring,
+            timing,
+            missed_deadlines: 0,
+            wall_ns: n * 1_000_000,
+            recorder_blocked: 0,
+            log_bytes: 0,
+            warnings: vec![],
+        }
+    }
+
+    #[test]
+    fn rounds_alternate_and_split_the_duration() {
+        let o = opts(RecorderMode::Both, Pace::Realtime);
+        assert_eq!(o.ticks_per_round(), 1000);
+        assert_eq!(o.order(0)[0], Ring::Baseline);
+        assert_eq!(*o.order(1).last().unwrap(), Ring::Baseline);
+        assert_eq!(o.order(0).len(), 3);
+        assert_eq!(o.rings()[2], Ring::Baseline);
+    }
+
+    #[test]
+    fn json_has_the_issue_keys_and_ratios() {
+        let o = opts(RecorderMode::On, Pace::Realtime);
+        let run = LatencyRun {
+            results: vec![
+                ring(Ring::Bench { recorder: true }, 60_000, 1000),
+                ring(Ring::Baseline, 40_000, 1000),
+            ],
+        };
+        let j = to_json(&o, &run);
+        for side in ["bench", "baseline"] {
+            for key in [
+                "loop_us",
+                "release_jitter_us",
+                "release_to_plant_us",
+                "plant_to_sensor_us",
+                "sensor_to_estimator_us",
+                "estimator_to_controller_us",
+                "controller_to_plant_us",
+            ] {
+                for p in ["p50", "p90", "p99", "p999", "max"] {
+                    assert!(j[side][key][p].is_number(), "{side}.{key}.{p}: {j}");
+                }
+            }
+            assert_eq!(j[side]["ticks"], 1000);
+            assert_eq!(j[side]["missed_deadlines"], 0);
+            assert!(j[side]["ticks_per_s"].as_f64().unwrap() > 999.0);
+        }
+        let r = j["ratio"]["loop_us"]["p50"].as_f64().unwrap();
+        assert!((r - 1.5).abs() < 0.01, "{r}");
+        let c = checks(&o, &run);
+        assert!(!c[0].1, "1.5x is not within 1.2x: {c:?}");
+        assert!(c[1].1, "60 us p99.9 is under 250: {c:?}");
+        let t = table(&o, &run);
+        assert!(t.contains("ratio rec on / baseline"), "{t}");
+        assert!(t.contains("NOT met"), "{t}");
+        let md = markdown_table(&run);
+        assert!(
+            md.contains("| loop (plant pub -> cmd at plant) | bench (recorder on) | 60.0 |"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn unrecorded_bench_is_reported_as_bench_and_max_pace_checks_throughput() {
+        let o = opts(RecorderMode::Off, Pace::Max);
+        let mut slow = ring(Ring::Bench { recorder: false }, 60_000, 1000);
+        slow.wall_ns *= 2;
+        let run = LatencyRun {
+            results: vec![slow, ring(Ring::Baseline, 40_000, 1000)],
+        };
+        let j = to_json(&o, &run);
+        assert!(j["bench"]["loop_us"]["p50"].is_number(), "{j}");
+        assert!(j.get("bench_no_recorder").is_none());
+        let c = checks(&o, &run);
+        assert_eq!(c.len(), 1);
+        assert!(!c[0].1, "0.5x throughput fails the 0.8x target: {c:?}");
+    }
+}
