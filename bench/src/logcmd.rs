@@ -88,11 +88,17 @@ pub fn run_in_process_recorded(
 
 /// Reads a log for analysis (physics only), with its warnings printed to stderr.
 pub fn read_physics(path: &Path) -> Result<LoggedRun, String> {
+    read_log(path, false)
+}
+
+/// Reads a log for analysis, with its `/timing` channel when `with_timing`, and its warnings
+/// printed to stderr. A log without a complete tick is an error.
+pub fn read_log(path: &Path, with_timing: bool) -> Result<LoggedRun, String> {
     let run = read_run_with(
         path,
         &ReadOptions {
             threads: None,
-            skip_timing: true,
+            skip_timing: !with_timing,
         },
     )
     .map_err(|e| e.to_string())?;

@@ -16,14 +16,25 @@
 //! order of occurrence), which keeps every peak while a figure stays well under 1 MB.
 //!
 //! [`metrics_table_md`] is the Markdown metrics table alone (the README generator reuses it).
+//!
+//! What a report shows is built in one place, [`build`], for both subjects of `bench report`:
+//! a scenario (its run and its passive twin, both run in process now; [`scenario_report`]) and a
+//! run's MCAP log (the logged run as recorded, its passive twin run in process now on the same
+//! seed, and for a multi-process log the loop latency and the timing; [`log_report`]).
 
+use crate::mcap_log::LoggedRun;
+use crate::scenario_file::Loaded;
+use crate::timing::TimingStats;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use qc_stages::metrics::{one_sided_psd, wk_gain};
-use qc_stages::score::{RunMetrics, FS_HZ};
+use qc_stages::runner::run_in_process;
+use qc_stages::scenario::{ControllerKind, Scenario};
+use qc_stages::score::{score, RunMetrics, FS_HZ};
 use qc_stages::types::{Ds0Stop, TickRecord};
+use qc_wire::TickTiming;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -31,6 +42,9 @@ use std::path::{Path, PathBuf};
 pub struct ReportRun<'a> {
     /// Short name shown in legends and table headers, e.g. "passive", "osmc".
     pub label: String,
+    /// Where the run comes from, one phrase (listed under the title), e.g. "recorded in
+    /// `run.mcap` (multi-process, pace max)" or "the passive twin, run in process now".
+    pub origin: String,
     /// The run's 1 kHz records (the whole run: d_s0 phase, if any, then the active phase).
     pub records: &'a [TickRecord],
     /// The run's metrics (`qc_stages::score::score` of `records`).
@@ -46,14 +60,38 @@ pub struct LatencyData<'a> {
     pub loop_latency_us: &'a [f64],
 }
 
+/// A scenario's TOML text, shown collapsed under `caption`.
+pub struct ScenarioText {
+    pub caption: String,
+    pub toml: String,
+}
+
+/// The timing section of a report.
+#[derive(Clone)]
+pub enum TimingSection {
+    /// The runs have no timing; the text says why (e.g. "the log has no /timing channel").
+    Absent(String),
+    /// The timing statistics of a multi-process run; `source` says where they come from.
+    Present {
+        source: String,
+        stats: Box<TimingStats>,
+    },
+}
+
 /// Everything a report shows.
 pub struct ReportInput<'a> {
+    /// The Markdown heading.
     pub title: String,
-    /// The scenario file's text (shown collapsed).
-    pub scenario_text: Option<String>,
+    /// The title of the time-series figure (short: a figure is 1200 px wide).
+    pub figure_title: String,
+    /// The opening paragraph: what the report is (which runs, which seed).
+    pub summary: String,
+    /// The scenario's text (shown collapsed).
+    pub scenario: Option<ScenarioText>,
     /// The runs; the first is the reference of the ratio columns (e.g. passive).
     pub runs: Vec<ReportRun<'a>>,
     pub latency: Vec<LatencyData<'a>>,
+    pub timing: TimingSection,
     /// Free Markdown lines, listed at the end.
     pub notes: Vec<String>,
 }
@@ -80,53 +118,34 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
     }
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
 
-    let mut md = String::new();
-    let _ = writeln!(md, "# {}\n", input.title.trim());
-    if let Some(text) = &input.scenario_text {
-        let fence = code_fence(text);
-        let _ = writeln!(
-            md,
-            "<details>\n<summary>Scenario</summary>\n\n{fence}toml\n{}\n{fence}\n\n</details>\n",
-            text.trim_end()
-        );
-    }
-    md.push_str("## Metrics\n\n");
-    md.push_str(&metrics_table_md(&input.runs));
-    md.push('\n');
-
-    let mut figures: Vec<(&'static str, String)> = Vec::new();
-    let mut fig_no = 0;
-    let mut caption =
-        |file: &'static str, text: String, figures: &mut Vec<(&'static str, String)>| {
-            fig_no += 1;
-            figures.push((file, format!("*Figure {fig_no}. {text}*")));
-        };
+    // The figures first: the text lists the ones that were drawn. (file, what, caption)
+    let mut figures: Vec<(&'static str, &'static str, String)> = Vec::new();
 
     let series: Vec<RunSeries> = input.runs.iter().map(RunSeries::new).collect();
     let any_active = series.iter().any(|s| !s.t.is_empty());
     if any_active {
         write_svg(dir, FIG_TIMESERIES, (1200, 1400), |root| {
-            draw_timeseries(root, &input.title, &input.runs, &series)
+            draw_timeseries(root, &input.figure_title, &input.runs, &series)
         })?;
-        caption(
+        figures.push((
             FIG_TIMESERIES,
+            "sprung acceleration, suspension and tyre deflection and actuator force over time",
             "Sprung acceleration, suspension deflection, tyre deflection and actuator force over \
              the active phase (t = 0 at the controller's switch-on), runs overlaid. Each pixel \
              column shows the min and max of its samples, so peaks are kept."
                 .to_string(),
-            &mut figures,
-        );
+        ));
         write_svg(dir, FIG_PSD, (1200, 1000), |root| {
             draw_psd(root, &input.runs, &series)
         })?;
-        caption(
+        figures.push((
             FIG_PSD,
+            "the PSD of the sprung acceleration with the Wk weighting",
             "One-sided PSD S(f) of the true sprung acceleration over the active phase (solid) and \
              the Wk-weighted PSD |Wk|² S (dashed), averaged in log-spaced bands (20 per decade); \
              below, the ISO 2631-1 weighting |Wk|². a_w is the metrics table's PSD value."
                 .to_string(),
-            &mut figures,
-        );
+        ));
     }
 
     let phases: Vec<(usize, Ds0Phase)> = input
@@ -139,13 +158,13 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
         write_svg(dir, FIG_DS0, (1200, 900), |root| {
             draw_ds0(root, &input.runs, &phases)
         })?;
-        caption(
+        figures.push((
             FIG_DS0,
+            "the d_s0 estimate with P55 and the stop",
             "The d_s0 phase: the EKF's estimate d_s0(t) against the true value (dashed), its \
              covariance P55 (log axis), and where the phase stopped (dotted line and ring)."
                 .to_string(),
-            &mut figures,
-        );
+        ));
     }
 
     let lat: Vec<LatencyStats> = input
@@ -156,19 +175,58 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
     if !lat.is_empty() {
         let h = 110 + 380 * lat.len() as u32;
         write_svg(dir, FIG_LATENCY, (1200, h), |root| draw_latency(root, &lat))?;
-        caption(
+        figures.push((
             FIG_LATENCY,
-            "Loop latency per tick: histogram with log-scaled counts, p50, p99 and p99.9 marked \
-             (the µs axis is logarithmic when the tail is long)."
+            "the loop-latency histogram",
+            "Loop latency per tick (plant sample published -> command received by the plant): \
+             histogram with log-scaled counts, p50, p99 and p99.9 marked (the µs axis is \
+             logarithmic when the tail is long)."
                 .to_string(),
-            &mut figures,
+        ));
+    }
+
+    let mut md = String::new();
+    let _ = writeln!(md, "# {}\n", input.title.trim());
+    if !input.summary.trim().is_empty() {
+        let _ = writeln!(md, "{}\n", input.summary.trim());
+    }
+    md.push_str("Runs:\n\n");
+    for r in &input.runs {
+        let _ = writeln!(
+            md,
+            "- **{}**: {} ({} ticks)",
+            md_escape(&r.label),
+            r.origin.trim(),
+            r.records.len()
         );
     }
+    md.push('\n');
+    if figures.is_empty() {
+        md.push_str("Figures: none (no run has an active phase, a d_s0 phase or latency).\n\n");
+    } else {
+        md.push_str("Figures:\n\n");
+        for (i, (file, what, _)) in figures.iter().enumerate() {
+            let _ = writeln!(md, "{}. [{file}]({file}): {what}", i + 1);
+        }
+        md.push('\n');
+    }
+    if let Some(sc) = &input.scenario {
+        let fence = code_fence(&sc.toml);
+        let _ = writeln!(
+            md,
+            "<details>\n<summary>{}</summary>\n\n{fence}toml\n{}\n{fence}\n\n</details>\n",
+            md_escape(&sc.caption),
+            sc.toml.trim_end()
+        );
+    }
+    md.push_str("## Metrics\n\n");
+    md.push_str(&metrics_table_md(&input.runs));
+    md.push('\n');
 
     if !figures.is_empty() {
         md.push_str("## Figures\n\n");
-        for (file, cap) in &figures {
-            let _ = writeln!(md, "![{file}]({file})\n\n{cap}\n");
+        for (i, (file, _, cap)) in figures.iter().enumerate() {
+            let _ = writeln!(md, "![{file}]({file})\n\n*Figure {}. {cap}*\n", i + 1);
         }
     }
     if !any_active {
@@ -192,6 +250,17 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
         }
         md.push('\n');
     }
+    md.push_str("## Timing\n\n");
+    match &input.timing {
+        TimingSection::Absent(why) => {
+            let _ = writeln!(md, "_No timing: {}._\n", why.trim().trim_end_matches('.'));
+        }
+        TimingSection::Present { source, stats } => {
+            let _ = writeln!(md, "{}\n", source.trim());
+            md.push_str(&timing_table_md(stats));
+            md.push('\n');
+        }
+    }
     if !input.notes.is_empty() {
         md.push_str("## Notes\n\n");
         for n in &input.notes {
@@ -203,6 +272,47 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
     let path = dir.join("report.md");
     std::fs::write(&path, md).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     Ok(path)
+}
+
+/// The Markdown timing table: every row of [`TimingStats::rows`] (loop, hops, stages, and the
+/// release jitter of paced runs) as count and p50 / p90 / p99 / p99.9 / max in µs, then the
+/// run's totals.
+pub fn timing_table_md(s: &TimingStats) -> String {
+    let mut out = String::new();
+    out.push_str("| quantity | ticks | p50 (µs) | p90 (µs) | p99 (µs) | p99.9 (µs) | max (µs) |\n");
+    out.push_str("|---|--:|--:|--:|--:|--:|--:|\n");
+    for (label, p) in s.rows() {
+        let label = md_escape(&label.replace("->", "→"));
+        if p.count == 0 {
+            let _ = writeln!(out, "| {label} | 0 | — | — | — | — | — |");
+        } else {
+            let _ = writeln!(
+                out,
+                "| {label} | {} | {} | {} | {} | {} | {} |",
+                p.count,
+                fmt_sig(p.p50, 4),
+                fmt_sig(p.p90, 4),
+                fmt_sig(p.p99, 4),
+                fmt_sig(p.p999, 4),
+                fmt_sig(p.max, 4)
+            );
+        }
+    }
+    let _ = writeln!(
+        out,
+        "\n{} ticks, wall time {} s, {} ticks/s, real-time factor {}, missed deadlines: {}{}.",
+        s.ticks,
+        fmt_sig(s.wall_s, 4),
+        fmt_sig(s.ticks_per_s, 4),
+        fmt_sig(s.realtime_factor, 3),
+        s.missed_deadlines,
+        if s.paced {
+            ""
+        } else {
+            " (not paced: `--pace max` has no deadlines, so no release jitter)"
+        }
+    );
+    out
 }
 
 /// The Markdown metrics table: one row per metric, the runs side by side, then the ratio of each
@@ -1187,11 +1297,451 @@ where
     Ok(())
 }
 
+// ---------------------------------------------------------------------------------------------
+// What a report is about: a scenario or a run's log (one code path for both)
+
+/// One run of a [`Report`], owned (see [`ReportRun`]).
+pub struct OwnedRun {
+    pub label: String,
+    pub origin: String,
+    pub records: Vec<TickRecord>,
+    pub metrics: RunMetrics,
+    pub true_ds0: Option<f64>,
+}
+
+/// A report's content, owned; [`Report::input`] lends it to [`write_report`].
+pub struct Report {
+    pub title: String,
+    pub figure_title: String,
+    pub summary: String,
+    pub scenario: Option<ScenarioText>,
+    pub runs: Vec<OwnedRun>,
+    /// (label, loop latency per tick in µs).
+    pub latency: Vec<(String, Vec<f64>)>,
+    pub timing: TimingSection,
+    pub notes: Vec<String>,
+}
+
+impl Report {
+    pub fn input(&self) -> ReportInput<'_> {
+        ReportInput {
+            title: self.title.clone(),
+            figure_title: self.figure_title.clone(),
+            summary: self.summary.clone(),
+            scenario: self.scenario.as_ref().map(|s| ScenarioText {
+                caption: s.caption.clone(),
+                toml: s.toml.clone(),
+            }),
+            runs: self
+                .runs
+                .iter()
+                .map(|r| ReportRun {
+                    label: r.label.clone(),
+                    origin: r.origin.clone(),
+                    records: &r.records,
+                    metrics: &r.metrics,
+                    true_ds0: r.true_ds0,
+                })
+                .collect(),
+            latency: self
+                .latency
+                .iter()
+                .map(|(label, v)| LatencyData {
+                    label: label.clone(),
+                    loop_latency_us: v,
+                })
+                .collect(),
+            timing: self.timing.clone(),
+            notes: self.notes.clone(),
+        }
+    }
+}
+
+/// The main run of a report.
+enum Subject<'a> {
+    /// A scenario file: its run is made in process now.
+    Scenario {
+        path: &'a Path,
+        given: &'a str,
+        sets: &'a [String],
+    },
+    /// A run's log: its run is shown as recorded.
+    Log { path: &'a Path, run: Box<LoggedRun> },
+}
+
+/// What [`build`] knows of its subject besides the main run's records.
+enum Facts<'a> {
+    Scenario {
+        path: &'a Path,
+        given: &'a str,
+        sets_text: String,
+    },
+    Log {
+        path: &'a Path,
+        meta: crate::mcap_log::RunMeta,
+        timing: Vec<TickTiming>,
+        summary: Option<serde_json::Value>,
+        warnings: Vec<String>,
+        truncated: bool,
+    },
+}
+
+/// The report of a scenario (`bench report SCENARIO`): the scenario run in process and, when it
+/// has a controller, its passive twin on the same seed.
+pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Report {
+    build(
+        &loaded.scenario,
+        Subject::Scenario {
+            path,
+            given: &loaded.given,
+            sets,
+        },
+    )
+}
+
+/// The report of a run's log (`bench report RUN.mcap`): the logged run as recorded (records and,
+/// when present, timing; a truncated log gives its readable prefix, with its warnings printed)
+/// and, when the logged scenario has a controller, its passive twin run in process now on the
+/// same seed. Errors name the file.
+pub fn log_report(path: &Path) -> Result<Report, String> {
+    let run = crate::logcmd::read_log(path, true)?;
+    let scn = crate::logcmd::logged_scenario(&run, path, &[])?;
+    Ok(build(
+        &scn,
+        Subject::Log {
+            path,
+            run: Box::new(run),
+        },
+    ))
+}
+
+/// The label of a scenario's controller ("passive", "osmc", "iosmc").
+fn controller_label(scn: &Scenario) -> String {
+    format!("{:?}", scn.controller.kind).to_lowercase()
+}
+
+fn metrics_of(scn: &Scenario, records: &[TickRecord]) -> RunMetrics {
+    score(records, scn.plant.ds0(), &scn.plant.car())
+}
+
+/// The loop latency of each tick in µs (command received by the plant - plant sample
+/// published; ticks where either is not known are skipped).
+pub fn loop_latency_us(timing: &[TickTiming]) -> Vec<f64> {
+    timing
+        .iter()
+        .filter(|t| t.cmd_recv_ns != 0 && t.plant_pub_ns != 0)
+        .map(|t| t.cmd_recv_ns.saturating_sub(t.plant_pub_ns) as f64 / 1000.0)
+        .collect()
+}
+
+/// The timing statistics of a logged multi-process run, and where the missed-deadline count and
+/// the wall time come from: the log's summary when it has them, else counted from the timing
+/// (a tick whose command reached the plant after the next tick's deadline; the first release
+/// to the last command).
+fn logged_timing(
+    timing: &[TickTiming],
+    summary: Option<&serde_json::Value>,
+    tau_ns: u64,
+) -> (TimingStats, String) {
+    let st = summary.and_then(|s| s.get("timing"));
+    let logged_missed = st
+        .and_then(|t| t.get("missed_deadlines"))
+        .and_then(|v| v.as_u64());
+    let logged_wall = st
+        .and_then(|t| t.get("wall_s"))
+        .and_then(|v| v.as_f64())
+        .filter(|w| w.is_finite() && *w >= 0.0);
+    let (missed, missed_from) = match logged_missed {
+        Some(m) => (m, "the log's summary"),
+        None => (
+            timing
+                .iter()
+                .filter(|t| t.deadline_ns != 0 && t.cmd_recv_ns > t.deadline_ns + tau_ns)
+                .count() as u64,
+            "counted from the timing (command received by the plant after the next tick's \
+             deadline)",
+        ),
+    };
+    let wall_ns = match logged_wall {
+        Some(w) => (w * 1e9).round() as u64,
+        None => {
+            let first = timing.iter().map(|t| t.release_ns).find(|&v| v != 0);
+            let last = timing.iter().rev().map(|t| t.cmd_recv_ns).find(|&v| v != 0);
+            match (first, last) {
+                (Some(a), Some(b)) => b.saturating_sub(a),
+                _ => 0,
+            }
+        }
+    };
+    let stats = TimingStats::from_ticks(timing, missed, wall_ns, tau_ns);
+    (stats, missed_from.to_string())
+}
+
+/// Everything a report shows, for either subject: the main run (run now, or as logged), its
+/// passive twin (run now on the same seed) when the scenario has a controller, and the timing.
+fn build(scn: &Scenario, subject: Subject) -> Report {
+    let label = controller_label(scn);
+    let seed = scn.seed;
+    let twin = (scn.controller.kind != ControllerKind::Passive).then(|| {
+        let mut p = scn.clone();
+        p.controller.kind = ControllerKind::Passive;
+        p
+    });
+    let twin_origin = format!(
+        "the passive twin: the same scenario with `controller.kind = \"passive\"`, run in \
+         process by `bench report` on the same seed ({seed})"
+    );
+
+    // The main run's records, origin, and the subject's facts.
+    let (main_records, twin_records, main_origin, facts) = match subject {
+        Subject::Scenario { path, given, sets } => {
+            let mut scns: Vec<&Scenario> = twin.iter().collect();
+            scns.push(scn);
+            let mut recs = crate::cli::parallel_map(&scns, |s| run_in_process(s));
+            let main = recs.pop().unwrap_or_default();
+            let sets_text = if sets.is_empty() {
+                String::new()
+            } else {
+                format!(" with `--set {}`", sets.join(" --set "))
+            };
+            let origin = format!(
+                "`{}`{sets_text}, run in process by `bench report` on seed {seed}",
+                path.display()
+            );
+            let facts = Facts::Scenario {
+                path,
+                given,
+                sets_text,
+            };
+            (main, recs.pop(), origin, facts)
+        }
+        Subject::Log { path, run } => {
+            let mut twin_recs = twin.as_ref().map(run_in_process);
+            if run.truncated {
+                // Compare like with like: the twin over the logged prefix only.
+                if let Some(r) = twin_recs.as_mut() {
+                    r.truncate(run.records.len());
+                }
+            }
+            let origin = format!(
+                "recorded in `{}` ({}){}; metrics recomputed from the log, as `bench score` does",
+                path.display(),
+                run.meta.mode,
+                if run.truncated {
+                    "; the log is truncated: its readable prefix"
+                } else {
+                    ""
+                }
+            );
+            let LoggedRun {
+                meta,
+                records,
+                timing,
+                summary,
+                warnings,
+                truncated,
+                ..
+            } = *run;
+            let facts = Facts::Log {
+                path,
+                meta,
+                timing,
+                summary,
+                warnings,
+                truncated,
+            };
+            (records, twin_recs, origin, facts)
+        }
+    };
+
+    let mut runs = Vec::new();
+    if let (Some(t), Some(r)) = (&twin, twin_records) {
+        runs.push(OwnedRun {
+            label: "passive".into(),
+            origin: twin_origin,
+            metrics: metrics_of(t, &r),
+            records: r,
+            true_ds0: Some(t.plant.ds0()),
+        });
+    }
+    let main_ticks = main_records.len();
+    runs.push(OwnedRun {
+        label: label.clone(),
+        origin: main_origin,
+        metrics: metrics_of(scn, &main_records),
+        records: main_records,
+        true_ds0: Some(scn.plant.ds0()),
+    });
+    let comparison = if twin.is_some() {
+        format!(
+            "The figures compare the passive car (blue) against the {label} controller (orange) \
+             on the same road and seed."
+        )
+    } else {
+        "The scenario has no controller (passive), so there is no twin: the figures show the \
+         passive car alone."
+            .to_string()
+    };
+
+    match facts {
+        Facts::Scenario {
+            path,
+            given,
+            sets_text,
+        } => Report {
+            title: format!("{} (seed {seed}, in-process)", scn.name),
+            figure_title: format!("{} (seed {seed})", scn.name),
+            summary: format!(
+                "Report of the scenario `{}` (`{}`{sets_text}) on seed {seed}: the {label} run{} \
+                 made in process now by `bench report`. {comparison}",
+                scn.name,
+                path.display(),
+                if twin.is_some() {
+                    " and its passive twin,"
+                } else {
+                    ","
+                }
+            ),
+            scenario: Some(ScenarioText {
+                caption: "Scenario (as given)".into(),
+                toml: given.to_string(),
+            }),
+            runs,
+            latency: Vec::new(),
+            timing: TimingSection::Absent(
+                "the runs were made in process; report the log of a multi-process `bench run` \
+                 (`bench report RUN.mcap`) for the loop latency and the timing"
+                    .into(),
+            ),
+            notes: vec![format!(
+                "Generated by `bench report {}`{sets_text}.",
+                path.display()
+            )],
+        },
+        Facts::Log {
+            path,
+            meta,
+            timing,
+            summary,
+            warnings,
+            truncated,
+        } => {
+            let name = if meta.scenario_name.is_empty() {
+                scn.name.clone()
+            } else {
+                meta.scenario_name.clone()
+            };
+            let mut notes = vec![format!("Generated by `bench report {}`.", path.display())];
+            if twin.is_some() {
+                notes.push(format!(
+                    "The passive twin was run by bench {} from the log's resolved scenario; the \
+                     log was written by bench {}.",
+                    env!("CARGO_PKG_VERSION"),
+                    if meta.bench_version.is_empty() {
+                        "(unknown)"
+                    } else {
+                        &meta.bench_version
+                    }
+                ));
+                let s = &scn.stages;
+                let external: Vec<&str> = [
+                    ("plant", &s.plant),
+                    ("sensor", &s.sensor),
+                    ("estimator", &s.estimator),
+                    ("controller", &s.controller),
+                ]
+                .iter()
+                .filter(|(_, v)| v.is_some())
+                .map(|(n, _)| *n)
+                .collect();
+                if !external.is_empty() {
+                    notes.push(format!(
+                        "The logged run used external stage executables ({}); the passive \
+                         twin uses the built-in stages.",
+                        external.join(", ")
+                    ));
+                }
+            }
+            if truncated && twin.is_some() {
+                notes.push(format!(
+                    "The log is truncated: the passive twin is cut to the same {main_ticks} \
+                     ticks, so that both runs cover the same stretch of road."
+                ));
+            }
+            for w in &warnings {
+                notes.push(format!("Log warning: {w}."));
+            }
+            let (latency, timing_section) = if timing.is_empty() {
+                let why = if meta.mode.starts_with("multi-process") {
+                    "the log of this multi-process run holds no /timing message (lost with the \
+                     truncated end?), so there is no latency histogram"
+                } else {
+                    "the log has no /timing channel (an in-process run), so there is no loop \
+                     latency histogram and no timing table"
+                };
+                (Vec::new(), TimingSection::Absent(why.into()))
+            } else {
+                let (stats, missed_from) = logged_timing(&timing, summary.as_ref(), scn.tau_ns());
+                let lat = loop_latency_us(&timing);
+                let source = format!(
+                    "From the log's /timing channel ({} of {main_ticks} ticks{}): CLOCK_MONOTONIC \
+                     times of one machine, as `bench run` printed them (hdrhistogram, 3 \
+                     significant digits). Missed deadlines: {missed_from}.",
+                    timing.len(),
+                    if truncated { ", truncated log" } else { "" }
+                );
+                (
+                    vec![(format!("{label}, {}", meta.mode), lat)],
+                    TimingSection::Present {
+                        source,
+                        stats: Box::new(stats),
+                    },
+                )
+            };
+            Report {
+                title: format!(
+                    "Run log {}: {name}, seed {}, {}",
+                    path.display(),
+                    meta.seed,
+                    meta.mode
+                ),
+                figure_title: format!("{name} (seed {}, logged)", meta.seed),
+                summary: format!(
+                    "Report of the run recorded in `{}`: scenario `{name}`, seed {}, {}. The \
+                     logged {label} run is shown as it was recorded (its metrics are recomputed \
+                     from the log: the same values as `bench score`){}. {comparison}{}",
+                    path.display(),
+                    meta.seed,
+                    meta.mode,
+                    if twin.is_some() {
+                        ", beside its passive twin, run in process now on the same seed from \
+                         the logged scenario"
+                    } else {
+                        ""
+                    },
+                    if latency.is_empty() {
+                        " The log has no timing: no latency figure."
+                    } else {
+                        " The loop latency and the timing come from the log's /timing channel."
+                    }
+                ),
+                scenario: Some(ScenarioText {
+                    caption: "Scenario (as run: the log's resolved scenario)".into(),
+                    toml: meta.scenario_resolved.clone(),
+                }),
+                runs,
+                latency,
+                timing: timing_section,
+                notes,
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use qc_stages::params::CarParams;
-    use qc_stages::score::score;
 
     /// A small deterministic generator (LCG) for the synthetic records.
     struct Lcg(u64);
@@ -1291,16 +1841,23 @@ mod tests {
         let dir = tmp_dir("full");
         let input = ReportInput {
             title: "OSMC against passive, road B".into(),
-            scenario_text: Some("name = \"osmc_road_b\"\n[controller]\nkind = \"osmc\"\n".into()),
+            figure_title: "OSMC against passive, road B".into(),
+            summary: String::new(),
+            scenario: Some(ScenarioText {
+                caption: "Scenario".into(),
+                toml: "name = \"osmc_road_b\"\n[controller]\nkind = \"osmc\"\n".into(),
+            }),
             runs: vec![
                 ReportRun {
                     label: "passive".into(),
+                    origin: "synthetic".into(),
                     records: &passive,
                     metrics: &mp,
                     true_ds0: None,
                 },
                 ReportRun {
                     label: "osmc".into(),
+                    origin: "synthetic".into(),
                     records: &osmc,
                     metrics: &mo,
                     true_ds0: Some(TRUE_DS0),
@@ -1310,6 +1867,17 @@ mod tests {
                 label: "osmc (4 processes)".into(),
                 loop_latency_us: &lat_a,
             }],
+            timing: TimingSection::Present {
+                source: "From synthetic timing.".into(),
+                stats: Box::new(TimingStats::from_ticks(
+                    &(0..50)
+                        .map(|k| timing_tick(k, 35, false))
+                        .collect::<Vec<_>>(),
+                    0,
+                    50_000_000,
+                    1_000_000,
+                )),
+            },
             notes: vec!["synthetic records".into()],
         };
         let md_path = write_report(&dir, &input).expect("report");
@@ -1327,6 +1895,16 @@ mod tests {
         assert!(md.contains("<details>") && md.contains("kind = \"osmc\""));
         assert!(md.contains("p99.9 (µs)"));
         assert!(md.contains("- synthetic records"));
+        // The opening lists the runs and the figures, in order.
+        assert!(md.contains("- **passive**: synthetic (4000 ticks)"), "{md}");
+        assert!(md.contains("1. [timeseries.svg](timeseries.svg): "), "{md}");
+        assert!(md.contains("4. [latency.svg](latency.svg): "), "{md}");
+        assert!(md.contains("*Figure 4. Loop latency"), "{md}");
+        assert!(
+            md.contains("## Timing\n\nFrom synthetic timing.")
+                && md.contains("| hop plant → sensor | 50 |"),
+            "{md}"
+        );
         // The ratio column: osmc's motion is half the passive one.
         let row = table
             .lines()
@@ -1352,9 +1930,12 @@ mod tests {
         let lat = latency(122_000);
         let input = ReportInput {
             title: "long".into(),
-            scenario_text: None,
+            figure_title: "long".into(),
+            summary: String::new(),
+            scenario: None,
             runs: vec![ReportRun {
                 label: "osmc".into(),
+                origin: "synthetic".into(),
                 records: &long,
                 metrics: &m,
                 true_ds0: Some(TRUE_DS0),
@@ -1363,6 +1944,7 @@ mod tests {
                 label: "osmc".into(),
                 loop_latency_us: &lat,
             }],
+            timing: TimingSection::Absent("synthetic".into()),
             notes: vec![],
         };
         let md = write_report(&dir, &input).expect("report");
@@ -1371,7 +1953,68 @@ mod tests {
         }
         let md = std::fs::read_to_string(md).expect("md");
         assert!(!md.contains("<details>"));
+        assert!(md.contains("## Timing\n\n_No timing: synthetic._"), "{md}");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    fn timing_tick(k: u64, loop_us: u64, paced: bool) -> TickTiming {
+        let base = 1_000_000 * (k + 1);
+        TickTiming {
+            tick: k,
+            deadline_ns: if paced { base } else { 0 },
+            release_ns: base + 1_000,
+            plant_in_ns: base + 2_000,
+            plant_pub_ns: base + 3_000,
+            sensor_in_ns: base + 4_000,
+            sensor_pub_ns: base + 5_000,
+            estimator_in_ns: base + 6_000,
+            estimator_pub_ns: base + 7_000,
+            controller_in_ns: base + 8_000,
+            controller_pub_ns: base + 9_000,
+            cmd_recv_ns: base + 3_000 + loop_us * 1000,
+        }
+    }
+
+    #[test]
+    fn logged_timing_and_loop_latency() {
+        let mut t: Vec<TickTiming> = (0..100).map(|k| timing_tick(k, 40, true)).collect();
+        t[10].cmd_recv_ns = 0; // not known: skipped
+        t[20].plant_pub_ns = 0;
+        t[30].cmd_recv_ns = t[30].deadline_ns + 2_500_000; // late: a missed deadline
+        let lat = loop_latency_us(&t);
+        assert_eq!(lat.len(), 98);
+        assert!(lat.iter().filter(|&&v| v == 40.0).count() == 97, "{lat:?}");
+        // Without a summary: missed deadlines counted from the timing, wall from the times.
+        let (s, from) = logged_timing(&t, None, 1_000_000);
+        assert_eq!(s.missed_deadlines, 1);
+        assert!(from.contains("counted"), "{from}");
+        assert!(
+            s.paced && s.wall_s > 0.09 && s.wall_s < 0.11,
+            "{}",
+            s.wall_s
+        );
+        assert_eq!(s.loop_latency.count, 98);
+        // With the summary: its count and wall time.
+        let summary = serde_json::json!({"timing": {"missed_deadlines": 7, "wall_s": 0.5}});
+        let (s, from) = logged_timing(&t, Some(&summary), 1_000_000);
+        assert_eq!(s.missed_deadlines, 7);
+        assert!(from.contains("summary"), "{from}");
+        assert!((s.wall_s - 0.5).abs() < 1e-12);
+        let md = timing_table_md(&s);
+        assert!(
+            md.contains("| loop (plant pub → cmd at plant) | 98 | 40."),
+            "{md}"
+        );
+        assert!(md.contains("release jitter"), "{md}");
+        assert!(md.contains("missed deadlines: 7."), "{md}");
+        // Unpaced: no jitter row, and said so.
+        let u: Vec<TickTiming> = (0..10).map(|k| timing_tick(k, 30, false)).collect();
+        let (s, _) = logged_timing(&u, None, 1_000_000);
+        let md = timing_table_md(&s);
+        assert!(
+            !md.contains("release jitter (") && md.contains("not paced"),
+            "{md}"
+        );
     }
 
     #[test]
@@ -1403,9 +2046,12 @@ mod tests {
         let dir = tmp_dir("empty");
         let input = ReportInput {
             title: "empty".into(),
-            scenario_text: None,
+            figure_title: "empty".into(),
+            summary: String::new(),
+            scenario: None,
             runs: vec![],
             latency: vec![],
+            timing: TimingSection::Absent("synthetic".into()),
             notes: vec![],
         };
         let err = write_report(&dir, &input).expect_err("no runs must fail");
@@ -1416,14 +2062,18 @@ mod tests {
         let m = score(&[], TRUE_DS0, &CarParams::default());
         let input = ReportInput {
             title: "empty".into(),
-            scenario_text: None,
+            figure_title: "empty".into(),
+            summary: String::new(),
+            scenario: None,
             runs: vec![ReportRun {
                 label: "passive".into(),
+                origin: "synthetic".into(),
                 records: &[],
                 metrics: &m,
                 true_ds0: None,
             }],
             latency: vec![],
+            timing: TimingSection::Absent("synthetic".into()),
             notes: vec![],
         };
         let err = write_report(&dir, &input).expect_err("no records must fail");
@@ -1434,9 +2084,12 @@ mod tests {
         let m = score(&only_phase, TRUE_DS0, &CarParams::default());
         let input = ReportInput {
             title: "phase only".into(),
-            scenario_text: None,
+            figure_title: "phase only".into(),
+            summary: String::new(),
+            scenario: None,
             runs: vec![ReportRun {
                 label: "osmc".into(),
+                origin: "synthetic".into(),
                 records: &only_phase,
                 metrics: &m,
                 true_ds0: Some(TRUE_DS0),
@@ -1445,6 +2098,7 @@ mod tests {
                 label: "none".into(),
                 loop_latency_us: &[],
             }],
+            timing: TimingSection::Absent("synthetic".into()),
             notes: vec![],
         };
         let md = write_report(&dir, &input).expect("report");
@@ -1457,14 +2111,18 @@ mod tests {
         std::fs::write(&file, "x").expect("file");
         let input = ReportInput {
             title: "x".into(),
-            scenario_text: None,
+            figure_title: "x".into(),
+            summary: String::new(),
+            scenario: None,
             runs: vec![ReportRun {
                 label: "osmc".into(),
+                origin: "synthetic".into(),
                 records: &only_phase,
                 metrics: &m,
                 true_ds0: None,
             }],
             latency: vec![],
+            timing: TimingSection::Absent("synthetic".into()),
             notes: vec![],
         };
         let err = write_report(&file.join("sub"), &input).expect_err("not a folder");
