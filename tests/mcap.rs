@@ -179,3 +179,256 @@ fn bad_logs_give_clear_errors_and_a_truncated_log_its_readable_prefix() {
     let o = bench(&["score", "no/such/run.mcap"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+// ---------------------------------------------------------------------------------------------
+// `bench report RUN.mcap`
+
+/// `bench` with the iceoryx2 files of its runs under a base of this test process (isolation
+/// from other benches on the machine; the path stays short for the unix socket names).
+fn bench_isolated(args: &[&str]) -> Output {
+    let base = PathBuf::from(format!("/tmp/qcbr-{}", std::process::id()));
+    std::fs::create_dir_all(&base).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(args)
+        .env("QCB_IOX_BASE", &base)
+        .output()
+        .unwrap()
+}
+
+/// The report's figures: the targets of its `![..](FILE.svg)` images, each checked to be a
+/// non-empty, closed SVG document.
+fn report_figures(dir: &Path, md: &str) -> Vec<String> {
+    let mut figs = Vec::new();
+    for part in md.split("](").skip(1) {
+        let Some(end) = part.find(')') else { continue };
+        let target = &part[..end];
+        if !target.ends_with(".svg") || figs.iter().any(|f| f == target) {
+            continue;
+        }
+        let path = dir.join(target);
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("report names {target}: {}: {e}", path.display()));
+        let head = text.trim_start();
+        assert!(
+            head.starts_with("<svg") || head.starts_with("<?xml"),
+            "{target} is not SVG: {}",
+            &head[..head.len().min(80)]
+        );
+        assert!(
+            text.trim_end().ends_with("</svg>"),
+            "{target} is not closed"
+        );
+        assert!(text.len() > 1000, "{target} is nearly empty");
+        figs.push(target.to_string());
+    }
+    figs
+}
+
+/// `v` with 4 significant digits, as the report's tables print it.
+fn sig4(v: f64) -> String {
+    let mag = v.abs().log10().floor() as i32;
+    let dec = (3 - mag).max(0) as usize;
+    format!("{v:.dec$}")
+}
+
+/// The cells of the metrics-table row that starts with `name`.
+fn table_row(md: &str, name: &str) -> Vec<String> {
+    let line = md
+        .lines()
+        .find(|l| l.starts_with(&format!("| {name} |")))
+        .unwrap_or_else(|| panic!("no row {name} in the report:\n{md}"));
+    line.trim_matches('|')
+        .split(" | ")
+        .map(|c| c.trim().to_string())
+        .collect()
+}
+
+fn report(log: &Path, out: &Path) -> (Output, String) {
+    let o = bench(&[
+        "report",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap_or_default();
+    (o, md)
+}
+
+#[test]
+fn report_of_a_multiprocess_log_shows_the_latency_the_timing_and_the_passive_twin() {
+    let dir = tmpdir("report-mp");
+    let d = dir.to_str().unwrap();
+    let o = bench_isolated(&["run", SCENARIO, "--set", "duration=1", "--out", d]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = dir.join("run.mcap");
+
+    let out = dir.join("r");
+    let (o, md) = report(&log, &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        !err.contains("warning"),
+        "a complete log gives no warning: {err}"
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("report.md"),
+        "prints the report's path"
+    );
+    // The title names the log, the scenario, the seed and the mode.
+    let title = md.lines().next().unwrap();
+    assert!(
+        title.starts_with("# ")
+            && title.contains("run.mcap")
+            && title.contains("osmc_road_b")
+            && title.contains("seed 1")
+            && title.contains("multi-process"),
+        "{title}"
+    );
+    assert!(md.contains("passive twin"), "{md}");
+    assert!(md.contains("## Loop latency"), "{md}");
+    assert!(
+        md.contains("## Timing") && md.contains("hop plant → sensor"),
+        "{md}"
+    );
+    assert!(!md.contains("No timing"), "{md}");
+    let figs = report_figures(&out, &md);
+    for f in ["timeseries.svg", "psd.svg", "ds0.svg", "latency.svg"] {
+        assert!(figs.iter().any(|x| x == f), "report lacks {f}: {figs:?}");
+    }
+    // The latency histogram has its axis labels and the percentiles marked.
+    let lat = std::fs::read_to_string(out.join("latency.svg")).unwrap();
+    for s in [
+        "loop latency (µs)",
+        "ticks per bin",
+        "p50 = ",
+        "p99 = ",
+        "p99.9 = ",
+    ] {
+        assert!(lat.contains(s), "latency.svg lacks {s:?}");
+    }
+    // The metrics table: the passive twin first, then the logged run, whose values are the ones
+    // `bench score` recomputes from the log.
+    let header = md
+        .lines()
+        .find(|l| l.starts_with("| metric | unit |"))
+        .unwrap();
+    assert!(
+        header.contains("| passive | osmc | osmc / passive |"),
+        "{header}"
+    );
+    let scored = json(&bench(&["score", log.to_str().unwrap(), "--json"]));
+    for (row, key) in [
+        ("a_w, Wk-weighted RMS (PSD)", "accel_iso_rms_psd"),
+        ("a_w, Wk-weighted RMS (time filter)", "accel_iso_rms_time"),
+    ] {
+        let cells = table_row(&md, row);
+        let want = sig4(scored[key].as_f64().unwrap());
+        assert_eq!(
+            cells[3], want,
+            "{row}: report {cells:?}, bench score {want}"
+        );
+        assert_ne!(cells[2], cells[3], "passive and osmc have the same {row}");
+    }
+
+    // The default folder is beside the log.
+    let o = bench(&["report", log.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.join("report").join("report.md").is_file());
+    assert!(dir.join("report").join("latency.svg").is_file());
+
+    // Cut in the middle: the readable prefix, with the warning, and still a report.
+    let bytes = std::fs::read(&log).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = dir.join("r-cut");
+    let (o, md) = report(&cut, &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("truncated"),
+        "{err}"
+    );
+    assert!(md.contains("truncated"), "{md}");
+    report_figures(&out, &md);
+    let _ = std::fs::remove_dir_all(&dir);
+    // The run's iceoryx2 base (empty: the bench removes its files).
+    let _ = std::fs::remove_dir(format!("/tmp/qcbr-{}", std::process::id()));
+}
+
+#[test]
+fn report_of_an_in_process_log_has_no_latency_section_and_says_why() {
+    let dir = tmpdir("report-ip");
+    let (_, log) = run_logged(&dir, &[]);
+    let out = dir.join("r");
+    let (o, md) = report(&log, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(md.lines().next().unwrap().contains("in-process"), "{md}");
+    assert!(md.contains("passive twin"), "{md}");
+    assert!(
+        !md.contains("## Loop latency") && !md.contains("latency.svg"),
+        "{md}"
+    );
+    assert!(
+        md.contains("No timing") && md.contains("no /timing channel"),
+        "{md}"
+    );
+    assert!(!out.join("latency.svg").exists());
+    let figs = report_figures(&out, &md);
+    assert!(figs.len() >= 3, "{figs:?}");
+    let scored = json(&bench(&["score", log.to_str().unwrap(), "--json"]));
+    let cells = table_row(&md, "a_w, Wk-weighted RMS (PSD)");
+    assert_eq!(
+        cells[3],
+        sig4(scored["accel_iso_rms_psd"].as_f64().unwrap())
+    );
+
+    // Truncated in the middle: a report of the readable prefix, with the warning.
+    let bytes = std::fs::read(&log).unwrap();
+    let cut = dir.join("half.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let (o, md) = report(&cut, &dir.join("r-cut"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("truncated"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(md.contains("## Metrics"), "{md}");
+    // The twin is cut to the logged prefix: both runs cover the same ticks.
+    let ticks = table_row(&md, "active ticks");
+    let n: u64 = ticks[3].parse().unwrap();
+    assert!(n > 0 && n < 2000, "{ticks:?}");
+    assert_eq!(ticks[2], ticks[3], "{ticks:?}");
+    assert!(md.contains("cut to the same"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn report_of_a_bad_log_is_a_clear_error() {
+    let dir = tmpdir("report-bad");
+    let garbage = dir.join("garbage.mcap");
+    std::fs::write(
+        &garbage,
+        b"\x89MCAP0\r\n but then garbage, garbage, garbage\n",
+    )
+    .unwrap();
+    let out = dir.join("r");
+    for path in [garbage.clone(), dir.join("missing.mcap")] {
+        let (o, _) = report(&path, &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+        assert!(
+            err.contains(path.file_name().unwrap().to_str().unwrap()),
+            "names the file: {err}"
+        );
+        assert!(!out.join("report.md").exists());
+    }
+    // A log is reported as recorded: --set is refused.
+    let o = bench(&["report", garbage.to_str().unwrap(), "--set", "road.class=C"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--set"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
