@@ -138,3 +138,121 @@ fn design_json_reports_the_surface() {
     let out = bench().args(["design", "--ds0", "0.3"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// `bench latency` end to end (short rings): the JSON of issue 6 for every ring, the report and
+/// its histogram, paced and unpaced. The figures themselves are not asserted (a benchmark
+/// prints them); what is asserted is that every ring ran exactly its ticks and every quantity
+/// was measured.
+#[test]
+fn bench_latency_prints_both_rings_and_writes_the_report() {
+    let dir = std::env::temp_dir().join(format!("qcbench-lat-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let report = dir.join("lat.md");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = bench()
+        .current_dir(root)
+        .env("QCB_IOX_BASE", dir.join("iox"))
+        .args([
+            "latency",
+            "--duration",
+            "0.6",
+            "--rounds",
+            "2",
+            "--pace",
+            "max",
+        ])
+        .args(["--recorder", "both", "--json", "--report"])
+        .arg(&report)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "bench latency failed: {err}");
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for ring in ["bench", "baseline", "bench_no_recorder"] {
+        assert_eq!(j[ring]["ticks"], 600, "{ring}: {j}");
+        for key in [
+            "loop_us",
+            "release_to_plant_us",
+            "plant_to_sensor_us",
+            "sensor_to_estimator_us",
+            "estimator_to_controller_us",
+            "controller_to_plant_us",
+        ] {
+            for p in ["p50", "p90", "p99", "p999", "max"] {
+                assert!(
+                    j[ring][key][p].as_f64().unwrap() > 0.0,
+                    "{ring}.{key}.{p}: {j}"
+                );
+            }
+        }
+        // Not paced: no deadlines, so no jitter and no missed deadline.
+        assert!(j[ring]["release_jitter_us"]["p50"].is_null(), "{j}");
+        assert_eq!(j[ring]["missed_deadlines"], 0);
+        assert!(j[ring]["ticks_per_s"].as_f64().unwrap() > 0.0);
+    }
+    assert!(j["bench"]["log_bytes"].as_u64().unwrap() > 0, "{j}");
+    assert!(j["ratio"]["ticks_per_s"].as_f64().unwrap() > 0.0, "{j}");
+    assert!(
+        j["ratio_recorder_on_off"]["loop_us"]["p50"].is_number(),
+        "{j}"
+    );
+    let md = std::fs::read_to_string(&report).unwrap();
+    assert!(md.contains("baseline (empty stages)"), "{md}");
+    assert!(md.contains("lat_loop.svg"), "{md}");
+    let svg = std::fs::read_to_string(dir.join("lat_loop.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") || svg.starts_with("<?xml"),
+        "not an SVG"
+    );
+    assert!(svg.contains("loop latency"), "no axis label");
+
+    // Paced, one round, no recorder: the jitter is measured and deadlines are counted.
+    let out = bench()
+        .current_dir(root)
+        .env("QCB_IOX_BASE", dir.join("iox"))
+        .args([
+            "latency",
+            "--duration",
+            "0.3",
+            "--rounds",
+            "1",
+            "--pace",
+            "realtime",
+        ])
+        .args(["--recorder", "off", "--json", "--no-report"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "bench latency (paced) failed: {err}");
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for ring in ["bench", "baseline"] {
+        assert_eq!(j[ring]["ticks"], 300, "{j}");
+        assert!(j[ring]["release_jitter_us"]["p50"].is_number(), "{j}");
+        assert!(j[ring]["missed_deadlines"].is_u64(), "{j}");
+    }
+    assert!(j.get("bench_no_recorder").is_none());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bench_latency_rejects_bad_settings_with_exit_2() {
+    for args in [
+        &["--duration", "0"][..],
+        &["--duration", "nan"],
+        &["--rounds", "0"],
+        &["--cpus", "x"],
+        &["--cpus", "4096"],
+        &["--recorder", "maybe"],
+    ] {
+        let out = bench()
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .arg("latency")
+            .args(args)
+            .arg("--no-report")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

@@ -465,6 +465,9 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     }
     let loaded = scenario_file::load(&a.scenario, &sets)?;
     let scn = loaded.scenario;
+    if !a.in_process {
+        check_cpus(&a.cpus)?;
+    }
     if !a.in_process && a.seeds.is_some() {
         return Err(CliError::input("--seeds runs in process: add --in-process"));
     }
@@ -1035,6 +1038,17 @@ pub fn replace_marked_block(text: &str, name: &str, block: &str) -> Option<Strin
     Some(format!("{}{}{}", &text[..b], block, &text[e..]))
 }
 
+/// CPUs given on the command line must be ones this process may use.
+fn check_cpus(cpus: &[usize]) -> Result<(), CliError> {
+    let allowed = qc_runtime::rt::allowed_cpus();
+    match cpus.iter().find(|c| !allowed.contains(c)) {
+        Some(c) => Err(CliError::input(format!(
+            "--cpus: cpu {c} is not available (this process may use {allowed:?})"
+        ))),
+        None => Ok(()),
+    }
+}
+
 fn cmd_latency(a: &LatencyArgs) -> Result<(), CliError> {
     use crate::latency::{LatencyOptions, RecorderMode};
     use crate::orchestrator::Pace;
@@ -1065,6 +1079,7 @@ fn cmd_latency(a: &LatencyArgs) -> Result<(), CliError> {
             })
             .collect::<Result<_, _>>()?
     };
+    check_cpus(&cpus)?;
     // The workload must cover a round: its active duration is set to the round's length.
     let per_round_s = a.duration / a.rounds as f64;
     let mut sets = vec![format!("duration={}", per_round_s.ceil().max(1.0))];

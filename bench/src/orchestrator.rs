@@ -796,7 +796,8 @@ fn run_inner(
     let bench_rt = rt::RtOptions {
         cpu: cpu_of(0),
         fifo: opts.fifo.then_some(rt::DEFAULT_FIFO_PRIORITY),
-        mlock: false,
+        // With FIFO, as the stages do: no page fault of the bench's thread in the loop.
+        mlock: opts.fifo,
         timer_slack_ns: 1,
     };
     for w in rt::apply(&bench_rt).map_err(setup)? {
