@@ -393,6 +393,15 @@ pub enum FaultKind {
     Stall,
 }
 
+impl FaultKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FaultKind::Exit => "exit",
+            FaultKind::Stall => "stall",
+        }
+    }
+}
+
 /// Which stage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -421,6 +430,19 @@ pub struct FaultCfg {
     pub stage: StageName,
     pub tick: u64,
     pub kind: FaultKind,
+}
+
+impl fmt::Display for FaultCfg {
+    /// "estimator exit at tick 1000".
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} {} at tick {}",
+            self.stage.as_str(),
+            self.kind.as_str(),
+            self.tick
+        )
+    }
 }
 
 /// Parses a `--set` value as a TOML value (number, bool, array, quoted string); anything that
@@ -717,6 +739,40 @@ impl Scenario {
                 }
             }
         }
+        if let Some(f) = &self.fault {
+            let max = self.max_ticks();
+            if f.tick >= max {
+                return bad(
+                    "fault.tick",
+                    format!(
+                        "must be a tick of the run, below the scenario's {max} ticks (got {}); the fault would never happen",
+                        f.tick
+                    ),
+                );
+            }
+            let over = match f.stage {
+                StageName::Plant => &self.stages.plant,
+                StageName::Sensor => &self.stages.sensor,
+                StageName::Estimator => &self.stages.estimator,
+                StageName::Controller => &self.stages.controller,
+            };
+            if over.is_some() {
+                return bad(
+                    "fault.stage",
+                    format!(
+                        "the {} is replaced by stages.{}, an external executable that cannot inject the fault",
+                        f.stage.as_str(),
+                        f.stage.as_str()
+                    ),
+                );
+            }
+            if !self.bands.is_empty() {
+                return bad(
+                    "bands",
+                    "a scenario with [fault] fails by design and has no metrics: it cannot have bands".into(),
+                );
+            }
+        }
         if self.controller.kind == ControllerKind::Osmc {
             let ctrl = self.controller_stage();
             for ds0 in [
@@ -889,6 +945,82 @@ mod tests {
         let e = err("seed = \n", &[]);
         assert!(e.msg.contains("line 1"), "{e}");
         assert!(!e.to_string().contains('\n'));
+    }
+
+    #[test]
+    fn fault_section_is_validated_and_errors_name_the_key() {
+        let ok = Scenario::from_toml_str(
+            "duration = 2.0\n[fault]\nstage = \"estimator\"\ntick = 1000\nkind = \"exit\"\n",
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(
+            ok.fault,
+            Some(FaultCfg {
+                stage: StageName::Estimator,
+                tick: 1000,
+                kind: FaultKind::Exit
+            })
+        );
+        // The resolved TOML keeps the fault.
+        assert_eq!(
+            Scenario::from_toml_str(&ok.to_toml_string(), "r").unwrap(),
+            ok
+        );
+        let f = |body: &str| format!("duration = 2.0\n[fault]\n{body}\n");
+        // The last tick of the run is 1999: 2000 can never happen.
+        let e = err(&f("stage = \"plant\"\ntick = 2000\nkind = \"exit\""), &[]);
+        assert_eq!(e.key, "fault.tick", "{e}");
+        assert!(e.msg.contains("2000 ticks"), "{e}");
+        assert!(Scenario::from_toml_str(
+            &f("stage = \"plant\"\ntick = 1999\nkind = \"stall\""),
+            "x"
+        )
+        .is_ok());
+        // With the d_s0 phase, its maximum length counts.
+        let phase = [
+            "estimator.ds0_phase=true".to_string(),
+            "estimator.max_time=1.0".to_string(),
+        ];
+        assert!(Scenario::from_toml_with_sets(
+            &f("stage = \"plant\"\ntick = 2999\nkind = \"exit\""),
+            &phase,
+            "x"
+        )
+        .is_ok());
+        let e = Scenario::from_toml_with_sets(
+            &f("stage = \"plant\"\ntick = 3000\nkind = \"exit\""),
+            &phase,
+            "x",
+        )
+        .unwrap_err();
+        assert_eq!(e.key, "fault.tick", "{e}");
+        let e = err(&f("stage = \"motor\"\ntick = 1\nkind = \"exit\""), &[]);
+        assert_eq!(e.key, "fault.stage", "{e}");
+        assert!(e.msg.contains("motor"), "{e}");
+        let e = err(&f("stage = \"plant\"\ntick = 1\nkind = \"hang\""), &[]);
+        assert_eq!(e.key, "fault.kind", "{e}");
+        assert!(e.msg.contains("hang"), "{e}");
+        let e = err(&f("stage = \"plant\"\ntick = -1\nkind = \"exit\""), &[]);
+        assert_eq!(e.key, "fault.tick", "{e}");
+        let e = err(
+            &f("stage = \"plant\"\ntick = 1\nkind = \"exit\"\nafter = 3"),
+            &[],
+        );
+        assert_eq!(e.key, "fault.after", "{e}");
+        let e = err(&f("stage = \"plant\"\ntick = 1"), &[]);
+        assert!(e.key.starts_with("fault"), "{e}");
+        assert!(e.msg.contains("kind"), "{e}");
+        let e = err(
+            &f("stage = \"sensor\"\ntick = 1\nkind = \"exit\"\n[stages]\nsensor = \"/x/qc-sensor\""),
+            &[],
+        );
+        assert_eq!(e.key, "fault.stage", "{e}");
+        let e = err(
+            &f("stage = \"sensor\"\ntick = 1\nkind = \"exit\"\n[[bands]]\nmetric = \"accel_rms\"\nmax = 1.0"),
+            &[],
+        );
+        assert_eq!(e.key, "bands", "{e}");
     }
 
     #[test]
