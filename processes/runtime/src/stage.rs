@@ -13,6 +13,13 @@
 //! `wait_and_process_once_with_timeout` allocates a `Vec` of triggered descriptors on every
 //! wake-up. The inputs of a tick are waited for one after the other instead, which needs no
 //! multiplexing because a stage needs all of them anyway.)
+//!
+//! Fault injection (the scenario's `[fault]`): the faulted stage compares its tick with the
+//! fault's tick once per loop (one integer compare; `Tick::MAX` when the stage has no fault) and,
+//! on the input of that tick and before it publishes the tick's output, either ends with
+//! [`StageError::InjectedExit`] (exit status 3) or stalls: it reads and publishes nothing more,
+//! sleeping in slices and looking at the termination flags and its parent, until the bench
+//! terminates it.
 
 use crate::alloc_count;
 use crate::hygiene;
@@ -20,7 +27,7 @@ use crate::names::RunNames;
 use crate::ports::{open_topic, Inbox, Outbox, TopicMsg, WaitEnd};
 use crate::rt::{self, RtOptions};
 use iceoryx2::prelude::*;
-use qc_stages::scenario::Scenario;
+use qc_stages::scenario::{FaultCfg, FaultKind, Scenario};
 use qc_stages::{Stage, Tick};
 use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, FLAG_STOP};
 use std::path::PathBuf;
@@ -93,9 +100,14 @@ pub enum StageError {
     ParentGone(u32),
     /// The hot loop allocated (with `QCB_ALLOC_CHECK`).
     Allocated(u64),
+    /// The scenario's `[fault]` made this stage exit at this tick (on purpose).
+    InjectedExit(Tick),
     /// Anything else (iceoryx2 errors, set-up).
     Other(String),
 }
+
+/// Exit status of a stage that exits by an injected fault.
+pub const INJECTED_EXIT_STATUS: i32 = 3;
 
 impl std::fmt::Display for StageError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -127,6 +139,7 @@ impl std::fmt::Display for StageError {
             StageError::Allocated(n) => {
                 write!(f, "the hot loop allocated {n} times besides iceoryx2's one per loaned sample (QCB_ALLOC_CHECK)")
             }
+            StageError::InjectedExit(k) => write!(f, "injected fault: exit at tick {k}"),
             StageError::Other(s) => f.write_str(s),
         }
     }
@@ -143,6 +156,8 @@ impl From<String> for StageError {
 pub struct LoopCtx {
     pub input_timeout: Duration,
     pub parent: Option<u32>,
+    /// A fault to inject into this stage (the scenario's `[fault]`, when it names this stage).
+    pub fault: Option<FaultCfg>,
 }
 
 impl Default for LoopCtx {
@@ -150,6 +165,47 @@ impl Default for LoopCtx {
         LoopCtx {
             input_timeout: DEFAULT_INPUT_TIMEOUT,
             parent: None,
+            fault: None,
+        }
+    }
+}
+
+impl LoopCtx {
+    /// The tick at which the stage misbehaves (`Tick::MAX`: never; the run ends long before).
+    #[inline]
+    fn fault_tick(&self) -> Tick {
+        self.fault.map_or(Tick::MAX, |f| f.tick)
+    }
+}
+
+/// The injected fault, at tick `k` (off the hot path: called once, when the fault fires).
+/// `exit`: returns [`StageError::InjectedExit`]. `stall`: reads and publishes nothing more,
+/// sleeps in slices looking at the termination flags and the parent, and returns when either
+/// ends it (the bench's SIGTERM after its watchdog fired).
+#[cold]
+#[inline(never)]
+fn inject_fault(ctx: &LoopCtx, k: Tick) -> StageError {
+    let Some(f) = ctx.fault else {
+        return StageError::Other(format!("internal error: no fault at tick {k}"));
+    };
+    match f.kind {
+        FaultKind::Exit => StageError::InjectedExit(k),
+        FaultKind::Stall => {
+            eprintln!(
+                "qc-{}: injected fault: stall at tick {k} (until terminated)",
+                f.stage.as_str()
+            );
+            loop {
+                if let Some(sig) = rt::termination_signal() {
+                    return StageError::Terminated(sig);
+                }
+                if let Some(p) = ctx.parent {
+                    if !rt::parent_is(p) {
+                        return StageError::ParentGone(p);
+                    }
+                }
+                std::thread::sleep(WAIT_SLICE);
+            }
         }
     }
 }
@@ -241,6 +297,7 @@ where
     let mut watch = AllocWatch {
         at_first_tick: None,
     };
+    let fault_tick = ctx.fault_tick();
     let mut k: Tick = 0;
     loop {
         let m = wait_input(&inbox, ctx, k)?;
@@ -263,6 +320,9 @@ where
             return Ok(k);
         }
         check_tick(&m, k)?;
+        if k == fault_tick {
+            return Err(inject_fault(ctx, k));
+        }
         if k == 1 {
             watch.first_tick(outbox.loans());
         }
@@ -297,6 +357,7 @@ where
     let mut watch = AllocWatch {
         at_first_tick: None,
     };
+    let fault_tick = ctx.fault_tick();
     let mut k: Tick = 0;
     let mut fa_prev = 0.0f64;
     let mut cmd_recv_ns = 0u64;
@@ -330,6 +391,9 @@ where
                 body: Default::default(),
             })?;
             return Ok(k);
+        }
+        if k == fault_tick {
+            return Err(inject_fault(ctx, k));
         }
         if k == 1 {
             watch.first_tick(outbox.loans());
@@ -449,6 +513,7 @@ fn run_role(role: Role, args: &StageArgs) -> Result<u64, StageError> {
     let ctx = LoopCtx {
         input_timeout: args.input_timeout,
         parent,
+        fault: scn.fault.filter(|f| f.stage.as_str() == role.name()),
     };
     match role {
         Role::Plant => run_plant(&mut scn.plant_stage(), &node, &names, &ctx),
@@ -468,8 +533,9 @@ fn run_role(role: Role, args: &StageArgs) -> Result<u64, StageError> {
 }
 
 /// The whole `main` of a stage binary: parse the arguments, build the stage from the scenario
-/// file, run the loop. Returns the exit code (0 after a stop message; 2 for a usage error; 1 for
-/// any other error; 128 + signal after SIGINT/SIGTERM). Errors go to stderr, naming the stage.
+/// file, run the loop. Returns the exit code (0 after a stop message; 2 for a usage error; 3 for
+/// an injected `exit` fault; 1 for any other error; 128 + signal after SIGINT/SIGTERM). Errors
+/// go to stderr, naming the stage.
 pub fn stage_main(role: Role) -> i32 {
     let args = match StageArgs::parse(std::env::args().skip(1)) {
         Ok(a) => a,
@@ -481,6 +547,10 @@ pub fn stage_main(role: Role) -> i32 {
     match std::panic::catch_unwind(|| run_role(role, &args)) {
         Ok(Ok(_ticks)) => 0,
         Ok(Err(StageError::Terminated(sig))) => 128 + sig,
+        Ok(Err(e @ StageError::InjectedExit(_))) => {
+            eprintln!("{}: {e}", role.binary());
+            INJECTED_EXIT_STATUS
+        }
         Ok(Err(e)) => {
             eprintln!("{}: run {}: {e}", role.binary(), args.run_id);
             1
