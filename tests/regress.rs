@@ -119,6 +119,132 @@ fn a_drifted_baseline_fails_the_run() {
     assert!(out.contains("DRIFT"), "{out}");
 }
 
+/// The rows of a regress JSON summary for a scenario.
+fn rows_of<'a>(json: &'a serde_json::Value, scenario: &str) -> Vec<&'a serde_json::Value> {
+    json["rows"]
+        .as_array()
+        .map(|r| r.iter().filter(|x| x["scenario"] == scenario).collect())
+        .unwrap_or_default()
+}
+
+/// No file of the runs of bench process `pid` left in /dev/shm (run ids start with its pid).
+fn assert_no_shm_of(pid: u32) {
+    let prefix = format!("qcb_{pid}-");
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        .filter(|n| n.starts_with(&prefix))
+        .collect();
+    assert!(left.is_empty(), "files left in /dev/shm: {left:?}");
+}
+
+/// A fault case whose run fails otherwise than its `[fault]` says FAILS: the scenario expects
+/// the plant to exit at tick 500, but its estimator (replaced by /bin/false) dies at start-up.
+#[test]
+fn a_fault_case_with_the_wrong_expectation_fails() {
+    let dir = tmpdir("faultwrong");
+    let base = PathBuf::from(format!("/tmp/qcbr-{:x}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let f = dir.join("fault_wrong.toml");
+    std::fs::write(
+        &f,
+        "name = \"fault_wrong\"\nduration = 1.0\n[controller]\nkind = \"passive\"\n[stages]\nestimator = \"/bin/false\"\n[fault]\nstage = \"plant\"\ntick = 500\nkind = \"exit\"\n",
+    )
+    .unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .arg("regress")
+        .arg(&f)
+        .arg("--in-process")
+        .arg("--reports")
+        .arg(&dir)
+        .arg("--baseline")
+        .arg(dir.join("no-baseline.json"))
+        .env("QCB_IOX_BASE", &base)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let out = child.wait_with_output().unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("regress.json")).unwrap()).unwrap();
+    assert_eq!(json["passed"], false, "{text}");
+    let rows = rows_of(&json, "fault_wrong");
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    assert_eq!(rows[0]["metric"], "fault");
+    assert_eq!(rows[0]["verdict"], "FAIL", "{text}");
+    let observed = rows[0]["observed"].as_str().unwrap();
+    assert!(observed.contains("stage estimator"), "{observed}");
+    assert!(
+        rows[0]["band"].as_str().unwrap().contains("stage plant"),
+        "{rows:?}"
+    );
+    assert!(text.contains("FAIL"), "{text}");
+    assert_no_shm_of(pid);
+    let mut left = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(&base) {
+        left.extend(rd.flatten().map(|e| e.path()));
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    assert!(
+        left.is_empty(),
+        "files left under {}: {left:?}",
+        base.display()
+    );
+}
+
+/// Fault cases have no metrics: `--update-baseline` writes no entry for them, and the check
+/// against that baseline passes (no "new" row, no DRIFT) with the fault case's own row ok.
+#[test]
+fn fault_cases_have_no_baseline_entry_and_pass_the_baseline_check() {
+    let dir = tmpdir("faultbase");
+    let plain = dir.join("plain.toml");
+    std::fs::write(
+        &plain,
+        "name = \"plain\"\nduration = 1.0\n[controller]\nkind = \"passive\"\n",
+    )
+    .unwrap();
+    let fault = Path::new("scenarios/fault_estimator_exit.toml");
+    let base = dir.join("baseline.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(["regress", "--in-process", "--update-baseline", "--reports"])
+        .arg(&dir)
+        .arg("--baseline")
+        .arg(&base)
+        .arg(&plain)
+        .arg(fault)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let b: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&base).unwrap()).unwrap();
+    let cases = b["cases"].as_object().unwrap();
+    assert!(cases.contains_key("plain"), "{b}");
+    assert!(!cases.contains_key("fault_estimator_exit"), "{b}");
+    let (code, out, json) = regress(&[&plain, fault], &dir, &base);
+    assert_eq!(code, 0, "{out}");
+    assert_eq!(json["passed"], true);
+    let rows = rows_of(&json, "fault_estimator_exit");
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    assert_eq!(rows[0]["verdict"], "ok", "{rows:?}");
+    assert!(
+        !json["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r["verdict"] == "new"),
+        "{out}"
+    );
+}
+
 /// The README's results table is what `bench report` makes of the default scenario now
 /// (regenerate with `bench report scenarios/osmc_road_b.toml --readme README.md`).
 #[test]

@@ -109,7 +109,8 @@ pub struct ReportArgs {
 pub struct RegressArgs {
     /// Scenario folders or files (default: scenarios/).
     pub paths: Vec<PathBuf>,
-    /// Run the stages in this process (the default, and the only mode for now).
+    /// Run the stages in this process (the default, and the only mode for now; fault cases
+    /// always run across the stage processes).
     #[arg(long)]
     pub in_process: bool,
     /// Override a key in every scenario (e.g. --set duration=2), repeatable.
@@ -333,6 +334,16 @@ fn cmd_design(a: &DesignArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// A scenario's `[fault]` is injected into a stage process: an in-process run cannot honour it.
+fn no_fault_in_process(scn: &Scenario, origin: &str, hint: &str) -> Result<(), CliError> {
+    match &scn.fault {
+        None => Ok(()),
+        Some(f) => Err(CliError::input(format!(
+            "{origin}: fault: faults are injected into the stage processes ({f}); {hint}"
+        ))),
+    }
+}
+
 /// The metrics of one run as a JSON object (the documented keys), with run facts.
 pub fn metrics_json(m: &RunMetrics) -> Map<String, Value> {
     match serde_json::to_value(m) {
@@ -403,6 +414,9 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     }
     let loaded = scenario_file::load(&a.scenario, &sets)?;
     let scn = loaded.scenario;
+    if a.in_process {
+        no_fault_in_process(&scn, &loaded.origin, "run without --in-process")?;
+    }
     if !a.in_process && a.seeds.is_some() {
         return Err(CliError::input("--seeds runs in process: add --in-process"));
     }
@@ -834,7 +848,11 @@ fn cmd_regress(a: &RegressArgs) -> Result<(), CliError> {
             )))
         }
     };
-    let mode = "in-process";
+    let mode = if cases.iter().any(|c| c.scenario.fault.is_some()) {
+        "in-process; fault cases multi-process"
+    } else {
+        "in-process"
+    };
     let pb = indicatif::ProgressBar::new(0);
     pb.set_style(
         indicatif::ProgressStyle::with_template("regress {bar:40} {pos}/{len} runs {elapsed}")
@@ -844,6 +862,7 @@ fn cmd_regress(a: &RegressArgs) -> Result<(), CliError> {
         cases,
         &baseline,
         &|c, seed| regress::run_case_in_process(&c.scenario, seed),
+        &|c, seed| regress::run_fault_case(&c.scenario, seed),
         &pb,
     );
     let failed = outcome.rows.iter().filter(|r| r.failed()).count();
@@ -935,6 +954,12 @@ fn cmd_report(a: &ReportArgs) -> Result<(), CliError> {
     }
     let loaded = scenario_file::load(&a.target, &a.sets)?;
     let scn = loaded.scenario;
+    // The report runs in process.
+    no_fault_in_process(
+        &scn,
+        &loaded.origin,
+        "bench report runs in process: use bench run (without --in-process)",
+    )?;
     let mut scns = Vec::new();
     if scn.controller.kind != ControllerKind::Passive {
         let mut p = scn.clone();

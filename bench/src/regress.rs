@@ -1,16 +1,24 @@
 //! `bench regress`: runs every scenario of the given folders (every case of its sweep, every
 //! seed), checks the metric bands of each file and the committed baseline, prints one table,
 //! writes `reports/regress.md` and `reports/regress.json`.
+//!
+//! A case whose scenario has `[fault]` is run across the four stage processes (whatever the
+//! mode of the other cases: a fault is injected into a stage process), one at a time, with a
+//! short watchdog. It passes when the run fails exactly as the fault says: the faulted stage
+//! named by `MpError::StageDied` (exit status 3) for `exit`, by `MpError::Watchdog` for
+//! `stall`, at the fault's tick. Fault cases have no metrics, so no bands and no baseline entry.
 
 use crate::cli::parallel_map;
+use crate::orchestrator::{run_multiprocess, MpError, MpOptions};
 use crate::scenario_file;
 use qc_stages::runner::run_in_process;
-use qc_stages::scenario::{BandStat, Scenario, ScenarioError};
+use qc_stages::scenario::{BandStat, FaultCfg, FaultKind, Scenario, ScenarioError};
 use qc_stages::score::{score, RunMetrics};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// Metrics compared with the baseline (besides every metric that has a band).
 pub const BASELINE_METRICS: [&str; 6] = [
@@ -117,11 +125,30 @@ pub fn expand(file: &Path, extra_sets: &[String]) -> Result<Vec<Case>, ScenarioE
     Ok(cases)
 }
 
-/// The outcome of one case: the metrics of each seed.
+/// The watchdog of the multi-process runs of fault cases (a stall is caught quickly).
+pub const FAULT_WATCHDOG: Duration = Duration::from_millis(200);
+
+/// Exit status of a stage that exits by an injected fault (qc-runtime's).
+pub const FAULT_EXIT_STATUS: i32 = qc_runtime::stage::INJECTED_EXIT_STATUS;
+
+/// How a fault case's run ended: `Ok(None)` it completed, `Ok(Some(e))` it failed with `e`,
+/// `Err` it could not be started.
+pub type FaultOutcome = Result<Option<MpError>, String>;
+
+/// One seed of a fault case.
+#[derive(Debug, Clone)]
+pub struct FaultRun {
+    pub seed: u64,
+    pub outcome: FaultOutcome,
+}
+
+/// The outcome of one case: the metrics of each seed (or, for a fault case, how each seed's
+/// run ended, in `faults`).
 #[derive(Debug, Clone)]
 pub struct CaseResult {
     pub case: Case,
     pub runs: Vec<Result<Map<String, Value>, String>>,
+    pub faults: Vec<FaultRun>,
 }
 
 impl CaseResult {
@@ -149,6 +176,9 @@ pub struct Row {
     pub scenario: String,
     pub metric: String,
     pub value: f64,
+    /// What happened, for rows whose value is not a number (fault cases).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observed: Option<String>,
     pub band: String,
     pub verdict: String,
     pub note: String,
@@ -170,6 +200,103 @@ pub struct Baseline {
 pub struct BaselineCase {
     pub seeds: Vec<u64>,
     pub metrics: BTreeMap<String, f64>,
+}
+
+/// What a fault case expects, for the band column.
+pub fn fault_expectation(f: &FaultCfg) -> String {
+    match f.kind {
+        FaultKind::Exit => format!(
+            "stage {} dies (exit status {FAULT_EXIT_STATUS}) at tick {}",
+            f.stage.as_str(),
+            f.tick
+        ),
+        FaultKind::Stall => format!(
+            "watchdog names stage {} at tick {}",
+            f.stage.as_str(),
+            f.tick
+        ),
+    }
+}
+
+/// The verdict of one fault run: what happened (one line) and whether it is what `f` expects.
+pub fn fault_verdict(f: &FaultCfg, outcome: &FaultOutcome) -> (String, bool) {
+    let e = match outcome {
+        Err(s) => return (format!("could not run: {s}"), false),
+        Ok(None) => return ("the run completed without error".into(), false),
+        Ok(Some(e)) => e,
+    };
+    let pass = match (f.kind, e) {
+        (
+            FaultKind::Exit,
+            MpError::StageDied {
+                stage,
+                status,
+                tick,
+            },
+        ) => {
+            stage.name() == f.stage.as_str()
+                && *tick == f.tick
+                && *status == format!("exited with status {FAULT_EXIT_STATUS}")
+        }
+        (
+            FaultKind::Stall,
+            MpError::Watchdog {
+                stage,
+                tick,
+                stopped,
+                ..
+            },
+        ) => stage.name() == f.stage.as_str() && *tick == f.tick && !*stopped,
+        _ => false,
+    };
+    let observed = match e {
+        // Without the time waited, which varies from run to run (the reports stay stable).
+        MpError::Watchdog {
+            stage,
+            tick,
+            stopped,
+            ..
+        } => format!(
+            "watchdog: no command for tick {tick}; stage {stage} ({}) {}",
+            stage.binary(),
+            if *stopped {
+                "is stopped"
+            } else {
+                "did not deliver"
+            }
+        ),
+        e => e.to_string(),
+    };
+    (observed, pass)
+}
+
+/// Runs one seed of a fault case across the four stage processes (the resolved scenario in a
+/// temporary file that the stages read), with the short [`FAULT_WATCHDOG`].
+pub fn run_fault_case(scn: &Scenario, seed: u64) -> FaultOutcome {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let scn = Scenario {
+        seed,
+        ..scn.clone()
+    };
+    let dir = std::env::temp_dir().join(format!(
+        "qcbench-fault-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    let path = dir.join("scenario.resolved.toml");
+    let res = std::fs::write(&path, scn.to_toml_string())
+        .map_err(|e| format!("{}: cannot write: {e}", path.display()))
+        .map(|_| {
+            let opts = MpOptions {
+                watchdog: FAULT_WATCHDOG,
+                ..MpOptions::default()
+            };
+            run_multiprocess(&scn, &path, &opts).err()
+        });
+    let _ = std::fs::remove_dir_all(&dir);
+    res
 }
 
 /// Runs one seed of a case in process.
@@ -210,9 +337,33 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
         .collect();
     for r in results {
         let id = r.case.id();
+        if let Some(f) = &r.case.scenario.fault {
+            // A fault case: its rows say what happened; no metrics, no bands, no baseline.
+            for fr in &r.faults {
+                let (observed, pass) = fault_verdict(f, &fr.outcome);
+                rows.push(Row {
+                    scenario: id.clone(),
+                    metric: if r.case.seeds.len() == 1 {
+                        "fault".into()
+                    } else {
+                        format!("fault (seed {})", fr.seed)
+                    },
+                    value: f64::NAN,
+                    observed: Some(observed),
+                    band: fault_expectation(f),
+                    verdict: if pass { "ok".into() } else { "FAIL".into() },
+                    note: format!(
+                        "{f}, injected into the stage process (multi-process run, watchdog {} ms)",
+                        FAULT_WATCHDOG.as_millis()
+                    ),
+                });
+            }
+            continue;
+        }
         for (i, run) in r.runs.iter().enumerate() {
             if let Err(e) = run {
                 rows.push(Row {
+                    observed: None,
                     scenario: id.clone(),
                     metric: format!("run (seed {})", r.case.seeds[i]),
                     value: f64::NAN,
@@ -235,6 +386,7 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
             };
             let mut push = |value: f64, label: String, note: String| {
                 rows.push(Row {
+                    observed: None,
                     scenario: id.clone(),
                     metric: label,
                     value,
@@ -342,6 +494,7 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
         }
         match baseline.cases.get(&id) {
             None => rows.push(Row {
+                observed: None,
                 scenario: id.clone(),
                 metric: "baseline".into(),
                 value: f64::NAN,
@@ -350,6 +503,7 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
                 note: "no baseline entry (bench regress --update-baseline writes one)".into(),
             }),
             Some(bc) if bc.seeds != r.case.seeds => rows.push(Row {
+                observed: None,
                 scenario: id.clone(),
                 metric: "baseline".into(),
                 value: f64::NAN,
@@ -369,6 +523,7 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
                     let same = (v - base).abs() <= tol || (v.is_nan() && base.is_nan());
                     if !same {
                         rows.push(Row {
+                            observed: None,
                             scenario: id.clone(),
                             metric: format!("{m} (baseline)"),
                             value: v,
@@ -382,6 +537,7 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
                     }
                 }
                 rows.push(Row {
+                    observed: None,
                     scenario: id.clone(),
                     metric: "baseline".into(),
                     value: f64::NAN,
@@ -408,6 +564,10 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
 pub fn baseline_of(results: &[CaseResult]) -> Baseline {
     let mut b = Baseline::default();
     for r in results {
+        if r.case.scenario.fault.is_some() {
+            // No metrics: a fault case is checked by how its run fails, not against a baseline.
+            continue;
+        }
         let mut metrics = BTreeMap::new();
         let mut names: Vec<String> = BASELINE_METRICS.iter().map(|s| s.to_string()).collect();
         names.extend(r.case.scenario.bands.iter().map(|b| b.metric.clone()));
@@ -446,7 +606,7 @@ pub fn table(rows: &[Row]) -> String {
             [
                 r.scenario.clone(),
                 r.metric.clone(),
-                fmt_value(r.value),
+                r.observed.clone().unwrap_or_else(|| fmt_value(r.value)),
                 r.band.clone(),
                 r.verdict.clone(),
             ]
@@ -486,7 +646,10 @@ pub fn markdown(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
     let mut s = format!(
         "# Regression run\n\nWritten by `bench regress` ({mode}). {} scenario cases, {} runs, {} checks, **{}**.\n\n",
         results.len(),
-        results.iter().map(|r| r.runs.len()).sum::<usize>(),
+        results
+            .iter()
+            .map(|r| r.runs.len() + r.faults.len())
+            .sum::<usize>(),
         rows.len(),
         if failed == 0 { "all passed".to_string() } else { format!("{failed} FAILED") }
     );
@@ -498,14 +661,17 @@ pub fn markdown(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
             "| {} | {} | {} | {} | {} | {} |\n",
             r.scenario,
             r.metric,
-            fmt_value(r.value),
+            r.observed
+                .as_ref()
+                .map(|o| o.replace('|', "\\|"))
+                .unwrap_or_else(|| fmt_value(r.value)),
             r.band.replace('|', "\\|"),
             r.verdict,
             r.note.replace('|', "\\|")
         ));
     }
     s.push_str("\n## Mean metrics per case\n\n| case | seeds | Wk RMS psd (m/s^2) | Wk RMS time | susp. defl. RMS (mm) | tyre defl. RMS (mm) | force RMS (N) | saturation |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
-    for r in results {
+    for r in results.iter().filter(|r| r.case.scenario.fault.is_none()) {
         let m = |k: &str| r.mean(k).map(fmt_value).unwrap_or_else(|| "-".into());
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
@@ -531,34 +697,59 @@ pub struct Outcome {
 /// How one seed of a case is run: its metrics as a JSON object, or an error.
 pub type RunFn = dyn Fn(&Case, u64) -> Result<Map<String, Value>, String> + Sync;
 
-/// Runs the cases (all seeds, on all cores) with `run`, and evaluates them.
+/// How one seed of a fault case is run (across the stage processes): how the run ended.
+pub type FaultFn = dyn Fn(&Case, u64) -> FaultOutcome + Sync;
+
+/// Runs the cases (all seeds, on all cores) with `run`, then the fault cases one at a time
+/// with `run_fault` (each spawns four processes), and evaluates them.
 pub fn run_all(
     cases: Vec<Case>,
     baseline: &Baseline,
     run: &RunFn,
+    run_fault: &FaultFn,
     progress: &indicatif::ProgressBar,
 ) -> Outcome {
-    let jobs: Vec<(usize, u64)> = cases
-        .iter()
-        .enumerate()
-        .flat_map(|(i, c)| c.seeds.iter().map(move |&s| (i, s)))
-        .collect();
-    progress.set_length(jobs.len() as u64);
+    let seeds_of = |fault: bool| -> Vec<(usize, u64)> {
+        cases
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.scenario.fault.is_some() == fault)
+            .flat_map(|(i, c)| c.seeds.iter().map(move |&s| (i, s)))
+            .collect()
+    };
+    let jobs = seeds_of(false);
+    let fault_jobs = seeds_of(true);
+    progress.set_length((jobs.len() + fault_jobs.len()) as u64);
     let out = parallel_map(&jobs, |&(i, seed)| {
         let r = run(&cases[i], seed);
         progress.inc(1);
         r
     });
+    let fault_out: Vec<FaultOutcome> = fault_jobs
+        .iter()
+        .map(|&(i, seed)| {
+            let r = run_fault(&cases[i], seed);
+            progress.inc(1);
+            r
+        })
+        .collect();
     progress.finish_and_clear();
     let mut results: Vec<CaseResult> = cases
         .into_iter()
         .map(|c| CaseResult {
             case: c,
             runs: Vec::new(),
+            faults: Vec::new(),
         })
         .collect();
     for ((i, _), r) in jobs.iter().zip(out) {
         results[*i].runs.push(r);
+    }
+    for ((i, seed), outcome) in fault_jobs.iter().zip(fault_out) {
+        results[*i].faults.push(FaultRun {
+            seed: *seed,
+            outcome,
+        });
     }
     let rows = evaluate(&results, baseline);
     Outcome { rows, results }
@@ -577,9 +768,103 @@ pub fn summary_json(o: &Outcome, mode: &str) -> Value {
                     mean.insert(k.into(), json!(v));
                 }
             }
-            json!({"case": r.case.id(), "file": r.case.file.display().to_string(), "seeds": r.case.seeds, "mean": mean,
-                   "errors": r.runs.iter().filter(|x| x.is_err()).count()})
+            let mut c = json!({"case": r.case.id(), "file": r.case.file.display().to_string(), "seeds": r.case.seeds, "mean": mean,
+                   "errors": r.runs.iter().filter(|x| x.is_err()).count()});
+            if let Some(f) = &r.case.scenario.fault {
+                let runs: Vec<Value> = r
+                    .faults
+                    .iter()
+                    .map(|fr| {
+                        let (observed, passed) = fault_verdict(f, &fr.outcome);
+                        json!({"seed": fr.seed, "observed": observed, "passed": passed})
+                    })
+                    .collect();
+                c["fault"] = json!({"stage": f.stage.as_str(), "kind": f.kind.as_str(), "tick": f.tick,
+                                    "expected": fault_expectation(f), "runs": runs});
+            }
+            c
         })
         .collect();
     json!({"mode": mode, "passed": failed == 0, "failed": failed, "checks": o.rows.len(), "rows": o.rows, "cases": cases})
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use qc_runtime::Role;
+    use qc_stages::scenario::StageName;
+
+    fn died(stage: Role, status: &str, tick: u64) -> FaultOutcome {
+        Ok(Some(MpError::StageDied {
+            stage,
+            status: status.into(),
+            tick,
+        }))
+    }
+
+    fn watchdog(stage: Role, tick: u64, stopped: bool) -> FaultOutcome {
+        Ok(Some(MpError::Watchdog {
+            stage,
+            tick,
+            waited: Duration::from_millis(201),
+            stopped,
+        }))
+    }
+
+    #[test]
+    fn a_fault_case_passes_only_when_the_run_fails_as_the_fault_says() {
+        let exit = FaultCfg {
+            stage: StageName::Estimator,
+            tick: 1000,
+            kind: FaultKind::Exit,
+        };
+        let ok = |f: &FaultCfg, o: FaultOutcome| fault_verdict(f, &o).1;
+        assert!(ok(
+            &exit,
+            died(Role::Estimator, "exited with status 3", 1000)
+        ));
+        let (observed, _) =
+            fault_verdict(&exit, &died(Role::Estimator, "exited with status 3", 1000));
+        assert!(
+            observed.contains("estimator") && observed.contains("1000"),
+            "{observed}"
+        );
+        // Another stage, another tick, another status, a watchdog, a success: FAIL.
+        assert!(!ok(&exit, died(Role::Plant, "exited with status 3", 1000)));
+        assert!(!ok(
+            &exit,
+            died(Role::Estimator, "exited with status 3", 999)
+        ));
+        assert!(!ok(
+            &exit,
+            died(Role::Estimator, "exited with status 1", 1000)
+        ));
+        assert!(!ok(
+            &exit,
+            died(Role::Estimator, "was killed by SIGKILL", 1000)
+        ));
+        assert!(!ok(&exit, watchdog(Role::Estimator, 1000, false)));
+        assert!(!ok(&exit, Ok(None)));
+        assert!(!ok(&exit, Err("cannot write".into())));
+        assert_eq!(
+            fault_verdict(&exit, &Ok(None)).0,
+            "the run completed without error"
+        );
+
+        let stall = FaultCfg {
+            stage: StageName::Controller,
+            tick: 1500,
+            kind: FaultKind::Stall,
+        };
+        assert!(ok(&stall, watchdog(Role::Controller, 1500, false)));
+        assert!(!ok(&stall, watchdog(Role::Estimator, 1500, false)));
+        assert!(!ok(&stall, watchdog(Role::Controller, 1501, false)));
+        // A SIGSTOPped process is not the injected stall.
+        assert!(!ok(&stall, watchdog(Role::Controller, 1500, true)));
+        assert!(!ok(
+            &stall,
+            died(Role::Controller, "exited with status 3", 1500)
+        ));
+        assert!(!ok(&stall, Ok(None)));
+    }
 }
