@@ -170,7 +170,8 @@ pub struct ReportArgs {
 pub struct RegressArgs {
     /// Scenario folders or files (default: scenarios/).
     pub paths: Vec<PathBuf>,
-    /// Run the stages in this process (the default, and the only mode for now).
+    /// Run the stages in this process (the default, and the only mode for now; fault cases
+    /// always run across the stage processes).
     #[arg(long)]
     pub in_process: bool,
     /// Override a key in every scenario (e.g. --set duration=2), repeatable.
@@ -395,6 +396,16 @@ fn cmd_design(a: &DesignArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// A scenario's `[fault]` is injected into a stage process: an in-process run cannot honour it.
+fn no_fault_in_process(scn: &Scenario, origin: &str, hint: &str) -> Result<(), CliError> {
+    match &scn.fault {
+        None => Ok(()),
+        Some(f) => Err(CliError::input(format!(
+            "{origin}: fault: faults are injected into the stage processes ({f}); {hint}"
+        ))),
+    }
+}
+
 /// The metrics of one run as a JSON object (the documented keys), with run facts.
 pub fn metrics_json(m: &RunMetrics) -> Map<String, Value> {
     match serde_json::to_value(m) {
@@ -465,7 +476,9 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     }
     let loaded = scenario_file::load(&a.scenario, &sets)?;
     let scn = loaded.scenario;
-    if !a.in_process {
+    if a.in_process {
+        no_fault_in_process(&scn, &loaded.origin, "run without --in-process")?;
+    } else {
         check_cpus(&a.cpus)?;
     }
     if !a.in_process && a.seeds.is_some() {
@@ -944,7 +957,11 @@ fn cmd_regress(a: &RegressArgs) -> Result<(), CliError> {
             )))
         }
     };
-    let mode = "in-process";
+    let mode = if cases.iter().any(|c| c.scenario.fault.is_some()) {
+        "in-process; fault cases multi-process"
+    } else {
+        "in-process"
+    };
     let pb = indicatif::ProgressBar::new(0);
     pb.set_style(
         indicatif::ProgressStyle::with_template("regress {bar:40} {pos}/{len} runs {elapsed}")
@@ -954,6 +971,7 @@ fn cmd_regress(a: &RegressArgs) -> Result<(), CliError> {
         cases,
         &baseline,
         &|c, seed| regress::run_case_in_process(&c.scenario, seed),
+        &|c, seed| regress::run_fault_case(&c.scenario, seed),
         &pb,
     );
     let failed = outcome.rows.iter().filter(|r| r.failed()).count();
@@ -1179,6 +1197,12 @@ fn cmd_report(a: &ReportArgs) -> Result<(), CliError> {
         (report, dir)
     } else {
         let loaded = scenario_file::load(&a.target, &a.sets)?;
+        // The report runs in process.
+        no_fault_in_process(
+            &loaded.scenario,
+            &loaded.origin,
+            "bench report runs in process: use bench run (without --in-process)",
+        )?;
         let dir = PathBuf::from("reports").join(&loaded.scenario.name);
         (scenario_report(&a.target, &loaded, &a.sets), dir)
     };
