@@ -112,6 +112,10 @@ pub struct LatencyArgs {
     /// (costs up to that much CPU per tick on the bench's core; 0: sleep only).
     #[arg(long, default_value_t = 200)]
     pub spin_us: u64,
+    /// Keep the ring's CPUs from halting between ticks: a SCHED_IDLE spinner per ring CPU (it
+    /// yields to everything; the CPU shows 100 % busy). Needs pinned CPUs.
+    #[arg(long)]
+    pub idle_spin: bool,
     /// The bench ring streams every tick to an MCAP log (`on`, as `bench run` does), does not
     /// (`off`), or runs both ways (`both`: shows what recording costs).
     #[arg(long, default_value = "on", value_parser = ["on", "off", "both"])]
@@ -225,6 +229,9 @@ pub struct RunArgs {
     /// Realtime pacing: sleep until this many microseconds before each deadline, then spin.
     #[arg(long, default_value_t = 0)]
     pub spin_us: u64,
+    /// Keep the ring's CPUs (--cpus) from halting between ticks: a SCHED_IDLE spinner per CPU.
+    #[arg(long, requires = "cpus")]
+    pub idle_spin: bool,
     /// A stage that gives no command within this time of a release fails the run.
     #[arg(long, default_value_t = 1000)]
     pub watchdog_ms: u64,
@@ -700,6 +707,7 @@ fn run_multiprocess_cli(
         cpus: a.cpus.clone(),
         fifo: a.fifo,
         spin_us: a.spin_us,
+        idle_spin: a.idle_spin,
         watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
         sink,
         ..MpOptions::default()
@@ -1098,6 +1106,11 @@ fn cmd_latency(a: &LatencyArgs) -> Result<(), CliError> {
             .collect::<Result<_, _>>()?
     };
     check_cpus(&cpus)?;
+    if a.idle_spin && cpus.is_empty() {
+        return Err(CliError::input(
+            "--idle-spin needs pinned CPUs (--cpus 0 or 0,1)",
+        ));
+    }
     // The workload must cover a round: its active duration is set to the round's length.
     let per_round_s = a.duration / a.rounds as f64;
     let mut sets = vec![format!("duration={}", per_round_s.ceil().max(1.0))];
@@ -1116,6 +1129,7 @@ fn cmd_latency(a: &LatencyArgs) -> Result<(), CliError> {
         cpus,
         fifo: a.fifo,
         spin_us: a.spin_us,
+        idle_spin: a.idle_spin,
         watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
         recorder: a
             .recorder

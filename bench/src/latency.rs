@@ -88,6 +88,7 @@ pub struct LatencyOptions {
     pub cpus: Vec<usize>,
     pub fifo: bool,
     pub spin_us: u64,
+    pub idle_spin: bool,
     pub watchdog: Duration,
     pub recorder: RecorderMode,
     /// Keep the logs of the recorded rounds here (default: a temporary folder, removed).
@@ -299,6 +300,7 @@ fn run_ring(
         cpus: opts.cpus.clone(),
         fifo: opts.fifo,
         spin_us: opts.spin_us,
+        idle_spin: opts.idle_spin,
         watchdog: opts.watchdog,
         progress: Some(progress),
         empty_stages: ring == Ring::Baseline,
@@ -434,6 +436,7 @@ pub fn settings_json(opts: &LatencyOptions) -> Value {
         "cpus": opts.cpus,
         "fifo": opts.fifo,
         "spin_us": opts.spin_us,
+        "idle_spin": opts.idle_spin,
         "recorder": match opts.recorder {
             RecorderMode::On => "on", RecorderMode::Off => "off", RecorderMode::Both => "both",
         },
@@ -564,7 +567,7 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
     let set = settings_json(opts);
     let _ = writeln!(
         s,
-        "bench latency: {} ticks per ring ({} round(s) of {}), pace {}, cpus {}, fifo {}, spin {} us, recorder {}",
+        "bench latency: {} ticks per ring ({} round(s) of {}), pace {}, cpus {}, fifo {}, spin {} us, idle spin {}, recorder {}",
         opts.ticks_per_round() * opts.rounds as u64,
         opts.rounds,
         opts.ticks_per_round(),
@@ -572,6 +575,7 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
         if opts.cpus.is_empty() { "unpinned".to_string() } else { format!("{:?}", opts.cpus) },
         if opts.fifo { "on" } else { "off" },
         opts.spin_us,
+        if opts.idle_spin { "on" } else { "off" },
         set["recorder"].as_str().unwrap_or(""),
     );
     let stats: Vec<(Ring, TimingStats)> = run.results.iter().map(|r| (r.ring, r.stats())).collect();
@@ -873,6 +877,7 @@ mod tests {
             cpus: vec![0],
             fifo: false,
             spin_us: 0,
+            idle_spin: false,
             watchdog: Duration::from_secs(1),
             recorder,
             out: None,

@@ -3,11 +3,16 @@
 //! and reaps every child, leaving no file of the run behind on any exit path.
 //!
 //! One thread does it all: it publishes tick k, then (while the ring works on tick k) drains the
-//! plant, measurement and estimate samples of the ticks before into the preallocated records,
-//! then sleeps on the command listener until command k arrives. The recorder therefore costs the
-//! ring no wake-up of its own (a second recorder thread would add four wake-ups per tick on a
-//! 2-core machine where the five ring processes already share the cores), and it cannot fall
-//! behind: the ring is lockstep, so at most one sample per topic is pending when it drains.
+//! plant, measurement and estimate samples of the ticks before into the preallocated records
+//! (the collector), hands every tick now complete to the MCAP recorder's bounded channel (a
+//! copy; the recorder thread polls the channel, so this takes no lock and makes no system call),
+//! then sleeps on the command listener until command k arrives. Collecting costs the ring no
+//! wake-up of its own (a subscriber thread would add four wake-ups per tick on a 2-core machine
+//! where the five ring processes already share the cores), and it cannot fall behind: the ring
+//! is lockstep, so at most one sample per topic is pending when it drains. JSON encoding and
+//! compression happen on the recorder's thread, off the ring's CPUs when the ring is pinned.
+//! Because ticks are streamed as they complete, a run that fails or is interrupted leaves every
+//! completed tick in the log.
 //!
 //! Pacing: `Pace::Max` releases tick k as soon as command k-1 arrived; `Pace::Realtime` releases
 //! tick k at the absolute CLOCK_MONOTONIC deadline t0 + k tau (clock_nanosleep TIMER_ABSTIME,
@@ -97,6 +102,9 @@ pub struct MpOptions {
     pub empty_stages: bool,
     /// Run exactly this many ticks (instead of the scenario's end), e.g. a latency benchmark.
     pub ticks: Option<u64>,
+    /// Keep the ring's CPUs from halting with a SCHED_IDLE spinner each (needs `cpus`; see
+    /// `qc_runtime::rt::IdleSpinners`).
+    pub idle_spin: bool,
     /// Stream every completed tick (records and timing) to this recorder during the run, so a
     /// run that fails or is interrupted leaves every tick it completed in the log.
     pub sink: Option<RecorderTx>,
@@ -117,6 +125,7 @@ impl Default for MpOptions {
             progress: None,
             empty_stages: false,
             ticks: None,
+            idle_spin: false,
             sink: None,
         }
     }
@@ -804,6 +813,18 @@ fn run_inner(
         eprintln!("bench: warning: {w}");
         warnings.push(w);
     }
+
+    // Spinners keep the ring's CPUs awake for the run (stopped when this function returns).
+    let _spinners = if opts.idle_spin && !opts.cpus.is_empty() {
+        let (sp, w) = rt::IdleSpinners::start(&opts.cpus);
+        for w in w {
+            eprintln!("bench: warning: {w}");
+            warnings.push(w);
+        }
+        Some(sp)
+    } else {
+        None
+    };
 
     // Handshake: every port of every topic connected before tick 0 (history is 0: a sample sent
     // before its subscriber exists would be lost).

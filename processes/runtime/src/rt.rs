@@ -107,6 +107,80 @@ pub fn pin_to_cpus(cpus: &[usize]) -> Result<(), String> {
     Ok(())
 }
 
+/// Keeps CPUs from halting while a ring is pinned to them: one SCHED_IDLE thread per CPU that
+/// spins (`spin_loop`) until the guard is dropped. SCHED_IDLE runs only when nothing else
+/// wants the CPU and is preempted at once by any wake-up, so the ring loses nothing, while the
+/// vCPU never enters its idle state: on a KVM guest, waking a halted vCPU costs ~35-40 us per
+/// hop (see NOTES-iceoryx2.md). The cost: the CPUs show 100 % busy (power, and a busy reading
+/// for other programs' monitors); no privilege is needed.
+pub struct IdleSpinners {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl IdleSpinners {
+    /// Starts one spinner per CPU of `cpus` (duplicates are ignored). A spinner that cannot
+    /// be pinned or switched to SCHED_IDLE ends at once (it would compete with the ring); the
+    /// error is returned as a warning.
+    pub fn start(cpus: &[usize]) -> (IdleSpinners, Vec<String>) {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let mut threads = Vec::new();
+        let mut warnings = Vec::new();
+        let mut seen = Vec::new();
+        for &cpu in cpus {
+            if seen.contains(&cpu) {
+                continue;
+            }
+            seen.push(cpu);
+            let (tx, rx) = std::sync::mpsc::channel::<Result<(), String>>();
+            let stop2 = stop.clone();
+            let spawned = std::thread::Builder::new()
+                .name(format!("qc-idle-{cpu}"))
+                .spawn(move || {
+                    let ready = pin_to_cpu(cpu).and_then(|_| set_idle_policy());
+                    let ok = ready.is_ok();
+                    let _ = tx.send(ready);
+                    if !ok {
+                        return;
+                    }
+                    while !stop2.load(std::sync::atomic::Ordering::Relaxed) {
+                        std::hint::spin_loop();
+                    }
+                });
+            match spawned {
+                Ok(h) => {
+                    if let Ok(Err(e)) = rx.recv() {
+                        warnings.push(format!("idle spinner on cpu {cpu}: {e}"));
+                    }
+                    threads.push(h);
+                }
+                Err(e) => warnings.push(format!("idle spinner on cpu {cpu}: {e}")),
+            }
+        }
+        (IdleSpinners { stop, threads }, warnings)
+    }
+}
+
+impl Drop for IdleSpinners {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for h in self.threads.drain(..) {
+            let _ = h.join();
+        }
+    }
+}
+
+/// Switches the calling thread to SCHED_IDLE (never needs a privilege).
+pub fn set_idle_policy() -> Result<(), String> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: valid sched_param.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+    if rc != 0 {
+        return Err(format!("sched_setscheduler(SCHED_IDLE): {}", errno_str()));
+    }
+    Ok(())
+}
+
 /// Number of CPUs this process may run on.
 pub fn available_cpus() -> usize {
     std::thread::available_parallelism()
@@ -396,5 +470,47 @@ mod tests {
     #[test]
     fn timer_slack_can_be_set() {
         set_timer_slack_ns(1).unwrap();
+    }
+
+    /// (policy, cpus allowed) of this process's thread named `name`, from /proc.
+    fn thread_named(name: &str) -> Option<(i64, String)> {
+        for e in std::fs::read_dir("/proc/self/task").ok()?.flatten() {
+            let dir = e.path();
+            let comm = std::fs::read_to_string(dir.join("comm")).unwrap_or_default();
+            if comm.trim() != name {
+                continue;
+            }
+            let stat = std::fs::read_to_string(dir.join("stat")).ok()?;
+            // Fields after the ")" of comm; policy is field 41 of stat (index 38 after it).
+            let rest = stat.rsplit_once(')')?.1;
+            let policy = rest.split_whitespace().nth(38)?.parse().ok()?;
+            let status = std::fs::read_to_string(dir.join("status")).ok()?;
+            let cpus = status
+                .lines()
+                .find(|l| l.starts_with("Cpus_allowed_list:"))?
+                .split_once(':')?
+                .1
+                .trim()
+                .to_string();
+            return Some((policy, cpus));
+        }
+        None
+    }
+
+    #[test]
+    fn idle_spinners_are_sched_idle_pinned_and_stop_on_drop() {
+        let cpu = allowed_cpus()[0];
+        let name = format!("qc-idle-{cpu}");
+        let (sp, warnings) = IdleSpinners::start(&[cpu, cpu]);
+        assert!(warnings.is_empty(), "{warnings:?}");
+        assert_eq!(sp.threads.len(), 1, "one spinner per distinct CPU");
+        let (policy, cpus) = thread_named(&name).expect("the spinner thread runs");
+        assert_eq!(policy, libc::SCHED_IDLE as i64);
+        assert_eq!(cpus, cpu.to_string());
+        drop(sp);
+        assert!(
+            thread_named(&name).is_none(),
+            "the spinner outlived its guard"
+        );
     }
 }
