@@ -225,6 +225,40 @@ fn physics_is_bit_identical_in_every_configuration() {
     }
 }
 
+/// A recorder for a test run's log.
+fn recorder(tag: &str, scn: &Scenario) -> qc_bench::mcap_log::Recorder {
+    let dir = std::env::temp_dir().join(format!("qcbench-mp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let meta = qc_bench::logcmd::run_meta(scn, "", &scn.to_toml_string(), "multi-process test");
+    qc_bench::mcap_log::Recorder::start(&dir.join(format!("{tag}.mcap")), &meta, 4096).unwrap()
+}
+
+type Recorded = (
+    Scenario,
+    qc_bench::mcap_log::Recorder,
+    PathBuf,
+    std::thread::JoinHandle<Result<MpOutcome, MpError>>,
+    Arc<AtomicU64>,
+);
+
+/// Starts a long paced run in a thread that streams to a recorder; returns the scenario, the
+/// recorder, its log's path, the join handle and the progress counter.
+fn start_recorded_long_run(id: &str, tag: &str) -> Recorded {
+    let (scn, path) = scenario(tag, LONG);
+    let rec = recorder(tag, &scn);
+    let log = rec.path().to_path_buf();
+    let progress = Arc::new(AtomicU64::new(0));
+    let o = MpOptions {
+        pace: Pace::Realtime,
+        progress: Some(progress.clone()),
+        sink: Some(rec.sender()),
+        ..opts(id)
+    };
+    let s2 = scn.clone();
+    let h = std::thread::spawn(move || run_multiprocess(&s2, &path, &o));
+    (scn, rec, log, h, progress)
+}
+
 /// Starts a long paced run in a thread; returns the join handle and its progress counter.
 fn start_long_run(
     id: &str,
@@ -322,18 +356,7 @@ fn sigstop_is_caught_by_the_watchdog() {
 fn sigint_to_the_bench_ends_the_stages_cleanly() {
     let _g = serial();
     let id = run_id("sigint");
-    let (scn, path) = scenario("sigint", LONG);
-    let rec = recorder("sigint", &scn);
-    let log = rec.path().to_path_buf();
-    let progress = Arc::new(AtomicU64::new(0));
-    let o = MpOptions {
-        pace: Pace::Realtime,
-        progress: Some(progress.clone()),
-        sink: Some(rec.sender()),
-        ..opts(&id)
-    };
-    let (s2, p2) = (scn.clone(), path.clone());
-    let h = std::thread::spawn(move || run_multiprocess(&s2, &p2, &o));
+    let (scn, rec, log, h, progress) = start_recorded_long_run(&id, "sigint");
     wait_progress(&progress, 300);
     let t = Instant::now();
     // The run's SIGINT handler is installed while it runs (it only sets a flag).
@@ -372,30 +395,11 @@ fn sigint_to_the_bench_ends_the_stages_cleanly() {
     fresh_run_passes("a-int");
 }
 
-/// A recorder for a test run's log.
-fn recorder(tag: &str, scn: &Scenario) -> qc_bench::mcap_log::Recorder {
-    let dir = std::env::temp_dir().join(format!("qcbench-mp-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let meta = qc_bench::logcmd::run_meta(scn, "", &scn.to_toml_string(), "multi-process test");
-    qc_bench::mcap_log::Recorder::start(&dir.join(format!("{tag}.mcap")), &meta, 4096).unwrap()
-}
-
 #[test]
 fn a_stage_killed_mid_run_leaves_every_completed_tick_in_the_log() {
     let _g = serial();
     let id = run_id("log-kill");
-    let (scn, path) = scenario("log-kill", LONG);
-    let rec = recorder("log-kill", &scn);
-    let log = rec.path().to_path_buf();
-    let progress = Arc::new(AtomicU64::new(0));
-    let o = MpOptions {
-        pace: Pace::Realtime,
-        progress: Some(progress.clone()),
-        sink: Some(rec.sender()),
-        ..opts(&id)
-    };
-    let (s2, p2) = (scn.clone(), path.clone());
-    let h = std::thread::spawn(move || run_multiprocess(&s2, &p2, &o));
+    let (scn, rec, log, h, progress) = start_recorded_long_run(&id, "log-kill");
     wait_progress(&progress, 400);
     let pid = stage_pid(Role::Estimator, &id);
     // SAFETY: kills a child process of ours by pid.

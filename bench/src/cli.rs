@@ -94,7 +94,7 @@ pub struct LatencyArgs {
     #[arg(long, default_value_t = 10.0)]
     pub duration: f64,
     /// Rounds: the rings alternate (ABBA) so that a change of the machine's load falls on both.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 6)]
     pub rounds: u32,
     /// `realtime` (1 kHz deadlines) or `max` (lockstep, as fast as possible).
     #[arg(long, default_value = "realtime", value_parser = ["max", "realtime"])]
