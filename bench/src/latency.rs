@@ -704,16 +704,20 @@ pub fn markdown_table(run: &LatencyRun) -> String {
         if stats.iter().all(|(_, st)| get(st).count == 0) {
             continue;
         }
-        for (ring, st) in &stats {
+        for (i, (ring, st)) in stats.iter().enumerate() {
             let p = get(st);
-            let _ = write!(s, "| {label} | {} |", ring.label());
+            let name = if i == 0 { label } else { "" };
+            let _ = write!(s, "| {name} | {} |", ring.label());
             for (_, f) in COLS {
                 let _ = write!(s, " {} |", fmt_us(&p, f));
             }
             s.push('\n');
-            if let (Some(b), true) = (&base, *ring != Ring::Baseline) {
-                let q = get(b);
-                let _ = write!(s, "| | *{}* |", short(*ring));
+        }
+        if let Some(b) = &base {
+            let q = get(b);
+            for (ring, st) in stats.iter().filter(|(r, _)| *r != Ring::Baseline) {
+                let p = get(st);
+                let _ = write!(s, "| | *ratio {}* |", short(*ring));
                 for (_, f) in COLS {
                     let r = (p.count > 0 && q.count > 0)
                         .then(|| ratio(f(&p), f(&q)))

@@ -804,7 +804,10 @@ fn run_inner(
     // The bench's own scheduling.
     let bench_rt = rt::RtOptions {
         cpu: cpu_of(0),
-        fifo: opts.fifo.then_some(rt::DEFAULT_FIFO_PRIORITY),
+        // One below the stages: when the controller's command wakes both the plant and the
+        // bench on one core, the plant (the end of the loop) runs first; the bench's release
+        // is not delayed by it, since the ring is idle at every deadline.
+        fifo: opts.fifo.then_some(rt::DEFAULT_FIFO_PRIORITY - 1),
         // With FIFO, as the stages do: no page fault of the bench's thread in the loop.
         mlock: opts.fifo,
         timer_slack_ns: 1,
