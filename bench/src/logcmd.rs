@@ -256,36 +256,3 @@ pub fn output_comparison(logged: &[TickRecord], new: &[TickRecord], stages: Stag
     }
     Value::Object(obj)
 }
-
-/// Writes a whole run (records and, for multi-process runs, timing) to a log after the run.
-pub fn write_log(
-    path: &Path,
-    meta: &RunMeta,
-    records: &[TickRecord],
-    timing: &[qc_wire::TickTiming],
-    summary: &Value,
-) -> Result<RecordStats, String> {
-    let rec = Recorder::start(path, meta, RECORDER_CAPACITY).map_err(|e| e.to_string())?;
-    let tx = rec.sender();
-    for (i, r) in records.iter().enumerate() {
-        let pub_ns = match timing.get(i) {
-            Some(t) => [
-                t.plant_pub_ns,
-                t.sensor_pub_ns,
-                t.estimator_pub_ns,
-                t.controller_pub_ns,
-            ],
-            None => [r.k * qc_stages::params::TAU_NS; 4],
-        };
-        tx.send_tick(r, pub_ns).map_err(|e| e.to_string())?;
-        if let Some(t) = timing.get(i) {
-            tx.send_timing(t).map_err(|e| e.to_string())?;
-        }
-    }
-    drop(tx);
-    let stats = rec.finish(summary).map_err(|e| e.to_string())?;
-    stats
-        .check_complete()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(stats)
-}
