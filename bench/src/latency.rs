@@ -578,7 +578,7 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
         if opts.idle_spin { "on" } else { "off" },
         set["recorder"].as_str().unwrap_or(""),
     );
-    let stats: Vec<(Ring, TimingStats)> = run.results.iter().map(|r| (r.ring, r.stats())).collect();
+    let stats = ring_stats(run);
     let base = stats
         .iter()
         .find(|(r, _)| *r == Ring::Baseline)
@@ -590,41 +590,12 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
         let _ = write!(s, " {c:>9}");
     }
     s.push('\n');
-    for (_, label, get) in QUANTITIES {
-        if get(&stats[0].1).count == 0 && stats.iter().all(|(_, st)| get(st).count == 0) {
-            continue;
+    for row in pct_rows(&stats) {
+        let _ = write!(s, "{:<lw$} {:<rw$}", row.quantity, row.what);
+        for c in &row.cells {
+            let _ = write!(s, " {c:>9}");
         }
-        let mut first = true;
-        for (ring, st) in &stats {
-            let p = get(st);
-            let _ = write!(
-                s,
-                "{:<lw$} {:<rw$}",
-                if first { label } else { "" },
-                ring.label()
-            );
-            first = false;
-            for (_, f) in COLS {
-                let _ = write!(s, " {:>9}", fmt_us(&p, f));
-            }
-            s.push('\n');
-        }
-        if let Some(b) = base {
-            for (ring, st) in &stats {
-                if *ring == Ring::Baseline {
-                    continue;
-                }
-                let (p, q) = (get(st), get(b));
-                let _ = write!(s, "{:<lw$} {:<rw$}", "", format!("ratio {}", short(*ring)));
-                for (_, f) in COLS {
-                    let r = (p.count > 0 && q.count > 0)
-                        .then(|| ratio(f(&p), f(&q)))
-                        .flatten();
-                    let _ = write!(s, " {:>9}", fmt_ratio(r));
-                }
-                s.push('\n');
-            }
-        }
+        s.push('\n');
     }
     s.push('\n');
     let _ = write!(s, "{:<lw$}", "");
@@ -632,27 +603,13 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
         let _ = write!(s, " {:>24}", ring.label());
     }
     s.push('\n');
-    let row = |s: &mut String, name: &str, f: &dyn Fn(&TimingStats) -> String| {
+    for (name, cells) in total_rows(&stats, "- (not paced)") {
         let _ = write!(s, "{name:<lw$}");
-        for (_, st) in &stats {
-            let _ = write!(s, " {:>24}", f(st));
+        for c in cells {
+            let _ = write!(s, " {c:>24}");
         }
         s.push('\n');
-    };
-    row(&mut s, "ticks", &|st| st.ticks.to_string());
-    row(&mut s, "missed deadlines", &|st| {
-        if st.paced {
-            st.missed_deadlines.to_string()
-        } else {
-            "- (not paced)".into()
-        }
-    });
-    row(&mut s, "ticks per second", &|st| {
-        format!("{:.0}", st.ticks_per_s)
-    });
-    row(&mut s, "real-time factor", &|st| {
-        format!("{:.2}", st.realtime_factor)
-    });
+    }
     if let (Some(b), Some(m)) = (base, main_bench(run)) {
         let _ = writeln!(
             s,
@@ -689,44 +646,109 @@ fn short(r: Ring) -> &'static str {
     }
 }
 
-/// The Markdown table (for reports/latency.md and the README).
-pub fn markdown_table(run: &LatencyRun) -> String {
-    let mut s = String::new();
-    let stats: Vec<(Ring, TimingStats)> = run.results.iter().map(|r| (r.ring, r.stats())).collect();
+/// Every ring's statistics, in display order.
+fn ring_stats(run: &LatencyRun) -> Vec<(Ring, TimingStats)> {
+    run.results.iter().map(|r| (r.ring, r.stats())).collect()
+}
+
+/// One row of the percentile table: the quantity (on its first row only), the ring or the
+/// ratio it shows, and its five cells (p50, p90, p99, p99.9, max).
+struct PctRow {
+    quantity: &'static str,
+    what: String,
+    cells: Vec<String>,
+}
+
+/// The percentile rows shared by the text and the Markdown tables: per quantity, one row per
+/// ring, then the ratio of each bench ring to the baseline.
+fn pct_rows(stats: &[(Ring, TimingStats)]) -> Vec<PctRow> {
     let base = stats
         .iter()
         .find(|(r, _)| *r == Ring::Baseline)
-        .map(|x| x.1.clone());
-    s.push_str(
-        "| quantity (µs) | ring | p50 | p90 | p99 | p99.9 | max |\n|---|---|--:|--:|--:|--:|--:|\n",
-    );
+        .map(|x| &x.1);
+    let mut rows = Vec::new();
     for (_, label, get) in QUANTITIES {
         if stats.iter().all(|(_, st)| get(st).count == 0) {
             continue;
         }
         for (i, (ring, st)) in stats.iter().enumerate() {
             let p = get(st);
-            let name = if i == 0 { label } else { "" };
-            let _ = write!(s, "| {name} | {} |", ring.label());
-            for (_, f) in COLS {
-                let _ = write!(s, " {} |", fmt_us(&p, f));
-            }
-            s.push('\n');
+            rows.push(PctRow {
+                quantity: if i == 0 { label } else { "" },
+                what: ring.label().to_string(),
+                cells: COLS.iter().map(|(_, f)| fmt_us(&p, *f)).collect(),
+            });
         }
-        if let Some(b) = &base {
+        if let Some(b) = base {
             let q = get(b);
             for (ring, st) in stats.iter().filter(|(r, _)| *r != Ring::Baseline) {
                 let p = get(st);
-                let _ = write!(s, "| | *ratio {}* |", short(*ring));
-                for (_, f) in COLS {
-                    let r = (p.count > 0 && q.count > 0)
-                        .then(|| ratio(f(&p), f(&q)))
-                        .flatten();
-                    let _ = write!(s, " *{}* |", fmt_ratio(r));
-                }
-                s.push('\n');
+                rows.push(PctRow {
+                    quantity: "",
+                    what: format!("ratio {}", short(*ring)),
+                    cells: COLS
+                        .iter()
+                        .map(|(_, f)| {
+                            let r = (p.count > 0 && q.count > 0)
+                                .then(|| ratio(f(&p), f(&q)))
+                                .flatten();
+                            fmt_ratio(r)
+                        })
+                        .collect(),
+                });
             }
         }
+    }
+    rows
+}
+
+/// The totals: (name, one cell per ring); `unpaced` is shown for the deadlines of `--pace max`.
+fn total_rows(stats: &[(Ring, TimingStats)], unpaced: &str) -> Vec<(&'static str, Vec<String>)> {
+    let cells = |f: &dyn Fn(&TimingStats) -> String| stats.iter().map(|(_, st)| f(st)).collect();
+    vec![
+        ("ticks", cells(&|st| st.ticks.to_string())),
+        (
+            "missed deadlines",
+            cells(&|st| {
+                if st.paced {
+                    st.missed_deadlines.to_string()
+                } else {
+                    unpaced.to_string()
+                }
+            }),
+        ),
+        (
+            "ticks per second",
+            cells(&|st| format!("{:.0}", st.ticks_per_s)),
+        ),
+        (
+            "real-time factor",
+            cells(&|st| format!("{:.2}", st.realtime_factor)),
+        ),
+    ]
+}
+
+/// The Markdown table (for reports/latency.md and the README).
+pub fn markdown_table(run: &LatencyRun) -> String {
+    let stats = ring_stats(run);
+    let mut s = String::new();
+    s.push_str(
+        "| quantity (µs) | ring | p50 | p90 | p99 | p99.9 | max |\n|---|---|--:|--:|--:|--:|--:|\n",
+    );
+    for row in pct_rows(&stats) {
+        let italic = row.what.starts_with("ratio");
+        let cell = |c: &str| {
+            if italic {
+                format!("*{c}*")
+            } else {
+                c.to_string()
+            }
+        };
+        let _ = write!(s, "| {} | {} |", row.quantity, cell(&row.what));
+        for c in &row.cells {
+            let _ = write!(s, " {} |", cell(c));
+        }
+        s.push('\n');
     }
     s.push_str("\n| | ");
     s.push_str(
@@ -739,27 +761,9 @@ pub fn markdown_table(run: &LatencyRun) -> String {
     s.push_str(" |\n|---|");
     s.push_str(&"--:|".repeat(stats.len()));
     s.push('\n');
-    let line = |s: &mut String, name: &str, f: &dyn Fn(&TimingStats) -> String| {
-        let _ = write!(s, "| {name} |");
-        for (_, st) in &stats {
-            let _ = write!(s, " {} |", f(st));
-        }
-        s.push('\n');
-    };
-    line(&mut s, "ticks", &|st| st.ticks.to_string());
-    line(&mut s, "missed deadlines", &|st| {
-        if st.paced {
-            st.missed_deadlines.to_string()
-        } else {
-            "not paced".into()
-        }
-    });
-    line(&mut s, "ticks per second", &|st| {
-        format!("{:.0}", st.ticks_per_s)
-    });
-    line(&mut s, "real-time factor", &|st| {
-        format!("{:.2}", st.realtime_factor)
-    });
+    for (name, cells) in total_rows(&stats, "not paced") {
+        let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+    }
     s
 }
 
