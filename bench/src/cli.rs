@@ -1075,6 +1075,20 @@ fn check_cpus(cpus: &[usize]) -> Result<(), CliError> {
     }
 }
 
+/// Replaces the `NAME` block of the README file at `path` by `block` (see
+/// [`replace_marked_block`]); a missing file or block is an input error naming the file.
+fn update_readme(path: &std::path::Path, name: &str, block: &str) -> Result<(), CliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::input(format!("{}: cannot read: {e}", path.display())))?;
+    let new = replace_marked_block(&text, name, block).ok_or_else(|| {
+        CliError::input(format!(
+            "{}: no <!-- {name}:begin --> ... <!-- {name}:end --> block",
+            path.display()
+        ))
+    })?;
+    write_file(path, &new)
+}
+
 fn cmd_latency(a: &LatencyArgs) -> Result<(), CliError> {
     use crate::latency::{LatencyOptions, RecorderMode};
     use crate::orchestrator::Pace;
@@ -1171,20 +1185,11 @@ fn cmd_latency(a: &LatencyArgs) -> Result<(), CliError> {
         }
     }
     if let Some(readme) = &a.readme {
-        let text = std::fs::read_to_string(readme)
-            .map_err(|e| CliError::input(format!("{}: cannot read: {e}", readme.display())))?;
-        let new = replace_marked_block(
-            &text,
+        update_readme(
+            readme,
             "latency",
             &crate::latency::readme_block(&command, &run),
-        )
-        .ok_or_else(|| {
-            CliError::input(format!(
-                "{}: no <!-- latency:begin --> ... <!-- latency:end --> block",
-                readme.display()
-            ))
-        })?;
-        write_file(readme, &new)?;
+        )?;
         if !a.json {
             println!("readme: {} (latency block replaced)", readme.display());
         }
@@ -1226,16 +1231,7 @@ fn cmd_report(a: &ReportArgs) -> Result<(), CliError> {
     let md = write_report(&dir, &input).map_err(CliError::run)?;
     println!("report: {}", md.display());
     if let Some(readme) = &a.readme {
-        let text = std::fs::read_to_string(readme)
-            .map_err(|e| CliError::input(format!("{}: cannot read: {e}", readme.display())))?;
-        let new = replace_readme_block(&text, &readme_block(&dir, &table, &input.title))
-            .ok_or_else(|| {
-                CliError::input(format!(
-                    "{}: no <!-- results:begin --> ... <!-- results:end --> block",
-                    readme.display()
-                ))
-            })?;
-        write_file(readme, &new)?;
+        update_readme(readme, "results", &readme_block(&dir, &table, &input.title))?;
         println!("readme: {} (results block replaced)", readme.display());
     }
     Ok(())

@@ -500,9 +500,7 @@ impl Collector {
         self.next[3] += 1;
         Ok(())
     }
-}
 
-impl Collector {
     /// Ticks whose four samples and whose timing are all in (the command's arrival at the plant,
     /// the end of the loop latency, comes with the plant's sample of the next tick).
     #[inline]

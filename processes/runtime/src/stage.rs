@@ -176,6 +176,18 @@ impl LoopCtx {
     fn fault_tick(&self) -> Tick {
         self.fault.map_or(Tick::MAX, |f| f.tick)
     }
+
+    /// Whether the stage should go on waiting: an error after SIGINT/SIGTERM or when the bench
+    /// is gone.
+    fn check_alive(&self) -> Result<(), StageError> {
+        if let Some(sig) = rt::termination_signal() {
+            return Err(StageError::Terminated(sig));
+        }
+        match self.parent {
+            Some(p) if !rt::parent_is(p) => Err(StageError::ParentGone(p)),
+            _ => Ok(()),
+        }
+    }
 }
 
 /// The injected fault, at tick `k` (off the hot path: called once, when the fault fires).
@@ -196,13 +208,8 @@ fn inject_fault(ctx: &LoopCtx, k: Tick) -> StageError {
                 f.stage.as_str()
             );
             loop {
-                if let Some(sig) = rt::termination_signal() {
-                    return StageError::Terminated(sig);
-                }
-                if let Some(p) = ctx.parent {
-                    if !rt::parent_is(p) {
-                        return StageError::ParentGone(p);
-                    }
+                if let Err(e) = ctx.check_alive() {
+                    return e;
                 }
                 std::thread::sleep(WAIT_SLICE);
             }
@@ -220,14 +227,7 @@ fn wait_input<M: TopicMsg>(inbox: &Inbox<M>, ctx: &LoopCtx, tick: Tick) -> Resul
             Ok(m) => return Ok(m),
             Err(WaitEnd::Timeout) | Err(WaitEnd::Interrupted) => {}
         }
-        if let Some(sig) = rt::termination_signal() {
-            return Err(StageError::Terminated(sig));
-        }
-        if let Some(p) = ctx.parent {
-            if !rt::parent_is(p) {
-                return Err(StageError::ParentGone(p));
-            }
-        }
+        ctx.check_alive()?;
         let now = rt::now_ns();
         if start == 0 {
             start = now;
@@ -540,40 +540,37 @@ fn run_role(role: Role, args: &StageArgs) -> Result<u64, StageError> {
         parent,
         fault: scn.fault.filter(|f| f.stage.as_str() == role.name()),
     };
-    if args.empty {
-        return match role {
-            Role::Plant => run_plant(&mut EmptyStage::default(), &node, &names, &ctx),
-            Role::Sensor => {
-                run_chain::<_, PlantMsg, MeasMsg>(&mut EmptyStage::default(), &node, &names, &ctx)
+    // One dispatch for both kinds of ring: each arm builds only its own stage.
+    macro_rules! run_as {
+        ($plant:expr, $sensor:expr, $estimator:expr, $controller:expr) => {
+            match role {
+                Role::Plant => run_plant(&mut $plant, &node, &names, &ctx),
+                Role::Sensor => {
+                    run_chain::<_, PlantMsg, MeasMsg>(&mut $sensor, &node, &names, &ctx)
+                }
+                Role::Estimator => {
+                    run_chain::<_, MeasMsg, EstimateMsg>(&mut $estimator, &node, &names, &ctx)
+                }
+                Role::Controller => {
+                    run_chain::<_, EstimateMsg, CommandMsg>(&mut $controller, &node, &names, &ctx)
+                }
             }
-            Role::Estimator => run_chain::<_, MeasMsg, EstimateMsg>(
-                &mut EmptyStage::default(),
-                &node,
-                &names,
-                &ctx,
-            ),
-            Role::Controller => run_chain::<_, EstimateMsg, CommandMsg>(
-                &mut EmptyStage::default(),
-                &node,
-                &names,
-                &ctx,
-            ),
         };
     }
-    match role {
-        Role::Plant => run_plant(&mut scn.plant_stage(), &node, &names, &ctx),
-        Role::Sensor => {
-            run_chain::<_, PlantMsg, MeasMsg>(&mut scn.sensor_stage(), &node, &names, &ctx)
-        }
-        Role::Estimator => {
-            run_chain::<_, MeasMsg, EstimateMsg>(&mut scn.estimator_stage(), &node, &names, &ctx)
-        }
-        Role::Controller => run_chain::<_, EstimateMsg, CommandMsg>(
-            &mut scn.controller_stage(),
-            &node,
-            &names,
-            &ctx,
-        ),
+    if args.empty {
+        run_as!(
+            EmptyStage::default(),
+            EmptyStage::default(),
+            EmptyStage::default(),
+            EmptyStage::default()
+        )
+    } else {
+        run_as!(
+            scn.plant_stage(),
+            scn.sensor_stage(),
+            scn.estimator_stage(),
+            scn.controller_stage()
+        )
     }
 }
 
