@@ -7,7 +7,7 @@
 use crate::controller::{Controller, IosmcParams, Law, OsmcParams};
 use crate::design::DEFAULT_DELTA;
 use crate::ekf::{EkfStart, Estimator, EstimatorConfig, NoiseForm};
-use crate::params::{CarParams, DS0_FULL, DS0_HALF, DS0_UNLOADED, TAU_NS};
+use crate::params::{ds0_for_ms, CarParams, DS0_FULL, DS0_HALF, DS0_UNLOADED, TAU_NS};
 use crate::plant::Plant;
 use crate::rng::{stream, StreamId};
 use crate::road::{RoadClass, RoadModel, RoadNoise, RoadParams};
@@ -46,11 +46,30 @@ pub enum Load {
 }
 
 impl Load {
+    /// The static deflection of Table 6.1, for the thesis's (reference) spring.
     pub fn ds0(self) -> f64 {
         match self {
             Load::Unloaded => DS0_UNLOADED,
             Load::Half => DS0_HALF,
             Load::Full => DS0_FULL,
+        }
+    }
+
+    /// The load's sprung mass, kg: ms(ds0) with the reference spring (eq 4.1). A load case is
+    /// a mass; its d_s0 depends on the spring in force (see [`Load::ds0_for`]).
+    pub fn ms(self) -> f64 {
+        CarParams::default().ms(self.ds0())
+    }
+
+    /// The static deflection of this load on `car`: Table 6.1's value when `car` has the
+    /// reference spring (bit for bit), else the d_s0 that gives the same sprung mass with `car`'s
+    /// spring (e.g. the linear-spring variant, k2s = 0, keeps ms and deflects more).
+    pub fn ds0_for(self, car: &CarParams) -> f64 {
+        let reference = CarParams::default();
+        if car.k1s == reference.k1s && car.k2s == reference.k2s {
+            self.ds0()
+        } else {
+            ds0_for_ms(car, self.ms())
         }
     }
 }
@@ -142,11 +161,12 @@ impl PlantCfg {
             kt: self.kt,
         }
     }
-    /// The true d_s0 (default: unloaded).
+    /// The true d_s0: `ds0` as given (for the spring in force), else the d_s0 of `load`'s
+    /// sprung mass on this car's spring (default: unloaded).
     pub fn ds0(&self) -> f64 {
+        let car = self.car();
         self.ds0
-            .or(self.load.map(Load::ds0))
-            .unwrap_or(DS0_UNLOADED)
+            .unwrap_or_else(|| self.load.unwrap_or(Load::Unloaded).ds0_for(&car))
     }
 }
 
@@ -791,9 +811,10 @@ impl Scenario {
     }
 
     fn assumed_ds0_opt(&self) -> Option<f64> {
+        let car = self.plant.car();
         self.estimator
             .assumed_ds0
-            .or(self.estimator.assumed_load.map(Load::ds0))
+            .or(self.estimator.assumed_load.map(|l| l.ds0_for(&car)))
     }
 
     /// The d_s0 the controller uses when there is no d_s0 phase.
@@ -1046,5 +1067,39 @@ mod tests {
         assert!(e.msg.contains("colour"));
         let e = err("", &["nokey"]);
         assert!(e.msg.contains("key.path=value"));
+    }
+
+    /// A load case is a sprung mass: the linear-spring variant (k2s = 0) keeps ms and its d_s0
+    /// follows from the linear spring; the reference spring keeps Table 6.1's d_s0 bit for bit.
+    #[test]
+    fn the_linear_spring_variant_keeps_the_sprung_mass() {
+        for load in ["unloaded", "half", "full"] {
+            let toml =
+                format!("[plant]\nload = \"{load}\"\n[estimator]\nassumed_load = \"{load}\"");
+            let nonlinear = Scenario::from_toml_with_sets(&toml, &[], "x").unwrap();
+            let linear =
+                Scenario::from_toml_with_sets(&toml, &["plant.k2s=0".into()], "x").unwrap();
+            let ms_ref = nonlinear.plant.car().ms(nonlinear.plant.ds0());
+            let ms_lin = linear.plant.car().ms(linear.plant.ds0());
+            assert!(
+                (ms_lin - ms_ref).abs() < 1e-9,
+                "{load}: {ms_lin} vs {ms_ref}"
+            );
+            assert!(linear.plant.ds0() < nonlinear.plant.ds0(), "{load}");
+            assert_eq!(linear.assumed_ds0(), linear.plant.ds0(), "{load}");
+            assert_eq!(
+                linear.plant_stage().ms().to_bits(),
+                ms_lin.to_bits(),
+                "{load}"
+            );
+        }
+        let s = Scenario::from_toml_with_sets("", &[], "x").unwrap();
+        assert_eq!(s.plant.ds0().to_bits(), DS0_UNLOADED.to_bits());
+        let s = Scenario::from_toml_with_sets("[plant]\nload = \"full\"", &[], "x").unwrap();
+        assert_eq!(s.plant.ds0().to_bits(), DS0_FULL.to_bits());
+        // ms(unloaded) with the linear spring is 1241.96 kg, not the 1230.7 kg of
+        // -k1s * (-0.15092) / g.
+        let lin = Scenario::from_toml_with_sets("", &["plant.k2s=0".into()], "x").unwrap();
+        assert!((lin.plant.car().ms(lin.plant.ds0()) - 1241.96).abs() < 0.01);
     }
 }
