@@ -9,4 +9,5 @@ pub mod orchestrator;
 pub mod regress;
 pub mod report;
 pub mod scenario_file;
+pub mod stats;
 pub mod timing;
