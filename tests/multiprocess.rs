@@ -18,7 +18,7 @@
 use qc_bench::orchestrator::{run_multiprocess, MpError, MpOptions, MpOutcome, Pace};
 use qc_runtime::hygiene;
 use qc_runtime::names::RunNames;
-use qc_runtime::Role;
+use qc_runtime::StageName;
 use qc_stages::runner::run_in_process;
 use qc_stages::scenario::Scenario;
 use qc_stages::TickRecord;
@@ -33,11 +33,9 @@ fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-fn bin_dir() -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_qc-plant"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
+/// The bench executable: it runs the built-in stages (`bench stage ROLE ...`).
+fn stage_program() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_bench"))
 }
 
 /// A run id unique to this test process and test (ids are at most 18 characters).
@@ -68,7 +66,7 @@ fn scenario(tag: &str, text: &str) -> (Scenario, PathBuf) {
 fn opts(id: &str) -> MpOptions {
     MpOptions {
         run_id: Some(id.to_string()),
-        bin_dir: bin_dir(),
+        stage_program: stage_program(),
         // The stages fail if their hot loop allocates.
         stage_env: vec![("QCB_ALLOC_CHECK".into(), "1".into())],
         ..MpOptions::default()
@@ -105,7 +103,7 @@ fn live_stage_children_of(me: u32) -> Vec<(u32, String)> {
 }
 
 /// The pid of the stage `role` of run `id` (a child of this process), waiting until it exists.
-fn stage_pid(role: Role, id: &str) -> u32 {
+fn stage_pid(role: StageName, id: &str) -> u32 {
     let until = Instant::now() + Duration::from_secs(20);
     loop {
         for (pid, comm) in live_stage_children() {
@@ -225,6 +223,23 @@ fn physics_is_bit_identical_in_every_configuration() {
     }
 }
 
+/// A scenario's `[stages]` replacement keeps working, in both forms: an executable (the
+/// `qc-controller` alias) and a program with its first arguments (`bench stage estimator`),
+/// each bit-identical to the in-process run.
+#[test]
+fn replacement_stage_executables_run_bit_identical() {
+    let _g = serial();
+    let alias = env!("CARGO_BIN_EXE_qc-controller");
+    let bench = env!("CARGO_BIN_EXE_bench");
+    let text = format!(
+        "{OSMC_DS0}[stages]\ncontroller = \"{alias}\"\nestimator = [\"{bench}\", \"stage\", \"estimator\"]\n"
+    );
+    let (scn, path) = scenario("repl", &text);
+    assert!(scn.stages.controller.is_some() && scn.stages.estimator.is_some());
+    let out = run_ok(&scn, &path, &opts(&run_id("repl")));
+    assert_same("replaced stages", &run_in_process(&scn), &out.records);
+}
+
 /// A recorder for a test run's log.
 fn recorder(tag: &str, scn: &Scenario) -> qc_bench::mcap_log::Recorder {
     let dir = std::env::temp_dir().join(format!("qcbench-mp-{}", std::process::id()));
@@ -283,7 +298,7 @@ fn start_long_run(
 #[test]
 fn sigkill_of_each_stage_ends_the_run_within_500_ms_naming_it() {
     let _g = serial();
-    for role in Role::ALL {
+    for role in StageName::ALL {
         let id = run_id(&format!("k-{}", &role.name()[..4]));
         let (h, progress) = start_long_run(&id, &format!("kill-{}", role.name()));
         wait_progress(&progress, 300);
@@ -317,7 +332,7 @@ fn sigkill_of_each_stage_ends_the_run_within_500_ms_naming_it() {
 #[test]
 fn sigstop_is_caught_by_the_watchdog() {
     let _g = serial();
-    for role in [Role::Sensor, Role::Controller] {
+    for role in [StageName::Sensor, StageName::Controller] {
         let id = run_id(&format!("s-{}", &role.name()[..4]));
         let (h, progress) = start_long_run(&id, &format!("stop-{}", role.name()));
         wait_progress(&progress, 300);
@@ -401,7 +416,7 @@ fn a_stage_killed_mid_run_leaves_every_completed_tick_in_the_log() {
     let id = run_id("log-kill");
     let (scn, rec, log, h, progress) = start_recorded_long_run(&id, "log-kill");
     wait_progress(&progress, 400);
-    let pid = stage_pid(Role::Estimator, &id);
+    let pid = stage_pid(StageName::Estimator, &id);
     // SAFETY: kills a child process of ours by pid.
     assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
     let res = h.join().unwrap();
@@ -409,7 +424,7 @@ fn a_stage_killed_mid_run_leaves_every_completed_tick_in_the_log() {
         matches!(
             res,
             Err(MpError::StageDied {
-                stage: Role::Estimator,
+                stage: StageName::Estimator,
                 ..
             })
         ),
@@ -525,7 +540,7 @@ fn a_missing_stage_binary_is_named_and_nothing_is_left() {
     let id = run_id("missing");
     let err = run_multiprocess(&scn, &path, &opts(&id)).unwrap_err();
     match &err {
-        MpError::Spawn { stage, .. } => assert_eq!(*stage, Role::Estimator, "{err}"),
+        MpError::Spawn { stage, .. } => assert_eq!(*stage, StageName::Estimator, "{err}"),
         other => panic!("expected Spawn, got {other:?}"),
     }
     assert!(err.to_string().contains("estimator"), "{err}");

@@ -245,14 +245,25 @@ fn fault_cases_have_no_baseline_entry_and_pass_the_baseline_check() {
     );
 }
 
-/// The README's results table is what `bench report` makes of the default scenario now
-/// (regenerate with `bench report scenarios/osmc_road_b.toml --readme README.md`).
+/// The README's results block is what `bench report --seeds 20` makes of the default scenario
+/// now (regenerate with `bench report scenarios/osmc_road_b.toml --seeds 20 --readme README.md`):
+/// the same text, line for line, but for the figures' folder.
 #[test]
-fn the_readme_results_table_is_current() {
+fn the_readme_results_block_is_current() {
     let dir = tmpdir("readme");
+    let copy = dir.join("README.md");
+    std::fs::copy("README.md", &copy).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_bench"))
-        .args(["report", "scenarios/osmc_road_b.toml", "--out"])
-        .arg(&dir)
+        .args([
+            "report",
+            "scenarios/osmc_road_b.toml",
+            "--seeds",
+            "20",
+            "--out",
+        ])
+        .arg(dir.join("report"))
+        .arg("--readme")
+        .arg(&copy)
         .output()
         .unwrap();
     assert!(
@@ -260,29 +271,22 @@ fn the_readme_results_table_is_current() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    let readme = std::fs::read_to_string("README.md").unwrap();
-    let block = &readme[readme.find("<!-- results:begin -->").unwrap()
-        ..readme.find("<!-- results:end -->").unwrap()];
-    let table = |t: &str| {
-        t.lines()
-            .filter(|l| l.starts_with('|'))
+    let block = |path: &Path| {
+        let text = std::fs::read_to_string(path).unwrap();
+        let b = text.find("<!-- results:begin -->").unwrap();
+        let e = text.find("<!-- results:end -->").unwrap();
+        text[b..e]
+            .lines()
+            .filter(|l| !l.starts_with("!["))
             .map(str::to_string)
             .collect::<Vec<_>>()
     };
-    let generated = table(&report);
-    assert!(generated.len() > 5);
-    // The report's first table is the metrics table.
-    let first: Vec<String> = generated
-        .iter()
-        .take_while(|l| !l.is_empty())
-        .take(table(block).len())
-        .cloned()
-        .collect();
+    let (committed, generated) = (block(Path::new("README.md")), block(&copy));
+    assert!(generated.iter().filter(|l| l.starts_with('|')).count() > 20);
+    assert!(generated.iter().any(|l| l.contains("over seeds 1..=20")));
     assert_eq!(
-        table(block),
-        first,
-        "README results are stale: run bench report scenarios/osmc_road_b.toml --readme README.md"
+        committed, generated,
+        "README results are stale: run bench report scenarios/osmc_road_b.toml --seeds 20 --readme README.md"
     );
-    assert!(std::path::Path::new("reports/osmc_road_b/timeseries.svg").exists());
+    assert!(Path::new("reports/osmc_road_b/timeseries.svg").exists());
 }

@@ -35,9 +35,10 @@ use qc_runtime::ports::{
     expected_counts, open_topic, Inbox, Outbox, TopicMsg, TopicServices, WaitEnd,
 };
 use qc_runtime::rt;
-use qc_runtime::stage::{create_node, Role, ENV_PARENT_PID};
+use qc_runtime::stage::{create_node, ENV_PARENT_PID};
 use qc_stages::runner::RunEnd;
 use qc_stages::scenario::Scenario;
+use qc_stages::StageName;
 use qc_stages::{Tick, TickRecord};
 use qc_wire::{
     CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, TickTiming, Topic, FLAG_STOP,
@@ -86,8 +87,10 @@ pub struct MpOptions {
     pub spin_us: u64,
     /// No command within this time of a release: the run fails naming the stalled stage.
     pub watchdog: Duration,
-    /// Where qc-plant, qc-sensor, qc-estimator, qc-controller are.
-    pub bin_dir: PathBuf,
+    /// The executable that runs the built-in stages, as `PROGRAM stage ROLE --run-id ...`
+    /// (default: this process's own executable, i.e. the `bench` binary). A scenario's
+    /// `[stages]` replacement is started as given instead.
+    pub stage_program: PathBuf,
     /// The run id (default: a fresh one, `<pid>-<time>`).
     pub run_id: Option<String>,
     /// How long the stages may take to start and connect.
@@ -118,7 +121,7 @@ impl Default for MpOptions {
             fifo: false,
             spin_us: 0,
             watchdog: Duration::from_secs(1),
-            bin_dir: default_bin_dir(),
+            stage_program: default_stage_program(),
             run_id: None,
             connect_timeout: Duration::from_secs(20),
             stage_env: Vec::new(),
@@ -143,17 +146,12 @@ pub fn cpus_off_ring(ring: &[usize]) -> Vec<usize> {
         .collect()
 }
 
-/// The directory of the running executable (where cargo puts all the binaries of the package).
-/// For a test executable in `target/<profile>/deps` it is the parent, where the binaries are.
-pub fn default_bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().unwrap_or_default();
-    let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
-    if dir.file_name().is_some_and(|n| n == "deps") && !dir.join("qc-plant").exists() {
-        if let Some(p) = dir.parent() {
-            return p.to_path_buf();
-        }
-    }
-    dir
+/// The bench's own executable, which runs any built-in stage through its hidden `stage` entry
+/// (`bench stage plant ...`): one binary with several roles, so that the bench runs the same
+/// whether it was started by `cargo run`, installed by `cargo install`, or copied alone. A
+/// program that embeds the orchestrator without that entry sets [`MpOptions::stage_program`].
+pub fn default_stage_program() -> PathBuf {
+    std::env::current_exe().unwrap_or_else(|_| PathBuf::from("bench"))
 }
 
 /// The result of a run that completed.
@@ -177,7 +175,7 @@ pub enum MpError {
     Setup(String),
     /// A stage executable could not be started.
     Spawn {
-        stage: Role,
+        stage: StageName,
         exe: PathBuf,
         msg: String,
     },
@@ -185,13 +183,13 @@ pub enum MpError {
     Connect { missing: String },
     /// A stage process ended before the run was over (or failed at the end).
     StageDied {
-        stage: Role,
+        stage: StageName,
         status: String,
         tick: Tick,
     },
     /// No command within the watchdog time.
     Watchdog {
-        stage: Role,
+        stage: StageName,
         tick: Tick,
         waited: Duration,
         stopped: bool,
@@ -264,7 +262,7 @@ const TERM_GRACE: Duration = Duration::from_millis(300);
 const STOP_GRACE: Duration = Duration::from_secs(5);
 
 struct Stage {
-    role: Role,
+    role: StageName,
     child: Option<Child>,
     status: Option<ExitStatus>,
 }
@@ -299,7 +297,7 @@ struct Children {
 
 impl Children {
     /// The first child that has exited (reaped now), if any.
-    fn first_exited(&mut self) -> Option<(Role, ExitStatus)> {
+    fn first_exited(&mut self) -> Option<(StageName, ExitStatus)> {
         for s in &mut self.stages {
             if s.status.is_none() {
                 if let Some(c) = s.child.as_mut() {
@@ -313,7 +311,7 @@ impl Children {
         None
     }
 
-    fn stopped(&self) -> Option<Role> {
+    fn stopped(&self) -> Option<StageName> {
         self.stages
             .iter()
             .find(|s| {
@@ -615,28 +613,34 @@ impl Services {
 }
 
 /// The stage that should have produced tick `k` but did not, from what the bench received.
-fn stalled_stage(rec: &Collector, k: Tick) -> Role {
+fn stalled_stage(rec: &Collector, k: Tick) -> StageName {
     if rec.next[0] <= k {
-        Role::Plant
+        StageName::Plant
     } else if rec.next[1] <= k {
-        Role::Sensor
+        StageName::Sensor
     } else if rec.next[2] <= k {
-        Role::Estimator
+        StageName::Estimator
     } else {
-        Role::Controller
+        StageName::Controller
     }
 }
 
-fn stage_exe(scn: &Scenario, role: Role, bin_dir: &Path) -> PathBuf {
-    let over = match role {
-        Role::Plant => &scn.stages.plant,
-        Role::Sensor => &scn.stages.sensor,
-        Role::Estimator => &scn.stages.estimator,
-        Role::Controller => &scn.stages.controller,
-    };
-    match over {
-        Some(p) => PathBuf::from(p),
-        None => bin_dir.join(role.binary()),
+/// The command that starts stage `role`: the scenario's replacement (a program and its first
+/// arguments), or the stage program's built-in stage (`PROGRAM stage ROLE`). The stage options
+/// follow. Also returns the program, to name it in errors.
+fn stage_command(scn: &Scenario, role: StageName, stage_program: &Path) -> (Command, PathBuf) {
+    match scn.stages.get(role) {
+        Some(over) => {
+            let argv = over.argv();
+            let mut cmd = Command::new(&argv[0]);
+            cmd.args(&argv[1..]);
+            (cmd, PathBuf::from(&argv[0]))
+        }
+        None => {
+            let mut cmd = Command::new(stage_program);
+            cmd.arg("stage").arg(role.name());
+            (cmd, stage_program.to_path_buf())
+        }
     }
 }
 
@@ -757,9 +761,8 @@ fn run_inner(
     // which then ends the run cleanly).
     let cpu_of = |i: usize| (!opts.cpus.is_empty()).then(|| opts.cpus[i % opts.cpus.len()]);
     let mut children = Children { stages: Vec::new() };
-    for (i, role) in Role::ALL.iter().enumerate() {
-        let exe = stage_exe(scn, *role, &opts.bin_dir);
-        let mut cmd = Command::new(&exe);
+    for (i, role) in StageName::ALL.iter().enumerate() {
+        let (mut cmd, exe) = stage_command(scn, *role, &opts.stage_program);
         cmd.arg("--run-id")
             .arg(&names.run_id)
             .arg("--scenario")

@@ -8,8 +8,8 @@
 //! named by `MpError::StageDied` (exit status 3) for `exit`, by `MpError::Watchdog` for
 //! `stall`, at the fault's tick. Fault cases have no metrics, so no bands and no baseline entry.
 
-use crate::cli::parallel_map;
 use crate::orchestrator::{run_multiprocess, MpError, MpOptions};
+use crate::parallel::parallel_map;
 use crate::scenario_file;
 use qc_stages::runner::run_in_process;
 use qc_stages::scenario::{BandStat, FaultCfg, FaultKind, Scenario, ScenarioError};
@@ -207,14 +207,10 @@ pub fn fault_expectation(f: &FaultCfg) -> String {
     match f.kind {
         FaultKind::Exit => format!(
             "stage {} dies (exit status {FAULT_EXIT_STATUS}) at tick {}",
-            f.stage.as_str(),
+            f.stage.name(),
             f.tick
         ),
-        FaultKind::Stall => format!(
-            "watchdog names stage {} at tick {}",
-            f.stage.as_str(),
-            f.tick
-        ),
+        FaultKind::Stall => format!("watchdog names stage {} at tick {}", f.stage.name(), f.tick),
     }
 }
 
@@ -234,7 +230,7 @@ pub fn fault_verdict(f: &FaultCfg, outcome: &FaultOutcome) -> (String, bool) {
                 tick,
             },
         ) => {
-            stage.name() == f.stage.as_str()
+            *stage == f.stage
                 && *tick == f.tick
                 && *status == format!("exited with status {FAULT_EXIT_STATUS}")
         }
@@ -246,7 +242,7 @@ pub fn fault_verdict(f: &FaultCfg, outcome: &FaultOutcome) -> (String, bool) {
                 stopped,
                 ..
             },
-        ) => stage.name() == f.stage.as_str() && *tick == f.tick && !*stopped,
+        ) => *stage == f.stage && *tick == f.tick && !*stopped,
         _ => false,
     };
     let observed = match e {
@@ -779,7 +775,7 @@ pub fn summary_json(o: &Outcome, mode: &str) -> Value {
                         json!({"seed": fr.seed, "observed": observed, "passed": passed})
                     })
                     .collect();
-                c["fault"] = json!({"stage": f.stage.as_str(), "kind": f.kind.as_str(), "tick": f.tick,
+                c["fault"] = json!({"stage": f.stage.name(), "kind": f.kind.as_str(), "tick": f.tick,
                                     "expected": fault_expectation(f), "runs": runs});
             }
             c
@@ -791,10 +787,9 @@ pub fn summary_json(o: &Outcome, mode: &str) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use qc_runtime::Role;
     use qc_stages::scenario::StageName;
 
-    fn died(stage: Role, status: &str, tick: u64) -> FaultOutcome {
+    fn died(stage: StageName, status: &str, tick: u64) -> FaultOutcome {
         Ok(Some(MpError::StageDied {
             stage,
             status: status.into(),
@@ -802,7 +797,7 @@ mod tests {
         }))
     }
 
-    fn watchdog(stage: Role, tick: u64, stopped: bool) -> FaultOutcome {
+    fn watchdog(stage: StageName, tick: u64, stopped: bool) -> FaultOutcome {
         Ok(Some(MpError::Watchdog {
             stage,
             tick,
@@ -821,29 +816,34 @@ mod tests {
         let ok = |f: &FaultCfg, o: FaultOutcome| fault_verdict(f, &o).1;
         assert!(ok(
             &exit,
-            died(Role::Estimator, "exited with status 3", 1000)
+            died(StageName::Estimator, "exited with status 3", 1000)
         ));
-        let (observed, _) =
-            fault_verdict(&exit, &died(Role::Estimator, "exited with status 3", 1000));
+        let (observed, _) = fault_verdict(
+            &exit,
+            &died(StageName::Estimator, "exited with status 3", 1000),
+        );
         assert!(
             observed.contains("estimator") && observed.contains("1000"),
             "{observed}"
         );
         // Another stage, another tick, another status, a watchdog, a success: FAIL.
-        assert!(!ok(&exit, died(Role::Plant, "exited with status 3", 1000)));
         assert!(!ok(
             &exit,
-            died(Role::Estimator, "exited with status 3", 999)
+            died(StageName::Plant, "exited with status 3", 1000)
         ));
         assert!(!ok(
             &exit,
-            died(Role::Estimator, "exited with status 1", 1000)
+            died(StageName::Estimator, "exited with status 3", 999)
         ));
         assert!(!ok(
             &exit,
-            died(Role::Estimator, "was killed by SIGKILL", 1000)
+            died(StageName::Estimator, "exited with status 1", 1000)
         ));
-        assert!(!ok(&exit, watchdog(Role::Estimator, 1000, false)));
+        assert!(!ok(
+            &exit,
+            died(StageName::Estimator, "was killed by SIGKILL", 1000)
+        ));
+        assert!(!ok(&exit, watchdog(StageName::Estimator, 1000, false)));
         assert!(!ok(&exit, Ok(None)));
         assert!(!ok(&exit, Err("cannot write".into())));
         assert_eq!(
@@ -856,14 +856,14 @@ mod tests {
             tick: 1500,
             kind: FaultKind::Stall,
         };
-        assert!(ok(&stall, watchdog(Role::Controller, 1500, false)));
-        assert!(!ok(&stall, watchdog(Role::Estimator, 1500, false)));
-        assert!(!ok(&stall, watchdog(Role::Controller, 1501, false)));
+        assert!(ok(&stall, watchdog(StageName::Controller, 1500, false)));
+        assert!(!ok(&stall, watchdog(StageName::Estimator, 1500, false)));
+        assert!(!ok(&stall, watchdog(StageName::Controller, 1501, false)));
         // A SIGSTOPped process is not the injected stall.
-        assert!(!ok(&stall, watchdog(Role::Controller, 1500, true)));
+        assert!(!ok(&stall, watchdog(StageName::Controller, 1500, true)));
         assert!(!ok(
             &stall,
-            died(Role::Controller, "exited with status 3", 1500)
+            died(StageName::Controller, "exited with status 3", 1500)
         ));
         assert!(!ok(&stall, Ok(None)));
     }

@@ -5,5 +5,5 @@
 static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;
 
 fn main() {
-    std::process::exit(qc_runtime::stage_main(qc_runtime::Role::Sensor));
+    std::process::exit(qc_runtime::stage_main(qc_runtime::StageName::Sensor));
 }

@@ -16,4 +16,5 @@ pub mod rt;
 pub mod stage;
 
 pub use names::RunNames;
-pub use stage::{stage_main, Role};
+pub use qc_stages::StageName;
+pub use stage::{run_stage, stage_main, StageArgs};

@@ -436,6 +436,19 @@ pub fn termination_signal() -> Option<i32> {
     }
 }
 
+/// Names the calling thread (the process's `comm` for the main thread, as `ps` and `top` show
+/// it), so that a stage started as `bench stage plant` is seen as `qc-plant`. At most 15 bytes;
+/// a failure is ignored (the name is cosmetic).
+pub fn set_thread_name(name: &str) {
+    let mut buf = [0u8; 16];
+    let n = name.len().min(15);
+    buf[..n].copy_from_slice(&name.as_bytes()[..n]);
+    // SAFETY: PR_SET_NAME reads a NUL-terminated string of at most 16 bytes from `buf`.
+    unsafe {
+        libc::prctl(libc::PR_SET_NAME, buf.as_ptr() as libc::c_ulong, 0, 0, 0);
+    }
+}
+
 /// Name of a signal number, for messages.
 pub fn signal_name(sig: i32) -> String {
     match sig {

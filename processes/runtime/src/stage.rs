@@ -28,7 +28,7 @@ use crate::ports::{open_topic, Inbox, Outbox, TopicMsg, WaitEnd};
 use crate::rt::{self, RtOptions};
 use iceoryx2::prelude::*;
 use qc_stages::scenario::{FaultCfg, FaultKind, Scenario};
-use qc_stages::{Stage, Tick};
+use qc_stages::{Stage, StageName, Tick};
 use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, FLAG_STOP};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -41,43 +41,6 @@ pub const ENV_PARENT_PID: &str = "QCB_PARENT_PID";
 pub const DEFAULT_INPUT_TIMEOUT: Duration = Duration::from_secs(30);
 /// A blocked wait wakes up at least this often to look at the termination flags and the parent.
 const WAIT_SLICE: Duration = Duration::from_millis(100);
-
-/// The four stages.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Role {
-    Plant,
-    Sensor,
-    Estimator,
-    Controller,
-}
-
-impl Role {
-    pub const ALL: [Role; 4] = [Role::Plant, Role::Sensor, Role::Estimator, Role::Controller];
-    /// "plant", "sensor", ...
-    pub fn name(self) -> &'static str {
-        match self {
-            Role::Plant => "plant",
-            Role::Sensor => "sensor",
-            Role::Estimator => "estimator",
-            Role::Controller => "controller",
-        }
-    }
-    /// The binary name: "qc-plant", ...
-    pub fn binary(self) -> &'static str {
-        match self {
-            Role::Plant => "qc-plant",
-            Role::Sensor => "qc-sensor",
-            Role::Estimator => "qc-estimator",
-            Role::Controller => "qc-controller",
-        }
-    }
-}
-
-impl std::fmt::Display for Role {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
 
 /// How a stage loop ended other than by a stop message.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -205,7 +168,7 @@ fn inject_fault(ctx: &LoopCtx, k: Tick) -> StageError {
         FaultKind::Stall => {
             eprintln!(
                 "qc-{}: injected fault: stall at tick {k} (until terminated)",
-                f.stage.as_str()
+                f.stage.name()
             );
             loop {
                 if let Err(e) = ctx.check_alive() {
@@ -432,78 +395,63 @@ where
     }
 }
 
-/// Command-line options of a stage binary:
-/// `--run-id ID --scenario FILE [--cpu N] [--fifo] [--fifo-prio P] [--mlock] [--input-timeout-ms N] [--empty]`.
-#[derive(Debug, Clone)]
+/// Command-line options of a stage process, as the bench starts it:
+/// `bench stage ROLE --run-id ID --scenario FILE [--cpu N] [--fifo] ...` (or the same options
+/// after a `qc-<role>` alias). An external stage executable gets the same options.
+#[derive(Debug, Clone, clap::Args)]
 pub struct StageArgs {
+    /// The run's id: it names the iceoryx2 prefix, root path and services.
+    #[arg(long, value_parser = parse_run_id)]
     pub run_id: String,
+    /// The run's resolved scenario (TOML): the stage builds itself from it.
+    #[arg(long, value_name = "FILE")]
     pub scenario: PathBuf,
-    pub rt: RtOptions,
-    pub input_timeout: Duration,
+    /// Pin the stage to this CPU.
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO at `--fifo-prio` and mlockall (a warning and normal scheduling where refused).
+    #[arg(long)]
+    pub fifo: bool,
+    /// The SCHED_FIFO priority with `--fifo`.
+    #[arg(long, value_name = "P", default_value_t = rt::DEFAULT_FIFO_PRIORITY,
+          value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub fifo_prio: i32,
+    /// Lock and pre-fault the memory (implied by `--fifo`).
+    #[arg(long)]
+    pub mlock: bool,
+    /// How long to wait for an input before giving up (the bench's watchdog is much shorter).
+    #[arg(long, value_name = "MS", default_value_t = DEFAULT_INPUT_TIMEOUT.as_millis() as u64)]
+    pub input_timeout_ms: u64,
     /// The baseline ring: forward empty messages, no math ([`EmptyStage`]).
+    #[arg(long)]
     pub empty: bool,
 }
 
-pub const STAGE_USAGE: &str =
-    "--run-id ID --scenario FILE [--cpu N] [--fifo] [--fifo-prio P] [--mlock] [--input-timeout-ms N] [--empty]";
+fn parse_run_id(s: &str) -> Result<String, String> {
+    crate::names::validate_run_id(s).map(|()| s.to_string())
+}
 
 impl StageArgs {
-    pub fn parse<I: IntoIterator<Item = String>>(args: I) -> Result<StageArgs, String> {
-        let mut run_id = None;
-        let mut scenario = None;
-        let mut rt_opts = RtOptions::default();
-        let mut fifo = false;
-        let mut prio = rt::DEFAULT_FIFO_PRIORITY;
-        let mut input_timeout = DEFAULT_INPUT_TIMEOUT;
-        let mut empty = false;
-        let mut it = args.into_iter();
-        while let Some(a) = it.next() {
-            let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value"));
-            match a.as_str() {
-                "--run-id" => run_id = Some(value("--run-id")?),
-                "--scenario" => scenario = Some(PathBuf::from(value("--scenario")?)),
-                "--cpu" => {
-                    let v = value("--cpu")?;
-                    rt_opts.cpu = Some(
-                        v.parse()
-                            .map_err(|_| format!("--cpu {v:?}: not a CPU number"))?,
-                    );
-                }
-                "--fifo" => fifo = true,
-                "--fifo-prio" => {
-                    let v = value("--fifo-prio")?;
-                    prio = v
-                        .parse()
-                        .ok()
-                        .filter(|p| (1..=99).contains(p))
-                        .ok_or_else(|| format!("--fifo-prio {v:?}: not 1..=99"))?;
-                }
-                "--mlock" => rt_opts.mlock = true,
-                "--empty" => empty = true,
-                "--input-timeout-ms" => {
-                    let v = value("--input-timeout-ms")?;
-                    let ms: u64 = v
-                        .parse()
-                        .map_err(|_| format!("--input-timeout-ms {v:?}: not a number"))?;
-                    input_timeout = Duration::from_millis(ms.max(1));
-                }
-                "-h" | "--help" => return Err(format!("usage: {STAGE_USAGE}")),
-                other => return Err(format!("unknown argument {other:?} (usage: {STAGE_USAGE})")),
-            }
+    /// The real-time settings these options ask for.
+    pub fn rt(&self) -> RtOptions {
+        RtOptions {
+            cpu: self.cpu,
+            fifo: self.fifo.then_some(self.fifo_prio),
+            mlock: self.mlock || self.fifo,
+            ..RtOptions::default()
         }
-        if fifo {
-            rt_opts.fifo = Some(prio);
-            rt_opts.mlock = true;
-        }
-        Ok(StageArgs {
-            run_id: run_id.ok_or_else(|| format!("--run-id is required (usage: {STAGE_USAGE})"))?,
-            scenario: scenario
-                .ok_or_else(|| format!("--scenario is required (usage: {STAGE_USAGE})"))?,
-            rt: rt_opts,
-            input_timeout,
-            empty,
-        })
     }
+
+    pub fn input_timeout(&self) -> Duration {
+        Duration::from_millis(self.input_timeout_ms.max(1))
+    }
+}
+
+/// The stage alias executables' own command line: `qc-<role> [STAGE OPTIONS]`.
+#[derive(Debug, clap::Parser)]
+struct AliasCli {
+    #[command(flatten)]
+    args: StageArgs,
 }
 
 /// Creates the node of a process of the run (own prefix and root, iceoryx2's signal handling off:
@@ -519,7 +467,7 @@ pub fn create_node(names: &RunNames, node_name: &str) -> Result<Node<ipc::Servic
         .map_err(|e| format!("cannot create the iceoryx2 node: {e:?}"))
 }
 
-fn run_role(role: Role, args: &StageArgs) -> Result<u64, StageError> {
+fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
     let parent = std::env::var(ENV_PARENT_PID)
         .ok()
         .and_then(|v| v.parse::<u32>().ok());
@@ -531,27 +479,27 @@ fn run_role(role: Role, args: &StageArgs) -> Result<u64, StageError> {
         .map_err(|e| format!("cannot read the scenario {}: {e}", args.scenario.display()))?;
     let origin = args.scenario.display().to_string();
     let scn = Scenario::from_toml_str(&text, &origin).map_err(|e| e.to_string())?;
-    for w in rt::apply(&args.rt)? {
+    for w in rt::apply(&args.rt())? {
         eprintln!("{}: warning: {w}", role.binary());
     }
     let node = create_node(&names, role.binary())?;
     let ctx = LoopCtx {
-        input_timeout: args.input_timeout,
+        input_timeout: args.input_timeout(),
         parent,
-        fault: scn.fault.filter(|f| f.stage.as_str() == role.name()),
+        fault: scn.fault.filter(|f| f.stage == role),
     };
     // One dispatch for both kinds of ring: each arm builds only its own stage.
     macro_rules! run_as {
         ($plant:expr, $sensor:expr, $estimator:expr, $controller:expr) => {
             match role {
-                Role::Plant => run_plant(&mut $plant, &node, &names, &ctx),
-                Role::Sensor => {
+                StageName::Plant => run_plant(&mut $plant, &node, &names, &ctx),
+                StageName::Sensor => {
                     run_chain::<_, PlantMsg, MeasMsg>(&mut $sensor, &node, &names, &ctx)
                 }
-                Role::Estimator => {
+                StageName::Estimator => {
                     run_chain::<_, MeasMsg, EstimateMsg>(&mut $estimator, &node, &names, &ctx)
                 }
-                Role::Controller => {
+                StageName::Controller => {
                     run_chain::<_, EstimateMsg, CommandMsg>(&mut $controller, &node, &names, &ctx)
                 }
             }
@@ -574,19 +522,26 @@ fn run_role(role: Role, args: &StageArgs) -> Result<u64, StageError> {
     }
 }
 
-/// The whole `main` of a stage binary: parse the arguments, build the stage from the scenario
-/// file, run the loop. Returns the exit code (0 after a stop message; 2 for a usage error; 3 for
-/// an injected `exit` fault; 1 for any other error; 128 + signal after SIGINT/SIGTERM). Errors
-/// go to stderr, naming the stage.
-pub fn stage_main(role: Role) -> i32 {
-    let args = match StageArgs::parse(std::env::args().skip(1)) {
-        Ok(a) => a,
+/// The whole `main` of a stage alias executable (`qc-plant`, ...): parse its options and run
+/// [`run_stage`]. A usage error exits with 2.
+pub fn stage_main(role: StageName) -> i32 {
+    use clap::Parser;
+    match AliasCli::try_parse() {
+        Ok(cli) => run_stage(role, &cli.args),
         Err(e) => {
-            eprintln!("{}: {e}", role.binary());
-            return 2;
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            code
         }
-    };
-    match std::panic::catch_unwind(|| run_role(role, &args)) {
+    }
+}
+
+/// Runs one stage process: build the stage from the scenario file, run the loop. Returns the
+/// exit code (0 after a stop message; 3 for an injected `exit` fault; 1 for any other error;
+/// 128 + signal after SIGINT/SIGTERM). Errors go to stderr, naming the stage.
+pub fn run_stage(role: StageName, args: &StageArgs) -> i32 {
+    rt::set_thread_name(role.binary());
+    match std::panic::catch_unwind(|| run_role(role, args)) {
         Ok(Ok(_ticks)) => 0,
         Ok(Err(StageError::Terminated(sig))) => 128 + sig,
         Ok(Err(e @ StageError::InjectedExit(_))) => {

@@ -9,8 +9,10 @@ pub mod plant;
 pub mod rng;
 pub mod road;
 pub mod sensor;
+pub mod stage_name;
 pub mod types;
 
+pub use stage_name::StageName;
 pub use types::*;
 pub mod controller;
 pub mod runner;

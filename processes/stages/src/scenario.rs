@@ -12,6 +12,7 @@ use crate::plant::Plant;
 use crate::rng::{stream, StreamId};
 use crate::road::{RoadClass, RoadModel, RoadNoise, RoadParams};
 use crate::sensor::Sensor;
+pub use crate::stage_name::StageName;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -327,10 +328,43 @@ impl Default for IosmcCfg {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StageOverrides {
-    pub plant: Option<String>,
-    pub sensor: Option<String>,
-    pub estimator: Option<String>,
-    pub controller: Option<String>,
+    pub plant: Option<StageCommand>,
+    pub sensor: Option<StageCommand>,
+    pub estimator: Option<StageCommand>,
+    pub controller: Option<StageCommand>,
+}
+
+impl StageOverrides {
+    /// The replacement of the stage `name`, if any.
+    pub fn get(&self, name: StageName) -> Option<&StageCommand> {
+        match name {
+            StageName::Plant => self.plant.as_ref(),
+            StageName::Sensor => self.sensor.as_ref(),
+            StageName::Estimator => self.estimator.as_ref(),
+            StageName::Controller => self.controller.as_ref(),
+        }
+    }
+}
+
+/// How to start an external stage: an executable (`"/path/to/exe"`), or a program and its
+/// first arguments (`["python3", "examples/python/skyhook.py"]`). The bench appends the stage
+/// options (`--run-id ID --scenario FILE ...`). A program without a `/` is looked up in PATH;
+/// relative paths are relative to the bench's working directory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum StageCommand {
+    Program(String),
+    Argv(Vec<String>),
+}
+
+impl StageCommand {
+    /// The program and its first arguments.
+    pub fn argv(&self) -> &[String] {
+        match self {
+            StageCommand::Program(p) => std::slice::from_ref(p),
+            StageCommand::Argv(v) => v,
+        }
+    }
 }
 
 /// Seeds of a sweep: a count (1..=N) or a list.
@@ -422,27 +456,6 @@ impl FaultKind {
     }
 }
 
-/// Which stage.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StageName {
-    Plant,
-    Sensor,
-    Estimator,
-    Controller,
-}
-
-impl StageName {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            StageName::Plant => "plant",
-            StageName::Sensor => "sensor",
-            StageName::Estimator => "estimator",
-            StageName::Controller => "controller",
-        }
-    }
-}
-
 /// A deliberate fault (multi-process runs only).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -458,7 +471,7 @@ impl fmt::Display for FaultCfg {
         write!(
             f,
             "{} {} at tick {}",
-            self.stage.as_str(),
+            self.stage.name(),
             self.kind.as_str(),
             self.tick
         )
@@ -712,14 +725,15 @@ impl Scenario {
                 ),
             );
         }
-        for (k, v) in [
-            ("stages.plant", &self.stages.plant),
-            ("stages.sensor", &self.stages.sensor),
-            ("stages.estimator", &self.stages.estimator),
-            ("stages.controller", &self.stages.controller),
-        ] {
-            if v.as_deref().is_some_and(|s| s.trim().is_empty()) {
-                return bad(k, "must name an executable".into());
+        for name in StageName::ALL {
+            let Some(cmd) = self.stages.get(name) else {
+                continue;
+            };
+            if cmd.argv().first().is_none_or(|p| p.trim().is_empty()) {
+                return bad(
+                    &format!("stages.{}", name.name()),
+                    "must name an executable, or a program and its arguments".into(),
+                );
             }
         }
         if let Some(Seeds::List(v)) = &self.sweep.seeds {
@@ -770,19 +784,13 @@ impl Scenario {
                     ),
                 );
             }
-            let over = match f.stage {
-                StageName::Plant => &self.stages.plant,
-                StageName::Sensor => &self.stages.sensor,
-                StageName::Estimator => &self.stages.estimator,
-                StageName::Controller => &self.stages.controller,
-            };
-            if over.is_some() {
+            if self.stages.get(f.stage).is_some() {
                 return bad(
                     "fault.stage",
                     format!(
                         "the {} is replaced by stages.{}, an external executable that cannot inject the fault",
-                        f.stage.as_str(),
-                        f.stage.as_str()
+                        f.stage.name(),
+                        f.stage.name()
                     ),
                 );
             }
