@@ -1,0 +1,176 @@
+//! The summary of a log for `bench info`: its MCAP summary section (read from the end of the
+//! file, without reading the data).
+
+use std::collections::BTreeSet;
+use std::fmt;
+use std::fs::File;
+use std::io::Seek;
+use std::path::{Path, PathBuf};
+
+use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+use serde::Serialize;
+
+use super::error::{io_err, LogError};
+use super::read::{open_mcap, read_retry};
+
+/// One channel of [`McapSummary`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct ChannelSummary {
+    pub id: u16,
+    pub topic: String,
+    pub schema: String,
+    pub message_encoding: String,
+    pub messages: u64,
+}
+
+/// The MCAP summary section of a file (read from its end, without reading the data).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct McapSummary {
+    pub path: PathBuf,
+    pub file_bytes: u64,
+    pub messages: u64,
+    pub channels: Vec<ChannelSummary>,
+    pub chunks: u32,
+    pub attachments: u32,
+    pub metadata: u32,
+    pub start_ns: u64,
+    pub end_ns: u64,
+    pub compression: Vec<String>,
+    pub compressed_bytes: u64,
+    pub uncompressed_bytes: u64,
+}
+
+impl fmt::Display for McapSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "file:        {}", self.path.display())?;
+        writeln!(
+            f,
+            "size:        {} bytes ({:.2} MiB)",
+            self.file_bytes,
+            self.file_bytes as f64 / 1048576.0
+        )?;
+        writeln!(
+            f,
+            "time:        {:.3} s .. {:.3} s ({:.3} s)",
+            self.start_ns as f64 * 1e-9,
+            self.end_ns as f64 * 1e-9,
+            self.end_ns.saturating_sub(self.start_ns) as f64 * 1e-9
+        )?;
+        writeln!(f, "messages:    {}", self.messages)?;
+        let ratio = if self.compressed_bytes > 0 {
+            self.uncompressed_bytes as f64 / self.compressed_bytes as f64
+        } else {
+            0.0
+        };
+        writeln!(
+            f,
+            "chunks:      {} ({}; {} -> {} bytes, {ratio:.2}x)",
+            self.chunks,
+            self.compression.join(", "),
+            self.uncompressed_bytes,
+            self.compressed_bytes
+        )?;
+        writeln!(f, "attachments: {}", self.attachments)?;
+        writeln!(f, "metadata:    {}", self.metadata)?;
+        writeln!(f, "channels:")?;
+        for c in &self.channels {
+            writeln!(
+                f,
+                "  ({}) {:<10} {:>9} msgs  {} [{}]",
+                c.id, c.topic, c.messages, c.schema, c.message_encoding
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The summary section of an intact file (seeks from its end).
+pub(super) fn read_summary_section(
+    file: &mut File,
+    len: u64,
+    path: &Path,
+) -> Result<Option<mcap::Summary>, LogError> {
+    let mut r =
+        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(len));
+    while let Some(ev) = r.next_event() {
+        match ev.map_err(|e| LogError::Corrupt {
+            path: path.to_path_buf(),
+            detail: format!("reading the summary section: {e}"),
+        })? {
+            SummaryReadEvent::ReadRequest(n) => {
+                let k = read_retry(file, r.insert(n)).map_err(io_err(path, "reading the log"))?;
+                r.notify_read(k);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let pos = file.seek(to).map_err(io_err(path, "seeking in the log"))?;
+                r.notify_seeked(pos);
+            }
+        }
+    }
+    Ok(r.finish())
+}
+
+/// Reads only the summary section (footer, statistics, channels, chunk indexes) of an MCAP
+/// file: its channels, message counts and size. Fails on a file without a summary section
+/// (a truncated or unfinished log: [`read_run`](super::read_run) reads its readable prefix).
+pub fn summary_counts(path: &Path) -> Result<McapSummary, LogError> {
+    let (mut file, len, intact) = open_mcap(path)?;
+    if !intact {
+        return Err(LogError::Truncated {
+            path: path.to_path_buf(),
+            detail: "the file does not end with the MCAP magic: it has no summary section (read_run reads its readable prefix)".into(),
+        });
+    }
+    let Some(s) = read_summary_section(&mut file, len, path)? else {
+        return Err(LogError::Truncated {
+            path: path.to_path_buf(),
+            detail: "the file has no summary section".into(),
+        });
+    };
+    let stats = s.stats.clone().unwrap_or_default();
+    let mut channels: Vec<ChannelSummary> = s
+        .channels
+        .values()
+        .map(|c| ChannelSummary {
+            id: c.id,
+            topic: c.topic.clone(),
+            schema: c
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default(),
+            message_encoding: c.message_encoding.clone(),
+            messages: stats
+                .channel_message_counts
+                .get(&c.id)
+                .copied()
+                .unwrap_or(0),
+        })
+        .collect();
+    channels.sort_by_key(|c| c.id);
+    let compression: BTreeSet<String> = s
+        .chunk_indexes
+        .iter()
+        .map(|c| {
+            if c.compression.is_empty() {
+                "none".to_string()
+            } else {
+                c.compression.clone()
+            }
+        })
+        .collect();
+    Ok(McapSummary {
+        path: path.to_path_buf(),
+        file_bytes: len,
+        messages: stats.message_count,
+        channels,
+        chunks: stats.chunk_count,
+        attachments: stats.attachment_count,
+        metadata: stats.metadata_count,
+        start_ns: stats.message_start_time,
+        end_ns: stats.message_end_time,
+        compression: compression.into_iter().collect(),
+        compressed_bytes: s.chunk_indexes.iter().map(|c| c.compressed_size).sum(),
+        uncompressed_bytes: s.chunk_indexes.iter().map(|c| c.uncompressed_size).sum(),
+    })
+}
