@@ -1,5 +1,7 @@
 //! The controller stage (SPEC section 7): passive, OSMC (sliding surface from the CARE design,
-//! tanh law, de-linearisation, saturation) and IOSMC (Chen et al. 2017, fixed G).
+//! tanh law, de-linearisation, saturation), IOSMC (Chen et al. 2017, fixed G), and a linear
+//! state feedback on the estimated states (a reference law that a controller written elsewhere,
+//! e.g. `examples/python/linear.py`, can reproduce bit for bit).
 
 use crate::design::{design_osmc, DesignError, OsmcDesign};
 use crate::params::{CarParams, TAU};
@@ -25,11 +27,20 @@ pub struct IosmcParams {
     pub g: [f64; 5],
 }
 
+/// Linear state feedback: Fa_raw = -(k1 x1 + k2 x2 + k3 x3 + k4 x4) on the estimated states,
+/// summed left to right, then saturated (no feedback linearisation). `k = [0, 0, 0, c]` is the
+/// skyhook damper Fa = -c x4.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearParams {
+    pub k: [f64; 4],
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Law {
     Passive,
     Osmc(OsmcParams),
     Iosmc(IosmcParams),
+    Linear(LinearParams),
 }
 
 /// The controller stage. Input of tick k: estimate k; output: command k (Fa_k).
@@ -121,6 +132,20 @@ impl Stage for Controller {
                 let ex: f64 = (0..4).map(|i| d.e[i] * x[i]).sum();
                 (-o.u * (s / o.eps).tanh(), s, ex.abs())
             }
+            Law::Linear(p) => {
+                // The operations, in this order, are the contract with its ports to other
+                // languages (examples/python/linear.py): four products, three additions left to
+                // right, a negation, then `clamp` (NaN stays NaN, -0.0 stays -0.0).
+                let fa_raw = -(p.k[0] * e.x1 + p.k[1] * e.x2 + p.k[2] * e.x3 + p.k[3] * e.x4);
+                let fa = fa_raw.clamp(-self.fa_max, self.fa_max);
+                return Command {
+                    fa,
+                    fa_raw,
+                    active: 1,
+                    saturated: u32::from(fa_raw.abs() > self.fa_max),
+                    ..Command::default()
+                };
+            }
             Law::Iosmc(p) => {
                 let xi = [-e.x1, -e.x2, e.x3, e.x4, self.uacc];
                 let ua: f64 = (0..5).map(|i| p.g[i] * xi[i]).sum();
@@ -139,5 +164,48 @@ impl Stage for Controller {
             active: 1,
             saturated: u32::from(fa_raw.abs() > self.fa_max),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn est(active: u32, x: [f64; 4]) -> Estimate {
+        Estimate {
+            x1: x[0],
+            x2: x[1],
+            x3: x[2],
+            x4: x[3],
+            ds0: -0.15092,
+            active,
+            ..Estimate::default()
+        }
+    }
+
+    #[test]
+    fn linear_feedback_is_the_documented_sum_then_the_saturation() {
+        let k = [1000.0, -2000.0, 300.0, 2500.0];
+        let mut c = Controller::new(
+            CarParams::default(),
+            Law::Linear(LinearParams { k }),
+            2100.0,
+        );
+        // Not active: no force, not active.
+        assert_eq!(c.step(0, &est(0, [0.1, 0.2, 0.3, 0.4])), Command::default());
+        let x = [0.001, -0.002, 0.05, -0.3];
+        let cmd = c.step(1, &est(1, x));
+        let raw = -(k[0] * x[0] + k[1] * x[1] + k[2] * x[2] + k[3] * x[3]);
+        assert_eq!(cmd.fa_raw.to_bits(), raw.to_bits());
+        assert_eq!(cmd.fa.to_bits(), raw.to_bits());
+        assert_eq!((cmd.active, cmd.saturated, cmd.u, cmd.s), (1, 0, 0.0, 0.0));
+        // Saturated both ways.
+        let cmd = c.step(2, &est(1, [0.0, 0.0, 0.0, 1.0]));
+        assert_eq!((cmd.fa, cmd.fa_raw, cmd.saturated), (-2100.0, -2500.0, 1));
+        let cmd = c.step(3, &est(1, [0.0, 0.0, 0.0, -1.0]));
+        assert_eq!((cmd.fa, cmd.fa_raw, cmd.saturated), (2100.0, 2500.0, 1));
+        // A zero state gives -0.0 (the sign is part of the bits a port must reproduce).
+        let cmd = c.step(4, &est(1, [0.0; 4]));
+        assert_eq!(cmd.fa.to_bits(), (-0.0f64).to_bits());
     }
 }

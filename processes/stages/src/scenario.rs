@@ -4,7 +4,7 @@
 //! Errors are one line that names the origin (file) and the dotted key, e.g.
 //! `scenarios/x.toml: road.speed: must be a finite number > 0 (got -3)`.
 
-use crate::controller::{Controller, IosmcParams, Law, OsmcParams};
+use crate::controller::{Controller, IosmcParams, Law, LinearParams, OsmcParams};
 use crate::design::DEFAULT_DELTA;
 use crate::ekf::{EkfStart, Estimator, EstimatorConfig, NoiseForm};
 use crate::params::{ds0_for_ms, CarParams, DS0_FULL, DS0_HALF, DS0_UNLOADED, TAU_NS};
@@ -260,6 +260,7 @@ pub enum ControllerKind {
     Passive,
     Osmc,
     Iosmc,
+    Linear,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -270,6 +271,7 @@ pub struct ControllerCfg {
     pub fa_max: f64,
     pub osmc: OsmcCfg,
     pub iosmc: IosmcCfg,
+    pub linear: LinearCfg,
 }
 
 impl Default for ControllerCfg {
@@ -279,6 +281,23 @@ impl Default for ControllerCfg {
             fa_max: 2100.0,
             osmc: OsmcCfg::default(),
             iosmc: IosmcCfg::default(),
+            linear: LinearCfg::default(),
+        }
+    }
+}
+
+/// `controller.kind = "linear"`: Fa = sat(-(k1 x1 + k2 x2 + k3 x3 + k4 x4)) on the estimated
+/// states. The default is a skyhook damper on the sprung velocity, c = 2500 N s/m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinearCfg {
+    pub k: [f64; 4],
+}
+
+impl Default for LinearCfg {
+    fn default() -> Self {
+        LinearCfg {
+            k: [0.0, 0.0, 0.0, 2500.0],
         }
     }
 }
@@ -648,6 +667,14 @@ impl Scenario {
                 return bad(k, format!("must be a finite number (got {v})"));
             }
         }
+        for (i, k) in self.controller.linear.k.iter().enumerate() {
+            if !k.is_finite() {
+                return bad(
+                    &format!("controller.linear.k[{i}]"),
+                    format!("must be a finite number (got {k})"),
+                );
+            }
+        }
         for (i, g) in self.controller.iosmc.g.iter().enumerate() {
             if !g.is_finite() {
                 return bad(
@@ -916,6 +943,7 @@ impl Scenario {
                 b: c.iosmc.b,
                 g: c.iosmc.g,
             }),
+            ControllerKind::Linear => Law::Linear(LinearParams { k: c.linear.k }),
         }
     }
 
@@ -966,6 +994,31 @@ mod tests {
         let e = err("seed = \n", &[]);
         assert!(e.msg.contains("line 1"), "{e}");
         assert!(!e.to_string().contains('\n'));
+    }
+
+    #[test]
+    fn linear_controller_is_parsed_and_its_gains_validated() {
+        let s = Scenario::from_toml_str(
+            "[controller]\nkind = \"linear\"\n[controller.linear]\nk = [1.0, -2.0, 3.5, 4000.0]\n",
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(s.controller.kind, ControllerKind::Linear);
+        assert_eq!(
+            s.law(),
+            Law::Linear(LinearParams {
+                k: [1.0, -2.0, 3.5, 4000.0]
+            })
+        );
+        // The resolved TOML (what a stage process reads) keeps the gains.
+        let back = Scenario::from_toml_str(&s.to_toml_string(), "r").unwrap();
+        assert_eq!(back.controller.linear.k, [1.0, -2.0, 3.5, 4000.0]);
+        let e = err("[controller.linear]\nk = [0.0, nan, 0.0, 1.0]\n", &[]);
+        assert_eq!(e.key, "controller.linear.k[1]", "{e}");
+        let e = err("[controller.linear]\nk = [0.0, 1.0]\n", &[]);
+        assert!(e.key.starts_with("controller.linear.k"), "{e}");
+        let e = err("[controller.linear]\ngain = 1.0\n", &[]);
+        assert_eq!(e.key, "controller.linear.gain", "{e}");
     }
 
     #[test]
