@@ -90,6 +90,9 @@ pub struct LatencyArgs {
     /// The bench ring's workload.
     #[arg(default_value = "scenarios/latency.toml")]
     pub scenario: PathBuf,
+    /// A second workload, run as a third ring in every round (e.g. a Python controller).
+    #[arg(long, value_name = "SCENARIO")]
+    pub vs: Option<PathBuf>,
     /// Seconds of ticks per ring (split over the rounds).
     #[arg(long, default_value_t = 10.0)]
     pub duration: f64,
@@ -1130,9 +1133,14 @@ fn cmd_latency(a: &LatencyArgs) -> Result<(), CliError> {
     let mut sets = vec![format!("duration={}", per_round_s.ceil().max(1.0))];
     sets.extend(a.sets.iter().cloned());
     let loaded = scenario_file::load(&a.scenario, &sets)?;
+    let vs = match &a.vs {
+        Some(p) => scenario_file::load(p, &sets).map(|l| Some((l.scenario, l.resolved)))?,
+        None => None,
+    };
     let opts = LatencyOptions {
         scenario: loaded.scenario,
         resolved: loaded.resolved,
+        vs,
         duration_s: a.duration,
         rounds: a.rounds,
         pace: if a.pace == "max" {

@@ -11,6 +11,10 @@
 //! thread, as `bench run` does (kept off the ring's CPUs when the ring is pinned); `both` runs
 //! the bench ring twice per round, with and without the recorder, to show what recording costs.
 //! The baseline never records: it is the transport floor.
+//!
+//! `--vs SCENARIO` adds a third ring to every round, another workload under the same settings
+//! (e.g. a controller written in Python against the same law in Rust), recorded like the bench
+//! ring, so that one invocation compares the two and the bare transport.
 
 use crate::mcap_log::{RecordStats, Recorder};
 use crate::orchestrator::{cpus_off_ring, run_multiprocess, MpOptions, Pace};
@@ -53,6 +57,8 @@ pub enum Ring {
     Baseline,
     /// The real stages; `recorder`: streaming to an MCAP log.
     Bench { recorder: bool },
+    /// The `--vs` workload (recorded unless `--recorder off`).
+    Vs,
 }
 
 impl Ring {
@@ -62,6 +68,7 @@ impl Ring {
             Ring::Baseline => "baseline",
             Ring::Bench { recorder: true } => "bench",
             Ring::Bench { recorder: false } => "bench_no_recorder",
+            Ring::Vs => "vs",
         }
     }
     /// The label in tables and figures.
@@ -70,6 +77,7 @@ impl Ring {
             Ring::Baseline => "baseline (empty stages)",
             Ring::Bench { recorder: true } => "bench (recorder on)",
             Ring::Bench { recorder: false } => "bench (recorder off)",
+            Ring::Vs => "vs (--vs workload)",
         }
     }
 }
@@ -81,6 +89,8 @@ pub struct LatencyOptions {
     pub scenario: Scenario,
     /// The resolved scenario text (what the stages read).
     pub resolved: String,
+    /// `--vs`: a second workload and its resolved text, run as a third ring.
+    pub vs: Option<(Scenario, String)>,
     /// Seconds per ring (all rounds together).
     pub duration_s: f64,
     pub rounds: u32,
@@ -113,6 +123,9 @@ impl LatencyOptions {
                 rings.push(Ring::Bench { recorder: false });
                 rings.push(Ring::Bench { recorder: true });
             }
+        }
+        if self.vs.is_some() {
+            rings.push(Ring::Vs);
         }
         if r % 2 == 1 {
             rings.reverse();
@@ -183,14 +196,24 @@ pub fn run(opts: &LatencyOptions) -> Result<LatencyRun, String> {
     let scn_path = dir.join("scenario.resolved.toml");
     std::fs::write(&scn_path, &opts.resolved)
         .map_err(|e| format!("{}: cannot write: {e}", scn_path.display()))?;
-    let res = run_rounds(opts, &dir, &scn_path);
+    let vs_path = dir.join("scenario.vs.resolved.toml");
+    if let Some((_, resolved)) = &opts.vs {
+        std::fs::write(&vs_path, resolved)
+            .map_err(|e| format!("{}: cannot write: {e}", vs_path.display()))?;
+    }
+    let res = run_rounds(opts, &dir, &[scn_path.as_path(), vs_path.as_path()]);
     if temporary {
         let _ = std::fs::remove_dir_all(&dir);
     }
     res
 }
 
-fn run_rounds(opts: &LatencyOptions, dir: &Path, scn_path: &Path) -> Result<LatencyRun, String> {
+/// `scn_paths`: the bench ring's resolved scenario, then the `--vs` ring's.
+fn run_rounds(
+    opts: &LatencyOptions,
+    dir: &Path,
+    scn_paths: &[&Path; 2],
+) -> Result<LatencyRun, String> {
     let ticks = opts.ticks_per_round();
     let rounds = opts.rounds.max(1);
     let mut results: Vec<RingResult> = opts
@@ -238,7 +261,7 @@ fn run_rounds(opts: &LatencyOptions, dir: &Path, scn_path: &Path) -> Result<Late
                 });
                 (stop, h)
             });
-            let out = run_ring(opts, ring, r, ticks, dir, scn_path, progress);
+            let out = run_ring(opts, ring, r, ticks, dir, scn_paths, progress);
             if let Some((stop, h)) = watcher {
                 stop.store(true, std::sync::atomic::Ordering::Relaxed);
                 let _ = h.join();
@@ -271,16 +294,20 @@ fn run_ring(
     round: u32,
     ticks: u64,
     dir: &Path,
-    scn_path: &Path,
+    scn_paths: &[&Path; 2],
     progress: Arc<AtomicU64>,
 ) -> Result<RingResult, String> {
-    let record = matches!(ring, Ring::Bench { recorder: true });
+    let (scenario, resolved, scn_path) = match (&opts.vs, ring) {
+        (Some((s, text)), Ring::Vs) => (s, text, scn_paths[1]),
+        _ => (&opts.scenario, &opts.resolved, scn_paths[0]),
+    };
+    let record = ring_records(opts, ring);
     let recorder = if record {
         let path = dir.join(format!("round{}-{}.mcap", round + 1, ring.key()));
         let meta = crate::logcmd::run_meta(
-            &opts.scenario,
-            &opts.resolved,
-            &opts.resolved,
+            scenario,
+            resolved,
+            resolved,
             &format!("bench latency, {} round {}", ring.key(), round + 1),
         );
         Some(
@@ -308,7 +335,7 @@ fn run_ring(
         sink: recorder.as_ref().map(|r| r.sender()),
         ..MpOptions::default()
     };
-    let out = run_multiprocess(&opts.scenario, scn_path, &mp).map_err(|e| e.to_string())?;
+    let out = run_multiprocess(scenario, scn_path, &mp).map_err(|e| e.to_string())?;
     drop(mp);
     let mut blocked = 0;
     let mut bytes = 0;
@@ -332,6 +359,15 @@ fn run_ring(
         log_bytes: bytes,
         warnings: out.warnings,
     })
+}
+
+/// Whether a ring streams to an MCAP log.
+fn ring_records(opts: &LatencyOptions, ring: Ring) -> bool {
+    match ring {
+        Ring::Bench { recorder } => recorder,
+        Ring::Vs => opts.recorder != RecorderMode::Off,
+        Ring::Baseline => false,
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -390,7 +426,7 @@ fn ring_json(r: &RingResult) -> Value {
     o.insert("ticks_per_s".into(), json!(s.ticks_per_s));
     o.insert("realtime_factor".into(), json!(s.realtime_factor));
     o.insert("wall_s".into(), json!(s.wall_s));
-    if matches!(r.ring, Ring::Bench { recorder: true }) {
+    if matches!(r.ring, Ring::Bench { recorder: true }) || (r.ring == Ring::Vs && r.log_bytes > 0) {
         o.insert("recorder_blocked".into(), json!(r.recorder_blocked));
         o.insert("log_bytes".into(), json!(r.log_bytes));
     }
@@ -440,6 +476,7 @@ pub fn settings_json(opts: &LatencyOptions) -> Value {
         "recorder": match opts.recorder {
             RecorderMode::On => "on", RecorderMode::Off => "off", RecorderMode::Both => "both",
         },
+        "vs_scenario": opts.vs.as_ref().map(|(s, _)| s.name.clone()),
     })
 }
 
@@ -459,6 +496,9 @@ pub fn to_json(opts: &LatencyOptions, run: &LatencyRun) -> Value {
     let base = run.get(Ring::Baseline).map(|r| r.stats());
     if let (Some(b), Some(main)) = (&base, main_bench(run)) {
         o.insert("ratio".into(), ratio_json(&main.stats(), b));
+    }
+    if let (Some(b), Some(vs)) = (&base, run.get(Ring::Vs)) {
+        o.insert("ratio_vs".into(), ratio_json(&vs.stats(), b));
     }
     if let (Some(on), Some(off)) = (
         run.get(Ring::Bench { recorder: true }),
@@ -578,6 +618,13 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
         if opts.idle_spin { "on" } else { "off" },
         set["recorder"].as_str().unwrap_or(""),
     );
+    if let Some((vs, _)) = &opts.vs {
+        let _ = writeln!(
+            s,
+            "bench ring: scenario {}; vs ring: scenario {}",
+            opts.scenario.name, vs.name
+        );
+    }
     let stats = ring_stats(run);
     let base = stats
         .iter()
@@ -643,6 +690,7 @@ fn short(r: Ring) -> &'static str {
         Ring::Baseline => "baseline",
         Ring::Bench { recorder: true } => "rec on / baseline",
         Ring::Bench { recorder: false } => "rec off / baseline",
+        Ring::Vs => "vs / baseline",
     }
 }
 
@@ -879,6 +927,7 @@ mod tests {
         LatencyOptions {
             scenario: Scenario::default(),
             resolved: String::new(),
+            vs: None,
             duration_s: 2.0,
             rounds: 2,
             pace,
@@ -975,6 +1024,34 @@ mod tests {
             md.contains("| loop (plant pub -> cmd at plant) | bench (recorder on) | 60.0 |"),
             "{md}"
         );
+    }
+
+    #[test]
+    fn a_vs_workload_is_a_third_ring_with_its_ratio() {
+        let mut o = opts(RecorderMode::On, Pace::Realtime);
+        let mut other = Scenario::default();
+        other.name = "python_linear".into();
+        o.vs = Some((other, String::new()));
+        assert_eq!(o.order(0).len(), 3);
+        assert!(o.order(1).contains(&Ring::Vs));
+        assert!(ring_records(&o, Ring::Vs));
+        let run = LatencyRun {
+            results: vec![
+                ring(Ring::Bench { recorder: true }, 60_000, 1000),
+                ring(Ring::Vs, 80_000, 1000),
+                ring(Ring::Baseline, 40_000, 1000),
+            ],
+        };
+        let j = to_json(&o, &run);
+        assert!(j["vs"]["loop_us"]["p50"].is_number(), "{j}");
+        let r = j["ratio_vs"]["loop_us"]["p50"].as_f64().unwrap();
+        assert!((r - 2.0).abs() < 0.01, "{r}");
+        assert_eq!(j["settings"]["vs_scenario"], "python_linear");
+        let t = table(&o, &run);
+        assert!(t.contains("vs ring: scenario python_linear"), "{t}");
+        assert!(t.contains("ratio vs / baseline"), "{t}");
+        let md = markdown_table(&run);
+        assert!(md.contains("| vs (--vs workload) | 80.0 |"), "{md}");
     }
 
     #[test]

@@ -612,6 +612,22 @@ impl Services {
         check(Topic::Command, self.cmd.counts());
         (!missing.is_empty()).then(|| missing.join("; "))
     }
+
+    /// The stages that have not opened their output ports (a stage opens its inputs first,
+    /// then its output), as `stage controller did not connect; ` (empty when all did).
+    fn unconnected_stages(&self) -> String {
+        let outputs = [
+            (Role::Plant, self.plant.counts()),
+            (Role::Sensor, self.meas.counts()),
+            (Role::Estimator, self.est.counts()),
+            (Role::Controller, self.cmd.counts()),
+        ];
+        outputs
+            .iter()
+            .filter(|(_, c)| c.publishers == 0 || c.notifiers == 0)
+            .map(|(r, _)| format!("stage {r} did not connect; "))
+            .collect()
+    }
 }
 
 /// The stage that should have produced tick `k` but did not, from what the bench received.
@@ -845,7 +861,10 @@ fn run_inner(
             });
         }
         if t_connect.elapsed() > opts.connect_timeout {
-            return Err(MpError::Connect { missing });
+            let named = svc.unconnected_stages();
+            return Err(MpError::Connect {
+                missing: format!("{named}{missing}"),
+            });
         }
         std::thread::sleep(Duration::from_millis(1));
     }
