@@ -408,13 +408,18 @@ fn python_twin_is_bit_identical(tag: &str, example: &str, sets: &[&str]) -> (Val
     let _g = serial();
     let py_scn = repo().join(example);
     let text = std::fs::read_to_string(&py_scn).unwrap();
-    let at = text.find("\n[stages]").expect("the example ends with its [stages]");
+    let at = text
+        .find("\n[stages]")
+        .expect("the example ends with its [stages]");
     let rust_scn = write_scenario(&format!("{tag}-rust"), &text[..at]);
     let mut extra = Vec::new();
     for s in sets {
         extra.extend(["--set", s]);
     }
-    let (a, b) = (work_dir().join(format!("{tag}-rust")), work_dir().join(format!("{tag}-py")));
+    let (a, b) = (
+        work_dir().join(format!("{tag}-rust")),
+        work_dir().join(format!("{tag}-py")),
+    );
     let base = iox_base(tag);
     let (r1, rust) = run_json(&rust_scn, &a, &extra, &base);
     assert_clean(&r1, &base);
@@ -689,22 +694,17 @@ fn sigterm_ends_a_python_stage_with_128_plus_15_and_the_bench_names_it() {
         .unwrap();
     let pid = child.id();
     let py = child_with(pid, "skyhook.py", Instant::now() + Duration::from_secs(30));
-    // Wait until the ring runs (the Python stage has connected: the command topic exists).
+    // Wait until the Python stage has opened the run's services (it maps their shared memory;
+    // its signal handlers are installed before that).
     let until = Instant::now() + Duration::from_secs(30);
-    loop {
-        let ports = std::fs::read_dir("/dev/shm")
-            .unwrap()
-            .flatten()
-            .filter(|e| {
-                e.file_name()
-                    .to_str()
-                    .is_some_and(|n| n.starts_with(&format!("qcb_{pid}-")))
-            })
-            .count();
-        if ports > 10 {
-            break;
-        }
-        assert!(Instant::now() < until, "the ring never started");
+    while !std::fs::read_to_string(format!("/proc/{py}/maps"))
+        .unwrap_or_default()
+        .contains(&format!("/dev/shm/qcb_{pid}-"))
+    {
+        assert!(
+            Instant::now() < until,
+            "the Python stage never opened its services"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     // SAFETY: plain kill(2) of our grandchild.
