@@ -83,6 +83,10 @@ pub enum Cmd {
     /// Benchmark the log: write a synthetic run of N ticks, read it back (as `bench score`
     /// does: physics only) and fully, and print the size and the times.
     LogBench(LogBenchArgs),
+    /// The thesis's chapter 7, reproduced or refuted: run the study's scenarios in process and
+    /// write reports/thesis/README.md (every claim: thesis, bench mean ± sd and 95 % CI over
+    /// the seeds, verdict, why) with its SVG figures.
+    Study(crate::study::StudyArgs),
 }
 
 #[derive(Args, Debug)]
@@ -303,6 +307,7 @@ pub fn main() -> ExitCode {
         Cmd::Replay(a) => cmd_replay(&a),
         Cmd::Compare(a) => cmd_compare(&a),
         Cmd::Latency(a) => cmd_latency(&a),
+        Cmd::Study(a) => crate::study::execute(&a),
         Cmd::LogBench(a) => crate::mcap_log::bench_log(a.ticks, &a.dir)
             .map(|f| print!("{f}"))
             .map_err(|e| CliError::run(e.to_string())),

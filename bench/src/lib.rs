@@ -10,4 +10,5 @@ pub mod regress;
 pub mod report;
 pub mod scenario_file;
 pub mod stats;
+pub mod study;
 pub mod timing;

@@ -56,7 +56,8 @@ impl Case {
     }
 }
 
-/// Lists the `*.toml` files of the folders (or files) given, sorted.
+/// Lists the `*.toml` files of the folders (or files) given, sorted, and those of their
+/// subfolders (after the folder's own files; a subfolder without any is skipped).
 pub fn discover(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     let mut out = Vec::new();
     for p in paths {
@@ -66,12 +67,23 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
         }
         let rd = std::fs::read_dir(p)
             .map_err(|e| format!("{}: cannot read the folder: {e}", p.display()))?;
-        let mut files: Vec<PathBuf> = rd
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|f| f.extension().is_some_and(|x| x == "toml"))
+        let entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        let mut files: Vec<PathBuf> = entries
+            .iter()
+            .filter(|f| f.is_file() && f.extension().is_some_and(|x| x == "toml"))
+            .cloned()
             .collect();
         files.sort();
         out.extend(files);
+        // Subfolders too (e.g. scenarios/thesis/, the study's cases and their bands), after the
+        // folder's own files.
+        let mut dirs: Vec<PathBuf> = entries.into_iter().filter(|d| d.is_dir()).collect();
+        dirs.sort();
+        for d in dirs {
+            if let Ok(sub) = discover(&[d]) {
+                out.extend(sub);
+            }
+        }
     }
     if out.is_empty() {
         return Err(format!(

@@ -484,7 +484,7 @@ fn metric_rows() -> Vec<MetricRow> {
 }
 
 /// `v` with `sig` significant digits (scientific notation for very large or small values).
-fn fmt_sig(v: f64, sig: usize) -> String {
+pub(crate) fn fmt_sig(v: f64, sig: usize) -> String {
     if !v.is_finite() {
         return "n/a".to_string();
     }
@@ -500,7 +500,7 @@ fn fmt_sig(v: f64, sig: usize) -> String {
 }
 
 /// A Markdown table cell's text: pipes escaped, line breaks flattened.
-fn md_escape(s: &str) -> String {
+pub(crate) fn md_escape(s: &str) -> String {
     s.replace('|', "\\|").replace(['\n', '\r'], " ")
 }
 
@@ -522,14 +522,14 @@ fn code_fence(text: &str) -> String {
 // ---------------------------------------------------------------------------------------------
 // Drawing helpers
 
-type DrawResult = Result<(), Box<dyn std::error::Error>>;
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+pub(crate) type DrawResult = Result<(), Box<dyn std::error::Error>>;
+pub(crate) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
-const FONT: &str = "sans-serif";
-const TITLE_SIZE: u32 = 26;
-const CAPTION_SIZE: u32 = 20;
-const LABEL_SIZE: u32 = 15;
-const DESC_SIZE: u32 = 17;
+pub(crate) const FONT: &str = "sans-serif";
+pub(crate) const TITLE_SIZE: u32 = 26;
+pub(crate) const CAPTION_SIZE: u32 = 20;
+pub(crate) const LABEL_SIZE: u32 = 15;
+pub(crate) const DESC_SIZE: u32 = 17;
 
 /// Run colours (a colour-blind-friendly set); the first run is the reference.
 const PALETTE: [RGBColor; 6] = [
@@ -541,12 +541,12 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(120, 94, 60),   // brown
 ];
 
-fn color(i: usize) -> RGBColor {
+pub(crate) fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
 /// Draws a figure into a string and writes it to DIR/NAME.
-fn write_svg(
+pub(crate) fn write_svg(
     dir: &Path,
     name: &str,
     size: (u32, u32),
@@ -612,7 +612,7 @@ fn minmax_downsample(pts: &[(f64, f64)], x0: f64, x1: f64, columns: usize) -> Ve
 }
 
 /// Min and max of the finite values, padded by `pad` of the span (or made non-empty).
-fn lin_range(values: impl IntoIterator<Item = f64>, pad: f64) -> (f64, f64) {
+pub(crate) fn lin_range(values: impl IntoIterator<Item = f64>, pad: f64) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values {
         if v.is_finite() {
@@ -634,7 +634,11 @@ fn lin_range(values: impl IntoIterator<Item = f64>, pad: f64) -> (f64, f64) {
 
 /// Min and max of the finite positive values, widened by the factor `pad` on each side; at most
 /// `max_decades` decades below the max.
-fn log_range(values: impl IntoIterator<Item = f64>, pad: f64, max_decades: f64) -> (f64, f64) {
+pub(crate) fn log_range(
+    values: impl IntoIterator<Item = f64>,
+    pad: f64,
+    max_decades: f64,
+) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
     for v in values {
         if v.is_finite() && v > 0.0 {
@@ -656,7 +660,7 @@ fn log_range(values: impl IntoIterator<Item = f64>, pad: f64, max_decades: f64) 
 }
 
 /// A linear-axis tick label: at most 6 decimals, trailing zeros dropped ("2000", "0.5").
-fn fmt_lin_tick(v: f64) -> String {
+pub(crate) fn fmt_lin_tick(v: f64) -> String {
     if !v.is_finite() {
         return String::new();
     }
@@ -670,7 +674,7 @@ fn fmt_lin_tick(v: f64) -> String {
 }
 
 /// A log-axis tick label: plain decimals from 0.001 to 9999, else `1e-5` style.
-fn fmt_log_tick(v: f64) -> String {
+pub(crate) fn fmt_log_tick(v: f64) -> String {
     if !(v.is_finite() && v > 0.0) {
         return String::new();
     }
@@ -683,18 +687,21 @@ fn fmt_log_tick(v: f64) -> String {
     s.replace("e-0", "e-").replace("e0", "e")
 }
 
-fn legend_line(c: RGBColor, width: u32) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+pub(crate) fn legend_line(
+    c: RGBColor,
+    width: u32,
+) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
     move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(width))
 }
 
-fn legend_dashed(
+pub(crate) fn legend_dashed(
     c: RGBColor,
     width: u32,
 ) -> impl Fn((i32, i32)) -> DashedPathElement<std::vec::IntoIter<(i32, i32)>, i32> {
     move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 5, 3, c.stroke_width(width))
 }
 
-fn draw_legend<'a, 'b: 'a, X, Y>(
+pub(crate) fn draw_legend<'a, 'b: 'a, X, Y>(
     chart: &mut ChartContext<'a, SVGBackend<'b>, Cartesian2d<X, Y>>,
     pos: SeriesLabelPosition,
 ) -> DrawResult
@@ -831,12 +838,12 @@ fn draw_timeseries(
 // ---------------------------------------------------------------------------------------------
 // Figure 2: PSD with the Wk weighting
 
-const PSD_F_LO: f64 = 0.1;
-const PSD_F_HI: f64 = 100.0;
+pub(crate) const PSD_F_LO: f64 = 0.1;
+pub(crate) const PSD_F_HI: f64 = 100.0;
 const PSD_BANDS_PER_DECADE: f64 = 20.0;
 
 /// `(f, S, |Wk|^2 S)` band-averaged over log-spaced bands between 0.1 and 100 Hz.
-fn psd_bands(x: &[f64]) -> Vec<(f64, f64, f64)> {
+pub(crate) fn psd_bands(x: &[f64]) -> Vec<(f64, f64, f64)> {
     let (freqs, psd) = one_sided_psd(x, FS_HZ);
     let nb = ((PSD_F_HI / PSD_F_LO).log10() * PSD_BANDS_PER_DECADE).round() as usize;
     let mut acc = vec![(0.0f64, 0.0f64, 0.0f64, 0usize); nb];

@@ -3,7 +3,7 @@
 use crate::controller::Controller;
 use crate::ekf::Estimator;
 use crate::plant::Plant;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, StateSource};
 use crate::sensor::Sensor;
 use crate::types::{Stage, Tick, TickRecord};
 
@@ -15,6 +15,8 @@ pub struct Chain {
     pub estimator: Estimator,
     pub controller: Controller,
     fa_prev: f64,
+    /// `estimator.states = "true"`: the controller gets the plant's true x1..x4.
+    true_states: bool,
 }
 
 impl Chain {
@@ -25,6 +27,7 @@ impl Chain {
             estimator: scn.estimator_stage(),
             controller: scn.controller_stage(),
             fa_prev: 0.0,
+            true_states: scn.estimator.states == StateSource::True,
         }
     }
 
@@ -33,7 +36,13 @@ impl Chain {
     pub fn tick(&mut self, k: Tick) -> TickRecord {
         let plant = self.plant.step(k, &self.fa_prev);
         let meas = self.sensor.step(k, &plant);
-        let est = self.estimator.step(k, &meas);
+        let mut est = self.estimator.step(k, &meas);
+        if self.true_states {
+            est.x1 = plant.x1;
+            est.x2 = plant.x2;
+            est.x3 = plant.x3;
+            est.x4 = plant.x4;
+        }
         let cmd = self.controller.step(k, &est);
         self.fa_prev = cmd.fa;
         TickRecord {
@@ -93,4 +102,39 @@ pub fn run_in_process(scn: &Scenario) -> Vec<TickRecord> {
     let mut out = Vec::with_capacity(scn.max_ticks() as usize);
     run_with(scn, |r| out.push(*r));
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(sets: &[&str]) -> Scenario {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::from_toml_with_sets("duration = 1.0", &sets, "x").unwrap()
+    }
+
+    /// `estimator.states = "true"` hands the plant's states of the same tick to the controller
+    /// (and only the states: d_s0 stays the estimator's), and so changes the force.
+    #[test]
+    fn true_states_feed_the_plant_states_to_the_controller() {
+        let ekf = run_in_process(&scenario(&["controller.kind=osmc"]));
+        let truth = run_in_process(&scenario(&[
+            "controller.kind=osmc",
+            "estimator.states=true",
+        ]));
+        assert_eq!(ekf.len(), truth.len());
+        for r in &truth {
+            assert_eq!(
+                [r.est.x1, r.est.x2, r.est.x3, r.est.x4],
+                [r.plant.x1, r.plant.x2, r.plant.x3, r.plant.x4],
+                "tick {}",
+                r.k
+            );
+        }
+        // Tick 0 is the same in both (the car at rest); the estimates differ afterwards.
+        assert_eq!(ekf[0].plant, truth[0].plant);
+        assert!(ekf.iter().zip(&truth).any(|(a, b)| a.cmd.fa != b.cmd.fa));
+        assert!(ekf.iter().any(|r| r.est.x4 != r.plant.x4));
+        assert_eq!(ekf[500].est.ds0, truth[500].est.ds0);
+    }
 }

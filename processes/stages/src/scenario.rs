@@ -230,6 +230,22 @@ pub struct EstimatorCfg {
     /// Plausible sprung masses, kg.
     pub ms_range: [f64; 2],
     pub fallback_ds0: f64,
+    /// Which x1..x4 the controller gets: the EKF's estimates (default) or the plant's true
+    /// states (a diagnostic, in-process only: it separates the estimator's share of a result
+    /// from the controller's).
+    pub states: StateSource,
+}
+
+/// Where the controller's states come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StateSource {
+    /// The estimator's x1..x4 (the bench's model).
+    #[default]
+    Ekf,
+    /// The plant's true x1..x4 of the same tick replace the estimate's (in-process runs only;
+    /// d_s0 and the phase's outputs stay the estimator's).
+    True,
 }
 
 impl Default for EstimatorCfg {
@@ -250,6 +266,7 @@ impl Default for EstimatorCfg {
             stop_std: 1e-6,
             ms_range: [600.0, 3000.0],
             fallback_ds0: DS0_UNLOADED,
+            states: StateSource::Ekf,
         }
     }
 }

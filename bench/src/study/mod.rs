@@ -1,0 +1,68 @@
+//! `bench study [DIR]`: the thesis's chapter 7, reproduced or refuted. Runs the scenario files
+//! of the study folder (default `scenarios/thesis/`) in process for the same seeds, answers each
+//! claim of Tables 7.1-7.7 and the combined run with the bench's numbers (mean, sd and 95 %
+//! interval over the seeds, paired by seed), judges it by the rule of [`verdict`], and writes
+//! `reports/thesis/README.md` with its SVG figures. The output has no date and no machine name:
+//! the same model gives the same bytes.
+
+pub mod cases;
+pub mod claims;
+pub mod figures;
+pub mod markdown;
+pub mod verdict;
+
+use crate::cli::{write_file, CliError};
+use clap::Args;
+use std::path::PathBuf;
+
+/// The default study folder and report folder.
+pub const DEFAULT_DIR: &str = "scenarios/thesis";
+pub const DEFAULT_OUT: &str = "reports/thesis";
+
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    /// The study's scenario folder (its *.toml files).
+    #[arg(default_value = DEFAULT_DIR)]
+    pub dir: PathBuf,
+    /// Seeds 1..=N for every case (default: the files' own [sweep] seeds).
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Where the report and its figures go.
+    #[arg(long, default_value = DEFAULT_OUT)]
+    pub out: PathBuf,
+}
+
+/// The command line that makes this report (as the report names it).
+fn command_line(a: &StudyArgs) -> String {
+    let mut c = "bench study".to_string();
+    if a.dir != std::path::Path::new(DEFAULT_DIR) {
+        c.push_str(&format!(" {}", a.dir.display()));
+    }
+    if let Some(n) = a.seeds {
+        c.push_str(&format!(" --seeds {n}"));
+    }
+    if a.out != std::path::Path::new(DEFAULT_OUT) {
+        c.push_str(&format!(" --out {}", a.out.display()));
+    }
+    c
+}
+
+/// Runs the study and writes the report.
+pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
+    let runs = cases::run_study(&a.dir, a.seeds).map_err(CliError::input)?;
+    let study = claims::build(&runs).map_err(CliError::input)?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.out.display())))?;
+    figures::write_all(&a.out, &study.figs).map_err(CliError::run)?;
+    let md = markdown::report(&study, &command_line(a), &runs.seeds);
+    let path = a.out.join("README.md");
+    write_file(&path, &md)?;
+    print!("{}", markdown::summary_table(&study));
+    println!(
+        "{} cases x {} seeds. Written: {}",
+        runs.cases.len(),
+        runs.seeds.len(),
+        path.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,119 @@
+//! `bench study`: on a small seed count it writes the report with every claim row, every
+//! figure and the command that made it, and the same command gives the same bytes; a folder
+//! without the study's scenarios is a clear error.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tmpdir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("qcbench-study-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn study(dir: &Path, out: &Path, seeds: u64) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(["study"])
+        .arg(dir)
+        .args(["--seeds", &seeds.to_string(), "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn study_writes_every_claim_and_figure_reproducibly() {
+    let out = tmpdir("a");
+    let o = study(Path::new("scenarios/thesis"), &out, 3);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("README.md")).unwrap();
+    assert!(md.contains("--seeds 3"), "the report names its command");
+    assert!(md.contains("seeds 1..=3, 3 seeds"));
+    for needle in [
+        "## Table 7.1",
+        "## Table 7.2",
+        "## Table 7.3",
+        "## Table 7.4",
+        "## Tables 7.5-7.7",
+        "## The combined run",
+        "## The verdict rule",
+        "7.1 B: change, linear spring",
+        "7.1 E: change, linear spring",
+        "7.1: change grows with roughness",
+        "7.2 full (tau2): time to the stop",
+        "7.2 half (unit): rejected",
+        "OSMC improves ride comfort by 20.38 %",
+        "the maximum suspension deflection of OSMC is lower than IOSMC's",
+        "7.4 real full, assumed unloaded",
+        "increases 2.67 times",
+        "7.5/7.6 δ2 / 2, d̂s0 = -0.2001",
+        "7.7 real full, design unloaded",
+        "combined (reset): OSMC/passive",
+        "combined / true d_s0",
+        "Φ/ISO",
+        "OSMC (true states) / OSMC (EKF)",
+        "Which stop rule would reproduce",
+    ] {
+        assert!(md.contains(needle), "missing `{needle}`");
+    }
+    // Every claim row has a verdict.
+    let rows = md
+        .lines()
+        .filter(|l| l.starts_with("| 7.") || l.starts_with("| combined"))
+        .count();
+    let verdicts = md
+        .lines()
+        .filter(|l| l.starts_with("| 7.") || l.starts_with("| combined"))
+        .filter(|l| {
+            l.contains("**holds**")
+                || l.contains("**holds in direction, not in size**")
+                || l.contains("**does not hold**")
+        })
+        .count();
+    assert!(rows > 60, "{rows} claim rows");
+    assert_eq!(rows, verdicts);
+    for f in [
+        "psd.svg",
+        "ds0.svg",
+        "load_grid.svg",
+        "table_7_3_ratios.svg",
+    ] {
+        let svg = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{f}"
+        );
+        assert!(md.contains(&format!("]({f})")), "{f} is not linked");
+    }
+    // Bit for bit: the same command again gives the same bytes.
+    let again = tmpdir("b");
+    let o = study(Path::new("scenarios/thesis"), &again, 3);
+    assert!(o.status.success());
+    for f in [
+        "README.md",
+        "psd.svg",
+        "ds0.svg",
+        "load_grid.svg",
+        "table_7_3_ratios.svg",
+    ] {
+        let a = std::fs::read(out.join(f)).unwrap();
+        let b = std::fs::read(again.join(f)).unwrap();
+        assert!(a == b, "{f} differs between two runs");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&again);
+}
+
+#[test]
+fn a_folder_without_the_study_is_a_clear_error() {
+    let out = tmpdir("bad");
+    let o = study(Path::new("scenarios"), &out, 2);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("thesis_7_1_spring"), "{err}");
+    let o = study(&out.join("nothing"), &out, 2);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a folder"));
+    let _ = std::fs::remove_dir_all(&out);
+}
