@@ -97,8 +97,13 @@ fn study_writes_every_claim_and_figure_reproducibly() {
         "load_grid.svg",
         "table_7_3_ratios.svg",
     ] {
-        let a = std::fs::read(out.join(f)).unwrap();
-        let b = std::fs::read(again.join(f)).unwrap();
+        // The report names its command, and so its --out folder: that alone may differ.
+        let a = std::fs::read_to_string(out.join(f))
+            .unwrap()
+            .replace(&out.display().to_string(), "OUT");
+        let b = std::fs::read_to_string(again.join(f))
+            .unwrap()
+            .replace(&again.display().to_string(), "OUT");
         assert!(a == b, "{f} differs between two runs");
     }
     let _ = std::fs::remove_dir_all(&out);

@@ -659,9 +659,9 @@ pub fn run_multiprocess(
     if scn.max_ticks() == 0 {
         return Err(MpError::Setup("the scenario has no ticks".into()));
     }
-    if scn.estimator.states == qc_stages::scenario::StateSource::True {
+    if scn.estimator.states == qc_stages::scenario::StateSource::Plant {
         return Err(MpError::Setup(
-            "estimator.states = \"true\" hands the plant's states to the controller, which only the in-process runner can do (bench run --in-process)".into(),
+            "estimator.states = \"plant\" hands the plant's states to the controller, which only the in-process runner can do (bench run --in-process)".into(),
         ));
     }
     if let Some(n) = opts.ticks {

@@ -96,21 +96,30 @@ pub struct Study {
     pub figs: FigureData,
 }
 
+/// PSD bands (f, S, |Wk|^2 S) of `report::psd_bands`.
+pub type PsdBands = Vec<(f64, f64, f64)>;
+/// (label, one seed's PSD bands, the mean PSD bands over the seeds, the mean a_w).
+pub type PsdSeries = (String, PsdBands, PsdBands, f64);
+/// (metric label, [(series label, paired ratio, the thesis's ratio)]).
+pub type RatioGroup = (String, Vec<(String, Summary, f64)>);
+/// (noise form, one band per load).
+pub type Ds0Panel = (String, Vec<Ds0Band>);
+
 /// What the figures draw.
 pub struct FigureData {
     /// (label, one seed's PSD bands, mean PSD bands over seeds, mean a_w) for passive, OSMC,
     /// IOSMC on road B; and the seed shown.
-    pub psd: Vec<(String, Vec<(f64, f64, f64)>, Vec<(f64, f64, f64)>, f64)>,
+    pub psd: Vec<PsdSeries>,
     pub psd_seed: u64,
     /// Per noise form, per load: (load label, true d_s0 m, time s, median, p10, p90) of the
     /// estimate over the seeds.
-    pub ds0: Vec<(String, Vec<Ds0Band>)>,
+    pub ds0: Vec<Ds0Panel>,
     /// Table 7.4: means [real][assumed] and paired ratios to the row's diagonal (mean, lo, hi).
     pub grid_means: [[f64; 3]; 3],
     pub grid_ratios: [[Summary; 3]; 3],
     pub grid_thesis: [[f64; 3]; 3],
     /// Table 7.3 ratios: (metric label, [(series label, summary, thesis ratio)]).
-    pub ratios: Vec<(String, Vec<(String, Summary, f64)>)>,
+    pub ratios: Vec<RatioGroup>,
 }
 
 pub struct Ds0Band {
@@ -391,7 +400,7 @@ fn replay_stop(run: &Run, p55: f64, std: f64, window: usize) -> Option<(f64, f64
         .map(|i| ((i + 1) as f64 / FS_HZ, run.ds0[i]))
 }
 
-fn table_7_2(st: &StudyRuns) -> Result<(Section, Vec<(String, Vec<Ds0Band>)>), String> {
+fn table_7_2(st: &StudyRuns) -> Result<(Section, Vec<Ds0Panel>), String> {
     let mut sec = Section {
         title: "Table 7.2: estimating d_s0 for the three loads".into(),
         intro: "The 5-state EKF on the passive car, road B, from x5 = -0.2 m, with the thesis's stop rule (P55 < 1e-5, then 100 consecutive estimates with a sample standard deviation < 1e-6) and the bench's limit of 5 s; per load and per process-noise form (`estimator.noise_form`: `tau2` is the thesis's W Q Wᵀ, `tau` is τ Q, `unit` is Q). The error is (estimate - true) / |true| in %, judged over the accepted estimates; a rejected estimate (ms outside 600-3000 kg, replaced by the fallback) is counted by its own row, and with its raw value in the medians below.".into(),
@@ -688,7 +697,7 @@ fn table_7_3(
     let t = st.get(TRUE_STATES, &[])?;
     let mut sec = Section {
         title: "Table 7.3: passive, OSMC and IOSMC on road B".into(),
-        intro: "Unloaded car, road B, 10 s, the controller given the true d_s0 (no estimation phase; the thesis's controller study), the 4-state EKF from x0 = 0. Every comparison is the per-seed paired ratio (the same road and sensor noise). A fourth case, OSMC fed the plant's true states (`estimator.states = \"true\"`), separates the estimator's share from the controller's.".into(),
+        intro: "Unloaded car, road B, 10 s, the controller given the true d_s0 (no estimation phase; the thesis's controller study), the 4-state EKF from x0 = 0. Every comparison is the per-seed paired ratio (the same road and sensor noise). A fourth case, OSMC fed the plant's true states (`estimator.states = \"plant\"`), separates the estimator's share from the controller's.".into(),
         ..Default::default()
     };
     let mut ratio_fig = Vec::new();

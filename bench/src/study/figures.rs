@@ -1,7 +1,7 @@
 //! The study's SVG figures, drawn with the report's plotting helpers (same fonts, palette,
 //! axes and legends as `bench report`).
 
-use super::claims::FigureData;
+use super::claims::{FigureData, PsdSeries};
 use crate::report::{
     color, draw_legend, fmt_lin_tick, fmt_log_tick, fmt_sig, legend_dashed, legend_line, lin_range,
     log_range, write_svg, Area, DrawResult, CAPTION_SIZE, DESC_SIZE, FONT, LABEL_SIZE, PSD_F_HI,
@@ -34,7 +34,7 @@ fn draw_psd(root: &Area, d: &FigureData) -> DrawResult {
     )?;
     let panels = root.split_evenly((2, 1));
     for (p, panel) in panels.iter().enumerate() {
-        let pick = |s: &(String, Vec<(f64, f64, f64)>, Vec<(f64, f64, f64)>, f64)| {
+        let pick = |s: &PsdSeries| {
             if p == 0 {
                 s.1.clone()
             } else {

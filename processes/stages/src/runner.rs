@@ -15,7 +15,7 @@ pub struct Chain {
     pub estimator: Estimator,
     pub controller: Controller,
     fa_prev: f64,
-    /// `estimator.states = "true"`: the controller gets the plant's true x1..x4.
+    /// `estimator.states = "plant"`: the controller gets the plant's true x1..x4.
     true_states: bool,
 }
 
@@ -27,7 +27,7 @@ impl Chain {
             estimator: scn.estimator_stage(),
             controller: scn.controller_stage(),
             fa_prev: 0.0,
-            true_states: scn.estimator.states == StateSource::True,
+            true_states: scn.estimator.states == StateSource::Plant,
         }
     }
 
@@ -113,14 +113,14 @@ mod tests {
         Scenario::from_toml_with_sets("duration = 1.0", &sets, "x").unwrap()
     }
 
-    /// `estimator.states = "true"` hands the plant's states of the same tick to the controller
+    /// `estimator.states = "plant"` hands the plant's states of the same tick to the controller
     /// (and only the states: d_s0 stays the estimator's), and so changes the force.
     #[test]
     fn true_states_feed_the_plant_states_to_the_controller() {
         let ekf = run_in_process(&scenario(&["controller.kind=osmc"]));
         let truth = run_in_process(&scenario(&[
             "controller.kind=osmc",
-            "estimator.states=true",
+            "estimator.states=plant",
         ]));
         assert_eq!(ekf.len(), truth.len());
         for r in &truth {

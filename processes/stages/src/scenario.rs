@@ -245,7 +245,7 @@ pub enum StateSource {
     Ekf,
     /// The plant's true x1..x4 of the same tick replace the estimate's (in-process runs only;
     /// d_s0 and the phase's outputs stay the estimator's).
-    True,
+    Plant,
 }
 
 impl Default for EstimatorCfg {
