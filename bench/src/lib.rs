@@ -12,4 +12,5 @@ pub mod report;
 pub mod scenario_file;
 pub mod seeds;
 pub mod stats;
+pub mod study;
 pub mod timing;
