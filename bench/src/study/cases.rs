@@ -3,7 +3,7 @@
 //! each run keeps beyond its metrics (the sprung acceleration for the PSD figure, the road for
 //! its spatial PSD, the d_s0 phase for the estimate figure and the stop-rule search).
 
-use crate::cli::parallel_map;
+use crate::parallel::parallel_map;
 use crate::regress::{discover, expand, Case};
 use qc_stages::runner::run_in_process;
 use qc_stages::scenario::Scenario;
