@@ -2,11 +2,10 @@
 //! code 2 and no panic; good input gives the documented JSON.
 
 use std::path::PathBuf;
-use std::process::Command;
 
-fn bench() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_bench"))
-}
+mod common;
+
+use common::bench;
 
 fn tmp_scenario(name: &str, text: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("qcbench-cli-{}", std::process::id()));

@@ -7,111 +7,17 @@
 //! or under the iceoryx2 root, and no stage process. The runs are serialised: they spawn four
 //! processes each on a shared 2-core machine, and the stall case has a 200 ms watchdog.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::{Mutex, MutexGuard};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Duration;
 
-static SERIAL: Mutex<()> = Mutex::new(());
+mod common;
 
-fn serial() -> MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-/// A short iceoryx2 base for this test (the unix socket paths under it must stay short).
-fn iox_base(tag: &str) -> PathBuf {
-    let b = PathBuf::from(format!("/tmp/qcbf-{:x}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&b);
-    b
-}
-
-struct BenchRun {
-    code: i32,
-    stderr: String,
-    pid: u32,
-    took: Duration,
-}
+use common::{assert_clean, iox_base, serial, BenchRun};
 
 fn bench(args: &[&str], base: &Path) -> BenchRun {
-    let t = Instant::now();
-    let child = Command::new(env!("CARGO_BIN_EXE_bench"))
-        .args(args)
-        .env("QCB_IOX_BASE", base)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = child.id();
-    let out = child.wait_with_output().unwrap();
-    BenchRun {
-        code: out.status.code().unwrap_or(-1),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-        pid,
-        took: t.elapsed(),
-    }
-}
-
-fn files_under(dir: &Path, out: &mut Vec<PathBuf>) {
-    if let Ok(rd) = std::fs::read_dir(dir) {
-        for e in rd.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                files_under(&p, out);
-            }
-            out.push(p);
-        }
-    }
-}
-
-/// Live stage processes of the bench `pid`'s runs (their run id starts with the bench's pid;
-/// after the bench exited they would have been re-parented, so look at the command lines).
-fn stage_processes_of(pid: u32) -> Vec<String> {
-    let mut out = Vec::new();
-    let tag = format!("--run-id\0{pid}-");
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Some(p) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
-            continue;
-        };
-        let stat = std::fs::read_to_string(format!("/proc/{p}/stat")).unwrap_or_default();
-        if stat.contains(") Z") || !stat.contains("(qc-") {
-            continue;
-        }
-        let cmdline = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-        if String::from_utf8_lossy(&cmdline).contains(&tag) {
-            out.push(format!("{p}: {stat}"));
-        }
-    }
-    out
-}
-
-/// No file of the bench's runs in /dev/shm (prefix `qcb_<pid>-`) or under the base, and no
-/// stage process left (PR_SET_PDEATHSIG would end them with the bench: allow it a moment).
-fn assert_clean(r: &BenchRun, base: &Path) {
-    let prefix = format!("qcb_{}-", r.pid);
-    let shm: Vec<String> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
-    let mut left = Vec::new();
-    files_under(base, &mut left);
-    let _ = std::fs::remove_dir_all(base);
-    assert!(shm.is_empty(), "files left in /dev/shm: {shm:?}");
-    assert!(
-        left.is_empty(),
-        "files left under {}: {left:?}",
-        base.display()
-    );
-    let until = Instant::now() + Duration::from_secs(2);
-    loop {
-        let procs = stage_processes_of(r.pid);
-        if procs.is_empty() {
-            break;
-        }
-        assert!(Instant::now() < until, "stage processes left: {procs:?}");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    let mut cmd = common::bench();
+    cmd.args(args);
+    common::run_in_base(cmd, base)
 }
 
 #[test]

@@ -6,18 +6,12 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn bench(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bench"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+mod common;
 
-fn tmpdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qcbench-mcap-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+use common::tmpdir;
+
+fn bench(args: &[&str]) -> Output {
+    common::bench().args(args).output().unwrap()
 }
 
 fn json(o: &Output) -> serde_json::Value {
@@ -188,7 +182,7 @@ fn bad_logs_give_clear_errors_and_a_truncated_log_its_readable_prefix() {
 fn bench_isolated(args: &[&str]) -> Output {
     let base = PathBuf::from(format!("/tmp/qcbr-{}", std::process::id()));
     std::fs::create_dir_all(&base).unwrap();
-    Command::new(env!("CARGO_BIN_EXE_bench"))
+    common::bench()
         .args(args)
         .env("QCB_IOX_BASE", &base)
         .output()

@@ -24,14 +24,12 @@ use qc_stages::scenario::Scenario;
 use qc_stages::TickRecord;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-static SERIAL: Mutex<()> = Mutex::new(());
+mod common;
 
-fn serial() -> MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
+use common::serial;
 
 /// The bench executable: it runs the built-in stages (`bench stage ROLE ...`).
 fn stage_program() -> PathBuf {

@@ -29,14 +29,12 @@ use std::hash::{Hash, Hasher};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-static SERIAL: Mutex<()> = Mutex::new(());
+mod common;
 
-fn serial() -> MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
+use common::{assert_clean, iox_base, serial, BenchRun};
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -269,13 +267,6 @@ fn work_dir() -> PathBuf {
     d
 }
 
-/// A short iceoryx2 base for one run (the unix socket paths under it must stay short).
-fn iox_base(tag: &str) -> PathBuf {
-    let b = PathBuf::from(format!("/tmp/qcbp-{:x}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&b);
-    b
-}
-
 /// The `[stages] controller` value that runs `args` (a program and its arguments, relative
 /// paths relative to the repository).
 fn stage_value(args: &[&str]) -> String {
@@ -289,65 +280,19 @@ fn write_scenario(tag: &str, text: &str) -> PathBuf {
     p
 }
 
-struct BenchRun {
-    code: i32,
-    stdout: String,
-    stderr: String,
-    pid: u32,
-}
-
 fn bench_env(args: &[&str], base: &Path, env: &[(&str, &str)]) -> BenchRun {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_bench"));
+    let mut cmd = common::bench();
     cmd.args(args)
         .current_dir(repo())
-        .env("QCB_IOX_BASE", base)
-        .env("PATH", path_with_venv())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
+        .env("PATH", path_with_venv());
     for (k, v) in env {
         cmd.env(k, v);
     }
-    let child = cmd.spawn().unwrap();
-    let pid = child.id();
-    let out = child.wait_with_output().unwrap();
-    BenchRun {
-        code: out.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-        pid,
-    }
+    common::run_in_base(cmd, base)
 }
 
 fn bench(args: &[&str], base: &Path) -> BenchRun {
     bench_env(args, base, &[])
-}
-
-/// Nothing of the bench `pid`'s runs in /dev/shm or under the run's base, and the bench did not
-/// have to sweep files that a stage left.
-fn assert_clean(r: &BenchRun, base: &Path) {
-    let tag = format!("qcb_{}-", r.pid);
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        .filter(|n| n.starts_with(&tag))
-        .collect();
-    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
-    let mut under = Vec::new();
-    if let Ok(rd) = std::fs::read_dir(base) {
-        for e in rd.flatten() {
-            if let Ok(rd2) = std::fs::read_dir(e.path()) {
-                under.extend(rd2.flatten().map(|x| x.path()));
-            }
-        }
-    }
-    assert!(under.is_empty(), "left under {}: {under:?}", base.display());
-    assert!(
-        !r.stderr.contains("iceoryx2 left"),
-        "a stage left files: {}",
-        r.stderr
-    );
-    let _ = std::fs::remove_dir_all(base);
 }
 
 fn run_json(scn: &Path, out_dir: &Path, extra: &[&str], base: &Path) -> (BenchRun, Value) {
@@ -378,7 +323,7 @@ fn metrics(v: &Value) -> Value {
 
 /// `bench compare A B` finds no physics difference (text and JSON).
 fn assert_bit_identical(a: &Path, b: &Path) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+    let out = common::bench()
         .args(["compare", a.to_str().unwrap(), b.to_str().unwrap()])
         .output()
         .unwrap();
@@ -389,7 +334,7 @@ fn assert_bit_identical(a: &Path, b: &Path) {
         "{}: {text}",
         a.display()
     );
-    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+    let out = common::bench()
         .args([
             "compare",
             a.to_str().unwrap(),
@@ -628,9 +573,8 @@ fn a_stage_that_never_connects_is_named_by_the_start_up_timeout() {
     assert!(matches!(err, MpError::Connect { .. }), "{err}");
     let msg = err.to_string();
     assert!(
-        msg.contains(
-            "did not connect in time: stage controller did not connect; command: 0/1 publishers"
-        ),
+        msg.contains("did not connect in time: stage controller did not connect;")
+            && msg.contains("command: 0/1 publishers"),
         "{msg}"
     );
     assert!(!msg.contains("stage estimator"), "{msg}");
@@ -674,7 +618,7 @@ fn sigterm_ends_a_python_stage_with_128_plus_15_and_the_bench_names_it() {
         ),
     );
     let base = iox_base("term");
-    let child = Command::new(env!("CARGO_BIN_EXE_bench"))
+    let child = common::bench()
         .args([
             "run",
             scn.to_str().unwrap(),
@@ -718,6 +662,7 @@ fn sigterm_ends_a_python_stage_with_128_plus_15_and_the_bench_names_it() {
         stdout: String::new(),
         stderr,
         pid,
+        took: Duration::ZERO,
     };
     assert_clean(&r, &base);
 }

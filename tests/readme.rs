@@ -21,6 +21,12 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const README: &str = include_str!("../README.md");
+/// Shell lines of the README that set up the Python stage rather than run the bench.
+const SETUP: [&str; 3] = [
+    "python3 -m venv",
+    "pip install ./python",
+    "cargo build --release",
+];
 const CI_RUN: &str = include_str!("../.ci/run");
 
 fn root() -> &'static Path {
@@ -68,13 +74,26 @@ fn fenced_blocks(text: &str) -> Vec<(String, Vec<String>)> {
 
 /// The lines of the fenced `sh` blocks (comments and blank lines left out).
 fn shell_commands() -> Vec<String> {
-    fenced_blocks(README)
+    fenced_blocks(&without_python_section())
         .into_iter()
         .filter(|(info, _)| info == "sh")
         .flat_map(|(_, lines)| lines)
         .map(|l| l.trim().to_string())
         .filter(|l| !l.is_empty() && !l.starts_with('#'))
         .collect()
+}
+
+/// The README without "Your controller in Python": its commands need the Python package's
+/// virtual environment, and tests/python.rs runs them (set-up, the Python run, its Rust twin and
+/// the comparison).
+fn without_python_section() -> String {
+    let Some(b) = README.find("\n## Your controller in Python") else {
+        return README.to_string();
+    };
+    let e = README[b + 1..]
+        .find("\n## ")
+        .map_or(README.len(), |e| b + 1 + e);
+    format!("{}{}", &README[..b], &README[e..])
 }
 
 /// The synopsis: the fenced block (no info string) whose lines start with `bench `; an indented
@@ -179,6 +198,7 @@ impl Values {
                 "SCENARIO" => self.scenario.clone(),
                 "RUN.mcap" | "A.mcap" | "B.mcap" | "DIR/run.mcap" => self.log.clone(),
                 "DIR" if prev.starts_with("--") => fresh("out"),
+                "DIR" if verb == "study" => "scenarios/thesis".into(),
                 "DIR" => "scenarios/passive_road_b.toml".into(),
                 "FILE" => fresh("file.md"),
                 "M" => "-0.15092".into(),
@@ -306,10 +326,21 @@ fn every_shell_command_of_the_readme_runs() {
         if line == test_command() {
             continue; // this is the command that runs these tests; .ci/run runs it
         }
-        let rest = line
-            .strip_prefix("cargo run --release -- ")
-            .or_else(|| line.strip_prefix("bench "))
-            .unwrap_or_else(|| panic!("README shell line is not a bench command: {line}"));
+        let Some(rest) = ["cargo run --release -- ", "bench ", "target/release/bench "]
+            .iter()
+            .find_map(|p| line.strip_prefix(p))
+        else {
+            // The set-up steps of "Your controller in Python" (tests/python.rs does them).
+            assert!(
+                SETUP.iter().any(|p| line.starts_with(p)),
+                "README shell line is neither a bench command nor a known set-up step: {line}"
+            );
+            continue;
+        };
+        if rest.contains("examples/python/") {
+            continue; // needs the Python package's venv: tests/python.rs runs these
+        }
+        let rest = rest.split(" #").next().unwrap_or(rest);
         let args = shorten(
             &rest
                 .split_whitespace()

@@ -2,17 +2,13 @@
 //! scenario file loads and runs, and a broken band or a drifted baseline fails the run.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn tmpdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qcbench-regress-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+
+use common::tmpdir;
 
 fn regress(paths: &[&Path], reports: &Path, baseline: &Path) -> (i32, String, serde_json::Value) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+    let out = common::bench()
         .arg("regress")
         .args(paths)
         .arg("--in-process")
@@ -95,7 +91,7 @@ fn a_drifted_baseline_fails_the_run() {
     .unwrap();
     let base = dir.join("baseline.json");
     // Write a baseline on purpose, then check against it: passes.
-    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+    let out = common::bench()
         .args(["regress", "--in-process", "--update-baseline", "--reports"])
         .arg(&dir)
         .arg("--baseline")
@@ -152,7 +148,7 @@ fn a_fault_case_with_the_wrong_expectation_fails() {
         "name = \"fault_wrong\"\nduration = 1.0\n[controller]\nkind = \"passive\"\n[stages]\nestimator = \"/bin/false\"\n[fault]\nstage = \"plant\"\ntick = 500\nkind = \"exit\"\n",
     )
     .unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_bench"))
+    let child = common::bench()
         .arg("regress")
         .arg(&f)
         .arg("--in-process")
@@ -210,7 +206,7 @@ fn fault_cases_have_no_baseline_entry_and_pass_the_baseline_check() {
     .unwrap();
     let fault = Path::new("scenarios/fault_estimator_exit.toml");
     let base = dir.join("baseline.json");
-    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+    let out = common::bench()
         .args(["regress", "--in-process", "--update-baseline", "--reports"])
         .arg(&dir)
         .arg("--baseline")
@@ -253,7 +249,7 @@ fn the_readme_results_block_is_current() {
     let dir = tmpdir("readme");
     let copy = dir.join("README.md");
     std::fs::copy("README.md", &copy).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+    let out = common::bench()
         .args([
             "report",
             "scenarios/osmc_road_b.toml",

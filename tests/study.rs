@@ -2,18 +2,14 @@
 //! figure and the command that made it, and the same command gives the same bytes; a folder
 //! without the study's scenarios is a clear error.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
-fn tmpdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qcbench-study-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+
+use common::tmpdir;
 
 fn study(dir: &Path, out: &Path, seeds: u64) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_bench"))
+    common::bench()
         .args(["study"])
         .arg(dir)
         .args(["--seeds", &seeds.to_string(), "--out"])

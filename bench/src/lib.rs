@@ -2,10 +2,12 @@
 //! scheduler, timing statistics, the MCAP recorder, scoring, replay and reports.
 
 pub mod cli;
+pub mod error;
 pub mod latency;
 pub mod logcmd;
 pub mod mcap_log;
 pub mod orchestrator;
+pub mod output;
 pub mod parallel;
 pub mod regress;
 pub mod report;

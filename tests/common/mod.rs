@@ -1,8 +1,12 @@
-//! Helpers shared by the end-to-end suites (each suite includes this module with `mod common;`).
+//! Helpers shared by the end-to-end suites (each suite includes this module with `mod common;`):
+//! the bench binary, temporary folders, the suites' serial lock, and a bench run in its own
+//! iceoryx2 base with the checks that it left nothing behind.
 #![allow(dead_code)] // each suite uses its own subset
 
-use std::path::PathBuf;
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
 
 /// The `bench` binary of this build.
 pub fn bench() -> Command {
@@ -15,4 +19,117 @@ pub fn tmpdir(tag: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// One multi-process run at a time within a suite: each spawns four processes on a shared
+/// 2-core machine, and some have short watchdogs.
+pub fn serial() -> MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A short iceoryx2 base for one run (the unix socket paths under it must stay short).
+pub fn iox_base(tag: &str) -> PathBuf {
+    let b = PathBuf::from(format!("/tmp/qcbt-{:x}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&b);
+    b
+}
+
+/// A finished `bench` process.
+pub struct BenchRun {
+    pub code: i32,
+    pub stdout: String,
+    pub stderr: String,
+    pub pid: u32,
+    pub took: Duration,
+}
+
+/// Runs `cmd` (a `bench` command) with the iceoryx2 base `base` and waits for it.
+pub fn run_in_base(mut cmd: Command, base: &Path) -> BenchRun {
+    let t = Instant::now();
+    let child = cmd
+        .env("QCB_IOX_BASE", base)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let out = child.wait_with_output().unwrap();
+    BenchRun {
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        pid,
+        took: t.elapsed(),
+    }
+}
+
+fn files_under(dir: &Path, out: &mut Vec<PathBuf>) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                files_under(&p, out);
+            }
+            out.push(p);
+        }
+    }
+}
+
+/// Live stage processes of the bench `pid`'s runs (their run id starts with the bench's pid;
+/// after the bench exited they would have been re-parented, so look at the command lines).
+pub fn stage_processes_of(pid: u32) -> Vec<String> {
+    let mut out = Vec::new();
+    let tag = format!("--run-id\0{pid}-");
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(p) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        let stat = std::fs::read_to_string(format!("/proc/{p}/stat")).unwrap_or_default();
+        if stat.contains(") Z") {
+            continue;
+        }
+        let cmdline = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+        if String::from_utf8_lossy(&cmdline).contains(&tag) {
+            out.push(format!("{p}: {stat}"));
+        }
+    }
+    out
+}
+
+/// No file of the bench's runs in /dev/shm (prefix `qcb_<pid>-`) or under the base, no stage
+/// process left (PR_SET_PDEATHSIG would end them with the bench: allow it a moment), and the
+/// bench did not have to sweep files that a stage left.
+pub fn assert_clean(r: &BenchRun, base: &Path) {
+    let prefix = format!("qcb_{}-", r.pid);
+    let shm: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        .filter(|n| n.starts_with(&prefix))
+        .collect();
+    let mut left = Vec::new();
+    files_under(base, &mut left);
+    let _ = std::fs::remove_dir_all(base);
+    assert!(shm.is_empty(), "files left in /dev/shm: {shm:?}");
+    assert!(
+        left.is_empty(),
+        "files left under {}: {left:?}",
+        base.display()
+    );
+    assert!(
+        !r.stderr.contains("iceoryx2 left"),
+        "a stage left files: {}",
+        r.stderr
+    );
+    let until = Instant::now() + Duration::from_secs(2);
+    loop {
+        let procs = stage_processes_of(r.pid);
+        if procs.is_empty() {
+            break;
+        }
+        assert!(Instant::now() < until, "stage processes left: {procs:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
 }

@@ -11,7 +11,8 @@ pub mod figures;
 pub mod markdown;
 pub mod verdict;
 
-use crate::cli::{write_file, CliError};
+use crate::error::CliError;
+use crate::output::write_file;
 use clap::Args;
 use std::path::PathBuf;
 

@@ -69,7 +69,7 @@ pub struct OsmcDesign {
     pub controllability_rank: usize,
     /// C B (1 by construction, since N B = e3).
     pub cb: f64,
-    /// E = (C B)^-1 C A (SPEC section 5.7: max |E x| must stay below U).
+    /// E = (C B)^-1 C A (docs/model.md section 7, the thesis's section 5.7: max |E x| must stay below U).
     pub e: [f64; 4],
 }
 

@@ -1,0 +1,183 @@
+//! `bench latency`: the latency and jitter benchmark (bench ring beside the empty-stage baseline).
+
+use super::common::*;
+use crate::error::CliError;
+use crate::output::*;
+use crate::scenario_file;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct LatencyArgs {
+    /// The bench ring's workload.
+    #[arg(default_value = "scenarios/latency.toml")]
+    pub scenario: PathBuf,
+    /// A second workload, run as a third ring in every round (e.g. a Python controller).
+    #[arg(long, value_name = "SCENARIO")]
+    pub vs: Option<PathBuf>,
+    /// Seconds of ticks per ring (split over the rounds).
+    #[arg(long, default_value_t = 10.0)]
+    pub duration: f64,
+    /// Rounds: the rings alternate (ABBA) so that a change of the machine's load falls on both.
+    #[arg(long, default_value_t = 6)]
+    pub rounds: u32,
+    /// `realtime` (1 kHz deadlines) or `max` (lockstep, as fast as possible).
+    #[arg(long, default_value = "realtime", value_parser = ["max", "realtime"])]
+    pub pace: String,
+    /// CPUs of the ring, round robin in ring order (bench, plant, sensor, estimator,
+    /// controller): `0` puts the whole ring on cpu0 (the floor on a 2-vCPU VM), `0,1`
+    /// alternates, `none` leaves it unpinned. The recorder thread goes to the other CPUs.
+    #[arg(long, default_value = "0")]
+    pub cpus: String,
+    /// SCHED_FIFO (priority 40) for the ring, with memory locked; refused without privileges
+    /// (a warning, and the run goes on with normal scheduling).
+    #[arg(long)]
+    pub fifo: bool,
+    /// Realtime pacing: sleep until this many microseconds before each deadline, then spin
+    /// (costs up to that much CPU per tick on the bench's core; 0: sleep only).
+    #[arg(long, default_value_t = 200)]
+    pub spin_us: u64,
+    /// Keep the ring's CPUs from halting between ticks: a SCHED_IDLE spinner per ring CPU (it
+    /// yields to everything; the CPU shows 100 % busy). Needs pinned CPUs.
+    #[arg(long)]
+    pub idle_spin: bool,
+    /// The bench ring streams every tick to an MCAP log (`on`, as `bench run` does), does not
+    /// (`off`), or runs both ways (`both`: shows what recording costs).
+    #[arg(long, default_value = "on", value_parser = ["on", "off", "both"])]
+    pub recorder: String,
+    /// A ring that gives no command within this time of a release fails the benchmark.
+    #[arg(long, default_value_t = 1000)]
+    pub watchdog_ms: u64,
+    /// Override a key of the workload scenario, repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Keep the recorded rounds' logs in DIR (default: a temporary folder, removed).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Where to write the Markdown report (its histogram goes beside it as <stem>_loop.svg).
+    #[arg(long, default_value = "reports/latency.md")]
+    pub report: PathBuf,
+    /// Do not write the report.
+    #[arg(long, conflicts_with = "report")]
+    pub no_report: bool,
+    /// Also replace the latency block of this README (between `<!-- latency:begin -->` and
+    /// `<!-- latency:end -->`).
+    #[arg(long)]
+    pub readme: Option<PathBuf>,
+    /// Print one JSON object {"bench": {...}, "baseline": {...}, "ratio": {...}, ...}.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
+    use crate::latency::{LatencyOptions, RecorderMode};
+    use crate::orchestrator::Pace;
+    if !(a.duration > 0.0 && a.duration <= 86_400.0) {
+        return Err(CliError::input(format!(
+            "--duration {}: must be in (0, 86400] seconds",
+            a.duration
+        )));
+    }
+    if a.rounds == 0 || (a.duration * 1000.0) < a.rounds as f64 {
+        return Err(CliError::input(format!(
+            "--rounds {}: must be at least 1 and at most the duration's ticks",
+            a.rounds
+        )));
+    }
+    let cpus: Vec<usize> = if a.cpus == "none" {
+        Vec::new()
+    } else {
+        a.cpus
+            .split(',')
+            .map(|c| {
+                c.trim().parse::<usize>().map_err(|_| {
+                    CliError::input(format!(
+                        "--cpus {:?}: expected CPU numbers like 0 or 0,1, or none",
+                        a.cpus
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    check_cpus(&cpus)?;
+    if a.idle_spin && cpus.is_empty() {
+        return Err(CliError::input(
+            "--idle-spin needs pinned CPUs (--cpus 0 or 0,1)",
+        ));
+    }
+    // The workload must cover a round: its active duration is set to the round's length.
+    let per_round_s = a.duration / a.rounds as f64;
+    let mut sets = vec![format!("duration={}", per_round_s.ceil().max(1.0))];
+    sets.extend(a.sets.iter().cloned());
+    let loaded = scenario_file::load(&a.scenario, &sets)?;
+    let vs = match &a.vs {
+        Some(p) => scenario_file::load(p, &sets).map(|l| Some((l.scenario, l.resolved)))?,
+        None => None,
+    };
+    let opts = LatencyOptions {
+        scenario: loaded.scenario,
+        resolved: loaded.resolved,
+        vs,
+        duration_s: a.duration,
+        rounds: a.rounds,
+        pace: if a.pace == "max" {
+            Pace::Max
+        } else {
+            Pace::Realtime
+        },
+        cpus,
+        fifo: a.fifo,
+        spin_us: a.spin_us,
+        idle_spin: a.idle_spin,
+        watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
+        recorder: a
+            .recorder
+            .parse::<RecorderMode>()
+            .map_err(CliError::input)?,
+        out: a.out.clone(),
+        progress: !a.json,
+    };
+    if let Some(d) = &a.out {
+        std::fs::create_dir_all(d)
+            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", d.display())))?;
+    }
+    let run = crate::latency::run(&opts).map_err(CliError::run)?;
+    for r in &run.results {
+        let mut seen = std::collections::BTreeSet::new();
+        for w in &r.warnings {
+            if seen.insert(w) {
+                eprintln!("bench: warning: {} ring: {w}", r.ring.key());
+            }
+        }
+    }
+    let command = std::iter::once("bench".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    if a.json {
+        println!("{}", crate::latency::to_json(&opts, &run));
+    } else {
+        print!("{}", crate::latency::table(&opts, &run));
+    }
+    if !a.no_report {
+        if let Some(dir) = a.report.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| CliError::run(format!("{}: cannot create: {e}", dir.display())))?;
+        }
+        crate::latency::write_report(&a.report, &command, &opts, &run).map_err(CliError::run)?;
+        if !a.json {
+            println!("report: {}", a.report.display());
+        }
+    }
+    if let Some(readme) = &a.readme {
+        update_readme(
+            readme,
+            "latency",
+            &crate::latency::readme_block(&command, &run),
+        )?;
+        if !a.json {
+            println!("readme: {} (latency block replaced)", readme.display());
+        }
+    }
+    Ok(())
+}

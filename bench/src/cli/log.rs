@@ -1,0 +1,259 @@
+//! The verbs on a run's log: `bench score`, `bench compare`, `bench replay`, `bench info`, and
+//! `bench log-bench`, the log's benchmark.
+
+use super::common::*;
+use crate::error::CliError;
+use clap::Args;
+use qc_stages::score::{score, RunMetrics};
+use serde_json::{json, Map, Value};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct ScoreArgs {
+    /// A run's log.
+    pub log: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    pub a: PathBuf,
+    pub b: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// A run's log.
+    pub log: PathBuf,
+    /// The stages to re-run, comma-separated: plant, sensor, estimator, controller.
+    #[arg(long, default_value = "estimator,controller")]
+    pub stages: String,
+    /// Change the re-run stages (another controller, other gains, other estimator noise), by
+    /// the dotted scenario path, repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Where to write the new log (with --set; default: a folder beside the log).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct LogBenchArgs {
+    /// Ticks of the synthetic run (600,000 = 600 s at 1 kHz).
+    #[arg(long, default_value_t = 600_000)]
+    pub ticks: u64,
+    /// Folder for the file (removed afterwards).
+    #[arg(long, default_value = "/tmp")]
+    pub dir: PathBuf,
+}
+
+pub fn print_metrics(title: &str, m: &RunMetrics, json_out: bool, extra: &[(&str, Value)]) {
+    let mut obj = metrics_json(m);
+    if json_out {
+        for (k, v) in extra {
+            obj.insert((*k).to_string(), v.clone());
+        }
+        println!("{}", Value::Object(obj));
+    } else {
+        let rows: Vec<(String, String)> =
+            obj.iter().map(|(k, v)| (k.clone(), value_str(v))).collect();
+        print_metrics_table(title, &rows);
+    }
+}
+
+pub fn execute_score(a: &ScoreArgs) -> Result<(), CliError> {
+    let (run, scn, m) = crate::logcmd::score_log(&a.log).map_err(CliError::input)?;
+    let extra = [
+        ("scenario", json!(scn.name)),
+        ("seed", json!(scn.seed)),
+        ("mode", json!(run.meta.mode)),
+        ("log", json!(a.log.display().to_string())),
+        ("truncated", json!(run.truncated)),
+    ];
+    print_metrics(
+        &format!("{} (scored from {})", scn.name, a.log.display()),
+        &m,
+        a.json,
+        &extra,
+    );
+    Ok(())
+}
+
+pub fn execute_compare(a: &CompareArgs) -> Result<(), CliError> {
+    let (ra, sa, ma) = crate::logcmd::score_log(&a.a).map_err(CliError::input)?;
+    let (rb, sb, mb) = crate::logcmd::score_log(&a.b).map_err(CliError::input)?;
+    let (ja, jb) = (metrics_json(&ma), metrics_json(&mb));
+    let first = crate::logcmd::first_difference(&ra.records, &rb.records);
+    let mut rows = Vec::new();
+    let mut diffs = Map::new();
+    for (k, va) in &ja {
+        let vb = jb.get(k).cloned().unwrap_or(Value::Null);
+        let d = match (va.as_f64(), vb.as_f64()) {
+            (Some(x), Some(y)) => json!(y - x),
+            _ => Value::Null,
+        };
+        rows.push((
+            k.clone(),
+            value_str(va),
+            value_str(&vb),
+            if d.is_null() {
+                String::new()
+            } else {
+                value_str(&d)
+            },
+        ));
+        diffs.insert(k.clone(), d);
+    }
+    let first_json = first
+        .as_ref()
+        .map(|(k, f)| json!({"tick": k, "field": f}))
+        .unwrap_or(Value::Null);
+    if a.json {
+        println!(
+            "{}",
+            json!({"a": {"log": a.a.display().to_string(), "scenario": sa.name, "metrics": ja},
+                   "b": {"log": a.b.display().to_string(), "scenario": sb.name, "metrics": jb},
+                   "difference_b_minus_a": diffs, "first_physics_difference": first_json})
+        );
+    } else {
+        let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
+        println!(
+            "{:<w$}  {:>16}  {:>16}  {:>14}",
+            "metric", "A", "B", "B - A"
+        );
+        for (k, x, y, d) in &rows {
+            println!("{k:<w$}  {x:>16}  {y:>16}  {d:>14}");
+        }
+        match &first {
+            None => println!(
+                "physics: identical, bit for bit ({} ticks)",
+                ra.records.len()
+            ),
+            Some((k, f)) => println!("physics: first difference at tick {k}, {f}"),
+        }
+    }
+    Ok(())
+}
+
+pub fn execute_replay(a: &ReplayArgs) -> Result<(), CliError> {
+    use crate::logcmd::{
+        first_difference, logged_scenario, output_comparison, read_physics, replay, StageSet,
+    };
+    let stages = StageSet::parse(&a.stages).map_err(CliError::input)?;
+    let run = read_physics(&a.log).map_err(CliError::input)?;
+    let scn = logged_scenario(&run, &a.log, &a.sets).map_err(CliError::input)?;
+    let new = replay(&run.records, &scn, stages);
+    if a.sets.is_empty() {
+        let first = first_difference(&run.records, &new);
+        let ok = first.is_none();
+        if a.json {
+            println!(
+                "{}",
+                json!({"log": a.log.display().to_string(), "stages": a.stages, "ticks": new.len(), "identical": ok,
+                       "first_difference": first.as_ref().map(|(k, f)| json!({"tick": k, "field": f}))})
+            );
+        } else if ok {
+            println!(
+                "replay of {} on {}: every output equals the logged one, bit for bit ({} ticks)",
+                a.stages,
+                a.log.display(),
+                new.len()
+            );
+        } else if let Some((k, f)) = &first {
+            println!(
+                "replay of {} on {}: first difference at tick {k}, {f}",
+                a.stages,
+                a.log.display()
+            );
+        }
+        return if ok {
+            Ok(())
+        } else {
+            Err(CliError::run("the replay differs from the log"))
+        };
+    }
+    // With changes: a new log and a side-by-side comparison of the outputs.
+    let dir = a.out.clone().unwrap_or_else(|| {
+        a.log.with_extension("").with_file_name(format!(
+            "{}-replay",
+            a.log
+                .parent()
+                .and_then(|p| p.file_name())
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into())
+        ))
+    });
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| CliError::run(format!("{}: cannot create: {e}", dir.display())))?;
+    let path = dir.join("run.mcap");
+    let resolved = scn.to_toml_string();
+    let meta = crate::logcmd::run_meta(
+        &scn,
+        &run.meta.scenario_given,
+        &resolved,
+        &format!("replay of {} ({}), open loop", a.log.display(), a.stages),
+    );
+    let rec = crate::mcap_log::Recorder::start(&path, &meta, crate::logcmd::RECORDER_CAPACITY)
+        .map_err(|e| CliError::run(e.to_string()))?;
+    let tx = rec.sender();
+    for r in &new {
+        let t = r.k * scn.tau_ns();
+        tx.send_tick(r, [t; 4])
+            .map_err(|e| CliError::run(e.to_string()))?;
+    }
+    drop(tx);
+    let m_new = score(&new, scn.plant.ds0(), &scn.plant.car());
+    let m_old = score(&run.records, scn.plant.ds0(), &scn.plant.car());
+    let cmp = output_comparison(&run.records, &new, stages);
+    rec.finish(
+        &json!({"metrics": m_new, "replay_of": a.log.display().to_string(), "outputs": cmp}),
+    )
+    .map_err(|e| CliError::run(e.to_string()))?;
+    if a.json {
+        println!(
+            "{}",
+            json!({"log": path.display().to_string(), "stages": a.stages, "sets": a.sets, "outputs": cmp,
+                   "metrics_logged": metrics_json(&m_old), "metrics_replayed": metrics_json(&m_new), "open_loop": true})
+        );
+    } else {
+        println!("open-loop replay of {} with {:?} on {} (the plant sees the logged forces, not the new ones)", a.stages, a.sets, a.log.display());
+        println!(
+            "{:<12}  {:>14}  {:>14}  {:>14}",
+            "output", "logged RMS", "replayed RMS", "max |diff|"
+        );
+        if let Value::Object(o) = &cmp {
+            for (k, v) in o {
+                println!(
+                    "{k:<12}  {:>14.6}  {:>14.6}  {:>14.6}",
+                    v["logged_rms"].as_f64().unwrap_or(f64::NAN),
+                    v["replayed_rms"].as_f64().unwrap_or(f64::NAN),
+                    v["max_abs_diff"].as_f64().unwrap_or(f64::NAN)
+                );
+            }
+        }
+        println!("new log: {}", path.display());
+    }
+    Ok(())
+}
+
+/// `bench info RUN.mcap`: the MCAP summary of a log.
+pub fn execute_info(a: &ScoreArgs) -> Result<(), CliError> {
+    crate::mcap_log::summary_counts(&a.log)
+        .map(|s| print!("{s}"))
+        .map_err(|e| CliError::input(e.to_string()))
+}
+
+/// `bench log-bench`: write and read a synthetic log, print the size and the times.
+pub fn execute_log_bench(a: &LogBenchArgs) -> Result<(), CliError> {
+    crate::mcap_log::bench_log(a.ticks, &a.dir)
+        .map(|f| print!("{f}"))
+        .map_err(|e| CliError::run(e.to_string()))
+}

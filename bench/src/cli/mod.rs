@@ -1,0 +1,96 @@
+//! The `bench` command line: one module per verb, each an args struct and its `execute`
+//! function(s); [`main`] parses and dispatches. The verbs' shared helpers are in `common`; the
+//! error type and file output in `crate::error` and `crate::output` (nothing imports from here).
+
+mod common;
+pub mod design;
+pub mod latency;
+pub mod log;
+pub mod regress;
+pub mod report;
+pub mod run;
+pub mod stage;
+
+pub use crate::error::CliError;
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "bench", version, about = "qcbench: a HIL-style test bench for active-suspension controllers", long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Cmd {
+    /// Design the OSMC sliding surface for a load and print C, the sliding-motion eigenvalues,
+    /// the CARE residual, the open-loop eigenvalues and the controllability rank.
+    Design(design::DesignArgs),
+    /// Run a scenario and print its metrics.
+    Run(run::RunArgs),
+    /// Run every scenario of the folders (all sweep cases and seeds), check the bands and the
+    /// committed baseline, print one table, write reports/regress.md and reports/regress.json.
+    /// Exits with 1 if any check fails.
+    Regress(regress::RegressArgs),
+    /// Write a Markdown report with SVG figures for a scenario (run in process, with its
+    /// passive twin on the same seed when the scenario has a controller) or a run's MCAP log.
+    Report(report::ReportArgs),
+    /// Recompute the metrics of a run from its MCAP log alone (identical to what the run printed).
+    Score(log::ScoreArgs),
+    /// Re-run stages on a log's recorded inputs. OPEN LOOP: the stages see the logged inputs
+    /// (measurements, applied forces); the plant is not re-simulated unless named, and then it
+    /// is driven by the logged commands. Without --set, checks that every re-computed output
+    /// equals the logged one bit for bit (or names the first tick and field that differs);
+    /// with --set, writes a new log of what the changed stages would have output on the same
+    /// inputs and compares their outputs with the logged ones.
+    Replay(log::ReplayArgs),
+    /// Compare two runs' logs: metrics side by side with differences, and the first tick where
+    /// their physics differ.
+    Compare(log::CompareArgs),
+    /// Print the MCAP summary of a log (channels, message counts, size) from its summary section.
+    Info(log::ScoreArgs),
+    /// Latency and jitter benchmark: the real stages and, in the same invocation, the baseline
+    /// (the identical ring of processes and channels with empty stages: iceoryx2's transport and
+    /// wake-ups alone), in alternating rounds; prints loop, per-hop and release-jitter
+    /// percentiles side by side with the ratio bench/baseline, and writes reports/latency.md
+    /// with a histogram.
+    Latency(latency::LatencyArgs),
+    /// Benchmark the log: write a synthetic run of N ticks, read it back (as `bench score`
+    /// does: physics only) and fully, and print the size and the times.
+    LogBench(log::LogBenchArgs),
+    /// The thesis's chapter 7, reproduced or refuted: run the study's scenarios in process and
+    /// write reports/thesis/README.md (every claim: thesis, bench mean ± sd and 95 % CI over
+    /// the seeds, verdict, why) with its SVG figures.
+    Study(crate::study::StudyArgs),
+    /// Run one stage process of a run (started by `bench run`, not by hand): the bench starts
+    /// each built-in stage from its own executable, so a copied or installed `bench` is all it
+    /// needs.
+    #[command(hide = true)]
+    Stage(stage::StageCmd),
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let res = match cli.cmd {
+        Cmd::Stage(s) => return stage::execute(&s),
+        Cmd::Design(a) => design::execute(&a),
+        Cmd::Run(a) => run::execute(&a),
+        Cmd::Regress(a) => regress::execute(&a),
+        Cmd::Report(a) => report::execute(&a),
+        Cmd::Score(a) => log::execute_score(&a),
+        Cmd::Replay(a) => log::execute_replay(&a),
+        Cmd::Compare(a) => log::execute_compare(&a),
+        Cmd::Info(a) => log::execute_info(&a),
+        Cmd::LogBench(a) => log::execute_log_bench(&a),
+        Cmd::Latency(a) => latency::execute(&a),
+        Cmd::Study(a) => crate::study::execute(&a),
+    };
+    match res {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bench: error: {}", e.msg);
+            ExitCode::from(e.code)
+        }
+    }
+}

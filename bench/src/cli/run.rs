@@ -1,0 +1,372 @@
+//! `bench run`: one scenario, across the four stage processes or in process (one seed or many).
+
+use super::common::*;
+use crate::error::CliError;
+use crate::output::*;
+use crate::parallel::parallel_map;
+use crate::scenario_file;
+use clap::Args;
+use qc_stages::runner::run_in_process;
+use qc_stages::scenario::Scenario;
+use qc_stages::score::{score, RunMetrics};
+use serde_json::{json, Map, Value};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The scenario file (TOML).
+    pub scenario: PathBuf,
+    /// Run the four stages in this process (no IPC). Default: four stage processes over iceoryx2.
+    #[arg(long)]
+    pub in_process: bool,
+    /// Multi-process pacing: `max` (lockstep, as fast as possible) or `realtime` (1 kHz
+    /// wall-clock deadlines on CLOCK_MONOTONIC).
+    #[arg(long, default_value = "max", value_parser = ["max", "realtime"])]
+    pub pace: String,
+    /// CPUs for the processes, round robin in ring order (bench, plant, sensor, estimator,
+    /// controller): `0` puts the ring on cpu0, `0,1` alternates. Default: unpinned.
+    #[arg(long, value_delimiter = ',')]
+    pub cpus: Vec<usize>,
+    /// SCHED_FIFO for the bench and the stages where permitted (a warning otherwise).
+    #[arg(long)]
+    pub fifo: bool,
+    /// Realtime pacing: sleep until this many microseconds before each deadline, then spin.
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
+    /// Keep the ring's CPUs (--cpus) from halting between ticks: a SCHED_IDLE spinner per CPU.
+    #[arg(long, requires = "cpus")]
+    pub idle_spin: bool,
+    /// A stage that gives no command within this time of a release fails the run.
+    #[arg(long, default_value_t = 1000)]
+    pub watchdog_ms: u64,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run seeds 1..=N and print the mean and standard deviation of each metric.
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Override a scenario key by its dotted path, e.g. --set road.class=C (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the run's log to DIR/run.mcap (default: runs/NAME-seedS-DATE-TIME/; not with --seeds).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Do not write a log.
+    #[arg(long, conflicts_with = "out")]
+    pub no_record: bool,
+}
+
+pub fn execute(a: &RunArgs) -> Result<(), CliError> {
+    let mut sets = a.sets.clone();
+    if let Some(seed) = a.seed {
+        sets.push(format!("seed={seed}"));
+    }
+    let loaded = scenario_file::load(&a.scenario, &sets)?;
+    if a.in_process {
+        no_fault_in_process(&loaded.scenario, &loaded.origin, "run without --in-process")?;
+    } else {
+        check_cpus(&a.cpus)?;
+    }
+    if let Some(n) = a.seeds {
+        if !a.in_process {
+            return Err(CliError::input("--seeds runs in process: add --in-process"));
+        }
+        if n == 0 {
+            return Err(CliError::input("--seeds: must be at least 1"));
+        }
+        return run_seeds(a, &loaded.scenario, n);
+    }
+    let mode = if a.in_process {
+        "in-process".to_string()
+    } else {
+        format!(
+            "multi-process, pace {}, cpus {:?}{}",
+            a.pace,
+            a.cpus,
+            if a.fifo { ", fifo" } else { "" }
+        )
+    };
+    let dir = if a.no_record {
+        None
+    } else {
+        let d = a
+            .out
+            .clone()
+            .unwrap_or_else(|| crate::logcmd::default_out_dir(&loaded.scenario));
+        std::fs::create_dir_all(&d)
+            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", d.display())))?;
+        Some(d)
+    };
+    let meta = crate::logcmd::run_meta(&loaded.scenario, &loaded.given, &loaded.resolved, &mode);
+    let done = if a.in_process {
+        run_in_process_logged(&loaded.scenario, &meta, dir.as_deref())?
+    } else {
+        run_multiprocess_logged(a, &loaded, &meta, dir.as_deref())?
+    };
+    print_run(a, &loaded.scenario, &mode, done);
+    Ok(())
+}
+
+/// What a run gives the printout: its metrics, its timing (multi-process), its log.
+struct Done {
+    metrics: RunMetrics,
+    timing: Option<crate::timing::TimingStats>,
+    log: Option<PathBuf>,
+}
+
+/// `--seeds N` (in process): seeds 1..=N on all cores, each metric's mean and sd.
+fn run_seeds(a: &RunArgs, scn: &Scenario, n: u64) -> Result<(), CliError> {
+    let scns: Vec<Scenario> = (1..=n)
+        .map(|s| Scenario {
+            seed: s,
+            ..scn.clone()
+        })
+        .collect();
+    let metrics = parallel_map(&scns, run_one);
+    let runs: Vec<Map<String, Value>> = metrics.iter().map(metrics_json).collect();
+    let (mean, std) = aggregate(&runs);
+    if a.json {
+        let runs: Vec<Value> = runs
+            .into_iter()
+            .zip(1..)
+            .map(|(mut r, s): (Map<String, Value>, u64)| {
+                r.insert("seed".into(), json!(s));
+                Value::Object(r)
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({"scenario": scn.name, "seeds": n, "mean": mean, "std": std, "runs": runs})
+        );
+        return Ok(());
+    }
+    let rows: Vec<(String, String)> = mean
+        .iter()
+        .map(|(k, v)| {
+            (
+                k.clone(),
+                format!("{} ± {}", value_str(v), value_str(&std[k])),
+            )
+        })
+        .collect();
+    print_metrics_table(
+        &format!("{} (in-process, seeds 1..={n}): mean ± sd", scn.name),
+        &rows,
+    );
+    let stops: Vec<String> = metrics.iter().filter_map(|m| m.ds0_stop.clone()).collect();
+    if !stops.is_empty() {
+        let count = |s: &str| stops.iter().filter(|x| x.as_str() == s).count();
+        println!(
+            "  ds0 phase ended by: rule {}, max_time {}, rejected {} (of {n})",
+            count("rule"),
+            count("max_time"),
+            count("rejected")
+        );
+    }
+    Ok(())
+}
+
+/// One run in process, recorded to DIR/run.mcap unless `dir` is None.
+fn run_in_process_logged(
+    scn: &Scenario,
+    meta: &crate::mcap_log::RunMeta,
+    dir: Option<&std::path::Path>,
+) -> Result<Done, CliError> {
+    let Some(d) = dir else {
+        return Ok(Done {
+            metrics: run_one(scn),
+            timing: None,
+            log: None,
+        });
+    };
+    let path = d.join("run.mcap");
+    let (_, metrics, _) =
+        crate::logcmd::run_in_process_recorded(scn, meta, &path).map_err(CliError::run)?;
+    Ok(Done {
+        metrics,
+        timing: None,
+        log: Some(path),
+    })
+}
+
+/// One run across the stage processes. The recorder streams every completed tick to the log
+/// during the run, on its own thread, kept off the ring's CPUs when there is a CPU left; a run
+/// that fails closes the log with what it completed and says so.
+fn run_multiprocess_logged(
+    a: &RunArgs,
+    loaded: &scenario_file::Loaded,
+    meta: &crate::mcap_log::RunMeta,
+    dir: Option<&std::path::Path>,
+) -> Result<Done, CliError> {
+    let scn = &loaded.scenario;
+    let recorder = match dir {
+        None => None,
+        Some(d) => Some(
+            crate::mcap_log::Recorder::start_on(
+                &d.join("run.mcap"),
+                meta,
+                crate::logcmd::RECORDER_CAPACITY,
+                &crate::orchestrator::cpus_off_ring(&a.cpus),
+            )
+            .map_err(|e| CliError::run(e.to_string()))?,
+        ),
+    };
+    let sink = recorder.as_ref().map(|r| r.sender());
+    let out = match run_multiprocess_cli(a, scn, &loaded.resolved, dir, sink) {
+        Ok(out) => out,
+        Err(e) => {
+            if let Some(r) = recorder {
+                let path = r.path().to_path_buf();
+                match r.finish(&json!({"error": e.to_string()})) {
+                    Ok(st) => eprintln!(
+                        "bench: the log {} holds the {} ticks completed before the failure",
+                        path.display(),
+                        st.ticks
+                    ),
+                    Err(le) => eprintln!("bench: the log could not be closed: {le}"),
+                }
+            }
+            return Err(CliError::run(e.to_string()));
+        }
+    };
+    let stats = crate::timing::TimingStats::from_ticks(
+        &out.timing,
+        out.missed_deadlines,
+        out.wall_ns,
+        scn.tau_ns(),
+    );
+    for w in &out.warnings {
+        eprintln!("bench: warning: {w}");
+    }
+    let metrics = score(&out.records, scn.plant.ds0(), &scn.plant.car());
+    let log = match recorder {
+        None => None,
+        Some(r) => {
+            let path = r.path().to_path_buf();
+            let st = r
+                .finish(&json!({"metrics": metrics, "timing": stats}))
+                .map_err(|e| CliError::run(e.to_string()))?;
+            st.check_complete()
+                .map_err(|e| CliError::run(format!("{}: {e}", path.display())))?;
+            if st.ticks != out.records.len() as u64 {
+                return Err(CliError::run(format!(
+                    "{}: the log holds {} ticks, the run {}",
+                    path.display(),
+                    st.ticks,
+                    out.records.len()
+                )));
+            }
+            Some(path)
+        }
+    };
+    Ok(Done {
+        metrics,
+        timing: Some(stats),
+        log,
+    })
+}
+
+/// Prints a run's metrics (and timing, and log), as a table or as one JSON object.
+fn print_run(a: &RunArgs, scn: &Scenario, mode: &str, done: Done) {
+    let mut obj = metrics_json(&done.metrics);
+    if a.json {
+        obj.insert("scenario".into(), json!(scn.name));
+        obj.insert("seed".into(), json!(scn.seed));
+        obj.insert("mode".into(), json!(mode));
+        if let Some(t) = done
+            .timing
+            .as_ref()
+            .and_then(|t| serde_json::to_value(t).ok())
+        {
+            obj.insert("timing".into(), t);
+        }
+        if let Some(p) = &done.log {
+            obj.insert("log".into(), json!(p.display().to_string()));
+        }
+        println!("{}", Value::Object(obj));
+        return;
+    }
+    let rows: Vec<(String, String)> = obj.iter().map(|(k, v)| (k.clone(), value_str(v))).collect();
+    print_metrics_table(&format!("{} ({mode}, seed {})", scn.name, scn.seed), &rows);
+    if let Some(t) = &done.timing {
+        println!("timing:\n{}", t.table());
+    }
+    if let Some(p) = &done.log {
+        println!("log: {}", p.display());
+    }
+}
+
+/// Runs the scenario across the four stage processes.
+pub fn run_multiprocess_cli(
+    a: &RunArgs,
+    scn: &Scenario,
+    resolved: &str,
+    dir: Option<&std::path::Path>,
+    sink: Option<crate::mcap_log::RecorderTx>,
+) -> Result<crate::orchestrator::MpOutcome, crate::orchestrator::MpError> {
+    use crate::orchestrator::{run_multiprocess, MpOptions, Pace};
+    // The stages read the resolved scenario from a file of the run.
+    let scn_dir = match dir {
+        Some(d) => d.to_path_buf(),
+        None => std::env::temp_dir().join(format!("qcbench-{}", std::process::id())),
+    };
+    let setup = |e: String| crate::orchestrator::MpError::Setup(e);
+    std::fs::create_dir_all(&scn_dir)
+        .map_err(|e| setup(format!("{}: cannot create: {e}", scn_dir.display())))?;
+    let path = scn_dir.join("scenario.resolved.toml");
+    write_file(&path, resolved).map_err(|e| setup(e.msg))?;
+    let opts = MpOptions {
+        pace: if a.pace == "realtime" {
+            Pace::Realtime
+        } else {
+            Pace::Max
+        },
+        cpus: a.cpus.clone(),
+        fifo: a.fifo,
+        spin_us: a.spin_us,
+        idle_spin: a.idle_spin,
+        watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
+        sink,
+        ..MpOptions::default()
+    };
+    let res = run_multiprocess(scn, &path, &opts);
+    if dir.is_none() {
+        let _ = std::fs::remove_dir_all(&scn_dir);
+    }
+    res
+}
+
+pub fn run_one(scn: &Scenario) -> RunMetrics {
+    let recs = run_in_process(scn);
+    score(&recs, scn.plant.ds0(), &scn.plant.car())
+}
+
+/// Mean and sample standard deviation of every numeric key over the runs.
+pub fn aggregate(runs: &[Map<String, Value>]) -> (Map<String, Value>, Map<String, Value>) {
+    let mut mean = Map::new();
+    let mut std = Map::new();
+    if let Some(first) = runs.first() {
+        for (k, v) in first {
+            if !v.is_number() {
+                continue;
+            }
+            let xs: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| r.get(k).and_then(Value::as_f64))
+                .collect();
+            let n = xs.len() as f64;
+            let m = xs.iter().sum::<f64>() / n;
+            let s = if xs.len() > 1 {
+                (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt()
+            } else {
+                0.0
+            };
+            mean.insert(k.clone(), json!(m));
+            std.insert(k.clone(), json!(s));
+        }
+    }
+    (mean, std)
+}
