@@ -1,4 +1,4 @@
-//! The controller stage (SPEC section 7): passive, OSMC (sliding surface from the CARE design,
+//! The controller stage (docs/model.md section 7): passive, OSMC (sliding surface from the CARE design,
 //! tanh law, de-linearisation, saturation), IOSMC (Chen et al. 2017, fixed G), and a linear
 //! state feedback on the estimated states (a reference law that a controller written elsewhere,
 //! e.g. `examples/python/linear.py`, can reproduce bit for bit).

@@ -1,4 +1,4 @@
-//! Controller design (SPEC section 7): the OSMC sliding surface computed from the CARE of the
+//! Controller design (docs/model.md section 7): the OSMC sliding surface computed from the CARE of the
 //! regular-form linearised quarter car, and the linear analysis of the IOSMC gain.
 //!
 //! Everything here is fixed size (nalgebra `SMatrix`): no heap allocation, and no panics on any
@@ -23,7 +23,7 @@ use nalgebra::{
 
 use crate::params::CarParams;
 
-/// Default OSMC weights delta = (d1, d2, d3) of Q = diag(d1, d2, 0, d3) (SPEC section 7).
+/// Default OSMC weights delta = (d1, d2, d3) of Q = diag(d1, d2, 0, d3) (docs/model.md section 7).
 pub const DEFAULT_DELTA: [f64; 3] = [35689.0, 27862.0, 10000.0];
 
 /// Largest accepted relative CARE residual (see [`OsmcDesign::care_residual`]); above it
@@ -121,7 +121,7 @@ pub fn linear_ab(p: &CarParams, ms: f64) -> (Matrix4<f64>, Vector4<f64>) {
     (a, b)
 }
 
-/// The OSMC design of SPEC section 7 for sprung mass `ms` (normally `p.ms(d_s0)` with the d_s0
+/// The OSMC design of docs/model.md section 7 for sprung mass `ms` (normally `p.ms(d_s0)` with the d_s0
 /// the controller uses) and weights `delta` = (d1, d2, d3), Q = diag(d1, d2, 0, d3).
 ///
 /// Requires finite mu > 0, kt > 0, ms > 0, d1 >= 0, d2 >= 0, d3 > 0. Returns the sliding surface
@@ -147,7 +147,7 @@ pub fn design_osmc(p: &CarParams, ms: f64, delta: [f64; 3]) -> Result<OsmcDesign
     let qn11: Matrix3<f64> = qn.fixed_view::<3, 3>(0, 0).into_owned();
     let qn22 = qn[(3, 3)];
     // QN12 = N^-T Q N^-1 restricted to (rows 0..3, col 3). With Q[2][2] = 0 it is exactly zero,
-    // which the reduced CARE of the SPEC assumes; check it rather than silently drop it.
+    // which the reduced CARE of docs/model.md section 7 assumes; check it rather than silently drop it.
     let qn12_norm = qn.fixed_view::<3, 1>(0, 3).norm();
     if qn12_norm > 1e-12 * qn.norm() {
         return Err(DesignError::InvalidInput(format!(

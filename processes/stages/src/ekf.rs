@@ -1,5 +1,5 @@
-//! The estimator stage: the 5-state EKF that estimates d_s0 in the passive phase (SPEC section 5)
-//! with its stop rule, then the 4-state EKF of the active phase (SPEC section 6).
+//! The estimator stage: the 5-state EKF that estimates d_s0 in the passive phase (docs/model.md section 5)
+//! with its stop rule, then the 4-state EKF of the active phase (docs/model.md section 6).
 
 use crate::params::{CarParams, TAU};
 use crate::types::{Ds0Stop, Estimate, Measurement, Stage, Tick};
@@ -68,7 +68,7 @@ pub struct EstimatorConfig {
 /// The largest stop-rule window the estimator holds (fixed-size ring buffer).
 pub const MAX_STOP_WINDOW: usize = 1000;
 
-/// The stop rule of SPEC section 5, on its own so that it can be tested on synthetic sequences.
+/// The stop rule of docs/model.md section 5, on its own so that it can be tested on synthetic sequences.
 #[derive(Debug, Clone)]
 pub struct StopRule {
     p55_max: f64,
@@ -164,7 +164,7 @@ impl Model {
     }
 }
 
-/// One EKF iteration (SPEC sections 5-6): optional prediction from the previous posterior, then
+/// One EKF iteration (docs/model.md sections 5-6): optional prediction from the previous posterior, then
 /// the update with measurement y. `fj` gives f(x) and df/dx; `hj` gives h(x) and dh/dx.
 #[allow(clippy::too_many_arguments)]
 fn ekf_iteration<const N: usize>(

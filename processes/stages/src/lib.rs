@@ -1,5 +1,5 @@
 //! qc-stages: the physics, estimation, control and scoring of the qcbench quarter car, as pure
-//! stages (SPEC.md). No I/O and no transport: the same code runs in one process and in four.
+//! stages (docs/model.md). No I/O and no transport: the same code runs in one process and in four.
 
 pub mod design;
 pub mod ekf;

@@ -1,4 +1,4 @@
-//! Ride-comfort scoring (SPEC section 8): the ISO 2631-1 Wk frequency weighting, its RMS by the
+//! Ride-comfort scoring (docs/model.md section 8): the ISO 2631-1 Wk frequency weighting, its RMS by the
 //! PSD method and by the time-domain method, and the comfort classes of thesis table 6.7.
 //!
 //! Wk is the product of four analog filters (s = j 2 pi f, w_i = 2 pi f_i):

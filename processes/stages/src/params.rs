@@ -1,4 +1,4 @@
-//! Physical parameters of the quarter car (SPEC section 1) and the spring/damper laws.
+//! Physical parameters of the quarter car (docs/model.md section 1) and the spring/damper laws.
 
 use serde::{Deserialize, Serialize};
 
@@ -15,7 +15,7 @@ pub const DS0_UNLOADED: f64 = -0.15092;
 pub const DS0_HALF: f64 = -0.175;
 pub const DS0_FULL: f64 = -0.2;
 
-/// The quarter car's parameters. `Default` is SPEC section 1.
+/// The quarter car's parameters. `Default` is docs/model.md section 1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CarParams {
@@ -109,7 +109,7 @@ mod tests {
     #[test]
     fn ms_of_unloaded_ds0_matches_spec() {
         let p = CarParams::default();
-        // SPEC section 1: ds0 = -0.15092 gives 1241.96 kg.
+        // docs/model.md section 1: ds0 = -0.15092 gives 1241.96 kg.
         assert!(
             (p.ms(DS0_UNLOADED) - 1241.96).abs() < 0.01,
             "{}",

@@ -1,4 +1,4 @@
-//! The non-linear quarter car of SPEC section 2, integrated by classical RK4 at 0.1 ms sub-steps
+//! The non-linear quarter car of docs/model.md section 2, integrated by classical RK4 at 0.1 ms sub-steps
 //! with the actuator force held over each 1 ms interval (zero-order hold).
 
 use crate::params::{CarParams, PLANT_SUBSTEPS, TAU};
@@ -52,7 +52,7 @@ impl Plant {
         PlantState::new(zr_dot - x3, x3 - x4, a3, a4, zr_dot)
     }
 
-    /// (x3', x4') of SPEC section 2.
+    /// (x3', x4') of docs/model.md section 2.
     #[inline]
     fn accels(&self, x1: f64, x2: f64, x3: f64, x4: f64, fa: f64) -> (f64, f64) {
         let f = self.car.susp_force(self.ds0, x2, x4 - x3);

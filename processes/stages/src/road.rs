@@ -1,4 +1,4 @@
-//! The road of SPEC section 3: zr' = -alpha V zr + w, with w Gaussian white noise held for 5 ms
+//! The road of docs/model.md section 3: zr' = -alpha V zr + w, with w Gaussian white noise held for 5 ms
 //! (200 Hz), sigma_w = sqrt(2 alpha V sigma^2 (wN - w1)), sigma^2 = 4.5966 Gd(Omega0). The plant
 //! integrates zr with its other states; this module owns the noise stream and the constants.
 
@@ -34,7 +34,7 @@ impl RoadClass {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RoadModel {
-    /// The shaped filter of SPEC section 3.
+    /// The shaped filter of docs/model.md section 3.
     Shaped,
     /// A flat road (w = 0): for tests and for the plant at rest.
     Flat,

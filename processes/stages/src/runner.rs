@@ -1,4 +1,4 @@
-//! The in-process runner: the four stages stepped in the tick order of DESIGN.md, no IPC.
+//! The in-process runner: the four stages stepped in the tick order of docs/architecture.md, no IPC.
 
 use crate::controller::Controller;
 use crate::ekf::Estimator;

@@ -1,4 +1,4 @@
-//! The scenario file (TOML): every option of SPEC.md, with SPEC's defaults. Parsing and
+//! The scenario file (TOML): every option of docs/model.md, with the model's defaults. Parsing and
 //! validation only (no file I/O here: the caller reads the file and names it in `origin`).
 //!
 //! Errors are one line that names the origin (file) and the dotted key, e.g.

@@ -1,4 +1,4 @@
-//! The metrics of SPEC section 8, computed from the logged 1 kHz records alone (so that a run,
+//! The metrics of docs/model.md section 8, computed from the logged 1 kHz records alone (so that a run,
 //! `bench score RUN.mcap` and a replay give the same bits).
 
 use crate::metrics::{comfort_class, max_abs, rms, wk_rms_psd, wk_rms_time};

@@ -1,4 +1,4 @@
-//! The sensor-noise stage of SPEC section 4: the true accelerations plus independent Gaussian
+//! The sensor-noise stage of docs/model.md section 4: the true accelerations plus independent Gaussian
 //! noise of variances R1 (unsprung) and R2 (sprung), from the stage's own stream.
 
 use crate::types::{Measurement, PlantSample, Stage, Tick};
