@@ -2,11 +2,13 @@
 //! axes and legends as `bench report`).
 
 use super::claims::{FigureData, PsdSeries};
-use crate::report::{
-    color, draw_legend, fmt_lin_tick, fmt_log_tick, fmt_sig, legend_dashed, legend_line, lin_range,
-    log_range, write_svg, Area, DrawResult, CAPTION_SIZE, DESC_SIZE, FONT, LABEL_SIZE, PSD_F_HI,
-    PSD_F_LO, TITLE_SIZE,
+use crate::report::psd::{draw_psd_pair, psd_freq_axis};
+use crate::report::style::{
+    color, draw_axes, draw_legend, fmt_lin_tick, fmt_log_tick, legend_dashed, legend_line,
+    lin_range, log_range, mesh_style, panel, titled, write_svg, Area, DrawResult, PanelLayout,
+    CAPTION_SIZE, FONT, LABEL_SIZE,
 };
+use crate::report::tables::fmt_sig;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -27,13 +29,12 @@ pub fn write_all(dir: &Path, d: &FigureData) -> Result<Vec<PathBuf>, String> {
 }
 
 fn draw_psd(root: &Area, d: &FigureData) -> DrawResult {
-    root.fill(&WHITE)?;
-    let root = root.titled(
+    let root = titled(
+        root,
         "Sprung acceleration PSD, road B: passive, OSMC, IOSMC",
-        (FONT, TITLE_SIZE).into_font().style(FontStyle::Bold),
     )?;
     let panels = root.split_evenly((2, 1));
-    for (p, panel) in panels.iter().enumerate() {
+    for (p, area) in panels.iter().enumerate() {
         let pick = |s: &PsdSeries| {
             if p == 0 {
                 s.1.clone()
@@ -55,51 +56,30 @@ fn draw_psd(root: &Area, d: &FigureData) -> DrawResult {
         } else {
             "mean PSD over the seeds".to_string()
         };
-        let mut chart = ChartBuilder::on(panel)
-            .margin_left(10)
-            .margin_right(25)
-            .margin_top(6)
-            .caption(caption, (FONT, CAPTION_SIZE))
-            .x_label_area_size(48)
-            .y_label_area_size(90)
-            .build_cartesian_2d(
-                (PSD_F_LO * 0.98..PSD_F_HI * 1.02).log_scale(),
-                (y0..y1).log_scale(),
-            )?;
-        chart
-            .configure_mesh()
-            .x_desc("frequency (Hz)")
-            .y_desc("PSD ((m/s²)²/Hz)")
-            .x_label_formatter(&|v| fmt_log_tick(*v))
-            .y_label_formatter(&|v| fmt_log_tick(*v))
-            .label_style((FONT, LABEL_SIZE))
-            .axis_desc_style((FONT, DESC_SIZE))
-            .light_line_style(BLACK.mix(0.05))
-            .bold_line_style(BLACK.mix(0.15))
-            .draw()?;
+        let layout = PanelLayout {
+            top: 6,
+            bottom: 0,
+            x_labels: 48,
+            y_labels: 90,
+        };
+        let mut chart = panel(area, Some(&caption), layout)
+            .build_cartesian_2d(psd_freq_axis(), (y0..y1).log_scale())?;
+        draw_axes(
+            &mut chart,
+            "frequency (Hz)",
+            "PSD ((m/s²)²/Hz)",
+            fmt_log_tick,
+            fmt_log_tick,
+        )?;
         for (i, s) in d.psd.iter().enumerate() {
-            let b = pick(s);
-            let c = color(i);
-            chart
-                .draw_series(LineSeries::new(
-                    b.iter().filter(|q| q.1 > 0.0).map(|q| (q.0, q.1)),
-                    c.stroke_width(2),
-                ))?
-                .label(format!("{}: S", s.0))
-                .legend(legend_line(c, 2));
-            chart
-                .draw_series(DashedLineSeries::new(
-                    b.iter().filter(|q| q.2 > 0.0).map(|q| (q.0, q.2)),
-                    7,
-                    4,
-                    c.stroke_width(2),
-                ))?
-                .label(format!(
-                    "{}: |Wk|² S (mean a_w {} m/s²)",
-                    s.0,
-                    fmt_sig(s.3, 3)
-                ))
-                .legend(legend_dashed(c, 2));
+            let weighted = format!("{}: |Wk|² S (mean a_w {} m/s²)", s.0, fmt_sig(s.3, 3));
+            draw_psd_pair(
+                &mut chart,
+                &pick(s),
+                color(i),
+                format!("{}: S", s.0),
+                weighted,
+            )?;
         }
         draw_legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
     }
@@ -107,13 +87,12 @@ fn draw_psd(root: &Area, d: &FigureData) -> DrawResult {
 }
 
 fn draw_ds0(root: &Area, d: &FigureData) -> DrawResult {
-    root.fill(&WHITE)?;
-    let root = root.titled(
+    let root = titled(
+        root,
         "d_s0 estimate over the seeds: median and 10-90 % band, per load",
-        (FONT, TITLE_SIZE).into_font().style(FontStyle::Bold),
     )?;
     let panels = root.split_evenly((d.ds0.len().max(1), 1));
-    for (panel, (form, bands)) in panels.iter().zip(&d.ds0) {
+    for (area, (form, bands)) in panels.iter().zip(&d.ds0) {
         let t_end = bands
             .iter()
             .filter_map(|b| b.t.last().copied())
@@ -130,25 +109,22 @@ fn draw_ds0(root: &Area, d: &FigureData) -> DrawResult {
         // shows from -260 mm to -110 mm so that the loads stay apart.
         let (y0, y1) = lin_range(vals, 0.05);
         let (y0, y1) = (y0.max(-260.0), y1.min(-110.0));
-        let mut chart = ChartBuilder::on(panel)
-            .margin_left(10)
-            .margin_right(25)
-            .margin_top(6)
-            .caption(format!("noise_form = \"{form}\""), (FONT, CAPTION_SIZE))
-            .x_label_area_size(40)
-            .y_label_area_size(80)
-            .build_cartesian_2d(0.0..t_end, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc("time since the start of the phase (s)")
-            .y_desc("d_s0 (mm)")
-            .x_label_formatter(&|v| fmt_lin_tick(*v))
-            .y_label_formatter(&|v| fmt_lin_tick(*v))
-            .label_style((FONT, LABEL_SIZE))
-            .axis_desc_style((FONT, DESC_SIZE))
-            .light_line_style(BLACK.mix(0.05))
-            .bold_line_style(BLACK.mix(0.15))
-            .draw()?;
+        let layout = PanelLayout {
+            top: 6,
+            bottom: 0,
+            x_labels: 40,
+            y_labels: 80,
+        };
+        let caption = format!("noise_form = \"{form}\"");
+        let mut chart =
+            panel(area, Some(&caption), layout).build_cartesian_2d(0.0..t_end, y0..y1)?;
+        draw_axes(
+            &mut chart,
+            "time since the start of the phase (s)",
+            "d_s0 (mm)",
+            fmt_lin_tick,
+            fmt_lin_tick,
+        )?;
         for (i, b) in bands.iter().enumerate() {
             let c = color(i);
             let clamp = |v: f64| (v * 1000.0).clamp(y0, y1);
@@ -190,10 +166,9 @@ fn heat(x: f64) -> RGBColor {
 }
 
 fn draw_grid(root: &Area, d: &FigureData) -> DrawResult {
-    root.fill(&WHITE)?;
-    let root = root.titled(
+    let root = titled(
+        root,
         "Table 7.4: real load (rows) x load assumed by OSMC (columns), road B",
-        (FONT, TITLE_SIZE).into_font().style(FontStyle::Bold),
     )?;
     let halves = root.split_evenly((1, 2));
     let names = ["unloaded", "half", "full"];
@@ -274,10 +249,9 @@ fn draw_grid(root: &Area, d: &FigureData) -> DrawResult {
 }
 
 fn draw_ratios(root: &Area, d: &FigureData) -> DrawResult {
-    root.fill(&WHITE)?;
-    let root = root.titled(
+    let root = titled(
+        root,
         "Table 7.3 as paired ratios to the passive car (road B)",
-        (FONT, TITLE_SIZE).into_font().style(FontStyle::Bold),
     )?;
     let groups = d.ratios.len();
     let series = d.ratios.first().map(|g| g.1.len()).unwrap_or(0).max(1);
@@ -288,16 +262,16 @@ fn draw_ratios(root: &Area, d: &FigureData) -> DrawResult {
     });
     let (_, y1) = lin_range(vals, 0.1);
     let y1 = y1 * 1.15; // legend head room
-    let mut chart = ChartBuilder::on(&root)
-        .margin_left(10)
-        .margin_right(25)
-        .margin_top(10)
-        .x_label_area_size(50)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..groups as f64, 0.0..y1)?;
+    let layout = PanelLayout {
+        top: 10,
+        bottom: 0,
+        x_labels: 50,
+        y_labels: 80,
+    };
+    let mut chart = panel(&root, None, layout).build_cartesian_2d(0.0..groups as f64, 0.0..y1)?;
     let labels: Vec<String> = d.ratios.iter().map(|g| g.0.clone()).collect();
-    chart
-        .configure_mesh()
+    let y_fmt = |v: &f64| fmt_lin_tick(*v);
+    mesh_style(&mut chart)
         .disable_x_mesh()
         .x_labels(groups * 2 + 1)
         .x_label_formatter(&|v| {
@@ -309,11 +283,7 @@ fn draw_ratios(root: &Area, d: &FigureData) -> DrawResult {
             }
         })
         .y_desc("ratio to passive (-)")
-        .y_label_formatter(&|v| fmt_lin_tick(*v))
-        .label_style((FONT, LABEL_SIZE))
-        .axis_desc_style((FONT, DESC_SIZE))
-        .light_line_style(BLACK.mix(0.05))
-        .bold_line_style(BLACK.mix(0.15))
+        .y_label_formatter(&y_fmt)
         .draw()?;
     chart.draw_series(DashedLineSeries::new(
         [(0.0, 1.0), (groups as f64, 1.0)],

@@ -1,0 +1,118 @@
+//! Run reports: a Markdown file with the metrics table and SVG figures (issue 5).
+//!
+//! [`write_report`] writes `DIR/report.md` and, next to it,
+//!
+//! * `timeseries.svg`: sprung acceleration, suspension deflection, tyre deflection and actuator
+//!   force over the active phase (t = 0 at the controller's switch-on), runs overlaid;
+//! * `psd.svg`: the one-sided PSD of the sprung acceleration over the active phase and its
+//!   Wk-weighted form |Wk|^2 S (log-log, 0.1-100 Hz), with |Wk|^2 in a panel below;
+//! * `ds0.svg` (when a run had a d_s0 phase): the estimate d_s0(t) against the true value, P55 on
+//!   a log axis, and the stop;
+//! * `latency.svg` (when latency data is given): histograms of the loop latency with log-scaled
+//!   counts and p50 / p99 / p99.9 marked.
+//!
+//! The SVGs are drawn by plotters' SVG backend: text stays `<text>` elements, so no font or C
+//! library is needed. Long series are reduced to the min and max of each pixel column (in their
+//! order of occurrence), which keeps every peak while a figure stays well under 1 MB.
+//!
+//! [`metrics_table_md`] is the Markdown metrics table alone (the README generator reuses it).
+//!
+//! What a report shows is built in one place, `builder::build`, for both subjects of `bench report`:
+//! a scenario (its run and its passive twin, both run in process now; [`scenario_report`]) and a
+//! run's MCAP log (the logged run as recorded, its passive twin run in process now on the same
+//! seed, and for a multi-process log the loop latency and the timing; [`log_report`]).
+//!
+//! The module by concept: [`write`] (the report's files), [`tables`] (the Markdown tables),
+//! [`builder`] (what a report of a scenario or a log shows), one module per figure
+//! ([`timeseries`], [`psd`], [`ds0`], [`latency`]) and [`style`], the plotting set-up every
+//! figure (the study's too) shares.
+
+mod builder;
+mod ds0;
+mod latency;
+pub(crate) mod psd;
+pub(crate) mod style;
+pub(crate) mod tables;
+mod timeseries;
+mod write;
+
+pub use builder::{log_report, loop_latency_us, scenario_report, OwnedRun, Report};
+pub use tables::{metrics_table_md, timing_table_md};
+pub use write::{write_latency_figure, write_report};
+// The helpers the study's claims and Markdown use, at their old paths (its figures use
+// `style` and `psd` directly).
+pub(crate) use psd::psd_bands;
+pub(crate) use tables::{fmt_sig, md_escape};
+
+use crate::timing::TimingStats;
+use qc_stages::score::RunMetrics;
+use qc_stages::types::TickRecord;
+
+#[cfg(test)]
+mod tests;
+
+/// One run to report.
+pub struct ReportRun<'a> {
+    /// Short name shown in legends and table headers, e.g. "passive", "osmc".
+    pub label: String,
+    /// Where the run comes from, one phrase (listed under the title), e.g. "recorded in
+    /// `run.mcap` (multi-process, pace max)" or "the passive twin, run in process now".
+    pub origin: String,
+    /// The run's 1 kHz records (the whole run: d_s0 phase, if any, then the active phase).
+    pub records: &'a [TickRecord],
+    /// The run's metrics (`qc_stages::score::score` of `records`).
+    pub metrics: &'a RunMetrics,
+    /// The plant's true d_s0 (m), drawn as the reference line of the d_s0 figure.
+    pub true_ds0: Option<f64>,
+}
+
+/// The loop latency of one run (multi-process runs).
+pub struct LatencyData<'a> {
+    pub label: String,
+    /// One value per tick, microseconds.
+    pub loop_latency_us: &'a [f64],
+}
+
+/// A scenario's TOML text, shown collapsed under `caption`.
+pub struct ScenarioText {
+    pub caption: String,
+    pub toml: String,
+}
+
+/// The timing section of a report.
+#[derive(Clone)]
+pub enum TimingSection {
+    /// The runs have no timing; the text says why (e.g. "the log has no /timing channel").
+    Absent(String),
+    /// The timing statistics of a multi-process run; `source` says where they come from.
+    Present {
+        source: String,
+        stats: Box<TimingStats>,
+    },
+}
+
+/// Everything a report shows.
+pub struct ReportInput<'a> {
+    /// The Markdown heading.
+    pub title: String,
+    /// The title of the time-series figure (short: a figure is 1200 px wide).
+    pub figure_title: String,
+    /// The opening paragraph: what the report is (which runs, which seed).
+    pub summary: String,
+    /// The scenario's text (shown collapsed).
+    pub scenario: Option<ScenarioText>,
+    /// The runs; the first is the reference of the ratio columns (e.g. passive).
+    pub runs: Vec<ReportRun<'a>>,
+    pub latency: Vec<LatencyData<'a>>,
+    pub timing: TimingSection,
+    /// Free Markdown lines, listed at the end.
+    pub notes: Vec<String>,
+    /// Markdown placed after the summary, before the runs (e.g. the same scenario over seeds).
+    pub preface: String,
+}
+
+/// File names of the figures inside the report's folder.
+pub const FIG_TIMESERIES: &str = "timeseries.svg";
+pub const FIG_PSD: &str = "psd.svg";
+pub const FIG_DS0: &str = "ds0.svg";
+pub const FIG_LATENCY: &str = "latency.svg";

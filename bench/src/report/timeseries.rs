@@ -1,0 +1,106 @@
+//! Figure 1, `timeseries.svg`: sprung acceleration, suspension deflection, tyre deflection and
+//! actuator force over the active phase (t = 0 at the controller's switch-on), runs overlaid.
+
+use super::style::{
+    color, draw_axes, draw_legend, fmt_lin_tick, legend_line, lin_range, minmax_downsample, panel,
+    titled, Area, DrawResult, PanelLayout,
+};
+use super::ReportRun;
+use plotters::prelude::*;
+use qc_stages::score::FS_HZ;
+
+/// A run's active phase as columns (time from switch-on in s; accelerations, mm and N).
+pub(super) struct RunSeries {
+    pub t: Vec<f64>,
+    pub acc_s: Vec<f64>,
+    x2_mm: Vec<f64>,
+    x1_mm: Vec<f64>,
+    fa: Vec<f64>,
+}
+
+impl RunSeries {
+    pub fn new(run: &ReportRun) -> Self {
+        let recs = run.records;
+        let start = recs
+            .iter()
+            .position(|r| r.cmd.active != 0)
+            .unwrap_or(recs.len());
+        let active = &recs[start..];
+        let k0 = active.first().map(|r| r.k).unwrap_or(0);
+        RunSeries {
+            t: active
+                .iter()
+                .map(|r| (r.k as f64 - k0 as f64) / FS_HZ)
+                .collect(),
+            acc_s: active.iter().map(|r| r.plant.acc_s).collect(),
+            x2_mm: active.iter().map(|r| r.plant.x2 * 1000.0).collect(),
+            x1_mm: active.iter().map(|r| r.plant.x1 * 1000.0).collect(),
+            fa: active.iter().map(|r| r.cmd.fa).collect(),
+        }
+    }
+}
+
+pub(super) fn draw_timeseries(
+    root: &Area,
+    title: &str,
+    runs: &[ReportRun],
+    series: &[RunSeries],
+) -> DrawResult {
+    let root = titled(root, &format!("{title}: active phase"))?;
+    let panels = root.split_evenly((4, 1));
+    let t_end = series
+        .iter()
+        .filter_map(|s| s.t.last().copied())
+        .fold(0.0f64, f64::max)
+        .max(0.0)
+        + 1.0 / FS_HZ; // the active phase covers [0, N tau)
+    type Pick = fn(&RunSeries) -> &[f64];
+    let specs: [(&str, &str, Pick); 4] = [
+        ("Sprung acceleration", "acceleration (m/s²)", |s| &s.acc_s),
+        ("Suspension deflection zu - zs", "deflection (mm)", |s| {
+            &s.x2_mm
+        }),
+        ("Tyre deflection zr - zu", "deflection (mm)", |s| &s.x1_mm),
+        ("Actuator force (after saturation)", "force (N)", |s| &s.fa),
+    ];
+    for (p, (area, (name, ydesc, pick))) in panels.iter().zip(specs.iter()).enumerate() {
+        let (mut y0, mut y1) = lin_range(series.iter().flat_map(|s| pick(s).iter().copied()), 0.06);
+        if p == 0 {
+            // Head room for the legend.
+            y1 += 0.35 * (y1 - y0);
+        }
+        if y0 == y1 {
+            y0 -= 1.0;
+            y1 += 1.0;
+        }
+        let layout = PanelLayout {
+            top: 6,
+            bottom: 4,
+            x_labels: if p == 3 { 48 } else { 28 },
+            y_labels: 80,
+        };
+        let mut chart = panel(area, Some(name), layout).build_cartesian_2d(0.0..t_end, y0..y1)?;
+        let xdesc = if p == 3 {
+            "time since the controller's switch-on (s)"
+        } else {
+            ""
+        };
+        draw_axes(&mut chart, xdesc, ydesc, fmt_lin_tick, fmt_lin_tick)?;
+        for (i, (s, run)) in series.iter().zip(runs).enumerate() {
+            if s.t.is_empty() {
+                continue;
+            }
+            let pts: Vec<(f64, f64)> = s.t.iter().copied().zip(pick(s).iter().copied()).collect();
+            let pts = minmax_downsample(&pts, 0.0, t_end, 1100);
+            let c = color(i);
+            let anno = chart.draw_series(LineSeries::new(pts, c.mix(0.9).stroke_width(1)))?;
+            if p == 0 {
+                anno.label(run.label.clone()).legend(legend_line(c, 3));
+            }
+        }
+        if p == 0 {
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        }
+    }
+    Ok(())
+}
