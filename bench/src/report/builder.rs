@@ -197,9 +197,6 @@ pub(super) fn logged_timing(
     (stats, missed_from.to_string())
 }
 
-/// Everything a report shows, for either subject: the main run (run now, or as logged), its
-/// passive twin (run now on the same seed) when the scenario has a controller, and the timing.
-
 /// The main run of a report and what comes with it.
 struct MainRun<'a> {
     records: Vec<TickRecord>,
