@@ -16,5 +16,4 @@ pub use stage_name::StageName;
 pub use types::*;
 pub mod controller;
 pub mod runner;
-pub mod scenario;
 pub mod score;

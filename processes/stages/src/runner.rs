@@ -1,9 +1,10 @@
 //! The in-process runner: the four stages stepped in the tick order of DESIGN.md, no IPC.
+//! It takes the stages as built; `qc_scenario` builds them from a scenario
+//! (`Scenario::chain`, `Scenario::run_end`, `qc_scenario::run_in_process`).
 
 use crate::controller::Controller;
 use crate::ekf::Estimator;
 use crate::plant::Plant;
-use crate::scenario::{Scenario, StateSource};
 use crate::sensor::Sensor;
 use crate::types::{Stage, Tick, TickRecord};
 
@@ -20,14 +21,22 @@ pub struct Chain {
 }
 
 impl Chain {
-    pub fn new(scn: &Scenario) -> Self {
+    /// The chain of the four stages; with `true_states` the controller gets the plant's true
+    /// x1..x4 of the same tick in place of the estimate's (d_s0 stays the estimator's).
+    pub fn new(
+        plant: Plant,
+        sensor: Sensor,
+        estimator: Estimator,
+        controller: Controller,
+        true_states: bool,
+    ) -> Self {
         Chain {
-            plant: scn.plant_stage(),
-            sensor: scn.sensor_stage(),
-            estimator: scn.estimator_stage(),
-            controller: scn.controller_stage(),
+            plant,
+            sensor,
+            estimator,
+            controller,
             fa_prev: 0.0,
-            true_states: scn.estimator.states == StateSource::Plant,
+            true_states,
         }
     }
 
@@ -56,7 +65,8 @@ impl Chain {
 }
 
 /// Tells, tick by tick, when a run is over: after the tick at which the number of active
-/// commands reaches the scenario's active ticks (or at the bound `max_ticks`). The in-process
+/// commands reaches `active_target` (the scenario's active ticks), or at the bound `max_ticks`
+/// (the scenario's upper bound of ticks). The in-process
 /// runner and the multi-process scheduler both use it, so both end on the same tick.
 #[derive(Debug, Clone)]
 pub struct RunEnd {
@@ -66,10 +76,10 @@ pub struct RunEnd {
 }
 
 impl RunEnd {
-    pub fn new(scn: &Scenario) -> Self {
+    pub fn new(active_target: u64, max_ticks: u64) -> Self {
         RunEnd {
-            active_target: scn.active_ticks(),
-            max_ticks: scn.max_ticks(),
+            active_target,
+            max_ticks,
             active: 0,
         }
     }
@@ -81,11 +91,9 @@ impl RunEnd {
     }
 }
 
-/// Runs a scenario in one process, handing every tick's record to `sink` (no allocation per
-/// tick here). Returns the number of ticks.
-pub fn run_with(scn: &Scenario, mut sink: impl FnMut(&TickRecord)) -> u64 {
-    let mut chain = Chain::new(scn);
-    let mut end = RunEnd::new(scn);
+/// Runs the chain in one process until `end` says the run is over, handing every tick's record
+/// to `sink` (no allocation per tick here). Returns the number of ticks.
+pub fn run_with(mut chain: Chain, mut end: RunEnd, mut sink: impl FnMut(&TickRecord)) -> u64 {
     let mut k: Tick = 0;
     loop {
         let rec = chain.tick(k);
@@ -94,47 +102,5 @@ pub fn run_with(scn: &Scenario, mut sink: impl FnMut(&TickRecord)) -> u64 {
             return k + 1;
         }
         k += 1;
-    }
-}
-
-/// Runs a scenario in one process and returns every tick's record.
-pub fn run_in_process(scn: &Scenario) -> Vec<TickRecord> {
-    let mut out = Vec::with_capacity(scn.max_ticks() as usize);
-    run_with(scn, |r| out.push(*r));
-    out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn scenario(sets: &[&str]) -> Scenario {
-        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        Scenario::from_toml_with_sets("duration = 1.0", &sets, "x").unwrap()
-    }
-
-    /// `estimator.states = "plant"` hands the plant's states of the same tick to the controller
-    /// (and only the states: d_s0 stays the estimator's), and so changes the force.
-    #[test]
-    fn true_states_feed_the_plant_states_to_the_controller() {
-        let ekf = run_in_process(&scenario(&["controller.kind=osmc"]));
-        let truth = run_in_process(&scenario(&[
-            "controller.kind=osmc",
-            "estimator.states=plant",
-        ]));
-        assert_eq!(ekf.len(), truth.len());
-        for r in &truth {
-            assert_eq!(
-                [r.est.x1, r.est.x2, r.est.x3, r.est.x4],
-                [r.plant.x1, r.plant.x2, r.plant.x3, r.plant.x4],
-                "tick {}",
-                r.k
-            );
-        }
-        // Tick 0 is the same in both (the car at rest); the estimates differ afterwards.
-        assert_eq!(ekf[0].plant, truth[0].plant);
-        assert!(ekf.iter().zip(&truth).any(|(a, b)| a.cmd.fa != b.cmd.fa));
-        assert!(ekf.iter().any(|r| r.est.x4 != r.plant.x4));
-        assert_eq!(ekf[500].est.ds0, truth[500].est.ds0);
     }
 }

@@ -1,11 +1,10 @@
 //! Benchmark: a 10 s in-process OSMC run (after a 5 s d_s0 phase: 15,000 ticks), and the
 //! allocations made inside the step loop (counted by a wrapping global allocator).
 //!
-//! `cargo bench -p qc-stages --bench inprocess` prints the median and spread over repeated runs,
+//! `cargo bench -p qc-scenario --bench inprocess` prints the median and spread over repeated runs,
 //! measured side by side in one invocation with a passive run of the same length.
 
-use qc_stages::runner::{Chain, RunEnd};
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_stages::TickRecord;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -32,8 +31,8 @@ static GLOBAL: Counting = Counting;
 /// One run: returns (seconds in the step loop, allocations in the step loop, ticks).
 fn run(scn: &Scenario, out: &mut Vec<TickRecord>) -> (f64, u64, u64) {
     out.clear();
-    let mut chain = Chain::new(scn);
-    let mut end = RunEnd::new(scn);
+    let mut chain = scn.chain();
+    let mut end = scn.run_end();
     let a0 = ALLOCS.load(Ordering::Relaxed);
     let t0 = Instant::now();
     let mut k = 0;

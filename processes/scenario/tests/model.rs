@@ -1,10 +1,9 @@
 //! Whole-model tests: the road against the shaped-filter theory, the two Wk methods on a long
 //! passive run, determinism by seed.
 
+use qc_scenario::{run_in_process, Scenario};
 use qc_stages::params::TAU;
 use qc_stages::road::TICKS_PER_W;
-use qc_stages::runner::{run_in_process, Chain};
-use qc_stages::scenario::Scenario;
 use qc_stages::score::score;
 
 fn scenario(text: &str) -> Scenario {
@@ -23,7 +22,7 @@ fn road_matches_the_shaped_filter_theory() {
     let a = (-av * dt).exp();
     let b = (1.0 - a) / av;
     let var_theory = b * b * r.sigma_w().powi(2) / (1.0 - a * a);
-    let mut chain = Chain::new(&scn);
+    let mut chain = scn.chain();
     let n_ticks = scn.active_ticks();
     let mut zr = Vec::with_capacity((n_ticks / TICKS_PER_W) as usize);
     for k in 0..n_ticks {

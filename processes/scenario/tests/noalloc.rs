@@ -1,8 +1,7 @@
 //! The step loop allocates nothing: a counting global allocator around a whole run of the four
 //! stages (OSMC with the d_s0 phase, and IOSMC), after start-up.
 
-use qc_stages::runner::{Chain, RunEnd};
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -37,8 +36,8 @@ fn the_step_loop_does_not_allocate() {
     for kind in ["osmc", "iosmc", "passive"] {
         let text = format!("duration = 1.0\n[estimator]\nds0_phase = true\nmax_time = 1.0\n[controller]\nkind = \"{kind}\"\n");
         let scn = Scenario::from_toml_str(&text, "t").unwrap();
-        let mut chain = Chain::new(&scn);
-        let mut end = RunEnd::new(&scn);
+        let mut chain = scn.chain();
+        let mut end = scn.run_end();
         let mut sum = 0.0;
         let before = allocs();
         let mut k = 0;

@@ -1,0 +1,160 @@
+//! The stages of a scenario: the plant, sensor, estimator and controller that qc-stages steps,
+//! built from the scenario's sections and seed, and the in-process run of the four.
+
+use crate::controller::ControllerKind;
+use crate::estimator::StateSource;
+use crate::scenario::Scenario;
+use qc_stages::controller::{Controller, IosmcParams, Law, LinearParams, OsmcParams};
+use qc_stages::ekf::{Estimator, EstimatorConfig};
+use qc_stages::plant::Plant;
+use qc_stages::rng::{stream, StreamId};
+use qc_stages::road::{RoadNoise, RoadParams};
+use qc_stages::runner::{self, Chain, RunEnd};
+use qc_stages::sensor::Sensor;
+use qc_stages::TickRecord;
+
+impl Scenario {
+    pub fn road_params(&self) -> RoadParams {
+        RoadParams {
+            class: self.road.class,
+            speed: self.road.speed,
+            alpha: self.road.alpha,
+            model: self.road.model,
+        }
+    }
+
+    pub fn plant_stage(&self) -> Plant {
+        let r = self.road_params();
+        Plant::new(
+            self.plant.car(),
+            self.plant.ds0(),
+            &r,
+            RoadNoise::new(&r, stream(self.seed, StreamId::Road)),
+        )
+    }
+
+    pub fn sensor_stage(&self) -> Sensor {
+        Sensor::new(
+            self.sensor.r1,
+            self.sensor.r2,
+            stream(self.seed, StreamId::Sensor),
+        )
+    }
+
+    pub fn estimator_config(&self) -> EstimatorConfig {
+        let e = &self.estimator;
+        EstimatorConfig {
+            car: self.plant.car(),
+            r1: self.sensor.r1,
+            r2: self.sensor.r2,
+            q1: e.q1,
+            q5: e.q5,
+            noise_form: e.noise_form,
+            ds0_phase: e.ds0_phase,
+            assumed_ds0: self.assumed_ds0(),
+            max_ticks: self.phase_max_ticks(),
+            start: e.start,
+            x5_0: e.x5_0,
+            p0: e.p0,
+            stop_p55: e.stop_p55,
+            stop_window: e.stop_window as usize,
+            stop_std: e.stop_std,
+            ms_min: e.ms_range[0],
+            ms_max: e.ms_range[1],
+            fallback_ds0: e.fallback_ds0,
+        }
+    }
+
+    pub fn estimator_stage(&self) -> Estimator {
+        Estimator::new(self.estimator_config())
+    }
+
+    pub fn law(&self) -> Law {
+        let c = &self.controller;
+        match c.kind {
+            ControllerKind::Passive => Law::Passive,
+            ControllerKind::Osmc => Law::Osmc(OsmcParams {
+                u: c.osmc.u,
+                eps: c.osmc.eps,
+                delta: c.osmc.delta,
+            }),
+            ControllerKind::Iosmc => Law::Iosmc(IosmcParams {
+                lambda_a: c.iosmc.lambda_a,
+                a: c.iosmc.a,
+                b: c.iosmc.b,
+                g: c.iosmc.g,
+            }),
+            ControllerKind::Linear => Law::Linear(LinearParams { k: c.linear.k }),
+        }
+    }
+
+    pub fn controller_stage(&self) -> Controller {
+        Controller::new(self.plant.car(), self.law(), self.controller.fa_max)
+    }
+
+    /// The four stages of the scenario, chained (with `estimator.states = "plant"` the
+    /// controller gets the plant's true states).
+    pub fn chain(&self) -> Chain {
+        Chain::new(
+            self.plant_stage(),
+            self.sensor_stage(),
+            self.estimator_stage(),
+            self.controller_stage(),
+            self.estimator.states == StateSource::Plant,
+        )
+    }
+
+    /// The end of a run of the scenario: its active ticks, bounded by its maximum of ticks.
+    pub fn run_end(&self) -> RunEnd {
+        RunEnd::new(self.active_ticks(), self.max_ticks())
+    }
+}
+
+/// Runs a scenario in one process, handing every tick's record to `sink` (no allocation per
+/// tick here). Returns the number of ticks.
+pub fn run_with(scn: &Scenario, sink: impl FnMut(&TickRecord)) -> u64 {
+    runner::run_with(scn.chain(), scn.run_end(), sink)
+}
+
+/// Runs a scenario in one process and returns every tick's record.
+pub fn run_in_process(scn: &Scenario) -> Vec<TickRecord> {
+    let mut out = Vec::with_capacity(scn.max_ticks() as usize);
+    run_with(scn, |r| out.push(*r));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn scenario(sets: &[&str]) -> Scenario {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::from_toml_with_sets("duration = 1.0", &sets, "x").unwrap()
+    }
+
+    /// `estimator.states = "plant"` hands the plant's states of the same tick to the controller
+    /// (and only the states: d_s0 stays the estimator's), and so changes the force.
+    #[test]
+    fn true_states_feed_the_plant_states_to_the_controller() {
+        let ekf = run_in_process(&scenario(&["controller.kind=osmc"]));
+        let truth = run_in_process(&scenario(&[
+            "controller.kind=osmc",
+            "estimator.states=plant",
+        ]));
+        assert_eq!(ekf.len(), truth.len());
+        for r in &truth {
+            assert_eq!(
+                [r.est.x1, r.est.x2, r.est.x3, r.est.x4],
+                [r.plant.x1, r.plant.x2, r.plant.x3, r.plant.x4],
+                "tick {}",
+                r.k
+            );
+        }
+        // Tick 0 is the same in both (the car at rest); the estimates differ afterwards.
+        assert_eq!(ekf[0].plant, truth[0].plant);
+        assert!(ekf.iter().zip(&truth).any(|(a, b)| a.cmd.fa != b.cmd.fa));
+        assert!(ekf.iter().any(|r| r.est.x4 != r.plant.x4));
+        assert_eq!(ekf[500].est.ds0, truth[500].est.ds0);
+    }
+}

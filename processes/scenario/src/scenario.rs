@@ -1,0 +1,118 @@
+//! The whole scenario: its top-level keys, its sections, the tick counts that follow from it, and
+//! [`Scenario::validate`], which calls the validation function of each section in file order.
+
+use crate::controller::{validate_controller, ControllerCfg};
+use crate::error::{Check, ScenarioError};
+use crate::estimator::{validate_estimator, EstimatorCfg};
+use crate::plant::{validate_plant, PlantCfg};
+use crate::road::{validate_road, RoadCfg};
+use crate::sensor::{validate_sensor, SensorCfg};
+use crate::stages::{validate_fault, validate_stages, FaultCfg, StageOverrides};
+use crate::sweep::{validate_bands, validate_sweep, Band, SweepCfg};
+use qc_stages::params::TAU_NS;
+use serde::{Deserialize, Serialize};
+
+/// The whole scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Short name (defaults to the file's stem where the caller sets it).
+    pub name: String,
+    /// What the scenario reproduces.
+    pub description: String,
+    /// Scenario seed: every random stream derives from it.
+    pub seed: u64,
+    /// Active-phase length, s (a whole number of milliseconds).
+    pub duration: f64,
+    pub plant: PlantCfg,
+    pub road: RoadCfg,
+    pub sensor: SensorCfg,
+    pub estimator: EstimatorCfg,
+    pub controller: ControllerCfg,
+    pub stages: StageOverrides,
+    /// Regression sweeps: seeds and parameters over lists (used by `bench regress`).
+    pub sweep: SweepCfg,
+    /// Expected bands of the metrics (checked by `bench regress`).
+    pub bands: Vec<Band>,
+    /// A deliberate stage fault (multi-process runs): the bench must catch it.
+    pub fault: Option<FaultCfg>,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            name: String::new(),
+            description: String::new(),
+            seed: 1,
+            duration: 10.0,
+            plant: PlantCfg::default(),
+            road: RoadCfg::default(),
+            sensor: SensorCfg::default(),
+            estimator: EstimatorCfg::default(),
+            controller: ControllerCfg::default(),
+            stages: StageOverrides::default(),
+            sweep: SweepCfg::default(),
+            bands: Vec::new(),
+            fault: None,
+        }
+    }
+}
+
+impl Scenario {
+    /// Checks every value that the types do not: finite, positive, in range, and what one section
+    /// implies for another (a d_s0 gives a sprung mass on the plant's spring, a fault happens
+    /// within the run, OSMC has a sliding surface). The first failing key is the error.
+    pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
+        let chk = Check { origin };
+        validate_run(self.duration, chk)?;
+        validate_plant(&self.plant, chk)?;
+        validate_road(&self.road, chk)?;
+        validate_sensor(&self.sensor, chk)?;
+        validate_estimator(&self.estimator, &self.plant, chk)?;
+        validate_controller(self, chk)?;
+        validate_stages(&self.stages, chk)?;
+        validate_sweep(&self.sweep, chk)?;
+        validate_bands(&self.bands, chk)?;
+        validate_fault(self, chk)
+    }
+
+    /// The d_s0 the controller assumes when there is no d_s0 phase, if the scenario gives one.
+    pub(crate) fn assumed_ds0_opt(&self) -> Option<f64> {
+        self.estimator.assumed_ds0_for(&self.plant.car())
+    }
+
+    /// The d_s0 the controller uses when there is no d_s0 phase.
+    pub fn assumed_ds0(&self) -> f64 {
+        self.assumed_ds0_opt().unwrap_or(self.plant.ds0())
+    }
+
+    /// Active-phase ticks.
+    pub fn active_ticks(&self) -> u64 {
+        (self.duration * 1000.0).round() as u64
+    }
+
+    /// Ticks of the d_s0 phase if its rule does not fire (0 without a phase).
+    pub fn phase_max_ticks(&self) -> u64 {
+        if self.estimator.ds0_phase {
+            (self.estimator.max_time * 1000.0).round() as u64
+        } else {
+            0
+        }
+    }
+
+    /// Upper bound of a run's ticks.
+    pub fn max_ticks(&self) -> u64 {
+        self.phase_max_ticks() + self.active_ticks()
+    }
+
+    /// Exchange period in ns.
+    pub fn tau_ns(&self) -> u64 {
+        TAU_NS
+    }
+}
+
+/// The top-level keys: `duration` > 0 and a whole number of milliseconds.
+fn validate_run(duration: f64, chk: Check) -> Result<(), ScenarioError> {
+    chk.positive(&[("duration", duration)])?;
+    chk.whole_ms("duration", duration)
+}

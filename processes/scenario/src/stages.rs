@@ -1,0 +1,226 @@
+//! `[stages]` and `[fault]` (multi-process runs): external executables that replace a stage,
+//! and a deliberate stage fault that the bench must catch.
+
+use crate::error::{Check, ScenarioError};
+use crate::scenario::Scenario;
+use qc_stages::StageName;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// External executables that replace a stage (they must speak the wire contract).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StageOverrides {
+    pub plant: Option<StageCommand>,
+    pub sensor: Option<StageCommand>,
+    pub estimator: Option<StageCommand>,
+    pub controller: Option<StageCommand>,
+}
+
+impl StageOverrides {
+    /// The replacement of the stage `name`, if any.
+    pub fn get(&self, name: StageName) -> Option<&StageCommand> {
+        match name {
+            StageName::Plant => self.plant.as_ref(),
+            StageName::Sensor => self.sensor.as_ref(),
+            StageName::Estimator => self.estimator.as_ref(),
+            StageName::Controller => self.controller.as_ref(),
+        }
+    }
+}
+
+/// How to start an external stage: an executable (`"/path/to/exe"`), or a program and its
+/// first arguments (`["python3", "examples/python/skyhook.py"]`). The bench appends the stage
+/// options (`--run-id ID --scenario FILE ...`). A program without a `/` is looked up in PATH;
+/// relative paths are relative to the bench's working directory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum StageCommand {
+    Program(String),
+    Argv(Vec<String>),
+}
+
+impl StageCommand {
+    /// The program and its first arguments.
+    pub fn argv(&self) -> &[String] {
+        match self {
+            StageCommand::Program(p) => std::slice::from_ref(p),
+            StageCommand::Argv(v) => v,
+        }
+    }
+}
+
+/// How a stage misbehaves on purpose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// The stage process exits with an error at `tick`.
+    Exit,
+    /// The stage process stops responding at `tick` (the watchdog must catch it).
+    Stall,
+}
+
+impl FaultKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FaultKind::Exit => "exit",
+            FaultKind::Stall => "stall",
+        }
+    }
+}
+
+/// A deliberate fault (multi-process runs only).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultCfg {
+    pub stage: StageName,
+    pub tick: u64,
+    pub kind: FaultKind,
+}
+
+impl fmt::Display for FaultCfg {
+    /// "estimator exit at tick 1000".
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} {} at tick {}",
+            self.stage.name(),
+            self.kind.as_str(),
+            self.tick
+        )
+    }
+}
+
+/// `[stages]`: every replacement names a program.
+pub(crate) fn validate_stages(s: &StageOverrides, chk: Check) -> Result<(), ScenarioError> {
+    for name in StageName::ALL {
+        let Some(cmd) = s.get(name) else {
+            continue;
+        };
+        if cmd.argv().first().is_none_or(|p| p.trim().is_empty()) {
+            return chk.bad(
+                &format!("stages.{}", name.name()),
+                "must name an executable, or a program and its arguments".into(),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `[fault]`: its tick is a tick of the run, its stage is one of the bench's own (not replaced
+/// by `[stages]`), and the scenario has no bands (it fails by design).
+pub(crate) fn validate_fault(scn: &Scenario, chk: Check) -> Result<(), ScenarioError> {
+    let Some(f) = &scn.fault else {
+        return Ok(());
+    };
+    let max = scn.max_ticks();
+    if f.tick >= max {
+        return chk.bad(
+            "fault.tick",
+            format!(
+                "must be a tick of the run, below the scenario's {max} ticks (got {}); the fault would never happen",
+                f.tick
+            ),
+        );
+    }
+    if scn.stages.get(f.stage).is_some() {
+        return chk.bad(
+            "fault.stage",
+            format!(
+                "the {} is replaced by stages.{}, an external executable that cannot inject the fault",
+                f.stage.name(),
+                f.stage.name()
+            ),
+        );
+    }
+    if !scn.bands.is_empty() {
+        return chk.bad(
+            "bands",
+            "a scenario with [fault] fails by design and has no metrics: it cannot have bands"
+                .into(),
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_util::err;
+
+    #[test]
+    fn fault_section_is_validated_and_errors_name_the_key() {
+        let ok = Scenario::from_toml_str(
+            "duration = 2.0\n[fault]\nstage = \"estimator\"\ntick = 1000\nkind = \"exit\"\n",
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(
+            ok.fault,
+            Some(FaultCfg {
+                stage: StageName::Estimator,
+                tick: 1000,
+                kind: FaultKind::Exit
+            })
+        );
+        // The resolved TOML keeps the fault.
+        assert_eq!(
+            Scenario::from_toml_str(&ok.to_toml_string(), "r").unwrap(),
+            ok
+        );
+        let f = |body: &str| format!("duration = 2.0\n[fault]\n{body}\n");
+        // The last tick of the run is 1999: 2000 can never happen.
+        let e = err(&f("stage = \"plant\"\ntick = 2000\nkind = \"exit\""), &[]);
+        assert_eq!(e.key, "fault.tick", "{e}");
+        assert!(e.msg.contains("2000 ticks"), "{e}");
+        assert!(Scenario::from_toml_str(
+            &f("stage = \"plant\"\ntick = 1999\nkind = \"stall\""),
+            "x"
+        )
+        .is_ok());
+        // With the d_s0 phase, its maximum length counts.
+        let phase = [
+            "estimator.ds0_phase=true".to_string(),
+            "estimator.max_time=1.0".to_string(),
+        ];
+        assert!(Scenario::from_toml_with_sets(
+            &f("stage = \"plant\"\ntick = 2999\nkind = \"exit\""),
+            &phase,
+            "x"
+        )
+        .is_ok());
+        let e = Scenario::from_toml_with_sets(
+            &f("stage = \"plant\"\ntick = 3000\nkind = \"exit\""),
+            &phase,
+            "x",
+        )
+        .unwrap_err();
+        assert_eq!(e.key, "fault.tick", "{e}");
+        let e = err(&f("stage = \"motor\"\ntick = 1\nkind = \"exit\""), &[]);
+        assert_eq!(e.key, "fault.stage", "{e}");
+        assert!(e.msg.contains("motor"), "{e}");
+        let e = err(&f("stage = \"plant\"\ntick = 1\nkind = \"hang\""), &[]);
+        assert_eq!(e.key, "fault.kind", "{e}");
+        assert!(e.msg.contains("hang"), "{e}");
+        let e = err(&f("stage = \"plant\"\ntick = -1\nkind = \"exit\""), &[]);
+        assert_eq!(e.key, "fault.tick", "{e}");
+        let e = err(
+            &f("stage = \"plant\"\ntick = 1\nkind = \"exit\"\nafter = 3"),
+            &[],
+        );
+        assert_eq!(e.key, "fault.after", "{e}");
+        let e = err(&f("stage = \"plant\"\ntick = 1"), &[]);
+        assert!(e.key.starts_with("fault"), "{e}");
+        assert!(e.msg.contains("kind"), "{e}");
+        let e = err(
+            &f("stage = \"sensor\"\ntick = 1\nkind = \"exit\"\n[stages]\nsensor = \"/x/qc-sensor\""),
+            &[],
+        );
+        assert_eq!(e.key, "fault.stage", "{e}");
+        let e = err(
+            &f("stage = \"sensor\"\ntick = 1\nkind = \"exit\"\n[[bands]]\nmetric = \"accel_rms\"\nmax = 1.0"),
+            &[],
+        );
+        assert_eq!(e.key, "bands", "{e}");
+    }
+}
