@@ -260,7 +260,7 @@ fn a_faulted_run_keeps_every_completed_tick_in_its_log() {
     let scn = qc_bench::scenario_file::load(Path::new("scenarios/fault_estimator_exit.toml"), &[])
         .unwrap()
         .scenario;
-    let reference = qc_stages::runner::run_in_process(&scn);
+    let reference = qc_scenario::run_in_process(&scn);
     for (a, b) in reference.iter().zip(&logged.records) {
         assert!(a.bits_eq(b), "tick {} differs from the in-process run", a.k);
     }

@@ -19,8 +19,8 @@ use qc_bench::orchestrator::{run_multiprocess, MpError, MpOptions, MpOutcome, Pa
 use qc_runtime::hygiene;
 use qc_runtime::names::RunNames;
 use qc_runtime::StageName;
-use qc_stages::runner::run_in_process;
-use qc_stages::scenario::Scenario;
+use qc_scenario::run_in_process;
+use qc_scenario::Scenario;
 use qc_stages::TickRecord;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};

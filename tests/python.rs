@@ -19,7 +19,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 use qc_bench::orchestrator::{run_multiprocess, MpError, MpOptions};
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_wire::{
     Command as CommandBody, CommandMsg, Estimate, EstimateMsg, Header, MeasMsg, Measurement,
     PlantMsg, PlantSample, TickMsg,

@@ -3,10 +3,10 @@
 use crate::parallel::parallel_map;
 use crate::scenario_file;
 use clap::{Args, Parser, Subcommand};
+use qc_scenario::run_in_process;
+use qc_scenario::{IosmcCfg, Scenario};
 use qc_stages::design::{design_osmc, iosmc_closed_loop_eigenvalues, DEFAULT_DELTA};
 use qc_stages::params::{CarParams, DS0_UNLOADED};
-use qc_stages::runner::run_in_process;
-use qc_stages::scenario::{IosmcCfg, Scenario};
 use qc_stages::score::{score, RunMetrics};
 use serde_json::{json, Map, Value};
 use std::path::PathBuf;
@@ -34,8 +34,8 @@ impl CliError {
     }
 }
 
-impl From<qc_stages::scenario::ScenarioError> for CliError {
-    fn from(e: qc_stages::scenario::ScenarioError) -> Self {
+impl From<qc_scenario::ScenarioError> for CliError {
+    fn from(e: qc_scenario::ScenarioError) -> Self {
         CliError::input(e.to_string())
     }
 }
@@ -1290,7 +1290,7 @@ fn seeds_report(
     loaded: &scenario_file::Loaded,
     n: u64,
 ) -> Result<crate::report::Report, CliError> {
-    if loaded.scenario.controller.kind == qc_stages::scenario::ControllerKind::Passive {
+    if loaded.scenario.controller.kind == qc_scenario::ControllerKind::Passive {
         return Err(CliError::input(format!(
             "{}: --seeds compares a controller with its passive twin; this scenario is passive",
             loaded.origin

@@ -20,7 +20,7 @@ use crate::mcap_log::{RecordStats, Recorder};
 use crate::orchestrator::{cpus_off_ring, run_multiprocess, MpOptions, Pace};
 use crate::report::LatencyData;
 use crate::timing::{Percentiles, TimingStats};
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_wire::TickTiming;
 use serde_json::{json, Map, Value};
 use std::fmt::Write as _;

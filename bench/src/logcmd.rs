@@ -3,7 +3,7 @@
 use crate::mcap_log::{
     read_run_with, LogError, LoggedRun, ReadOptions, RecordStats, Recorder, RunMeta,
 };
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_stages::score::{score, RunMetrics};
 use qc_stages::{Stage, TickRecord};
 use serde_json::{json, Value};
@@ -62,7 +62,7 @@ pub fn run_in_process_recorded(
     let tx = rec.sender();
     let mut out = Vec::with_capacity(scn.max_ticks() as usize);
     let mut err: Option<LogError> = None;
-    qc_stages::runner::run_with(scn, |r| {
+    qc_scenario::run_with(scn, |r| {
         out.push(*r);
         if err.is_none() {
             let t = r.k * scn.tau_ns();

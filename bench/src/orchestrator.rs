@@ -36,8 +36,7 @@ use qc_runtime::ports::{
 };
 use qc_runtime::rt;
 use qc_runtime::stage::{create_node, ENV_PARENT_PID};
-use qc_stages::runner::RunEnd;
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_stages::StageName;
 use qc_stages::{Tick, TickRecord};
 use qc_wire::{
@@ -679,7 +678,7 @@ pub fn run_multiprocess(
     if scn.max_ticks() == 0 {
         return Err(MpError::Setup("the scenario has no ticks".into()));
     }
-    if scn.estimator.states == qc_stages::scenario::StateSource::Plant {
+    if scn.estimator.states == qc_scenario::StateSource::Plant {
         return Err(MpError::Setup(
             "estimator.states = \"plant\" hands the plant's states to the controller, which only the in-process runner can do (bench run --in-process)".into(),
         ));
@@ -999,7 +998,7 @@ fn schedule(
 ) -> Result<Scheduled, MpError> {
     let max_ticks = scn.max_ticks() as usize;
     let tau = scn.tau_ns();
-    let mut end = RunEnd::new(scn);
+    let mut end = scn.run_end();
     let paced = opts.pace == Pace::Realtime;
     let spin_ns = opts.spin_us * 1000;
     let proto = |e: String| MpError::Protocol(format!("bench: {e}"));

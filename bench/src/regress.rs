@@ -11,8 +11,8 @@
 use crate::orchestrator::{run_multiprocess, MpError, MpOptions};
 use crate::parallel::parallel_map;
 use crate::scenario_file;
-use qc_stages::runner::run_in_process;
-use qc_stages::scenario::{BandStat, FaultCfg, FaultKind, Scenario, ScenarioError};
+use qc_scenario::run_in_process;
+use qc_scenario::{BandStat, FaultCfg, FaultKind, Scenario, ScenarioError};
 use qc_stages::score::{score, RunMetrics};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
@@ -799,7 +799,7 @@ pub fn summary_json(o: &Outcome, mode: &str) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use qc_stages::scenario::StageName;
+    use qc_scenario::StageName;
 
     fn died(stage: StageName, status: &str, tick: u64) -> FaultOutcome {
         Ok(Some(MpError::StageDied {

@@ -1,6 +1,6 @@
 //! Reading scenario files from disk: the only place where a scenario touches the file system.
 
-use qc_stages::scenario::{Scenario, ScenarioError};
+use qc_scenario::{Scenario, ScenarioError};
 use std::path::Path;
 
 /// A scenario as loaded: the parsed value, the text as given, and the resolved TOML.

@@ -6,8 +6,8 @@
 
 use crate::parallel::parallel_map;
 use crate::stats::{median_index, paired_ratios, Summary};
-use qc_stages::runner::run_in_process;
-use qc_stages::scenario::{ControllerKind, Scenario};
+use qc_scenario::run_in_process;
+use qc_scenario::{ControllerKind, Scenario};
 use qc_stages::score::{score, RunMetrics};
 use std::fmt::Write as _;
 

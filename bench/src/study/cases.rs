@@ -5,8 +5,8 @@
 
 use crate::parallel::parallel_map;
 use crate::regress::{discover, expand, Case};
-use qc_stages::runner::run_in_process;
-use qc_stages::scenario::Scenario;
+use qc_scenario::run_in_process;
+use qc_scenario::Scenario;
 use qc_stages::score::{score, RunMetrics};
 use qc_stages::types::{Ds0Stop, TickRecord};
 use std::path::Path;

@@ -27,7 +27,7 @@ use crate::names::RunNames;
 use crate::ports::{open_topic, Inbox, Outbox, TopicMsg, WaitEnd};
 use crate::rt::{self, RtOptions};
 use iceoryx2::prelude::*;
-use qc_stages::scenario::{FaultCfg, FaultKind, Scenario};
+use qc_scenario::{FaultCfg, FaultKind, Scenario};
 use qc_stages::{Stage, StageName, Tick};
 use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, FLAG_STOP};
 use std::path::PathBuf;
