@@ -22,8 +22,8 @@ impl CliError {
     }
 }
 
-impl From<qc_stages::scenario::ScenarioError> for CliError {
-    fn from(e: qc_stages::scenario::ScenarioError) -> Self {
+impl From<qc_scenario::ScenarioError> for CliError {
+    fn from(e: qc_scenario::ScenarioError) -> Self {
         CliError::input(e.to_string())
     }
 }

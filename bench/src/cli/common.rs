@@ -2,7 +2,7 @@
 //! several verbs take.
 
 use crate::error::CliError;
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_stages::score::RunMetrics;
 use serde_json::{Map, Value};
 

@@ -2,9 +2,9 @@
 
 use crate::error::CliError;
 use clap::Args;
+use qc_scenario::IosmcCfg;
 use qc_stages::design::{design_osmc, iosmc_closed_loop_eigenvalues, DEFAULT_DELTA};
 use qc_stages::params::{CarParams, DS0_UNLOADED};
-use qc_stages::scenario::IosmcCfg;
 use serde_json::json;
 
 #[derive(Args, Debug)]

@@ -84,7 +84,7 @@ pub fn seeds_report(
     loaded: &scenario_file::Loaded,
     n: u64,
 ) -> Result<crate::report::Report, CliError> {
-    if loaded.scenario.controller.kind == qc_stages::scenario::ControllerKind::Passive {
+    if loaded.scenario.controller.kind == qc_scenario::ControllerKind::Passive {
         return Err(CliError::input(format!(
             "{}: --seeds compares a controller with its passive twin; this scenario is passive",
             loaded.origin

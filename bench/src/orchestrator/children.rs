@@ -7,7 +7,7 @@ use super::{MpError, MpOptions};
 use qc_runtime::names::RunNames;
 use qc_runtime::rt;
 use qc_runtime::stage::ENV_PARENT_PID;
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_stages::StageName;
 use std::os::fd::AsFd;
 use std::os::unix::process::{CommandExt, ExitStatusExt};

@@ -43,7 +43,7 @@ use ports::{connect, Transport};
 use qc_runtime::hygiene::{self, Cleanup};
 use qc_runtime::names::{iox_base, RunNames};
 use qc_runtime::rt;
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_stages::StageName;
 use qc_stages::{Tick, TickRecord};
 use qc_wire::TickTiming;
@@ -283,7 +283,7 @@ pub fn run_multiprocess(
     if scn.max_ticks() == 0 {
         return Err(MpError::Setup("the scenario has no ticks".into()));
     }
-    if scn.estimator.states == qc_stages::scenario::StateSource::Plant {
+    if scn.estimator.states == qc_scenario::StateSource::Plant {
         return Err(MpError::Setup(
             "estimator.states = \"plant\" hands the plant's states to the controller, which only the in-process runner can do (bench run --in-process)".into(),
         ));

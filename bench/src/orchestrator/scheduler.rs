@@ -27,8 +27,7 @@ use super::ports::BenchPorts;
 use super::{MpError, MpOptions, Pace};
 use qc_runtime::ports::{TopicMsg, WaitEnd};
 use qc_runtime::rt;
-use qc_stages::runner::RunEnd;
-use qc_stages::scenario::Scenario;
+use qc_scenario::Scenario;
 use qc_stages::Tick;
 use qc_wire::{CommandMsg, Header, TickMsg, FLAG_STOP};
 use std::sync::atomic::Ordering;
@@ -176,7 +175,7 @@ pub(super) fn schedule(
     stream: &mut Stream,
 ) -> Result<Scheduled, MpError> {
     let max_ticks = scn.max_ticks() as usize;
-    let mut end = RunEnd::new(scn);
+    let mut end = scn.run_end();
     let pacing = Pacing::new(opts.pace, scn.tau_ns(), opts.spin_us);
     let mut missed = 0u64;
     let mut first_release = 0u64;
