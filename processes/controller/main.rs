@@ -1,5 +1,10 @@
-//! qc-controller: the controller stage as a process. It builds its stage from the scenario file and runs the
-//! qc-runtime stage loop: `qc-controller --run-id ID --scenario FILE [--cpu N] [--fifo]`.
+//! qc-controller: the controller stage as a process, the same code as `bench stage controller`. The
+//! stage is the controller law (OSMC with feedback linearisation, IOSMC, passive, linear): its math
+//! is in `processes/stages/src/controller.rs` (the laws) and `design.rs` (the OSMC surface design)
+//! (model.md section 7); the scenario's `[controller]` section builds it in
+//! `processes/scenario/src/build.rs`, and the iceoryx2 loop that feeds it is
+//! `processes/runtime/src/stage.rs`: `qc-controller --run-id ID --scenario FILE [--cpu N]
+//! [--fifo]`.
 
 #[global_allocator]
 static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;

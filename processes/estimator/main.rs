@@ -1,5 +1,8 @@
-//! qc-estimator: the estimator stage as a process. It builds its stage from the scenario file and runs the
-//! qc-runtime stage loop: `qc-estimator --run-id ID --scenario FILE [--cpu N] [--fifo]`.
+//! qc-estimator: the estimator stage as a process, the same code as `bench stage estimator`. The
+//! stage is the EKFs (the 5-state d_s0 estimation phase, then the 4-state state estimator): its
+//! math is in `processes/stages/src/ekf.rs` (model.md sections 5-6); the scenario's `[estimator]`
+//! section builds it in `processes/scenario/src/build.rs`, and the iceoryx2 loop that feeds it is
+//! `processes/runtime/src/stage.rs`: `qc-estimator --run-id ID --scenario FILE [--cpu N] [--fifo]`.
 
 #[global_allocator]
 static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;

@@ -1,5 +1,9 @@
-//! qc-plant: the plant stage as a process. It builds its stage from the scenario file and runs the
-//! qc-runtime stage loop: `qc-plant --run-id ID --scenario FILE [--cpu N] [--fifo]`.
+//! qc-plant: the plant stage as a process, the same code as `bench stage plant`. The stage is the
+//! non-linear quarter car and the ISO 8608 road: its math is in `processes/stages/src/plant.rs`
+//! (equations of motion, RK4) and `road.rs` (the road profile) (model.md sections 2-3); the
+//! scenario's `[plant]` and `[road]` sections build it in `processes/scenario/src/build.rs`, and
+//! the iceoryx2 loop that feeds it is `processes/runtime/src/stage.rs`: `qc-plant --run-id ID
+//! --scenario FILE [--cpu N] [--fifo]`.
 
 #[global_allocator]
 static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;

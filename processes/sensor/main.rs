@@ -1,5 +1,8 @@
-//! qc-sensor: the sensor stage as a process. It builds its stage from the scenario file and runs the
-//! qc-runtime stage loop: `qc-sensor --run-id ID --scenario FILE [--cpu N] [--fifo]`.
+//! qc-sensor: the sensor stage as a process, the same code as `bench stage sensor`. The stage is
+//! the accelerometer and deflection sensors with their noise: its math is in
+//! `processes/stages/src/sensor.rs` (model.md section 4); the scenario's `[sensor]` section builds
+//! it in `processes/scenario/src/build.rs`, and the iceoryx2 loop that feeds it is
+//! `processes/runtime/src/stage.rs`: `qc-sensor --run-id ID --scenario FILE [--cpu N] [--fifo]`.
 
 #[global_allocator]
 static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;
