@@ -1,0 +1,127 @@
+//! What the claims are answered with: a claim, a section of the report, the study, and the data
+//! its figures draw.
+
+use crate::stats::Summary;
+use crate::study::markdown::fmt_summary;
+use crate::study::verdict::{verdict, Rule, Verdict};
+
+/// One claim and its answer.
+#[derive(Debug, Clone)]
+pub struct Claim {
+    /// Short handle, e.g. "7.3 a_w OSMC/passive".
+    pub id: String,
+    /// The thesis's statement, in a few words.
+    pub claim: String,
+    pub thesis: f64,
+    /// The thesis's value as printed (or the statement's value, e.g. "< 1 %").
+    pub thesis_text: String,
+    pub bench: Summary,
+    /// Replaces the summary in the tables (e.g. a list of eigenvalues).
+    pub bench_text: Option<String>,
+    pub rule: Rule,
+    pub verdict: Verdict,
+    pub why: String,
+    /// Quoted in the summary table.
+    pub headline: bool,
+}
+
+impl Claim {
+    pub(super) fn new(
+        id: impl Into<String>,
+        claim: impl Into<String>,
+        thesis_text: impl Into<String>,
+        thesis: f64,
+        bench: Summary,
+        rule: Rule,
+        why: impl Into<String>,
+    ) -> Claim {
+        Claim {
+            id: id.into(),
+            claim: claim.into(),
+            thesis,
+            thesis_text: thesis_text.into(),
+            verdict: verdict(&rule, thesis, &bench),
+            bench,
+            bench_text: None,
+            rule,
+            why: why.into(),
+            headline: false,
+        }
+    }
+    pub(super) fn headline(mut self) -> Claim {
+        self.headline = true;
+        self
+    }
+    pub(super) fn headline_if(self, yes: bool) -> Claim {
+        if yes {
+            self.headline()
+        } else {
+            self
+        }
+    }
+    /// The bench's value as shown in the tables.
+    pub fn bench_str(&self) -> String {
+        self.bench_text
+            .clone()
+            .unwrap_or_else(|| fmt_summary(&self.bench))
+    }
+}
+
+/// A figure of a section: file name and caption.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    pub file: &'static str,
+    pub caption: String,
+}
+
+/// One section of the report (one thesis table or the combined run).
+#[derive(Debug, Clone, Default)]
+pub struct Section {
+    pub title: String,
+    pub intro: String,
+    pub claims: Vec<Claim>,
+    /// Diagnostic tables and text (Markdown), shown after the claims.
+    pub details: Vec<String>,
+    pub figures: Vec<Figure>,
+}
+
+/// Every section, and the data the figures need.
+pub struct Study {
+    pub sections: Vec<Section>,
+    pub figs: FigureData,
+}
+
+/// PSD bands (f, S, |Wk|^2 S) of `report::psd_bands`.
+pub type PsdBands = Vec<(f64, f64, f64)>;
+/// (label, one seed's PSD bands, the mean PSD bands over the seeds, the mean a_w).
+pub type PsdSeries = (String, PsdBands, PsdBands, f64);
+/// (metric label, [(series label, paired ratio, the thesis's ratio)]).
+pub type RatioGroup = (String, Vec<(String, Summary, f64)>);
+/// (noise form, one band per load).
+pub type Ds0Panel = (String, Vec<Ds0Band>);
+
+/// What the figures draw.
+pub struct FigureData {
+    /// (label, one seed's PSD bands, mean PSD bands over seeds, mean a_w) for passive, OSMC,
+    /// IOSMC on road B; and the seed shown.
+    pub psd: Vec<PsdSeries>,
+    pub psd_seed: u64,
+    /// Per noise form, per load: (load label, true d_s0 m, time s, median, p10, p90) of the
+    /// estimate over the seeds.
+    pub ds0: Vec<Ds0Panel>,
+    /// Table 7.4: means [real][assumed] and paired ratios to the row's diagonal (mean, lo, hi).
+    pub grid_means: [[f64; 3]; 3],
+    pub grid_ratios: [[Summary; 3]; 3],
+    pub grid_thesis: [[f64; 3]; 3],
+    /// Table 7.3 ratios: (metric label, [(series label, summary, thesis ratio)]).
+    pub ratios: Vec<RatioGroup>,
+}
+
+pub struct Ds0Band {
+    pub label: String,
+    pub true_ds0: f64,
+    pub t: Vec<f64>,
+    pub p50: Vec<f64>,
+    pub p10: Vec<f64>,
+    pub p90: Vec<f64>,
+}
