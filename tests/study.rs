@@ -118,3 +118,37 @@ fn a_folder_without_the_study_is_a_clear_error() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a folder"));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The README quotes the committed study (its counts and summary table, the block that
+/// `bench study --readme README.md` writes): a study regenerated without its README fails here.
+#[test]
+fn readme_quotes_the_committed_study() {
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    let report = std::fs::read_to_string("reports/thesis/README.md").unwrap();
+    let block = {
+        let b = readme
+            .find("<!-- study:begin -->")
+            .expect("README: no study block");
+        let e = readme
+            .find("<!-- study:end -->")
+            .expect("README: no study block end");
+        &readme[b..e]
+    };
+    let counts = report
+        .lines()
+        .find(|l| l.starts_with("Of ") && l.contains(" claims: "))
+        .expect("report: no counts line");
+    assert!(
+        block.contains(counts),
+        "README's study block does not say `{counts}`: run `bench study --readme README.md`"
+    );
+    let summary = {
+        let s = report.find("## Summary\n\n").expect("report: no summary") + 12;
+        let e = report[s..].find("\n\n").map(|e| s + e).unwrap();
+        &report[s..e]
+    };
+    assert!(
+        block.contains(summary),
+        "README's study block is not the report's summary table: run `bench study --readme README.md`"
+    );
+}

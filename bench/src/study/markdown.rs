@@ -81,14 +81,34 @@ pub fn summary_table(study: &Study) -> String {
     )
 }
 
-/// The whole report.
-pub fn report(study: &Study, command: &str, seeds: &[u64]) -> String {
+/// "Of N claims: a hold, b hold in direction but not in size, c do not hold."
+pub fn counts_line(study: &Study) -> String {
     let all: Vec<&Claim> = study
         .sections
         .iter()
         .flat_map(|s| s.claims.iter())
         .collect();
     let count = |v: Verdict| all.iter().filter(|c| c.verdict == v).count();
+    format!(
+        "Of {} claims: {} hold, {} hold in direction but not in size, {} do not hold.",
+        all.len(),
+        count(Verdict::Holds),
+        count(Verdict::DirectionOnly),
+        count(Verdict::DoesNotHold)
+    )
+}
+
+/// The README's `study` block: the counts and the summary table, between its markers.
+pub fn readme_block(study: &Study) -> String {
+    format!(
+        "<!-- study:begin -->\n{}\nThe summary, made by `bench study --readme README.md`:\n\n{}<!-- study:end -->",
+        counts_line(study),
+        summary_table(study)
+    )
+}
+
+/// The whole report.
+pub fn report(study: &Study, command: &str, seeds: &[u64]) -> String {
     let mut s = String::new();
     s.push_str("# Does the thesis hold? The bench's answer to chapter 7\n\n");
     s.push_str(&format!(
@@ -97,14 +117,8 @@ pub fn report(study: &Study, command: &str, seeds: &[u64]) -> String {
         seeds.last().copied().unwrap_or(0),
         seeds.len()
     ));
-    s.push_str(&format!(
-        "Of {} claims: {} hold, {} hold in direction but not in size, {} do not hold.\n\n",
-        all.len(),
-        count(Verdict::Holds),
-        count(Verdict::DirectionOnly),
-        count(Verdict::DoesNotHold)
-    ));
-    s.push_str("## Summary\n\n");
+    s.push_str(&counts_line(study));
+    s.push_str("\n\n## Summary\n\n");
     s.push_str(&summary_table(study));
     s.push_str("\n## The verdict rule\n\n");
     s.push_str(RULE_TEXT);

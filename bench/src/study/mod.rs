@@ -12,7 +12,7 @@ pub mod markdown;
 pub mod verdict;
 
 use crate::error::CliError;
-use crate::output::write_file;
+use crate::output::{update_readme, write_file};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -31,6 +31,10 @@ pub struct StudyArgs {
     /// Where the report and its figures go.
     #[arg(long, default_value = DEFAULT_OUT)]
     pub out: PathBuf,
+    /// Also replace the study block of this README (between `<!-- study:begin -->` and
+    /// `<!-- study:end -->`) with the counts and the summary table.
+    #[arg(long)]
+    pub readme: Option<PathBuf>,
 }
 
 /// The command line that makes this report (as the report names it).
@@ -58,6 +62,9 @@ pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
     let md = markdown::report(&study, &command_line(a), &runs.seeds);
     let path = a.out.join("README.md");
     write_file(&path, &md)?;
+    if let Some(readme) = &a.readme {
+        update_readme(readme, "study", &markdown::readme_block(&study))?;
+    }
     print!("{}", markdown::summary_table(&study));
     println!(
         "{} cases x {} seeds. Written: {}",

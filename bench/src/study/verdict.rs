@@ -18,8 +18,8 @@ pub enum Rule {
     /// A bound: holds when the whole 95 % interval lies in [lo, hi].
     Within { lo: f64, hi: f64 },
     /// A deterministic number printed to some digits: holds when the bench's value is within one
-    /// unit of the last printed digit (`half_unit` is half of it: the print's rounding plus the
-    /// rounding of the thesis's own inputs, e.g. its d_s0 printed to 0.1 mm).
+    /// unit of the last printed digit (`half_unit` is half of it), widened by the caller by what
+    /// the rounding of the thesis's own inputs can move (e.g. its d̂s0 printed to 0.1 mm).
     Digits { half_unit: f64 },
 }
 
@@ -69,9 +69,9 @@ else **does not hold**;
 interval or within the stated tolerance of the mean, else **does not hold**;
 - **bound**: **holds** when the whole interval lies within the bound, else **does not hold**;
 - **digits** (a deterministic design number): **holds** when the bench's value is within one unit \
-of the thesis's last printed digit (the print's rounding and that of the thesis's own inputs, \
-such as its d_s0 printed to 0.1 mm), **holds in direction, not in size** when it is within 5 % \
-of it, else **does not hold**.";
+of the thesis's last printed digit plus how far the bench's own value moves when the thesis's \
+inputs move within their printed rounding (Table 7.7: its d̂s0, printed to 0.1 mm, ± 0.05 mm), \
+**holds in direction, not in size** when it is within 5 % of it, else **does not hold**.";
 
 /// The interval of a summary; a single value (n = 1, or no spread) is its own interval.
 fn interval(s: &Summary) -> (f64, f64) {

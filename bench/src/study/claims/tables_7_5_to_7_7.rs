@@ -135,7 +135,8 @@ fn gain_change_claims(car: &CarParams, sec: &mut Section) {
     for r in 0..3 {
         let mut row = vec![names[r].to_string()];
         for a in 0..3 {
-            let b = 100.0 * (car.ms(hat[a]) / car.ms(real[r]) - 1.0);
+            let b = gain_change(car, hat[a], real[r]);
+            let shift = input_rounding_shift(car, hat[a], real[r]);
             let t: f64 = t77[r][a].parse().unwrap_or(f64::NAN);
             let c = Claim::new(
                 format!("7.7 real {}, design {}", names[r], names[a]),
@@ -143,8 +144,8 @@ fn gain_change_claims(car: &CarParams, sec: &mut Section) {
                 format!("{} %", t77[r][a]),
                 t,
                 Summary::of(&[b]),
-                Rule::Digits { half_unit: half_unit_of(t77[r][a]) },
-                "100 (ms(d̂s0) / ms(d_s0) - 1), eq 7.2. The thesis's d̂s0 is itself printed to 0.1 mm, which alone moves a cell by up to about 0.03 percentage points.",
+                Rule::Digits { half_unit: half_unit_of(t77[r][a]) + shift / 2.0 },
+                format!("100 (ms(d̂s0) / ms(d_s0) - 1), eq 7.2. The thesis's d̂s0 is printed to 0.1 mm: over d̂s0 ± 0.05 mm this cell moves by up to {} percentage points, which the tolerance includes.", num(shift, 2)),
             );
             row.push(format!("{} ({}) {}", num(b, 5), t77[r][a], c.verdict.md()));
             let quoted = (r == 2 && a == 0) || (r == 0 && a == 2);
@@ -156,4 +157,49 @@ fn gain_change_claims(car: &CarParams, sec: &mut Section) {
         "**Table 7.7**, the bench's gain change in % (the thesis's in parentheses) and the verdict; rows: the real load, columns: the thesis's estimate the controller holds:\n\n{}",
         md_table(&["real \\ design", "d̂s0 = -0.1519", "-0.1762", "-0.2001"], &rows)
     ));
+    sec.details.push(unloaded_row_note(car, &hat, &t77[0]));
+}
+
+/// The gain change of eq 7.2 in %: a controller holding `hat` on a car whose d_s0 is `real`.
+fn gain_change(car: &CarParams, hat: f64, real: f64) -> f64 {
+    100.0 * (car.ms(hat) / car.ms(real) - 1.0)
+}
+
+/// How far the gain change moves when `hat` moves within the rounding of its print (0.1 mm, so
+/// ± 0.05 mm): the thesis computed its cell from the unrounded estimate, which the bench does not
+/// know, so a cell can differ from the bench's by this much with both right.
+fn input_rounding_shift(car: &CarParams, hat: f64, real: f64) -> f64 {
+    let b = gain_change(car, hat, real);
+    [hat - 5e-5, hat + 5e-5]
+        .iter()
+        .map(|h| (gain_change(car, *h, real) - b).abs())
+        .fold(0.0, f64::max)
+}
+
+/// The unloaded row's pattern: its cells differ from the thesis's alike in every column, which a
+/// rounding of the estimates (one per column) cannot do; the real unloaded d_s0 that gives the
+/// thesis's middle cell (found by bisection) says which input differs.
+fn unloaded_row_note(car: &CarParams, hat: &[f64; 3], printed: &[&str; 3]) -> String {
+    let target: f64 = printed[1].parse().unwrap_or(f64::NAN);
+    let (mut lo, mut hi) = (-0.16, -0.14);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        // The gain change falls as the real d_s0 goes down (a heavier car).
+        if gain_change(car, hat[1], mid) > target {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let real = 0.5 * (lo + hi);
+    let cells: Vec<String> = hat
+        .iter()
+        .map(|h| num(gain_change(car, *h, real), 6))
+        .collect();
+    format!(
+        "The unloaded row differs from the thesis's by about the same amount in every column, while the half and full rows agree to about 0.001 points: not the rounding of the estimates (one per column), but the real unloaded d_s0: the thesis's row is the bench's with d_s0 = {} m (the model's -0.15092 m rounded to 0.1 mm): {} (the thesis: {}).",
+        num(real, 4),
+        cells.join(" / "),
+        printed.join(" / ")
+    )
 }
