@@ -142,10 +142,11 @@ impl Drop for Children {
 }
 
 /// The command that starts stage `role`: the scenario's replacement (a program and its first
-/// arguments), or the stage program's built-in stage (`PROGRAM stage ROLE`). The stage options
-/// follow. Also returns the program, to name it in errors.
+/// arguments), or the stage program's built-in stage (`PROGRAM stage ROLE`; an FMU replacement
+/// runs there too: the stage reads the FMU from the scenario). The stage options follow. Also
+/// returns the program, to name it in errors.
 fn stage_command(scn: &Scenario, role: StageName, stage_program: &Path) -> (Command, PathBuf) {
-    match scn.stages.get(role) {
+    match scn.stages.get(role).filter(|c| c.fmu().is_none()) {
         Some(over) => {
             let argv = over.argv();
             let mut cmd = Command::new(&argv[0]);

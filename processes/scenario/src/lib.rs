@@ -49,5 +49,5 @@ pub use qc_stages::StageName;
 pub use road::RoadCfg;
 pub use scenario::Scenario;
 pub use sensor::SensorCfg;
-pub use stages::{FaultCfg, FaultKind, StageCommand, StageOverrides};
+pub use stages::{FaultCfg, FaultKind, FmuStage, StageCommand, StageOverrides};
 pub use sweep::{Band, BandStat, Seeds, SweepCfg, Vary};

@@ -5,6 +5,7 @@ use crate::error::{Check, ScenarioError};
 use crate::scenario::Scenario;
 use qc_stages::StageName;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt;
 
 /// External executables that replace a stage (they must speak the wire contract).
@@ -32,20 +33,74 @@ impl StageOverrides {
 /// How to start an external stage: an executable (`"/path/to/exe"`), or a program and its
 /// first arguments (`["python3", "examples/python/skyhook.py"]`). The bench appends the stage
 /// options (`--run-id ID --scenario FILE ...`). A program without a `/` is looked up in PATH;
-/// relative paths are relative to the bench's working directory.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// relative paths are relative to the bench's working directory. Or an FMU
+/// (`{ fmu = "ctrl.fmu", map = { ... }, params = { ... } }`), which the bench's own stage process
+/// loads and steps (`qc_runtime::fmu`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum StageCommand {
     Program(String),
     Argv(Vec<String>),
+    Fmu(FmuStage),
+}
+
+/// An FMI 2.0 co-simulation FMU in a stage's place (docs/architecture.md, "The FMU stage").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FmuStage {
+    /// The `.fmu` file (relative paths are relative to the bench's working directory).
+    pub fmu: String,
+    /// FMU variable name -> the stage's field, for the FMU's inputs and outputs whose names are
+    /// not the fields' own (the variable's causality says which side: an input is fed from the
+    /// stage's input sample, an output fills the stage's output sample).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub map: BTreeMap<String, String>,
+    /// Start values of the FMU's Real parameters (causality `parameter`), set before its
+    /// initialisation.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub params: BTreeMap<String, f64>,
+}
+
+impl<'de> Deserialize<'de> for StageCommand {
+    /// A string, an array of strings, or an FMU table; a bad FMU table names its bad key.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Program(String),
+            Argv(Vec<String>),
+            Table(toml::Table),
+        }
+        match Raw::deserialize(d).map_err(|_| {
+            serde::de::Error::custom(
+                "expected an executable (a string), a program and its arguments (an array of \
+                 strings), or an FMU ({ fmu = \"path.fmu\", map = { ... }, params = { ... } })",
+            )
+        })? {
+            Raw::Program(p) => Ok(StageCommand::Program(p)),
+            Raw::Argv(v) => Ok(StageCommand::Argv(v)),
+            Raw::Table(t) => FmuStage::deserialize(toml::Value::Table(t))
+                .map(StageCommand::Fmu)
+                .map_err(|e| serde::de::Error::custom(format!("an FMU stage: {}", e.message()))),
+        }
+    }
 }
 
 impl StageCommand {
-    /// The program and its first arguments.
+    /// The program and its first arguments (empty for an FMU: the bench's own stage runs it).
     pub fn argv(&self) -> &[String] {
         match self {
             StageCommand::Program(p) => std::slice::from_ref(p),
             StageCommand::Argv(v) => v,
+            StageCommand::Fmu(_) => &[],
+        }
+    }
+
+    /// The FMU, when the stage is one.
+    pub fn fmu(&self) -> Option<&FmuStage> {
+        match self {
+            StageCommand::Fmu(f) => Some(f),
+            _ => None,
         }
     }
 }
@@ -91,15 +146,41 @@ impl fmt::Display for FaultCfg {
     }
 }
 
-/// `[stages]`: every replacement names a program.
+/// `[stages]`: every replacement names a program, or an FMU file (the controller only: the FMU
+/// stage maps the controller's fields; its parameters finite).
 pub(crate) fn validate_stages(s: &StageOverrides, chk: Check) -> Result<(), ScenarioError> {
     for name in StageName::ALL {
         let Some(cmd) = s.get(name) else {
             continue;
         };
+        let key = format!("stages.{}", name.name());
+        if let Some(f) = cmd.fmu() {
+            if name != StageName::Controller {
+                return chk.bad(
+                    &key,
+                    format!(
+                        "an FMU can replace the controller only (the FMU stage maps the \
+                         controller's estimate and command fields), not the {}",
+                        name.name()
+                    ),
+                );
+            }
+            if f.fmu.trim().is_empty() {
+                return chk.bad(&format!("{key}.fmu"), "must name an .fmu file".into());
+            }
+            for (p, v) in &f.params {
+                if !v.is_finite() {
+                    return chk.bad(
+                        &format!("{key}.params.{p}"),
+                        format!("must be a finite number (got {v})"),
+                    );
+                }
+            }
+            continue;
+        }
         if cmd.argv().first().is_none_or(|p| p.trim().is_empty()) {
             return chk.bad(
-                &format!("stages.{}", name.name()),
+                &key,
                 "must name an executable, or a program and its arguments".into(),
             );
         }
@@ -108,7 +189,8 @@ pub(crate) fn validate_stages(s: &StageOverrides, chk: Check) -> Result<(), Scen
 }
 
 /// `[fault]`: its tick is a tick of the run, its stage is one of the bench's own (not replaced
-/// by `[stages]`), and the scenario has no bands (it fails by design).
+/// by an executable in `[stages]`; an FMU runs in the bench's own stage loop, which injects the
+/// fault), and the scenario has no bands (it fails by design).
 pub(crate) fn validate_fault(scn: &Scenario, chk: Check) -> Result<(), ScenarioError> {
     let Some(f) = &scn.fault else {
         return Ok(());
@@ -123,7 +205,7 @@ pub(crate) fn validate_fault(scn: &Scenario, chk: Check) -> Result<(), ScenarioE
             ),
         );
     }
-    if scn.stages.get(f.stage).is_some() {
+    if scn.stages.get(f.stage).is_some_and(|c| c.fmu().is_none()) {
         return chk.bad(
             "fault.stage",
             format!(
@@ -222,5 +304,53 @@ mod tests {
             &[],
         );
         assert_eq!(e.key, "bands", "{e}");
+    }
+}
+
+#[cfg(test)]
+mod fmu_tests {
+    use super::*;
+    use crate::test_util::err;
+
+    #[test]
+    fn an_fmu_controller_is_parsed_round_trips_and_bad_tables_name_the_key() {
+        let s = Scenario::from_toml_str(
+            "[stages]\ncontroller = { fmu = \"ctrl.fmu\", map = { v_body = \"x4\", F = \"fa\" }, params = { k4 = 3000 } }\n",
+            "x.toml",
+        )
+        .unwrap();
+        let f = s.stages.controller.as_ref().and_then(|c| c.fmu()).unwrap();
+        assert_eq!(f.fmu, "ctrl.fmu");
+        assert_eq!(f.map["v_body"], "x4");
+        assert_eq!(f.map["F"], "fa");
+        assert_eq!(f.params["k4"], 3000.0);
+        assert!(s.stages.controller.as_ref().unwrap().argv().is_empty());
+        // The resolved TOML (what the stage process reads) keeps the FMU.
+        assert_eq!(Scenario::from_toml_str(&s.to_toml_string(), "r").unwrap(), s);
+        // A program is still a program.
+        let p = Scenario::from_toml_str("[stages]\ncontroller = \"/x/ctrl\"\n", "x").unwrap();
+        assert_eq!(p.stages.controller.unwrap().argv(), ["/x/ctrl"]);
+        let e = err("[stages]\ncontroller = { fmu = \"c.fmu\", mapp = {} }\n", &[]);
+        assert_eq!(e.key, "stages.controller", "{e}");
+        assert!(e.msg.contains("an FMU stage") && e.msg.contains("mapp"), "{e}");
+        let e = err("[stages]\ncontroller = 3\n", &[]);
+        assert_eq!(e.key, "stages.controller", "{e}");
+        assert!(e.msg.contains("or an FMU"), "{e}");
+        let e = err("[stages]\nestimator = { fmu = \"e.fmu\" }\n", &[]);
+        assert_eq!(e.key, "stages.estimator", "{e}");
+        assert!(e.msg.contains("controller only"), "{e}");
+        let e = err("[stages]\ncontroller = { fmu = \" \" }\n", &[]);
+        assert_eq!(e.key, "stages.controller.fmu", "{e}");
+        let e = err(
+            "[stages]\ncontroller = { fmu = \"c.fmu\", params = { k = nan } }\n",
+            &[],
+        );
+        assert_eq!(e.key, "stages.controller.params.k", "{e}");
+        // The FMU runs in the bench's own stage loop: a fault can be injected into it.
+        assert!(Scenario::from_toml_str(
+            "duration = 1.0\n[fault]\nstage = \"controller\"\ntick = 10\nkind = \"exit\"\n[stages]\ncontroller = { fmu = \"c.fmu\" }\n",
+            "x"
+        )
+        .is_ok());
     }
 }
