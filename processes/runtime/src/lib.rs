@@ -6,9 +6,11 @@
 //! - [`stage`]: the generic stage loop and the CLI of the stage binaries;
 //! - [`rt`]: CLOCK_MONOTONIC, absolute sleeps, pinning, SCHED_FIFO, timer slack, mlockall,
 //!   parent-death signal, termination flags;
+//! - [`fmu`]: an FMI 2.0 co-simulation FMU as the controller stage;
 //! - [`alloc_count`]: a counting allocator to prove the hot loop allocation-free.
 
 pub mod alloc_count;
+pub mod fmu;
 pub mod hygiene;
 pub mod names;
 pub mod ports;

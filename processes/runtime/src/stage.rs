@@ -22,6 +22,7 @@
 //! terminates it.
 
 use crate::alloc_count;
+use crate::fmu::FmuController;
 use crate::hygiene;
 use crate::names::RunNames;
 use crate::ports::{open_topic, Inbox, Outbox, TopicMsg, WaitEnd};
@@ -261,6 +262,23 @@ impl<I: Copy, O: Copy + Default> Stage for EmptyStage<I, O> {
     }
 }
 
+/// A stage whose step can fail (an FMU's call returns an error): the loop ends with the error.
+/// Every pure [`Stage`] is one that never fails.
+pub trait TryStage {
+    type Input: Copy;
+    type Output: Copy;
+    fn try_step(&mut self, k: Tick, input: &Self::Input) -> Result<Self::Output, StageError>;
+}
+
+impl<S: Stage> TryStage for S {
+    type Input = S::Input;
+    type Output = S::Output;
+    #[inline]
+    fn try_step(&mut self, k: Tick, input: &S::Input) -> Result<S::Output, StageError> {
+        Ok(self.step(k, input))
+    }
+}
+
 /// The loop of a stage with one input topic `I` and one output topic `O` (sensor, estimator,
 /// controller). Returns the number of ticks stepped when the stop message arrived.
 pub fn run_chain<S, I, O>(
@@ -273,7 +291,7 @@ where
     I: TopicMsg,
     O: TopicMsg,
     O::Body: Default,
-    S: Stage<Input = I::Body, Output = O::Body>,
+    S: TryStage<Input = I::Body, Output = O::Body>,
 {
     let inbox = Inbox::<I>::new(&open_topic::<I>(node, names)?, true)?;
     let mut outbox = Outbox::<O>::new(&open_topic::<O>(node, names)?)?;
@@ -309,7 +327,7 @@ where
         if k == 1 {
             watch.first_tick(outbox.loans());
         }
-        let y = stage.step(k, &m.body());
+        let y = stage.try_step(k, &m.body())?;
         let hdr = Header {
             tick: k,
             publish_ns: rt::now_ns(),
@@ -479,6 +497,12 @@ fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
         .map_err(|e| format!("cannot read the scenario {}: {e}", args.scenario.display()))?;
     let origin = args.scenario.display().to_string();
     let scn = Scenario::from_toml_str(&text, &origin).map_err(|e| e.to_string())?;
+    // An FMU in the stage's place is loaded before anything connects: a bad FMU fails at
+    // start-up, naming itself.
+    let fmu = match scn.stages.get(role).and_then(|c| c.fmu()) {
+        Some(f) if !args.empty => Some(FmuController::load(f, &args.run_id, role.binary())?),
+        _ => None,
+    };
     for w in rt::apply(&args.rt())? {
         eprintln!("{}: warning: {w}", role.binary());
     }
@@ -488,6 +512,10 @@ fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
         parent,
         fault: scn.fault.filter(|f| f.stage == role),
     };
+    if let Some(mut fmu) = fmu {
+        // Only the controller can be an FMU (the scenario's validation).
+        return run_chain::<_, EstimateMsg, CommandMsg>(&mut fmu, &node, &names, &ctx);
+    }
     // One dispatch for both kinds of ring: each arm builds only its own stage.
     macro_rules! run_as {
         ($plant:expr, $sensor:expr, $estimator:expr, $controller:expr) => {
