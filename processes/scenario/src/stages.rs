@@ -326,13 +326,22 @@ mod fmu_tests {
         assert_eq!(f.params["k4"], 3000.0);
         assert!(s.stages.controller.as_ref().unwrap().argv().is_empty());
         // The resolved TOML (what the stage process reads) keeps the FMU.
-        assert_eq!(Scenario::from_toml_str(&s.to_toml_string(), "r").unwrap(), s);
+        assert_eq!(
+            Scenario::from_toml_str(&s.to_toml_string(), "r").unwrap(),
+            s
+        );
         // A program is still a program.
         let p = Scenario::from_toml_str("[stages]\ncontroller = \"/x/ctrl\"\n", "x").unwrap();
         assert_eq!(p.stages.controller.unwrap().argv(), ["/x/ctrl"]);
-        let e = err("[stages]\ncontroller = { fmu = \"c.fmu\", mapp = {} }\n", &[]);
+        let e = err(
+            "[stages]\ncontroller = { fmu = \"c.fmu\", mapp = {} }\n",
+            &[],
+        );
         assert_eq!(e.key, "stages.controller", "{e}");
-        assert!(e.msg.contains("an FMU stage") && e.msg.contains("mapp"), "{e}");
+        assert!(
+            e.msg.contains("an FMU stage") && e.msg.contains("mapp"),
+            "{e}"
+        );
         let e = err("[stages]\ncontroller = 3\n", &[]);
         assert_eq!(e.key, "stages.controller", "{e}");
         assert!(e.msg.contains("or an FMU"), "{e}");

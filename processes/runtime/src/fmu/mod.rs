@@ -204,10 +204,8 @@ impl FmuController {
     pub fn load(cfg: &FmuStage, run_id: &str, prefix: &str) -> Result<FmuController, String> {
         let path = cfg.fmu.clone();
         let fail = |m: String| format!("FMU {path}: {m}");
-        let dir = Unpacked(std::env::temp_dir().join(format!(
-            "qcb-fmu-{run_id}-{}",
-            std::process::id()
-        )));
+        let dir =
+            Unpacked(std::env::temp_dir().join(format!("qcb-fmu-{run_id}-{}", std::process::id())));
         let _ = std::fs::remove_dir_all(&dir.0);
         std::fs::create_dir_all(&dir.0)
             .map_err(|e| fail(format!("cannot create {}: {e}", dir.0.display())))?;
@@ -312,7 +310,9 @@ impl FmuController {
             self.check_setup("fmi2SetReal (params)", st, n)?;
         }
         // SAFETY: the component is live; no tolerance, start 0, no stop time.
-        let st = unsafe { (self.fmi.setup_experiment)(self.comp, ffi::FALSE, 0.0, 0.0, ffi::FALSE, 0.0) };
+        let st = unsafe {
+            (self.fmi.setup_experiment)(self.comp, ffi::FALSE, 0.0, 0.0, ffi::FALSE, 0.0)
+        };
         self.check_setup("fmi2SetupExperiment", st, n)?;
         // SAFETY: the component is live.
         let st = unsafe { (self.fmi.enter_initialization_mode)(self.comp) };
@@ -392,9 +392,7 @@ fn map_variables(md: &ModelDescription, cfg: &FmuStage) -> Result<(Inputs, Input
             _ => {}
         }
     }
-    let names = |fields: &[(&str, bool)]| {
-        fields.iter().map(|f| f.0).collect::<Vec<_>>().join(", ")
-    };
+    let names = |fields: &[(&str, bool)]| fields.iter().map(|f| f.0).collect::<Vec<_>>().join(", ");
     let mut ins: Inputs = Default::default();
     let mut outs: Inputs = Default::default();
     let mut fa = false;
@@ -430,7 +428,11 @@ fn map_variables(md: &ModelDescription, cfg: &FmuStage) -> Result<(Inputs, Input
                     v.name,
                     v.causality,
                     v.ty.as_str(),
-                    if integer { "Integer or Boolean" } else { "Real" }
+                    if integer {
+                        "Integer or Boolean"
+                    } else {
+                        "Real"
+                    }
                 ));
                 continue;
             }
@@ -438,7 +440,10 @@ fn map_variables(md: &ModelDescription, cfg: &FmuStage) -> Result<(Inputs, Input
         fa |= side == "command" && field == "fa";
     }
     if !fa && errs.is_empty() {
-        errs.push("no FMU output gives the command's fa (an output named fa, or map = { VAR = \"fa\" })".into());
+        errs.push(
+            "no FMU output gives the command's fa (an output named fa, or map = { VAR = \"fa\" })"
+                .into(),
+        );
     }
     if errs.is_empty() {
         Ok((ins, outs))
@@ -494,29 +499,59 @@ impl TryStage for FmuController {
         // preallocated Vec of the channel (vr and val have the same length).
         unsafe {
             if !self.in_real.vr.is_empty() {
-                let st = (self.fmi.set_real)(self.comp, self.in_real.vr.as_ptr(), self.in_real.vr.len(), self.in_real.val.as_ptr());
+                let st = (self.fmi.set_real)(
+                    self.comp,
+                    self.in_real.vr.as_ptr(),
+                    self.in_real.vr.len(),
+                    self.in_real.val.as_ptr(),
+                );
                 self.check("fmi2SetReal", st, k, n)?;
             }
             if !self.in_int.vr.is_empty() {
-                let st = (self.fmi.set_integer)(self.comp, self.in_int.vr.as_ptr(), self.in_int.vr.len(), self.in_int.val.as_ptr());
+                let st = (self.fmi.set_integer)(
+                    self.comp,
+                    self.in_int.vr.as_ptr(),
+                    self.in_int.vr.len(),
+                    self.in_int.val.as_ptr(),
+                );
                 self.check("fmi2SetInteger", st, k, n)?;
             }
             if !self.in_bool.vr.is_empty() {
-                let st = (self.fmi.set_boolean)(self.comp, self.in_bool.vr.as_ptr(), self.in_bool.vr.len(), self.in_bool.val.as_ptr());
+                let st = (self.fmi.set_boolean)(
+                    self.comp,
+                    self.in_bool.vr.as_ptr(),
+                    self.in_bool.vr.len(),
+                    self.in_bool.val.as_ptr(),
+                );
                 self.check("fmi2SetBoolean", st, k, n)?;
             }
             let st = (self.fmi.do_step)(self.comp, k as f64 * STEP_S, STEP_S, ffi::TRUE);
             self.check("fmi2DoStep", st, k, n)?;
             if !self.out_real.vr.is_empty() {
-                let st = (self.fmi.get_real)(self.comp, self.out_real.vr.as_ptr(), self.out_real.vr.len(), self.out_real.val.as_mut_ptr());
+                let st = (self.fmi.get_real)(
+                    self.comp,
+                    self.out_real.vr.as_ptr(),
+                    self.out_real.vr.len(),
+                    self.out_real.val.as_mut_ptr(),
+                );
                 self.check("fmi2GetReal", st, k, n)?;
             }
             if !self.out_int.vr.is_empty() {
-                let st = (self.fmi.get_integer)(self.comp, self.out_int.vr.as_ptr(), self.out_int.vr.len(), self.out_int.val.as_mut_ptr());
+                let st = (self.fmi.get_integer)(
+                    self.comp,
+                    self.out_int.vr.as_ptr(),
+                    self.out_int.vr.len(),
+                    self.out_int.val.as_mut_ptr(),
+                );
                 self.check("fmi2GetInteger", st, k, n)?;
             }
             if !self.out_bool.vr.is_empty() {
-                let st = (self.fmi.get_boolean)(self.comp, self.out_bool.vr.as_ptr(), self.out_bool.vr.len(), self.out_bool.val.as_mut_ptr());
+                let st = (self.fmi.get_boolean)(
+                    self.comp,
+                    self.out_bool.vr.as_ptr(),
+                    self.out_bool.vr.len(),
+                    self.out_bool.val.as_mut_ptr(),
+                );
                 self.check("fmi2GetBoolean", st, k, n)?;
             }
         }

@@ -57,13 +57,13 @@ impl ModelDescription {
             ));
         }
         let attr = |n: roxmltree::Node, a: &str| n.attribute(a).map(str::to_string);
-        let fmi_version = attr(root, "fmiVersion")
-            .ok_or("<fmiModelDescription> has no fmiVersion attribute")?;
+        let fmi_version =
+            attr(root, "fmiVersion").ok_or("<fmiModelDescription> has no fmiVersion attribute")?;
         let child = |name: &str| root.children().find(|c| c.has_tag_name(name));
         let co_simulation = match child("CoSimulation") {
-            Some(cs) => Some(
-                attr(cs, "modelIdentifier").ok_or("<CoSimulation> has no modelIdentifier")?,
-            ),
+            Some(cs) => {
+                Some(attr(cs, "modelIdentifier").ok_or("<CoSimulation> has no modelIdentifier")?)
+            }
             None => None,
         };
         let mut variables = Vec::new();
@@ -135,7 +135,10 @@ mod tests {
         assert!(md.model_exchange);
         assert_eq!(md.variables.len(), 3);
         let x4 = md.variable("x4").unwrap();
-        assert_eq!((x4.value_reference, x4.ty, x4.causality.as_str()), (3, VarType::Real, "input"));
+        assert_eq!(
+            (x4.value_reference, x4.ty, x4.causality.as_str()),
+            (3, VarType::Real, "input")
+        );
         assert_eq!(md.variable("loc").unwrap().causality, "local");
         assert_eq!(md.variable("sat").unwrap().ty, VarType::Integer);
         let e = ModelDescription::parse("<a/>").unwrap_err();
