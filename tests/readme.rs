@@ -83,17 +83,21 @@ fn shell_commands() -> Vec<String> {
         .collect()
 }
 
-/// The README without "Your controller in Python": its commands need the Python package's
-/// virtual environment, and tests/python.rs runs them (set-up, the Python run, its Rust twin and
-/// the comparison).
+/// The README without "Your controller in Python" and "Your controller as an FMU": their commands
+/// need the Python package's virtual environment or a C compiler and the examples folder, and
+/// tests/python.rs and tests/fmu.rs run them (set-up, the run, its Rust twin and the comparison).
 fn without_python_section() -> String {
-    let Some(b) = README.find("\n## Your controller in Python") else {
-        return README.to_string();
-    };
-    let e = README[b + 1..]
-        .find("\n## ")
-        .map_or(README.len(), |e| b + 1 + e);
-    format!("{}{}", &README[..b], &README[e..])
+    let mut text = README.to_string();
+    for title in ["\n## Your controller in Python", "\n## Your controller as an FMU"] {
+        let Some(b) = text.find(title) else {
+            continue;
+        };
+        let e = text[b + 1..]
+            .find("\n## ")
+            .map_or(text.len(), |e| b + 1 + e);
+        text = format!("{}{}", &text[..b], &text[e..]);
+    }
+    text
 }
 
 /// The synopsis: the fenced block (no info string) whose lines start with `bench `; an indented
