@@ -88,7 +88,10 @@ fn shell_commands() -> Vec<String> {
 /// tests/python.rs and tests/fmu.rs run them (set-up, the run, its Rust twin and the comparison).
 fn without_python_section() -> String {
     let mut text = README.to_string();
-    for title in ["\n## Your controller in Python", "\n## Your controller as an FMU"] {
+    for title in [
+        "\n## Your controller in Python",
+        "\n## Your controller as an FMU",
+    ] {
         let Some(b) = text.find(title) else {
             continue;
         };

@@ -475,8 +475,8 @@ fn log_notes(doc: &Document, f: &LogFacts, main_ticks: usize) -> Vec<String> {
         .collect();
         if !external.is_empty() {
             notes.push(format!(
-                "The logged run used external stage executables ({}); the passive \
-                 twin uses the built-in stages.",
+                "The logged run used external stages, executables or FMUs ({}); the \
+                 passive twin uses the built-in stages.",
                 external.join(", ")
             ));
         }

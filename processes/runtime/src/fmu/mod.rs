@@ -243,8 +243,8 @@ impl FmuController {
                 binaries_listing(&dir.0)
             )));
         }
-        let (ins, outs) = map_variables(&md, cfg).map_err(|e| fail(e))?;
-        let params = map_params(&md, cfg).map_err(|e| fail(e))?;
+        let (ins, outs) = map_variables(&md, cfg).map_err(&fail)?;
+        let params = map_params(&md, cfg).map_err(&fail)?;
         let fmi = Fmi2::open(&lib).map_err(&fail)?;
         let version = Fmi2::string(fmi.get_version);
         if version != "2.0" {
