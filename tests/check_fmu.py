@@ -12,6 +12,7 @@ usage: python3 tests/check_fmu.py FMU      prints one JSON object; exit 0 when t
 
 import json
 import random
+import shutil
 import struct
 import sys
 
@@ -76,6 +77,7 @@ def main(path):
         negative_zero += bits(fa) == bits(-0.0)
     fmu.terminate()
     fmu.freeInstance()
+    shutil.rmtree(unzipped, ignore_errors=True)
     out["steps"] = len(xs)
     out["mismatches"] = mismatches[:5]
     out["mismatch_count"] = len(mismatches)
