@@ -4,6 +4,7 @@
 pub mod cli;
 pub mod error;
 pub mod latency;
+pub mod live;
 pub mod logcmd;
 pub mod mcap_log;
 pub mod orchestrator;

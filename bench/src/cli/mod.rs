@@ -6,6 +6,7 @@ mod common;
 pub mod design;
 pub mod latency;
 pub mod log;
+pub mod play;
 pub mod regress;
 pub mod report;
 pub mod run;
@@ -56,6 +57,9 @@ pub enum Cmd {
     /// percentiles side by side with the ratio bench/baseline, and writes reports/latency.md
     /// with a histogram.
     Latency(latency::LatencyArgs),
+    /// Play a run's log into the live server (Foxglove WebSocket protocol) at the speed of its
+    /// log times (or --rate times it), with a progress line; waits for a viewer first.
+    Play(play::PlayArgs),
     /// Benchmark the log: write a synthetic run of N ticks, read it back (as `bench score`
     /// does: physics only) and fully, and print the size and the times.
     LogBench(log::LogBenchArgs),
@@ -84,6 +88,7 @@ pub fn main() -> ExitCode {
         Cmd::Info(a) => log::execute_info(&a),
         Cmd::LogBench(a) => log::execute_log_bench(&a),
         Cmd::Latency(a) => latency::execute(&a),
+        Cmd::Play(a) => play::execute(&a),
         Cmd::Study(a) => crate::study::execute(&a),
     };
     match res {

@@ -57,6 +57,14 @@ pub struct RunArgs {
     /// Do not write a log.
     #[arg(long, conflicts_with = "out")]
     pub no_record: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol on ADDR (default
+    /// 127.0.0.1:8765; port 0 picks a free port, printed): every channel of the log, for
+    /// Foxglove or Lichtblick. Multi-process runs only.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR)]
+    pub live: Option<String>,
+    /// With --live: wait until a viewer has subscribed before the run starts.
+    #[arg(long, requires = "live")]
+    pub live_wait: bool,
 }
 
 pub fn execute(a: &RunArgs) -> Result<(), CliError> {
@@ -67,6 +75,11 @@ pub fn execute(a: &RunArgs) -> Result<(), CliError> {
     let loaded = scenario_file::load(&a.scenario, &sets)?;
     if a.in_process {
         no_fault_in_process(&loaded.scenario, &loaded.origin, "run without --in-process")?;
+        if a.live.is_some() {
+            return Err(CliError::input(
+                "--live serves a multi-process run as it goes: drop --in-process (or play its log: bench play RUN.mcap)",
+            ));
+        }
     } else {
         check_cpus(&a.cpus)?;
     }
@@ -115,6 +128,7 @@ struct Done {
     metrics: RunMetrics,
     timing: Option<crate::timing::TimingStats>,
     log: Option<PathBuf>,
+    live: Option<crate::live::LiveStats>,
 }
 
 /// `--seeds N` (in process): seeds 1..=N on all cores, each metric's mean and sd.
@@ -180,6 +194,7 @@ fn run_in_process_logged(
             metrics: run_one(scn),
             timing: None,
             log: None,
+            live: None,
         });
     };
     let path = d.join("run.mcap");
@@ -189,6 +204,7 @@ fn run_in_process_logged(
         metrics,
         timing: None,
         log: Some(path),
+        live: None,
     })
 }
 
@@ -215,9 +231,24 @@ fn run_multiprocess_logged(
         ),
     };
     let sink = recorder.as_ref().map(|r| r.sender());
-    let out = match run_multiprocess_cli(a, scn, &loaded.resolved, dir, sink) {
+    let live = match &a.live {
+        None => None,
+        Some(addr) => Some(start_live(
+            addr,
+            meta,
+            &crate::orchestrator::cpus_off_ring(&a.cpus),
+            a.live_wait,
+        )?),
+    };
+    let live_tx = live.as_ref().map(|l| l.sender());
+    let out = match run_multiprocess_cli(a, scn, &loaded.resolved, dir, sink, live_tx) {
         Ok(out) => out,
         Err(e) => {
+            if let Some(l) = live {
+                for line in l.finish(&json!({"error": e.to_string()})).lines() {
+                    eprintln!("bench: {line}");
+                }
+            }
             if let Some(r) = recorder {
                 let path = r.path().to_path_buf();
                 match r.finish(&json!({"error": e.to_string()})) {
@@ -242,6 +273,13 @@ fn run_multiprocess_logged(
         eprintln!("bench: warning: {w}");
     }
     let metrics = score(&out.records, scn.plant.ds0(), &scn.plant.car());
+    let live = live.map(|l| {
+        let st = l.finish(&json!({"metrics": metrics, "timing": stats}));
+        for line in st.lines() {
+            eprintln!("bench: {line}");
+        }
+        st
+    });
     let log = match recorder {
         None => None,
         Some(r) => {
@@ -266,7 +304,39 @@ fn run_multiprocess_logged(
         metrics,
         timing: Some(stats),
         log,
+        live,
     })
+}
+
+/// Starts the live server of a run on `addr` (its thread on `cpus`), says where on stderr, and
+/// with `wait` returns once a viewer has subscribed.
+pub fn start_live(
+    addr: &str,
+    meta: &crate::mcap_log::RunMeta,
+    cpus: &[usize],
+    wait: bool,
+) -> Result<crate::live::LiveServer, CliError> {
+    use std::net::ToSocketAddrs;
+    if addr
+        .to_socket_addrs()
+        .map(|mut a| a.next().is_none())
+        .unwrap_or(true)
+    {
+        return Err(CliError::input(format!(
+            "--live {addr}: expected an address HOST:PORT such as 127.0.0.1:8765"
+        )));
+    }
+    let srv = crate::live::LiveServer::start(addr, meta, cpus).map_err(CliError::run)?;
+    eprintln!(
+        "bench: live: serving ws://{} ({}; in Foxglove: Open connection > Foxglove WebSocket)",
+        srv.local_addr(),
+        crate::live::SUBPROTOCOL
+    );
+    if wait {
+        eprintln!("bench: live: waiting for a viewer to subscribe");
+        srv.wait_for_viewer(|| false);
+    }
+    Ok(srv)
 }
 
 /// Prints a run's metrics (and timing, and log), as a table or as one JSON object.
@@ -285,6 +355,13 @@ fn print_run(a: &RunArgs, scn: &Scenario, mode: &str, done: Done) {
         }
         if let Some(p) = &done.log {
             obj.insert("log".into(), json!(p.display().to_string()));
+        }
+        if let Some(l) = done
+            .live
+            .as_ref()
+            .and_then(|l| serde_json::to_value(l).ok())
+        {
+            obj.insert("live".into(), l);
         }
         println!("{}", Value::Object(obj));
         return;
@@ -306,6 +383,7 @@ pub fn run_multiprocess_cli(
     resolved: &str,
     dir: Option<&std::path::Path>,
     sink: Option<crate::mcap_log::RecorderTx>,
+    live: Option<crate::live::LiveTx>,
 ) -> Result<crate::orchestrator::MpOutcome, crate::orchestrator::MpError> {
     use crate::orchestrator::{run_multiprocess, MpOptions, Pace};
     // The stages read the resolved scenario from a file of the run.
@@ -330,6 +408,7 @@ pub fn run_multiprocess_cli(
         idle_spin: a.idle_spin,
         watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
         sink,
+        live,
         ..MpOptions::default()
     };
     let res = run_multiprocess(scn, &path, &opts);

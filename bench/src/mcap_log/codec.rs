@@ -278,18 +278,18 @@ macro_rules! sample_codec {
             }
         }
 
-        pub(super) struct $codec;
+        pub(crate) struct $codec;
 
         impl $codec {
-            pub(super) const NAME: &'static str = $name;
+            pub(crate) const NAME: &'static str = $name;
 
-            pub(super) fn schema() -> String {
+            pub(crate) fn schema() -> String {
                 schema_text::<$msg>()
             }
 
             /// Appends the message of sample `v` of tick `tick` to `out`.
             #[inline]
-            pub(super) fn encode(tick: u64, v: &$ty, out: &mut Vec<u8>) {
+            pub(crate) fn encode(tick: u64, v: &$ty, out: &mut Vec<u8>) {
                 if true $(&& v.$f.is_finite())* {
                     out.extend_from_slice(b"{\"tick\":");
                     put_u64(out, tick);
@@ -512,18 +512,18 @@ macro_rules! copy_timing {
     };
 }
 
-pub(super) struct TimingCodec;
+pub(crate) struct TimingCodec;
 
 impl TimingCodec {
-    pub(super) const NAME: &'static str = "qcbench.TickTiming";
+    pub(crate) const NAME: &'static str = "qcbench.TickTiming";
 
-    pub(super) fn schema() -> String {
+    pub(crate) fn schema() -> String {
         schema_text::<TimingMsg>()
     }
 
     /// Appends the message of `v` (`tick` is `v.tick`).
     #[inline]
-    pub(super) fn encode(tick: u64, v: &TickTiming, out: &mut Vec<u8>) {
+    pub(crate) fn encode(tick: u64, v: &TickTiming, out: &mut Vec<u8>) {
         debug_assert_eq!(tick, v.tick);
         macro_rules! put {
             ($($f:ident),*) => {
@@ -589,9 +589,9 @@ impl TimingCodec {
 #[allow(dead_code)] // only its schema is used; the summary is read as a serde_json::Value
 pub(super) struct SummaryMsg(serde_json::Map<String, serde_json::Value>);
 
-pub(super) const SUMMARY_NAME: &str = "qcbench.Summary";
+pub(crate) const SUMMARY_NAME: &str = "qcbench.Summary";
 
-pub(super) fn summary_schema() -> String {
+pub(crate) fn summary_schema() -> String {
     schema_text::<SummaryMsg>()
 }
 

@@ -74,6 +74,10 @@ mod writer;
 #[cfg(test)]
 mod tests;
 
+/// The message encoders and schemas, shared with the live server (the same JSON as the log).
+pub(crate) use codec::{
+    summary_schema, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec, SUMMARY_NAME,
+};
 pub use error::LogError;
 pub use format::{
     RunMeta, CHUNK_SIZE, COMPRESSION_LEVEL, COMPRESSION_THREADS, LOG_FORMAT, PHYSICS_TOPICS,

@@ -5,6 +5,7 @@
 //! (`ports::BenchPorts::drain`) after each release, while the ring works on the tick.
 
 use super::MpError;
+use crate::live::LiveTx;
 use crate::mcap_log::RecorderTx;
 use qc_stages::StageName;
 use qc_stages::{Tick, TickRecord};
@@ -144,32 +145,41 @@ impl Collector {
     }
 }
 
-/// Streams completed ticks from the collector to the run's recorder, in tick order, each once.
+/// Streams completed ticks from the collector to the run's recorder and its live server, in
+/// tick order, each once: the one per-tick hand-over of the control path.
 pub(super) struct Stream<'a> {
     pub tx: Option<&'a RecorderTx>,
+    pub live: Option<&'a LiveTx>,
     pub sent: u64,
 }
 
 impl Stream<'_> {
-    /// Sends the ticks below `upto` not sent yet (a copy into the recorder's bounded channel per
-    /// message: no allocation, no lock; blocks only when the recorder is seconds behind).
+    /// Sends the ticks below `upto` not sent yet: a copy into the recorder's bounded channel
+    /// per message (no allocation, no lock; blocks only when the recorder is seconds behind)
+    /// and a copy into the live server's (never blocks: dropped and counted when full).
     #[inline]
     pub fn push(&mut self, c: &Collector, upto: u64) -> Result<(), MpError> {
-        let Some(tx) = self.tx else {
+        if self.tx.is_none() && self.live.is_none() {
             return Ok(());
-        };
+        }
         while self.sent < upto {
             let i = self.sent as usize;
             let t = &c.timing[i];
-            let pub_ns = [
-                t.plant_pub_ns,
-                t.sensor_pub_ns,
-                t.estimator_pub_ns,
-                t.controller_pub_ns,
-            ];
-            let err = |e: crate::mcap_log::LogError| MpError::Recorder(e.to_string());
-            tx.send_tick(&c.records[i], pub_ns).map_err(err)?;
-            tx.send_timing(t).map_err(err)?;
+            if let Some(tx) = self.tx {
+                let pub_ns = [
+                    t.plant_pub_ns,
+                    t.sensor_pub_ns,
+                    t.estimator_pub_ns,
+                    t.controller_pub_ns,
+                ];
+                let err = |e: crate::mcap_log::LogError| MpError::Recorder(e.to_string());
+                tx.send_tick(&c.records[i], pub_ns).map_err(err)?;
+                tx.send_timing(t).map_err(err)?;
+            }
+            if let Some(live) = self.live {
+                live.send_tick(&c.records[i]);
+                live.send_timing(t);
+            }
             self.sent += 1;
         }
         Ok(())

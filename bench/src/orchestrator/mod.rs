@@ -113,6 +113,9 @@ pub struct MpOptions {
     /// Stream every completed tick (records and timing) to this recorder during the run, so a
     /// run that fails or is interrupted leaves every tick it completed in the log.
     pub sink: Option<RecorderTx>,
+    /// Serve every completed tick live (`bench run --live`): handed over where the recorder's
+    /// is, never blocking (a tick the live server cannot take is dropped and counted there).
+    pub live: Option<crate::live::LiveTx>,
 }
 
 impl MpOptions {
@@ -140,6 +143,7 @@ impl Default for MpOptions {
             ticks: None,
             idle_spin: false,
             sink: None,
+            live: None,
         }
     }
 }
@@ -406,6 +410,7 @@ fn run_inner(
     let mut rec = Collector::new(scn.max_ticks() as usize);
     let mut stream = Stream {
         tx: opts.sink.as_ref(),
+        live: opts.live.as_ref(),
         sent: 0,
     };
     let ports = &mut transport.ports;

@@ -1,0 +1,473 @@
+//! The live server: every channel of the run log (same topics, schemas and JSON) served while
+//! the run goes on, over the Foxglove WebSocket protocol (`foxglove.websocket.v1`), so that
+//! Foxglove or Lichtblick shows a run live, and `bench play` plays a log back into it.
+//!
+//! # Threads and the hand-over
+//! The control path hands every completed tick to [`LiveTx`] exactly where it hands it to the
+//! recorder (`orchestrator::collector::Stream::push`): a copy of the plain sample structs into a
+//! bounded crossbeam channel that the live thread polls (it never sleeps inside `recv`, so a send
+//! finds no receiver to wake): a few atomic operations, no lock, no system call, no allocation.
+//! Unlike the recorder it never blocks: when the channel is full the tick is dropped and counted
+//! ([`LiveStats::handover_dropped`]); the MCAP log is fed separately and stays complete.
+//!
+//! The live thread (`qc-live`, pinned off the ring's CPUs like the recorder) accepts viewers,
+//! encodes each sample with the log's codecs and puts the payload into each subscribed viewer's
+//! bounded queue. Each viewer has its own thread (`qc-viewer`) that speaks the protocol and
+//! writes to its socket without blocking. A viewer that falls behind (its socket and its queue
+//! full) loses its oldest queued messages, counted for that viewer only ([`ViewerStats`]): the
+//! live thread never waits for a viewer, and the ring never waits for the live thread.
+//!
+//! # Protocol
+//! On connect: `serverInfo` (name `qcbench`, the run's metadata as in the log's `qcbench`
+//! record), then one `advertise` with the six channels `/plant`, `/meas`, `/estimate`,
+//! `/command`, `/timing`, `/summary` (ids 1..=6, encoding `json`, their `jsonschema` schemas, the
+//! log's schema names). A client's `subscribe` / `unsubscribe` ops choose what it gets; every
+//! message is a binary `messageData` frame (opcode 1, subscription id u32 LE, log time u64 LE =
+//! t_k in ns, the same JSON bytes as the log's message). At the end of a run the `/summary`
+//! message goes out, then each viewer's queue is sent (for at most [`CLOSE_GRACE`]) and the
+//! connection is closed (code 1000, "run finished").
+
+mod protocol;
+mod viewer;
+
+pub mod client;
+
+use std::net::{SocketAddr, TcpListener};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use crossbeam::channel::{self, Receiver, Sender, TryRecvError, TrySendError};
+use qc_stages::TickRecord;
+use qc_wire::TickTiming;
+
+use crate::mcap_log::{
+    CommandCodec, EstimateCodec, MeasCodec, PlantCodec, RunMeta, TimingCodec, TICK_NS,
+};
+use viewer::{Frame, ViewerShared};
+
+/// Where `--live` binds when no address is given (loopback only).
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+/// The WebSocket subprotocol a client must ask for.
+pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
+/// Ticks the hand-over channel holds (about 4 s at 1 kHz); a full channel drops, counted.
+pub const HANDOVER_CAPACITY: usize = 4096;
+/// Messages a viewer's queue holds (about 0.8 s of the five per-tick channels at 1 kHz).
+pub const VIEWER_QUEUE: usize = 4096;
+/// How long the end of a run waits for each viewer to take what is queued for it.
+pub const CLOSE_GRACE: Duration = Duration::from_secs(2);
+/// How long the live thread sleeps when it has nothing to do.
+const POLL_INTERVAL: Duration = Duration::from_millis(2);
+
+// The tick variant is ~250 bytes; boxing it would allocate on the control path.
+#[allow(clippy::large_enum_variant)]
+enum Msg {
+    Tick(TickRecord),
+    Timing(TickTiming),
+    /// Log time offset (ns) added to every later message (`bench play --loop`).
+    Offset(u64),
+    Finish(serde_json::Value),
+}
+
+/// What a viewer got, at the end of the run (or when it left).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct ViewerStats {
+    pub addr: String,
+    /// Messages written to its socket.
+    pub sent: u64,
+    /// Messages dropped for it because it fell behind (its queue was full).
+    pub dropped: u64,
+    /// Why it ended: "closed by the viewer", "run finished", an error.
+    pub end: String,
+}
+
+/// The live server's counters at the end.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct LiveStats {
+    /// Ticks handed over by the control path.
+    pub ticks: u64,
+    /// Ticks the control path dropped because the hand-over channel was full.
+    pub handover_dropped: u64,
+    /// Every viewer that connected, in order.
+    pub viewers: Vec<ViewerStats>,
+}
+
+impl LiveStats {
+    /// One line per viewer, for stderr.
+    pub fn lines(&self) -> Vec<String> {
+        let mut v: Vec<String> = self
+            .viewers
+            .iter()
+            .map(|s| {
+                format!(
+                    "live: viewer {}: {} messages sent, {} dropped ({})",
+                    s.addr, s.sent, s.dropped, s.end
+                )
+            })
+            .collect();
+        if self.handover_dropped > 0 {
+            v.push(format!(
+                "live: {} of {} ticks were not served (the live thread fell behind)",
+                self.handover_dropped, self.ticks
+            ));
+        }
+        v
+    }
+}
+
+struct Shared {
+    handover_dropped: AtomicU64,
+    handed: AtomicU64,
+    /// Set when some viewer has subscribed to a channel (and signalled on `ready_cv`).
+    ready: Mutex<bool>,
+    ready_cv: Condvar,
+    stop: AtomicBool,
+}
+
+/// The control path's handle: copies a tick into the bounded hand-over channel, or drops it
+/// (counted) when the channel is full. Never blocks, never allocates, takes no lock.
+#[derive(Clone)]
+pub struct LiveTx {
+    tx: Sender<Msg>,
+    shared: Arc<Shared>,
+}
+
+impl std::fmt::Debug for LiveTx {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LiveTx").finish_non_exhaustive()
+    }
+}
+
+impl LiveTx {
+    #[inline]
+    fn offer(&self, msg: Msg) {
+        match self.tx.try_send(msg) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                self.shared.handover_dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// Hands tick k's four samples to the live server (dropped and counted if it is behind).
+    #[inline]
+    pub fn send_tick(&self, rec: &TickRecord) {
+        self.shared.handed.fetch_add(1, Ordering::Relaxed);
+        self.offer(Msg::Tick(*rec));
+    }
+
+    /// Hands tick k's timing to the live server (dropped if it is behind).
+    #[inline]
+    pub fn send_timing(&self, t: &TickTiming) {
+        let _ = self.tx.try_send(Msg::Timing(*t));
+    }
+
+    /// As [`LiveTx::send_tick`], waiting for room instead of dropping (`bench play`: not a
+    /// control path). Returns false when the server is gone.
+    pub fn send_tick_wait(&self, rec: &TickRecord) -> bool {
+        self.shared.handed.fetch_add(1, Ordering::Relaxed);
+        self.tx.send(Msg::Tick(*rec)).is_ok()
+    }
+
+    /// As [`LiveTx::send_timing`], waiting for room.
+    pub fn send_timing_wait(&self, t: &TickTiming) -> bool {
+        self.tx.send(Msg::Timing(*t)).is_ok()
+    }
+
+    /// From now on, add `ns` to every message's log time (a replay loop keeps time increasing).
+    pub fn set_time_offset(&self, ns: u64) -> bool {
+        self.tx.send(Msg::Offset(ns)).is_ok()
+    }
+}
+
+/// The live server of one run (or one playback).
+pub struct LiveServer {
+    addr: SocketAddr,
+    tx: Sender<Msg>,
+    shared: Arc<Shared>,
+    thread: Option<JoinHandle<LiveStats>>,
+}
+
+impl LiveServer {
+    /// Binds `addr` (port 0: a free port; [`LiveServer::local_addr`] says which) and starts the
+    /// live thread, pinned to `cpus` when not empty.
+    pub fn start(addr: &str, meta: &RunMeta, cpus: &[usize]) -> Result<LiveServer, String> {
+        let listener =
+            TcpListener::bind(addr).map_err(|e| format!("--live {addr}: cannot listen: {e}"))?;
+        let local = listener
+            .local_addr()
+            .map_err(|e| format!("--live {addr}: {e}"))?;
+        listener
+            .set_nonblocking(true)
+            .map_err(|e| format!("--live {addr}: {e}"))?;
+        let (tx, rx) = channel::bounded::<Msg>(HANDOVER_CAPACITY);
+        let shared = Arc::new(Shared {
+            handover_dropped: AtomicU64::new(0),
+            handed: AtomicU64::new(0),
+            ready: Mutex::new(false),
+            ready_cv: Condvar::new(),
+            stop: AtomicBool::new(false),
+        });
+        let hello = Arc::new(protocol::Hello::new(meta));
+        let sh = shared.clone();
+        let cpus = cpus.to_vec();
+        let thread = std::thread::Builder::new()
+            .name("qc-live".into())
+            .spawn(move || {
+                if !cpus.is_empty() {
+                    // Best effort, as the recorder's; the viewer threads inherit it.
+                    let _ = qc_runtime::rt::pin_to_cpus(&cpus);
+                }
+                live_thread(listener, rx, sh, hello)
+            })
+            .map_err(|e| format!("--live {addr}: cannot start the live thread: {e}"))?;
+        Ok(LiveServer {
+            addr: local,
+            tx,
+            shared,
+            thread: Some(thread),
+        })
+    }
+
+    /// The address it listens on.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// A handle for the control path.
+    pub fn sender(&self) -> LiveTx {
+        LiveTx {
+            tx: self.tx.clone(),
+            shared: self.shared.clone(),
+        }
+    }
+
+    /// Waits until a viewer has subscribed to at least one channel, or until `interrupted()`
+    /// says to give up (checked every 100 ms). Returns whether a viewer is there.
+    pub fn wait_for_viewer(&self, interrupted: impl Fn() -> bool) -> bool {
+        let mut ready = self.shared.ready.lock().unwrap_or_else(|e| e.into_inner());
+        while !*ready {
+            if interrupted() {
+                return false;
+            }
+            ready = self
+                .shared
+                .ready_cv
+                .wait_timeout(ready, Duration::from_millis(100))
+                .unwrap_or_else(|e| e.into_inner())
+                .0;
+        }
+        true
+    }
+
+    /// Sends `/summary`, lets every viewer take what is queued for it (at most
+    /// [`CLOSE_GRACE`]), closes the connections and returns the counters.
+    pub fn finish(mut self, summary: &serde_json::Value) -> LiveStats {
+        let _ = self.tx.send(Msg::Finish(summary.clone()));
+        self.join()
+    }
+
+    fn join(&mut self) -> LiveStats {
+        let Some(t) = self.thread.take() else {
+            return LiveStats::default();
+        };
+        let mut st = t.join().unwrap_or_default();
+        st.handover_dropped = self.shared.handover_dropped.load(Ordering::Relaxed);
+        st.ticks = self.shared.handed.load(Ordering::Relaxed);
+        st
+    }
+}
+
+impl Drop for LiveServer {
+    fn drop(&mut self) {
+        if self.thread.is_some() {
+            self.shared.stop.store(true, Ordering::Relaxed);
+            let _ = self.join();
+        }
+    }
+}
+
+/// A viewer as the live thread sees it.
+struct ViewerSlot {
+    shared: Arc<ViewerShared>,
+    tx: Sender<Frame>,
+    /// The live thread's end of the queue, to drop the oldest message when it is full.
+    rx: Receiver<Frame>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl ViewerSlot {
+    /// Queues `payload` on channel `ch` if the viewer subscribed to it; a full queue loses its
+    /// oldest message, counted.
+    fn offer(&self, ch: usize, log_time: u64, payload: &Arc<[u8]>) {
+        if !self.shared.is_subscribed(ch) {
+            return;
+        }
+        let mut f = Frame {
+            ch: ch as u8,
+            log_time,
+            payload: payload.clone(),
+        };
+        loop {
+            match self.tx.try_send(f) {
+                Ok(()) => return,
+                Err(TrySendError::Full(back)) => {
+                    f = back;
+                    if self.rx.try_recv().is_ok() {
+                        self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                Err(TrySendError::Disconnected(_)) => return,
+            }
+        }
+    }
+
+    fn stats(&self) -> ViewerStats {
+        self.shared.stats()
+    }
+}
+
+fn live_thread(
+    listener: TcpListener,
+    rx: Receiver<Msg>,
+    shared: Arc<Shared>,
+    hello: Arc<protocol::Hello>,
+) -> LiveStats {
+    let mut viewers: Vec<ViewerSlot> = Vec::new();
+    let mut done: Vec<ViewerStats> = Vec::new();
+    let mut buf: Vec<u8> = Vec::with_capacity(1024);
+    let mut offset = 0u64;
+    // Log time just after the last message, for /summary (as in the log: t_n).
+    let mut end_time = 0u64;
+    let on_subscribe: Arc<dyn Fn() + Send + Sync> = {
+        let sh = shared.clone();
+        Arc::new(move || {
+            let mut r = sh.ready.lock().unwrap_or_else(|e| e.into_inner());
+            *r = true;
+            sh.ready_cv.notify_all();
+        })
+    };
+    let summary = loop {
+        if shared.stop.load(Ordering::Relaxed) {
+            break None;
+        }
+        let mut busy = false;
+        // New viewers.
+        loop {
+            match listener.accept() {
+                Ok((stream, peer)) => {
+                    busy = true;
+                    let (tx, vrx) = channel::bounded::<Frame>(VIEWER_QUEUE);
+                    let vs = Arc::new(ViewerShared::new(peer));
+                    let th = viewer::spawn(
+                        stream,
+                        vs.clone(),
+                        vrx.clone(),
+                        hello.clone(),
+                        on_subscribe.clone(),
+                    );
+                    viewers.push(ViewerSlot {
+                        shared: vs,
+                        tx,
+                        rx: vrx,
+                        thread: th,
+                    });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                Err(_) => break,
+            }
+        }
+        // Samples.
+        let mut finish = None;
+        for _ in 0..256 {
+            let msg = match rx.try_recv() {
+                Ok(m) => m,
+                Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => break,
+            };
+            busy = true;
+            match msg {
+                Msg::Tick(rec) => {
+                    let t = rec.k.saturating_mul(TICK_NS) + offset;
+                    end_time = t + TICK_NS;
+                    for ch in 0..4 {
+                        buf.clear();
+                        match ch {
+                            0 => PlantCodec::encode(rec.k, &rec.plant, &mut buf),
+                            1 => MeasCodec::encode(rec.k, &rec.meas, &mut buf),
+                            2 => EstimateCodec::encode(rec.k, &rec.est, &mut buf),
+                            _ => CommandCodec::encode(rec.k, &rec.cmd, &mut buf),
+                        }
+                        fan_out(&viewers, ch, t, &buf);
+                    }
+                }
+                Msg::Timing(tt) => {
+                    buf.clear();
+                    TimingCodec::encode(tt.tick, &tt, &mut buf);
+                    fan_out(&viewers, 4, tt.tick.saturating_mul(TICK_NS) + offset, &buf);
+                }
+                Msg::Offset(ns) => offset = ns,
+                Msg::Finish(s) => {
+                    finish = Some(s);
+                    break;
+                }
+            }
+        }
+        if let Some(s) = finish {
+            break Some(s);
+        }
+        // Viewers that left.
+        viewers.retain_mut(|v| {
+            if v.shared.gone() {
+                if let Some(t) = v.thread.take() {
+                    let _ = t.join();
+                }
+                done.push(v.stats());
+                false
+            } else {
+                true
+            }
+        });
+        if !busy {
+            std::thread::sleep(POLL_INTERVAL);
+        }
+    };
+    if let Some(s) = &summary {
+        buf.clear();
+        let body = if s.is_object() {
+            s.clone()
+        } else {
+            serde_json::json!({ "value": s })
+        };
+        if serde_json::to_writer(&mut buf, &body).is_ok() {
+            fan_out(&viewers, 5, end_time, &buf);
+        }
+    }
+    for v in &viewers {
+        v.shared.close();
+    }
+    for mut v in viewers {
+        if let Some(t) = v.thread.take() {
+            let _ = t.join();
+        }
+        done.push(v.stats());
+    }
+    LiveStats {
+        ticks: 0,
+        handover_dropped: 0,
+        viewers: done,
+    }
+}
+
+fn fan_out(viewers: &[ViewerSlot], ch: usize, log_time: u64, payload: &[u8]) {
+    if viewers.iter().all(|v| !v.shared.is_subscribed(ch)) {
+        return;
+    }
+    let p: Arc<[u8]> = Arc::from(payload);
+    for v in viewers {
+        v.offer(ch, log_time, &p);
+    }
+}
+
+#[cfg(test)]
+mod tests;

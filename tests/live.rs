@@ -1,0 +1,297 @@
+//! The live server with a real client of the Foxglove WebSocket protocol (`tests/live_client.py`,
+//! PyPI `websockets`, independent of the bench's code): a short realtime run served with
+//! `--live` on a free loopback port (port 0, the bench prints the one it got) is received
+//! complete and equal to its log; a viewer that never reads does not slow the ring, the run
+//! gives the same physics as in process and a complete log, and the viewer's losses are
+//! counted for it; `bench play` serves a log's messages at its log times.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::Path;
+use std::process::{Child, ChildStderr, Command, Stdio};
+use std::sync::mpsc;
+
+mod common;
+
+use common::{assert_clean, iox_base, serial, tmpdir, BenchRun};
+
+const SCENARIO: &str = "scenarios/osmc_road_b.toml";
+/// 1 s of d_s0 phase and 2 s active: 3000 ticks, 3 s of realtime.
+const SHORT: [&str; 4] = ["--set", "duration=2.0", "--set", "estimator.max_time=1.0"];
+
+fn client() -> Command {
+    let mut c = Command::new("python3");
+    c.arg("tests/live_client.py");
+    c
+}
+
+/// Reads the bench's stderr until it says where it serves; the rest of stderr is collected on
+/// a thread (so the bench never blocks on a full pipe) and returned by the receiver.
+fn served_addr(stderr: ChildStderr) -> (String, mpsc::Receiver<String>) {
+    let (addr_tx, addr_rx) = mpsc::channel();
+    let (all_tx, all_rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut all = String::new();
+        let mut addr_tx = Some(addr_tx);
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if let Some(rest) = line.split("live: serving ws://").nth(1) {
+                if let Some(tx) = addr_tx.take() {
+                    let _ = tx.send(rest.split_whitespace().next().unwrap_or("").to_string());
+                }
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        drop(addr_tx);
+        let _ = all_tx.send(all);
+    });
+    let addr = addr_rx
+        .recv()
+        .unwrap_or_else(|_| panic!("the bench did not say where it serves: {:?}", all_rx.recv()));
+    (addr, all_rx)
+}
+
+fn start_bench(args: &[&str], base: &Path) -> Child {
+    common::bench()
+        .args(args)
+        .env("QCB_IOX_BASE", base)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn finish_bench(mut child: Child, stderr: mpsc::Receiver<String>) -> BenchRun {
+    let pid = child.id();
+    let mut stdout = String::new();
+    std::io::Read::read_to_string(child.stdout.as_mut().unwrap(), &mut stdout).unwrap();
+    let st = child.wait().unwrap();
+    BenchRun {
+        code: st.code().unwrap_or(-1),
+        stdout,
+        stderr: stderr.recv().unwrap_or_default(),
+        pid,
+        took: std::time::Duration::ZERO,
+    }
+}
+
+fn wait_line(child: &mut Child, want: &str) {
+    let mut line = String::new();
+    BufReader::new(child.stdout.as_mut().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    assert_eq!(line.trim(), want, "the client said {line:?}");
+}
+
+#[test]
+fn a_viewer_receives_every_channel_of_a_realtime_run_equal_to_its_log() {
+    let _g = serial();
+    let dir = tmpdir("live-recv");
+    let base = iox_base("lv1");
+    let out = dir.join("run");
+    let mut args = vec!["run", SCENARIO, "--pace", "realtime", "--json"];
+    args.extend_from_slice(&SHORT);
+    args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    args.extend_from_slice(&["--live", "127.0.0.1:0", "--live-wait"]);
+    let mut bench = start_bench(&args, &base);
+    let (addr, stderr) = served_addr(bench.stderr.take().unwrap());
+    eprintln!("live server on {addr}");
+    assert!(addr.starts_with("127.0.0.1:"), "{addr}");
+    let got = dir.join("received.json");
+    let mut viewer = client()
+        .args(["receive", &format!("ws://{addr}"), got.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(&mut viewer, "subscribed");
+    let r = finish_bench(bench, stderr);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(viewer.wait().unwrap().success(), "the client failed");
+    assert_clean(&r, &base);
+    let j: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+    assert_eq!(j["ticks"], 3000);
+    let v = &j["live"]["viewers"][0];
+    eprintln!("bench's count for the viewer: {v}");
+    assert_eq!(j["live"]["handover_dropped"], 0);
+    let log = out.join("run.mcap");
+    let check = client()
+        .args(["check", got.to_str().unwrap(), log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&check.stdout);
+    eprintln!("{text}");
+    assert!(
+        check.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    for t in [
+        "/plant",
+        "/meas",
+        "/estimate",
+        "/command",
+        "/timing",
+        "/summary",
+    ] {
+        assert!(text.contains(&format!("{t}: received")), "{text}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_viewer_that_never_reads_changes_nothing_but_its_own_count() {
+    let _g = serial();
+    let dir = tmpdir("live-stall");
+    let base = iox_base("lv2");
+    let out = dir.join("run");
+    let mut args = vec!["run", SCENARIO, "--pace", "realtime", "--json"];
+    args.extend_from_slice(&SHORT);
+    args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    args.extend_from_slice(&["--live", "127.0.0.1:0", "--live-wait"]);
+    let mut bench = start_bench(&args, &base);
+    let (addr, stderr) = served_addr(bench.stderr.take().unwrap());
+    let (host, port) = addr.rsplit_once(':').unwrap();
+    let mut stall = client()
+        .args(["stall", host, port])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(&mut stall, "subscribed");
+    let r = finish_bench(bench, stderr);
+    // The client has not read a byte since it subscribed; now let it go.
+    stall.stdin.take().unwrap().write_all(b"").unwrap();
+    assert!(stall.wait().unwrap().success());
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_clean(&r, &base);
+    let j: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+    assert_eq!(j["ticks"], 3000);
+    // The viewer fell behind and lost messages, counted for it; the ring did not wait for it.
+    let v = &j["live"]["viewers"][0];
+    eprintln!("bench's count for the stalled viewer: {v}");
+    assert!(v["dropped"].as_u64().unwrap() > 1000, "{v}");
+    assert!(v["sent"].as_u64().unwrap() < 6 * 3000, "{v}");
+    assert!(r.stderr.contains("dropped"), "{}", r.stderr);
+    // The log is complete (the independent reader) ...
+    let log = out.join("run.mcap");
+    let chk = Command::new("python3")
+        .args([
+            "tests/check_mcap.py",
+            log.to_str().unwrap(),
+            "--ticks",
+            "3000",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        chk.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&chk.stdout),
+        String::from_utf8_lossy(&chk.stderr)
+    );
+    // ... and holds the same physics as the same scenario run in process.
+    let inproc = dir.join("inproc");
+    let mut a = vec!["run", SCENARIO, "--in-process", "--json"];
+    a.extend_from_slice(&SHORT);
+    a.extend_from_slice(&["--out", inproc.to_str().unwrap()]);
+    let o = common::bench().args(&a).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cmp = common::bench()
+        .args([
+            "compare",
+            log.to_str().unwrap(),
+            inproc.join("run.mcap").to_str().unwrap(),
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        cmp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cmp.stderr)
+    );
+    let c: serde_json::Value = serde_json::from_slice(&cmp.stdout).unwrap();
+    assert!(c["first_physics_difference"].is_null(), "{c}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn play_serves_a_log_at_its_log_times_to_a_real_client() {
+    let dir = tmpdir("live-play");
+    let out = dir.join("run");
+    let mut a = vec!["run", SCENARIO, "--in-process", "--json"];
+    a.extend_from_slice(&SHORT);
+    a.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    let o = common::bench().args(&a).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = out.join("run.mcap");
+    // 3000 ticks at 4x: 0.75 s of playback.
+    let mut play = common::bench()
+        .args([
+            "play",
+            log.to_str().unwrap(),
+            "--rate",
+            "4",
+            "--live",
+            "127.0.0.1:0",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (addr, stderr) = served_addr(play.stderr.take().unwrap());
+    let got = dir.join("received.json");
+    let mut viewer = client()
+        .args(["receive", &format!("ws://{addr}"), got.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(&mut viewer, "subscribed");
+    let t0 = std::time::Instant::now();
+    let st = play.wait().unwrap();
+    let took = t0.elapsed();
+    let err = stderr.recv().unwrap_or_default();
+    assert!(st.success(), "{err}");
+    assert!(viewer.wait().unwrap().success());
+    assert!(err.contains("play: 3000 ticks"), "{err}");
+    // Paced by the log times: 3 s of log at 4x is not played in much less than 0.75 s.
+    assert!(took.as_secs_f64() > 0.7, "played in {took:?}");
+    let check = client()
+        .args([
+            "check",
+            got.to_str().unwrap(),
+            log.to_str().unwrap(),
+            "--min-fraction",
+            "1.0",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&check.stdout);
+    assert!(
+        check.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn live_input_errors_are_named() {
+    let o = common::bench()
+        .args(["run", SCENARIO, "--in-process", "--live"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--live serves a multi-process run"));
+    let o = common::bench()
+        .args(["play", "/nonexistent/run.mcap"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/run.mcap"));
+    let o = common::bench()
+        .args(["play", "Cargo.toml", "--rate", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--rate 0"));
+}
