@@ -12,6 +12,11 @@
 //! the bench ring twice per round, with and without the recorder, to show what recording costs.
 //! The baseline never records: it is the transport floor.
 //!
+//! `--live` adds a ring: the bench ring (recorded as the bench ring is) with a live server on a
+//! free loopback port and one viewer connected to it that subscribes to every channel and reads
+//! everything (`crate::live::client`), the server and the viewer on the CPUs the ring does not
+//! use: the cost of watching a run live, side by side with the same ring unwatched.
+//!
 //! `--vs SCENARIO` adds a third ring to every round, another workload under the same settings
 //! (e.g. a controller written in Python against the same law in Rust), recorded like the bench
 //! ring, so that one invocation compares the two and the bare transport.
@@ -59,6 +64,9 @@ pub enum Ring {
     Bench { recorder: bool },
     /// The `--vs` workload (recorded unless `--recorder off`).
     Vs,
+    /// `--live`: the bench ring (recorded unless `--recorder off`) served live to one
+    /// connected viewer.
+    Live,
 }
 
 impl Ring {
@@ -69,6 +77,7 @@ impl Ring {
             Ring::Bench { recorder: true } => "bench",
             Ring::Bench { recorder: false } => "bench_no_recorder",
             Ring::Vs => "vs",
+            Ring::Live => "bench_live",
         }
     }
     /// The label in tables and figures.
@@ -78,6 +87,7 @@ impl Ring {
             Ring::Bench { recorder: true } => "bench (recorder on)",
             Ring::Bench { recorder: false } => "bench (recorder off)",
             Ring::Vs => "vs (--vs workload)",
+            Ring::Live => "bench (live viewer)",
         }
     }
 }
@@ -101,6 +111,8 @@ pub struct LatencyOptions {
     pub idle_spin: bool,
     pub watchdog: Duration,
     pub recorder: RecorderMode,
+    /// Add the [`Ring::Live`] ring.
+    pub live: bool,
     /// Keep the logs of the recorded rounds here (default: a temporary folder, removed).
     pub out: Option<PathBuf>,
     /// Show a progress bar on stderr (when it is a terminal).
@@ -123,6 +135,9 @@ impl LatencyOptions {
                 rings.push(Ring::Bench { recorder: false });
                 rings.push(Ring::Bench { recorder: true });
             }
+        }
+        if self.live {
+            rings.push(Ring::Live);
         }
         if self.vs.is_some() {
             rings.push(Ring::Vs);
@@ -152,6 +167,11 @@ pub struct RingResult {
     pub recorder_blocked: u64,
     /// MCAP bytes written (recorded rings).
     pub log_bytes: u64,
+    /// The live ring: messages the viewer received, and the server's count of messages
+    /// sent to it and dropped for it (plus ticks dropped at the hand-over).
+    pub live_received: u64,
+    pub live_sent: u64,
+    pub live_dropped: u64,
     pub warnings: Vec<String>,
 }
 
@@ -226,6 +246,9 @@ fn run_rounds(
             wall_ns: 0,
             recorder_blocked: 0,
             log_bytes: 0,
+            live_received: 0,
+            live_sent: 0,
+            live_dropped: 0,
             warnings: Vec::new(),
         })
         .collect();
@@ -281,6 +304,9 @@ fn run_rounds(
             slot.wall_ns += out.wall_ns;
             slot.recorder_blocked += out.recorder_blocked;
             slot.log_bytes += out.log_bytes;
+            slot.live_received += out.live_received;
+            slot.live_sent += out.live_sent;
+            slot.live_dropped += out.live_dropped;
             slot.warnings.extend(out.warnings);
         }
     }
@@ -322,6 +348,21 @@ fn run_ring(
     } else {
         None
     };
+    let live = if ring == Ring::Live {
+        let meta = crate::logcmd::run_meta(
+            scenario,
+            resolved,
+            resolved,
+            &format!("bench latency, {} round {}", ring.key(), round + 1),
+        );
+        let off = cpus_off_ring(&opts.cpus);
+        let srv = crate::live::LiveServer::start("127.0.0.1:0", &meta, &off)?;
+        let viewer = crate::live::client::spawn_viewer(srv.local_addr(), &off, 0)?;
+        srv.wait_for_viewer(|| false);
+        Some((srv, viewer))
+    } else {
+        None
+    };
     let mp = MpOptions {
         pace: opts.pace,
         cpus: opts.cpus.clone(),
@@ -333,10 +374,21 @@ fn run_ring(
         empty_stages: ring == Ring::Baseline,
         ticks: Some(ticks),
         sink: recorder.as_ref().map(|r| r.sender()),
+        live: live.as_ref().map(|(srv, _)| srv.sender()),
         ..MpOptions::default()
     };
     let out = run_multiprocess(scenario, scn_path, &mp).map_err(|e| e.to_string())?;
     drop(mp);
+    let (mut live_received, mut live_sent, mut live_dropped) = (0, 0, 0);
+    if let Some((srv, viewer)) = live {
+        let st = srv.finish(&json!({"mode": "bench latency", "ticks": out.records.len()}));
+        let got = viewer
+            .join()
+            .map_err(|_| "the live viewer panicked".to_string())??;
+        live_received = got.counts.values().sum();
+        live_sent = st.viewers.iter().map(|v| v.sent).sum();
+        live_dropped = st.viewers.iter().map(|v| v.dropped).sum::<u64>() + st.handover_dropped;
+    }
     let mut blocked = 0;
     let mut bytes = 0;
     if let Some(rec) = recorder {
@@ -357,6 +409,9 @@ fn run_ring(
         wall_ns: out.wall_ns,
         recorder_blocked: blocked,
         log_bytes: bytes,
+        live_received,
+        live_sent,
+        live_dropped,
         warnings: out.warnings,
     })
 }
@@ -365,7 +420,7 @@ fn run_ring(
 fn ring_records(opts: &LatencyOptions, ring: Ring) -> bool {
     match ring {
         Ring::Bench { recorder } => recorder,
-        Ring::Vs => opts.recorder != RecorderMode::Off,
+        Ring::Vs | Ring::Live => opts.recorder != RecorderMode::Off,
         Ring::Baseline => false,
     }
 }
@@ -426,9 +481,16 @@ fn ring_json(r: &RingResult) -> Value {
     o.insert("ticks_per_s".into(), json!(s.ticks_per_s));
     o.insert("realtime_factor".into(), json!(s.realtime_factor));
     o.insert("wall_s".into(), json!(s.wall_s));
-    if matches!(r.ring, Ring::Bench { recorder: true }) || (r.ring == Ring::Vs && r.log_bytes > 0) {
+    if matches!(r.ring, Ring::Bench { recorder: true })
+        || (matches!(r.ring, Ring::Vs | Ring::Live) && r.log_bytes > 0)
+    {
         o.insert("recorder_blocked".into(), json!(r.recorder_blocked));
         o.insert("log_bytes".into(), json!(r.log_bytes));
+    }
+    if r.ring == Ring::Live {
+        o.insert("live_received".into(), json!(r.live_received));
+        o.insert("live_sent".into(), json!(r.live_sent));
+        o.insert("live_dropped".into(), json!(r.live_dropped));
     }
     Value::Object(o)
 }
@@ -477,6 +539,7 @@ pub fn settings_json(opts: &LatencyOptions) -> Value {
             RecorderMode::On => "on", RecorderMode::Off => "off", RecorderMode::Both => "both",
         },
         "vs_scenario": opts.vs.as_ref().map(|(s, _)| s.name.clone()),
+        "live": opts.live,
     })
 }
 
@@ -509,6 +572,12 @@ pub fn to_json(opts: &LatencyOptions, run: &LatencyRun) -> Value {
             ratio_json(&on.stats(), &off.stats()),
         );
     }
+    if let (Some(live), Some(unwatched)) = (run.get(Ring::Live), unwatched_bench(opts, run)) {
+        o.insert(
+            "ratio_live_on_off".into(),
+            ratio_json(&live.stats(), &unwatched.stats()),
+        );
+    }
     o.insert("settings".into(), settings_json(opts));
     Value::Object(o)
 }
@@ -517,6 +586,13 @@ pub fn to_json(opts: &LatencyOptions, run: &LatencyRun) -> Value {
 fn main_bench(run: &LatencyRun) -> Option<&RingResult> {
     run.get(Ring::Bench { recorder: true })
         .or_else(|| run.get(Ring::Bench { recorder: false }))
+}
+
+/// The bench ring the live ring is compared with: recorded as the live ring is, unwatched.
+fn unwatched_bench<'a>(opts: &LatencyOptions, run: &'a LatencyRun) -> Option<&'a RingResult> {
+    run.get(Ring::Bench {
+        recorder: opts.recorder != RecorderMode::Off,
+    })
 }
 
 fn fmt_us(p: &Percentiles, f: fn(&Percentiles) -> f64) -> String {
@@ -598,6 +674,17 @@ pub fn checks(opts: &LatencyOptions, run: &LatencyRun) -> Vec<(String, bool)> {
             ));
         }
     }
+    if let (Some(live), Some(unwatched)) = (run.get(Ring::Live), unwatched_bench(opts, run)) {
+        if let Some(r) = ratio(
+            live.stats().loop_latency.p50,
+            unwatched.stats().loop_latency.p50,
+        ) {
+            out.push((
+                format!("loop p50 with a live viewer within 1.1x of without: {r:.3}x"),
+                r <= 1.10,
+            ));
+        }
+    }
     out
 }
 
@@ -674,6 +761,13 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
                 r.recorder_blocked
             );
         }
+        if r.ring == Ring::Live {
+            let _ = writeln!(
+                s,
+                "live: the viewer received {} messages; the server sent it {}, dropped {}",
+                r.live_received, r.live_sent, r.live_dropped
+            );
+        }
     }
     let checks = checks(opts, run);
     if !checks.is_empty() {
@@ -691,6 +785,7 @@ fn short(r: Ring) -> &'static str {
         Ring::Bench { recorder: true } => "rec on / baseline",
         Ring::Bench { recorder: false } => "rec off / baseline",
         Ring::Vs => "vs / baseline",
+        Ring::Live => "live / baseline",
     }
 }
 
@@ -937,6 +1032,7 @@ mod tests {
             idle_spin: false,
             watchdog: Duration::from_secs(1),
             recorder,
+            live: false,
             out: None,
             progress: false,
         }
@@ -969,6 +1065,9 @@ mod tests {
             wall_ns: n * 1_000_000,
             recorder_blocked: 0,
             log_bytes: 0,
+            live_received: 0,
+            live_sent: 0,
+            live_dropped: 0,
             warnings: vec![],
         }
     }
@@ -1054,6 +1153,34 @@ mod tests {
         assert!(t.contains("ratio vs / baseline"), "{t}");
         let md = markdown_table(&run);
         assert!(md.contains("| vs (--vs workload) | 80."), "{md}");
+    }
+
+    #[test]
+    fn the_live_ring_is_compared_with_the_same_ring_unwatched() {
+        let mut o = opts(RecorderMode::On, Pace::Realtime);
+        o.live = true;
+        assert!(o.order(0).contains(&Ring::Live));
+        assert!(ring_records(&o, Ring::Live));
+        let mut live = ring(Ring::Live, 63_000, 1000);
+        live.live_received = 5001;
+        let run = LatencyRun {
+            results: vec![
+                live,
+                ring(Ring::Bench { recorder: true }, 60_000, 1000),
+                ring(Ring::Baseline, 40_000, 1000),
+            ],
+        };
+        let j = to_json(&o, &run);
+        let r = j["ratio_live_on_off"]["loop_us"]["p50"].as_f64().unwrap();
+        assert!((r - 1.05).abs() < 0.01, "{r}");
+        assert_eq!(j["bench_live"]["live_received"], 5001);
+        let t = table(&o, &run);
+        assert!(
+            t.contains("[met] loop p50 with a live viewer within 1.1x of without: 1.05"),
+            "{t}"
+        );
+        assert!(t.contains("bench (live viewer)"), "{t}");
+        assert!(markdown_table(&run).contains("ratio live / baseline"));
     }
 
     #[test]

@@ -45,6 +45,10 @@ pub struct LatencyArgs {
     /// (`off`), or runs both ways (`both`: shows what recording costs).
     #[arg(long, default_value = "on", value_parser = ["on", "off", "both"])]
     pub recorder: String,
+    /// Add a ring: the bench ring served live (a free loopback port) to one connected viewer
+    /// that reads every channel, on the CPUs the ring does not use: what watching costs.
+    #[arg(long)]
+    pub live: bool,
     /// A ring that gives no command within this time of a release fails the benchmark.
     #[arg(long, default_value_t = 1000)]
     pub watchdog_ms: u64,
@@ -134,6 +138,7 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
             .recorder
             .parse::<RecorderMode>()
             .map_err(CliError::input)?,
+        live: a.live,
         out: a.out.clone(),
         progress: !a.json,
     };
