@@ -6,34 +6,21 @@
 
 use qc_scenario::Scenario;
 use qc_stages::TickRecord;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: qc_alloc_count::Counting = qc_alloc_count::Counting;
+
+fn allocs() -> u64 {
+    qc_alloc_count::allocations().expect("the counting allocator is installed")
+}
 
 /// One run: returns (seconds in the step loop, allocations in the step loop, ticks).
 fn run(scn: &Scenario, out: &mut Vec<TickRecord>) -> (f64, u64, u64) {
     out.clear();
     let mut chain = scn.chain();
     let mut end = scn.run_end();
-    let a0 = ALLOCS.load(Ordering::Relaxed);
+    let a0 = allocs();
     let t0 = Instant::now();
     let mut k = 0;
     loop {
@@ -45,7 +32,7 @@ fn run(scn: &Scenario, out: &mut Vec<TickRecord>) -> (f64, u64, u64) {
         k += 1;
     }
     let dt = t0.elapsed().as_secs_f64();
-    (dt, ALLOCS.load(Ordering::Relaxed) - a0, k + 1)
+    (dt, allocs() - a0, k + 1)
 }
 
 fn median(v: &mut [f64]) -> f64 {

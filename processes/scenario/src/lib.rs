@@ -27,18 +27,6 @@ pub mod sensor;
 pub mod stages;
 pub mod sweep;
 
-/// What the unit tests of the sections share.
-#[cfg(test)]
-pub(crate) mod test_util {
-    use crate::{Scenario, ScenarioError};
-
-    /// The error of `text` with the overrides `sets`.
-    pub fn err(text: &str, sets: &[&str]) -> ScenarioError {
-        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        Scenario::from_toml_with_sets(text, &sets, "x.toml").unwrap_err()
-    }
-}
-
 pub use build::{run_in_process, run_with};
 pub use controller::{ControllerCfg, ControllerKind, IosmcCfg, LinearCfg, OsmcCfg};
 pub use error::ScenarioError;
@@ -51,3 +39,15 @@ pub use scenario::Scenario;
 pub use sensor::SensorCfg;
 pub use stages::{FaultCfg, FaultKind, StageCommand, StageOverrides};
 pub use sweep::{Band, BandStat, Seeds, SweepCfg, Vary};
+
+/// What the unit tests of the sections share.
+#[cfg(test)]
+pub(crate) mod test_util {
+    use crate::{Scenario, ScenarioError};
+
+    /// The error of `text` with the overrides `sets`.
+    pub fn err(text: &str, sets: &[&str]) -> ScenarioError {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::from_toml_with_sets(text, &sets, "x.toml").unwrap_err()
+    }
+}

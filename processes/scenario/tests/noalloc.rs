@@ -2,34 +2,14 @@
 //! stages (OSMC with the d_s0 phase, and IOSMC), after start-up.
 
 use qc_scenario::Scenario;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
 // Counted per thread: the test harness's own threads may allocate while the loop runs.
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
+#[global_allocator]
+static GLOBAL: qc_alloc_count::Counting = qc_alloc_count::Counting;
 
 fn allocs() -> u64 {
-    ALLOCS.with(Cell::get)
+    qc_alloc_count::thread_allocations().expect("the counting allocator is installed")
 }
-
-struct Counting;
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(p, l, n) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-}
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn the_step_loop_does_not_allocate() {
