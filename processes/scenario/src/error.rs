@@ -1,27 +1,15 @@
 //! The scenario error, and the checks that the validation functions of the sections share.
 
-use std::fmt;
-
-/// A scenario error: where (file, key) and what.
-#[derive(Debug, Clone, PartialEq)]
+/// A scenario error: where (file, key) and what. Shown as "origin: key: msg", or "origin: msg"
+/// when there is no key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{origin}: {key}{sep}{msg}", sep = if .key.is_empty() { "" } else { ": " })]
 pub struct ScenarioError {
     pub origin: String,
     /// Dotted key path ("road.class"), or "" for a syntax error (then `msg` has the line).
     pub key: String,
     pub msg: String,
 }
-
-impl fmt::Display for ScenarioError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.key.is_empty() {
-            write!(f, "{}: {}", self.origin, self.msg)
-        } else {
-            write!(f, "{}: {}: {}", self.origin, self.key, self.msg)
-        }
-    }
-}
-
-impl std::error::Error for ScenarioError {}
 
 /// The checks of values that the types do not make, for one origin (file). Every check returns
 /// the first failing key's error.

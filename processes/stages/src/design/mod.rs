@@ -25,8 +25,6 @@ mod osmc;
 #[cfg(test)]
 mod tests;
 
-use std::fmt;
-
 use nalgebra::{Matrix4, Vector4};
 
 use crate::params::CarParams;
@@ -81,37 +79,21 @@ pub struct OsmcDesign {
 }
 
 /// Why a design failed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DesignError {
     /// (AN11, AN12) has an uncontrollable mode with non-negative real part (PBH test).
+    #[error("OSMC design: (AN11, AN12) is not stabilisable")]
     NotStabilizable,
     /// The CARE has no stabilising solution, or the solver could not find it.
+    #[error("OSMC design: no stabilising CARE solution: {0}")]
     NoStabilizingSolution(String),
     /// A solution was found but its relative residual (the value) exceeds [`CARE_RESIDUAL_TOL`].
+    #[error("OSMC design: relative CARE residual {0:e} exceeds {tol:e}", tol = CARE_RESIDUAL_TOL)]
     ResidualTooLarge(f64),
     /// Non-finite or out-of-range parameters, mass or weights.
+    #[error("OSMC design: invalid input: {0}")]
     InvalidInput(String),
 }
-
-impl fmt::Display for DesignError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            DesignError::NotStabilizable => {
-                write!(f, "OSMC design: (AN11, AN12) is not stabilisable")
-            }
-            DesignError::NoStabilizingSolution(why) => {
-                write!(f, "OSMC design: no stabilising CARE solution: {why}")
-            }
-            DesignError::ResidualTooLarge(r) => write!(
-                f,
-                "OSMC design: relative CARE residual {r:e} exceeds {CARE_RESIDUAL_TOL:e}"
-            ),
-            DesignError::InvalidInput(why) => write!(f, "OSMC design: invalid input: {why}"),
-        }
-    }
-}
-
-impl std::error::Error for DesignError {}
 
 /// The linearised plant under exact feedback linearisation, x' = A x + B u with u = x4':
 /// A = [[0,0,-1,0],[0,0,1,-1],[kt/mu,0,0,0],[0,0,0,0]], B = (0, 0, -ms/mu, 1).
