@@ -74,21 +74,14 @@ fn missing_file_and_bad_set_paths_exit_2() {
 fn run_json_has_the_documented_keys_and_set_changes_the_run() {
     let f = tmp_scenario("json.toml", "duration = 0.5\n[estimator]\nds0_phase = true\nmax_time = 0.5\n[controller]\nkind = \"osmc\"\n");
     let run = |extra: &[&str]| {
-        let out = bench()
-            .arg("run")
+        let mut cmd = bench();
+        cmd.arg("run")
             .arg(&f)
             .arg("--in-process")
             .arg("--json")
             .arg("--no-record")
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+            .args(extra);
+        common::json_of(cmd)
     };
     let v = run(&[]);
     for key in [

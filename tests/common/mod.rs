@@ -13,6 +13,17 @@ pub fn bench() -> Command {
     Command::new(env!("CARGO_BIN_EXE_bench"))
 }
 
+/// Runs `cmd`, asserts that it succeeded (else shows its stderr) and parses its stdout as JSON.
+pub fn json_of(mut cmd: Command) -> serde_json::Value {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 /// A fresh, empty temporary folder for this test process and `tag`.
 pub fn tmpdir(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("qcbench-{tag}-{}", std::process::id()));
