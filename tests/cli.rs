@@ -169,30 +169,31 @@ fn bench_latency_prints_both_rings_and_writes_the_report() {
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for ring in ["bench", "baseline", "bench_no_recorder"] {
         assert_eq!(j[ring]["ticks"], 600, "{ring}: {j}");
-        for key in [
-            "loop_us",
-            "release_to_plant_us",
-            "plant_to_sensor_us",
-            "sensor_to_estimator_us",
-            "estimator_to_controller_us",
-            "controller_to_plant_us",
+        // The same shape as `bench run --json`'s `timing`.
+        let mut qs = vec![&j[ring]["loop_latency"]];
+        for hop in [
+            "release_to_plant",
+            "plant_to_sensor",
+            "sensor_to_estimator",
+            "estimator_to_controller",
+            "controller_to_plant",
         ] {
+            qs.push(&j[ring]["hops"][hop]);
+        }
+        for q in qs {
             for p in ["p50", "p90", "p99", "p999", "max"] {
-                assert!(
-                    j[ring][key][p].as_f64().unwrap() > 0.0,
-                    "{ring}.{key}.{p}: {j}"
-                );
+                assert!(q[p].as_f64().unwrap() > 0.0, "{ring}.{p}: {j}");
             }
         }
         // Not paced: no deadlines, so no jitter and no missed deadline.
-        assert!(j[ring]["release_jitter_us"]["p50"].is_null(), "{j}");
+        assert!(j[ring]["release_jitter"]["p50"].is_null(), "{j}");
         assert_eq!(j[ring]["missed_deadlines"], 0);
         assert!(j[ring]["ticks_per_s"].as_f64().unwrap() > 0.0);
     }
     assert!(j["bench"]["log_bytes"].as_u64().unwrap() > 0, "{j}");
     assert!(j["ratio"]["ticks_per_s"].as_f64().unwrap() > 0.0, "{j}");
     assert!(
-        j["ratio_recorder_on_off"]["loop_us"]["p50"].is_number(),
+        j["ratio_recorder_on_off"]["loop_latency"]["p50"].is_number(),
         "{j}"
     );
     let md = std::fs::read_to_string(&report).unwrap();
@@ -226,7 +227,7 @@ fn bench_latency_prints_both_rings_and_writes_the_report() {
     let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for ring in ["bench", "baseline"] {
         assert_eq!(j[ring]["ticks"], 300, "{j}");
-        assert!(j[ring]["release_jitter_us"]["p50"].is_number(), "{j}");
+        assert!(j[ring]["release_jitter"]["p50"].is_number(), "{j}");
         assert!(j[ring]["missed_deadlines"].is_u64(), "{j}");
     }
     assert!(j.get("bench_no_recorder").is_none());

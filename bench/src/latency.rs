@@ -374,91 +374,85 @@ fn ring_records(opts: &LatencyOptions, ring: Ring) -> bool {
 // Output
 
 /// The quantities of the table and the JSON: (JSON key, label, accessor).
+/// The JSON keys are those of [`TimingStats`]' serialization (dots: nested objects).
 type Quantity = (&'static str, &'static str, fn(&TimingStats) -> Percentiles);
 
 const QUANTITIES: [Quantity; 7] = [
-    ("loop_us", "loop (plant pub -> cmd at plant)", |s| {
+    ("loop_latency", "loop (plant pub -> cmd at plant)", |s| {
         s.loop_latency
     }),
-    ("release_to_plant_us", "hop release -> plant", |s| {
+    ("hops.release_to_plant", "hop release -> plant", |s| {
         s.hops.release_to_plant
     }),
-    ("plant_to_sensor_us", "hop plant -> sensor", |s| {
+    ("hops.plant_to_sensor", "hop plant -> sensor", |s| {
         s.hops.plant_to_sensor
     }),
-    ("sensor_to_estimator_us", "hop sensor -> estimator", |s| {
+    ("hops.sensor_to_estimator", "hop sensor -> estimator", |s| {
         s.hops.sensor_to_estimator
     }),
     (
-        "estimator_to_controller_us",
+        "hops.estimator_to_controller",
         "hop estimator -> controller",
         |s| s.hops.estimator_to_controller,
     ),
-    ("controller_to_plant_us", "hop controller -> plant", |s| {
+    ("hops.controller_to_plant", "hop controller -> plant", |s| {
         s.hops.controller_to_plant
     }),
     (
-        "release_jitter_us",
+        "release_jitter",
         "release jitter (release - deadline)",
         |s| s.release_jitter,
     ),
 ];
 
-fn pct_json(p: &Percentiles) -> Value {
-    if p.count == 0 {
-        return json!({"p50": null, "p90": null, "p99": null, "p999": null, "max": null, "count": 0});
-    }
-    json!({"p50": p.p50, "p90": p.p90, "p99": p.p99, "p999": p.p999, "max": p.max, "count": p.count})
-}
-
+/// A ring in the JSON: the shape of `bench run --json`'s `timing` ([`TimingStats`]: `loop_latency`,
+/// `hops.*`, `stage.*`, `release_jitter`, each `{count, p50, p90, p99, p999, max}` in µs), plus
+/// the ring's own counters.
 fn ring_json(r: &RingResult) -> Value {
-    let s = r.stats();
-    let mut o = Map::new();
-    for (key, _, get) in QUANTITIES {
-        o.insert(key.into(), pct_json(&get(&s)));
+    let mut v = serde_json::to_value(r.stats()).unwrap_or(Value::Null);
+    if let Value::Object(o) = &mut v {
+        if matches!(r.ring, Ring::Bench { recorder: true }) || (r.ring == Ring::Vs && r.log_bytes > 0)
+        {
+            o.insert("recorder_blocked".into(), json!(r.recorder_blocked));
+            o.insert("log_bytes".into(), json!(r.log_bytes));
+        }
     }
-    o.insert("stage_plant_us".into(), pct_json(&s.stage.plant));
-    o.insert("stage_sensor_us".into(), pct_json(&s.stage.sensor));
-    o.insert("stage_estimator_us".into(), pct_json(&s.stage.estimator));
-    o.insert("stage_controller_us".into(), pct_json(&s.stage.controller));
-    o.insert("ticks".into(), json!(s.ticks));
-    o.insert("missed_deadlines".into(), json!(s.missed_deadlines));
-    o.insert("ticks_per_s".into(), json!(s.ticks_per_s));
-    o.insert("realtime_factor".into(), json!(s.realtime_factor));
-    o.insert("wall_s".into(), json!(s.wall_s));
-    if matches!(r.ring, Ring::Bench { recorder: true }) || (r.ring == Ring::Vs && r.log_bytes > 0) {
-        o.insert("recorder_blocked".into(), json!(r.recorder_blocked));
-        o.insert("log_bytes".into(), json!(r.log_bytes));
-    }
-    Value::Object(o)
+    v
 }
 
 fn ratio(a: f64, b: f64) -> Option<f64> {
     (b > 0.0 && a.is_finite() && b.is_finite()).then(|| a / b)
 }
 
+/// `a / b` in the same shape as [`ring_json`]: every percentile object becomes the ratios of
+/// its percentiles (null where either side was not measured), and `ticks_per_s` its ratio.
 fn ratio_json(a: &TimingStats, b: &TimingStats) -> Value {
-    let mut o = Map::new();
-    for (key, _, get) in QUANTITIES {
-        let (pa, pb) = (get(a), get(b));
-        if pa.count == 0 || pb.count == 0 {
-            o.insert(key.into(), Value::Null);
-            continue;
+    fn walk(a: &Value, b: &Value) -> Value {
+        match (a, b) {
+            (Value::Object(pa), Value::Object(pb)) if pa.contains_key("p50") => {
+                let mut o = Map::new();
+                for k in ["p50", "p90", "p99", "p999", "max"] {
+                    let r = match (pa[k].as_f64(), pb[k].as_f64()) {
+                        (Some(x), Some(y)) => ratio(x, y),
+                        _ => None,
+                    };
+                    o.insert(k.into(), json!(r));
+                }
+                Value::Object(o)
+            }
+            (Value::Object(pa), Value::Object(pb)) => Value::Object(
+                pa.iter()
+                    .filter(|(k, v)| v.is_object() || k.as_str() == "ticks_per_s")
+                    .map(|(k, v)| (k.clone(), walk(v, &pb[k])))
+                    .collect(),
+            ),
+            _ => json!(a.as_f64().zip(b.as_f64()).and_then(|(x, y)| ratio(x, y))),
         }
-        o.insert(
-            key.into(),
-            json!({
-                "p50": ratio(pa.p50, pb.p50), "p90": ratio(pa.p90, pb.p90),
-                "p99": ratio(pa.p99, pb.p99), "p999": ratio(pa.p999, pb.p999),
-                "max": ratio(pa.max, pb.max),
-            }),
-        );
     }
-    o.insert(
-        "ticks_per_s".into(),
-        json!(ratio(a.ticks_per_s, b.ticks_per_s)),
-    );
-    Value::Object(o)
+    walk(
+        &serde_json::to_value(a).unwrap_or(Value::Null),
+        &serde_json::to_value(b).unwrap_or(Value::Null),
+    )
 }
 
 /// The settings, as printed and as stored in the JSON.
@@ -994,24 +988,26 @@ mod tests {
         };
         let j = to_json(&o, &run);
         for side in ["bench", "baseline"] {
-            for key in [
-                "loop_us",
-                "release_jitter_us",
-                "release_to_plant_us",
-                "plant_to_sensor_us",
-                "sensor_to_estimator_us",
-                "estimator_to_controller_us",
-                "controller_to_plant_us",
-            ] {
+            for (key, _, _) in QUANTITIES {
+                let mut q = &j[side];
+                for part in key.split('.') {
+                    q = &q[part];
+                }
                 for p in ["p50", "p90", "p99", "p999", "max"] {
-                    assert!(j[side][key][p].is_number(), "{side}.{key}.{p}: {j}");
+                    assert!(q[p].is_number(), "{side}.{key}.{p}: {j}");
                 }
             }
+            // One shape for timing: a ring is exactly `bench run --json`'s `timing` object.
+            let run_shape = serde_json::to_value(run.results[0].stats()).unwrap();
+            for k in run_shape.as_object().unwrap().keys() {
+                assert!(j[side].get(k).is_some(), "{side} lacks {k}: {j}");
+            }
+            assert!(j[side]["stage"]["controller"]["p999"].is_number(), "{j}");
             assert_eq!(j[side]["ticks"], 1000);
             assert_eq!(j[side]["missed_deadlines"], 0);
             assert!(j[side]["ticks_per_s"].as_f64().unwrap() > 999.0);
         }
-        let r = j["ratio"]["loop_us"]["p50"].as_f64().unwrap();
+        let r = j["ratio"]["loop_latency"]["p50"].as_f64().unwrap();
         assert!((r - 1.5).abs() < 0.01, "{r}");
         let c = checks(&o, &run);
         assert!(!c[0].1, "1.5x is not within 1.2x: {c:?}");
@@ -1045,8 +1041,8 @@ mod tests {
             ],
         };
         let j = to_json(&o, &run);
-        assert!(j["vs"]["loop_us"]["p50"].is_number(), "{j}");
-        let r = j["ratio_vs"]["loop_us"]["p50"].as_f64().unwrap();
+        assert!(j["vs"]["loop_latency"]["p50"].is_number(), "{j}");
+        let r = j["ratio_vs"]["loop_latency"]["p50"].as_f64().unwrap();
         assert!((r - 2.0).abs() < 0.01, "{r}");
         assert_eq!(j["settings"]["vs_scenario"], "python_linear");
         let t = table(&o, &run);
@@ -1065,7 +1061,7 @@ mod tests {
             results: vec![slow, ring(Ring::Baseline, 40_000, 1000)],
         };
         let j = to_json(&o, &run);
-        assert!(j["bench"]["loop_us"]["p50"].is_number(), "{j}");
+        assert!(j["bench"]["loop_latency"]["p50"].is_number(), "{j}");
         assert!(j.get("bench_no_recorder").is_none());
         let c = checks(&o, &run);
         assert_eq!(c.len(), 1);

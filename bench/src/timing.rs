@@ -15,17 +15,36 @@ use hdrhistogram::Histogram;
 use qc_wire::TickTiming;
 use serde::Serialize;
 
-/// Percentiles of one quantity, microseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+/// Percentiles of one quantity, microseconds. Serialized as
+/// `{"count", "p50", "p90", "p99", "p999", "max"}`: the one JSON shape of timing in every verb
+/// (`bench run --json`'s `timing`, `bench latency --json`'s rings and ratios, the MCAP log's
+/// summary shown by `bench info`). `p999` (not `p99.9`) so that it is a plain identifier in jq
+/// and Python (`.p999`, `t["p999"]`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Percentiles {
     /// Number of samples (0: the quantity was not measured, e.g. an in-process run).
     pub count: u64,
     pub p50: f64,
     pub p90: f64,
     pub p99: f64,
-    #[serde(rename = "p99.9")]
     pub p999: f64,
     pub max: f64,
+}
+
+/// Unmeasured quantities (count 0) have null percentiles, never zeros.
+impl Serialize for Percentiles {
+    fn serialize<S: serde::Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = ser.serialize_map(Some(6))?;
+        m.serialize_entry("count", &self.count)?;
+        let some = |v: f64| (self.count > 0).then_some(v);
+        m.serialize_entry("p50", &some(self.p50))?;
+        m.serialize_entry("p90", &some(self.p90))?;
+        m.serialize_entry("p99", &some(self.p99))?;
+        m.serialize_entry("p999", &some(self.p999))?;
+        m.serialize_entry("max", &some(self.max))?;
+        m.end()
+    }
 }
 
 impl Percentiles {
@@ -241,7 +260,8 @@ mod tests {
         let widths: Vec<usize> = table.lines().take(12).map(|l| l.len()).collect();
         assert!(widths.windows(2).all(|w| w[0] == w[1]), "{table}");
         let json = serde_json::to_value(&s).unwrap();
-        assert!(json["loop_latency"]["p99.9"].is_number());
+        assert!(json["loop_latency"]["p999"].is_number());
+        assert!(json["loop_latency"].get("p99.9").is_none());
     }
 
     #[test]
@@ -251,5 +271,8 @@ mod tests {
         assert_eq!(s.loop_latency.count, 0);
         assert!(!s.paced);
         assert!(s.table().contains('-'));
+        let json = serde_json::to_value(&s).unwrap();
+        assert!(json["loop_latency"]["p999"].is_null(), "{json}");
+        assert_eq!(json["loop_latency"]["count"], 0);
     }
 }
