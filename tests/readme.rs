@@ -204,6 +204,8 @@ impl Values {
                 "M" => "-0.15092".into(),
                 "D1,D2,D3" => "35689,27862,10000".into(),
                 "S" => "0.4".into(),
+                "D" => "2s".into(),
+                "KIND:N" => "cpu:1".into(),
                 "key=value" if verb == "regress" => "road.speed=20.0".into(),
                 "key=value" => "duration=0.5".into(),
                 "N" => match prev {
@@ -212,6 +214,7 @@ impl Values {
                     "--ticks" => "2000",
                     "--spin-us" => "100",
                     "--watchdog-ms" => "2000",
+                    "--rss-bound-kib" => "65536",
                     _ => "1",
                 }
                 .into(),

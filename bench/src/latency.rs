@@ -16,8 +16,11 @@
 //! (e.g. a controller written in Python against the same law in Rust), recorded like the bench
 //! ring, so that one invocation compares the two and the bare transport.
 
+use crate::attribution::Attribution;
+use crate::load::{Load, LoadIntensity, LoadSpec};
 use crate::mcap_log::{RecordStats, Recorder};
 use crate::orchestrator::{cpus_off_ring, run_multiprocess, MpOptions, Pace};
+use crate::platform::{PlatformProbe, PlatformRecord};
 use crate::report::LatencyData;
 use crate::timing::{Percentiles, TimingStats};
 use qc_scenario::Scenario;
@@ -105,6 +108,14 @@ pub struct LatencyOptions {
     pub out: Option<PathBuf>,
     /// Show a progress bar on stderr (when it is a terminal).
     pub progress: bool,
+    /// `--load`: background workers running through every round of every ring.
+    pub load: Vec<LoadSpec>,
+    /// Run the platform thread ([`crate::platform`]) beside the rings.
+    pub platform: bool,
+    /// Ticks whose deadline -> command at the plant exceeds this are attributed too (µs).
+    pub threshold_us: u64,
+    /// A platform wake-up later than this is a stall (µs).
+    pub stall_us: u64,
 }
 
 impl LatencyOptions {
@@ -147,6 +158,8 @@ pub struct RingResult {
     pub ring: Ring,
     pub timing: Vec<TickTiming>,
     pub missed_deadlines: u64,
+    /// Indices into `timing` of the ticks that missed their deadline.
+    pub missed_ticks: Vec<usize>,
     pub wall_ns: u64,
     /// Recorder back-pressure events (recorded rings).
     pub recorder_blocked: u64,
@@ -170,11 +183,26 @@ impl RingResult {
 #[derive(Debug, Clone)]
 pub struct LatencyRun {
     pub results: Vec<RingResult>,
+    /// The platform thread's wake-ups through all rounds (None: not run).
+    pub platform: Option<PlatformRecord>,
+    /// The load's measured intensity (empty: no load).
+    pub load: Vec<LoadIntensity>,
 }
 
 impl LatencyRun {
     pub fn get(&self, ring: Ring) -> Option<&RingResult> {
         self.results.iter().find(|r| r.ring == ring)
+    }
+
+    /// The attribution of a ring's missed and over-threshold ticks.
+    pub fn attribution(&self, opts: &LatencyOptions, r: &RingResult) -> Attribution {
+        crate::attribution::attribute(
+            &r.timing,
+            &r.missed_ticks,
+            self.platform.as_ref(),
+            opts.threshold_us * 1000,
+            opts.stall_us * 1000,
+        )
     }
 }
 
@@ -223,6 +251,7 @@ fn run_rounds(
             ring,
             timing: Vec::with_capacity((ticks * rounds as u64) as usize),
             missed_deadlines: 0,
+            missed_ticks: Vec::new(),
             wall_ns: 0,
             recorder_blocked: 0,
             log_bytes: 0,
@@ -243,6 +272,54 @@ fn run_rounds(
         .progress_chars("=> "),
     );
     let mut done_ticks = 0u64;
+    // The load, then the platform thread: both run through every round of every ring.
+    let load = Load::start(&opts.load)?;
+    let platform = if opts.platform {
+        // Room for every ring's ticks plus 3 s of set-up per ring and round.
+        let cap = (total * (ticks + 3000)) as usize;
+        Some(PlatformProbe::start(
+            opts.cpus.first().copied(),
+            opts.fifo.then_some(qc_runtime::rt::DEFAULT_FIFO_PRIORITY),
+            qc_stages::params::TAU_NS,
+            cap,
+        )?)
+    } else {
+        None
+    };
+    let res = rings_loop(
+        opts,
+        dir,
+        scn_paths,
+        &bar,
+        &mut results,
+        ticks,
+        rounds,
+        &mut done_ticks,
+    );
+    let platform = platform.map(PlatformProbe::stop);
+    let load = load.stop();
+    res?;
+    let load = load?;
+    bar.finish_and_clear();
+    Ok(LatencyRun {
+        results,
+        platform,
+        load,
+    })
+}
+
+/// Every round of every ring, pooled into `results`.
+#[allow(clippy::too_many_arguments)]
+fn rings_loop(
+    opts: &LatencyOptions,
+    dir: &Path,
+    scn_paths: &[&Path; 2],
+    bar: &indicatif::ProgressBar,
+    results: &mut [RingResult],
+    ticks: u64,
+    rounds: u32,
+    done_ticks: &mut u64,
+) -> Result<(), String> {
     for r in 0..rounds {
         for ring in opts.order(r) {
             bar.set_message(format!("round {}/{rounds}: {}", r + 1, ring.label()));
@@ -250,7 +327,7 @@ fn run_rounds(
             let watcher = (!bar.is_hidden()).then(|| {
                 let p = progress.clone();
                 let bar = bar.clone();
-                let base = done_ticks;
+                let base = *done_ticks;
                 let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
                 let s2 = stop.clone();
                 let h = std::thread::spawn(move || {
@@ -270,12 +347,15 @@ fn run_rounds(
                 bar.abandon();
                 format!("{} ring, round {}: {e}", ring.key(), r + 1)
             })?;
-            done_ticks += ticks;
-            bar.set_position(done_ticks);
+            *done_ticks += ticks;
+            bar.set_position(*done_ticks);
             let slot = results
                 .iter_mut()
                 .find(|x| x.ring == ring)
                 .ok_or("internal: ring missing")?;
+            let offset = slot.timing.len();
+            slot.missed_ticks
+                .extend(out.missed_ticks.iter().map(|k| offset + k));
             slot.timing.extend_from_slice(&out.timing);
             slot.missed_deadlines += out.missed_deadlines;
             slot.wall_ns += out.wall_ns;
@@ -284,8 +364,7 @@ fn run_rounds(
             slot.warnings.extend(out.warnings);
         }
     }
-    bar.finish_and_clear();
-    Ok(LatencyRun { results })
+    Ok(())
 }
 
 fn run_ring(
@@ -354,6 +433,7 @@ fn run_ring(
         ring,
         timing: out.timing,
         missed_deadlines: out.missed_deadlines,
+        missed_ticks: out.missed_ticks.iter().map(|&k| k as usize).collect(),
         wall_ns: out.wall_ns,
         recorder_blocked: blocked,
         log_bytes: bytes,
@@ -405,17 +485,116 @@ const QUANTITIES: [Quantity; 7] = [
     ),
 ];
 
+/// Deadline -> command at the plant (the whole tick, release jitter included; from the release
+/// when unpaced), percentiles in µs: the quantity compared with the platform's wake-up latency.
+pub fn tick_total(r: &RingResult) -> Percentiles {
+    Percentiles::from_ns(
+        r.timing
+            .iter()
+            .filter_map(|t| crate::attribution::segments(t).map(|s| s.iter().sum::<u64>())),
+    )
+}
+
+/// One row of the layers table: layer, quantity, p50..max cells, misses.
+struct LayerRow {
+    layer: String,
+    quantity: &'static str,
+    cells: Vec<String>,
+    misses: String,
+}
+
+/// The layers, each over the one below: the platform's wake-up latency, then per ring its tick
+/// (deadline -> command at the plant), then the ratios baseline / platform and bench / baseline.
+fn layer_rows(run: &LatencyRun) -> Vec<LayerRow> {
+    let cells = |p: &Percentiles| COLS.iter().map(|(_, f)| fmt_us(p, *f)).collect::<Vec<_>>();
+    let ratios = |a: &Percentiles, b: &Percentiles| {
+        COLS.iter()
+            .map(|(_, f)| {
+                fmt_ratio(
+                    (a.count > 0 && b.count > 0)
+                        .then(|| ratio(f(a), f(b)))
+                        .flatten(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut rows = Vec::new();
+    let plat = run.platform.as_ref().map(|p| p.percentiles());
+    if let (Some(p), Some(rec)) = (&plat, &run.platform) {
+        rows.push(LayerRow {
+            layer: "platform (timer thread)".into(),
+            quantity: "wake-up latency",
+            cells: cells(p),
+            misses: format!("{} overruns", rec.overruns),
+        });
+    }
+    let mut stats: Vec<(Ring, Percentiles, u64)> = run
+        .results
+        .iter()
+        .map(|r| (r.ring, tick_total(r), r.missed_deadlines))
+        .collect();
+    stats.reverse(); // baseline first, then the bench rings: layer on layer
+    for (ring, p, missed) in &stats {
+        rows.push(LayerRow {
+            layer: ring.label().into(),
+            quantity: "deadline -> cmd at plant",
+            cells: cells(p),
+            misses: format!("{missed} missed"),
+        });
+    }
+    let base = stats.iter().find(|x| x.0 == Ring::Baseline).map(|x| x.1);
+    if let (Some(p), Some(b)) = (&plat, &base) {
+        rows.push(LayerRow {
+            layer: "ratio baseline / platform".into(),
+            quantity: "",
+            cells: ratios(b, p),
+            misses: String::new(),
+        });
+    }
+    if let Some(b) = &base {
+        for (ring, p, _) in stats.iter().filter(|x| x.0 != Ring::Baseline) {
+            rows.push(LayerRow {
+                layer: format!("ratio {}", short(*ring)),
+                quantity: "",
+                cells: ratios(p, b),
+                misses: String::new(),
+            });
+        }
+    }
+    rows
+}
+
+/// The per-cause lines: (ring label, misses summary, over-threshold summary).
+fn cause_rows(opts: &LatencyOptions, run: &LatencyRun) -> Vec<(String, String, String)> {
+    run.results
+        .iter()
+        .map(|r| {
+            let a = run.attribution(opts, r);
+            (
+                r.ring.label().to_string(),
+                a.summary(true),
+                a.summary(false),
+            )
+        })
+        .collect()
+}
+
 /// A ring in the JSON: the shape of `bench run --json`'s `timing` ([`TimingStats`]: `loop_latency`,
 /// `hops.*`, `stage.*`, `release_jitter`, each `{count, p50, p90, p99, p999, max}` in µs), plus
 /// the ring's own counters.
 fn ring_json(r: &RingResult) -> Value {
     let mut v = serde_json::to_value(r.stats()).unwrap_or(Value::Null);
     if let Value::Object(o) = &mut v {
-        if matches!(r.ring, Ring::Bench { recorder: true }) || (r.ring == Ring::Vs && r.log_bytes > 0)
+        if matches!(r.ring, Ring::Bench { recorder: true })
+            || (r.ring == Ring::Vs && r.log_bytes > 0)
         {
             o.insert("recorder_blocked".into(), json!(r.recorder_blocked));
             o.insert("log_bytes".into(), json!(r.log_bytes));
         }
+        o.insert(
+            "tick_total".into(),
+            serde_json::to_value(tick_total(r)).unwrap_or(Value::Null),
+        );
     }
     v
 }
@@ -455,6 +634,19 @@ fn ratio_json(a: &TimingStats, b: &TimingStats) -> Value {
     )
 }
 
+/// `a / b` of two percentile objects (null where not measured).
+fn ratio_json_pct(a: &Percentiles, b: &Percentiles) -> Value {
+    let mut o = Map::new();
+    for (k, f) in COLS {
+        let key = if k == "p99.9" { "p999" } else { k };
+        let r = (a.count > 0 && b.count > 0)
+            .then(|| ratio(f(a), f(b)))
+            .flatten();
+        o.insert(key.into(), json!(r));
+    }
+    Value::Object(o)
+}
+
 /// The settings, as printed and as stored in the JSON.
 pub fn settings_json(opts: &LatencyOptions) -> Value {
     json!({
@@ -471,6 +663,10 @@ pub fn settings_json(opts: &LatencyOptions) -> Value {
             RecorderMode::On => "on", RecorderMode::Off => "off", RecorderMode::Both => "both",
         },
         "vs_scenario": opts.vs.as_ref().map(|(s, _)| s.name.clone()),
+        "load": opts.load.iter().map(|l| l.to_string()).collect::<Vec<_>>(),
+        "platform": opts.platform,
+        "threshold_us": opts.threshold_us,
+        "stall_us": opts.stall_us,
     })
 }
 
@@ -479,7 +675,9 @@ pub fn settings_json(opts: &LatencyOptions) -> Value {
 pub fn to_json(opts: &LatencyOptions, run: &LatencyRun) -> Value {
     let mut o = Map::new();
     for r in &run.results {
-        o.insert(r.ring.key().into(), ring_json(r));
+        let mut v = ring_json(r);
+        v["attribution"] = run.attribution(opts, r).to_json();
+        o.insert(r.ring.key().into(), v);
     }
     // `bench` is always present: without the recorder it is the unrecorded ring.
     if !o.contains_key("bench") {
@@ -501,6 +699,30 @@ pub fn to_json(opts: &LatencyOptions, run: &LatencyRun) -> Value {
         o.insert(
             "ratio_recorder_on_off".into(),
             ratio_json(&on.stats(), &off.stats()),
+        );
+    }
+    if let Some(p) = &run.platform {
+        let wake = p.percentiles();
+        o.insert(
+            "platform".into(),
+            json!({
+                "wake_latency": serde_json::to_value(wake).unwrap_or(Value::Null),
+                "samples": p.samples.len(), "overruns": p.overruns, "dropped": p.dropped,
+                "cpu": opts.cpus.first(), "fifo": opts.fifo,
+            }),
+        );
+        if let Some(b) = run.get(Ring::Baseline) {
+            let t = tick_total(b);
+            o.insert("ratio_baseline_platform".into(), ratio_json_pct(&t, &wake));
+        }
+    }
+    if !opts.load.is_empty() {
+        o.insert(
+            "load".into(),
+            json!({
+                "workers": crate::load::intensity_json(&run.load),
+                "placement": crate::load::placement(&opts.cpus),
+            }),
         );
     }
     o.insert("settings".into(), settings_json(opts));
@@ -619,6 +841,14 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
             opts.scenario.name, vs.name
         );
     }
+    if !opts.load.is_empty() {
+        let _ = writeln!(
+            s,
+            "load: {} ({})",
+            crate::load::intensity_text(&run.load),
+            crate::load::placement(&opts.cpus)
+        );
+    }
     let stats = ring_stats(run);
     let base = stats
         .iter()
@@ -668,6 +898,37 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
                 r.recorder_blocked
             );
         }
+    }
+    s.push('\n');
+    let _ = write!(s, "{:<lw$} {:<rw$}", "layers, us", "");
+    for (c, _) in COLS {
+        let _ = write!(s, " {c:>9}");
+    }
+    s.push_str("  misses\n");
+    for row in layer_rows(run) {
+        let _ = write!(s, "{:<lw$} {:<rw$}", row.layer, row.quantity);
+        for c in &row.cells {
+            let _ = write!(s, " {c:>9}");
+        }
+        let _ = writeln!(s, "  {}", row.misses);
+    }
+    if let Some(p) = &run.platform {
+        if p.dropped > 0 {
+            let _ = writeln!(s, "platform: {} wake-ups not kept (buffer full)", p.dropped);
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nper cause (a platform stall: the timer thread woke more than {} us late in the tick's window; \
+         else the segment furthest above its median):",
+        opts.stall_us
+    );
+    for (label, m, o) in cause_rows(opts, run) {
+        let _ = writeln!(
+            s,
+            "  {label}: missed {m}; over {} us {o}",
+            opts.threshold_us
+        );
     }
     let checks = checks(opts, run);
     if !checks.is_empty() {
@@ -809,6 +1070,38 @@ pub fn markdown_table(run: &LatencyRun) -> String {
     s
 }
 
+/// The Markdown layers table (platform / baseline / bench) and the per-cause counts.
+pub fn markdown_layers(opts: &LatencyOptions, run: &LatencyRun) -> String {
+    let mut s = String::new();
+    s.push_str(
+        "| layer (µs) | quantity | p50 | p90 | p99 | p99.9 | max | misses |\n|---|---|--:|--:|--:|--:|--:|--:|\n",
+    );
+    for row in layer_rows(run) {
+        let italic = row.layer.starts_with("ratio");
+        let cell = |c: &str| {
+            if italic && !c.is_empty() {
+                format!("*{c}*")
+            } else {
+                c.to_string()
+            }
+        };
+        let _ = write!(s, "| {} | {} |", cell(&row.layer), row.quantity);
+        for c in &row.cells {
+            let _ = write!(s, " {} |", cell(c));
+        }
+        let _ = writeln!(s, " {} |", row.misses);
+    }
+    let _ = writeln!(
+        s,
+        "\n| ring | missed deadlines, per cause | ticks over {} µs, per cause |\n|---|---|---|",
+        opts.threshold_us
+    );
+    for (label, m, o) in cause_rows(opts, run) {
+        let _ = writeln!(s, "| {label} | {m} | {o} |");
+    }
+    s
+}
+
 /// The loop latency of every ring, µs per tick, for the histogram.
 pub fn loop_latency_us(r: &RingResult) -> Vec<f64> {
     r.timing
@@ -882,8 +1175,38 @@ pub fn write_report(
         "- rings run in alternating rounds (ABBA), pooled per ring; settings: `{}`\n",
         settings_json(opts)
     );
+    if !opts.load.is_empty() {
+        let _ = writeln!(
+            md,
+            "- load: {} ({})\n",
+            crate::load::intensity_text(&run.load),
+            crate::load::placement(&opts.cpus)
+        );
+    }
     md.push_str(&markdown_table(run));
     md.push('\n');
+    md.push_str(&layers_intro(opts));
+    md.push_str(&markdown_layers(opts, run));
+    md.push('\n');
+    let tl_name = format!("{stem}_misses.svg");
+    let atts: Vec<(Ring, Attribution)> = run
+        .results
+        .iter()
+        .map(|r| (r.ring, run.attribution(opts, r)))
+        .collect();
+    let panels: Vec<(String, &[TickTiming], &Attribution)> = run
+        .results
+        .iter()
+        .zip(&atts)
+        .map(|(r, (_, a))| (r.ring.label().to_string(), r.timing.as_slice(), a))
+        .collect();
+    crate::attribution::write_timeline(&dir.join(&tl_name), &panels)?;
+    let _ = writeln!(
+        md,
+        "![misses by cause]({tl_name})\n\n*Every missed deadline (filled) and every tick over {} µs \
+         (hollow) at its time in the ring's pooled ticks, by cause; one panel per ring.*\n",
+        opts.threshold_us
+    );
     let checks = checks(opts, run);
     if !checks.is_empty() {
         md.push_str("Targets:\n\n");
@@ -904,12 +1227,32 @@ pub fn write_report(
     Ok(fig)
 }
 
-/// The README's latency block (between `<!-- latency:begin -->` and `<!-- latency:end -->`).
-pub fn readme_block(command: &str, run: &LatencyRun) -> String {
+fn layers_intro(opts: &LatencyOptions) -> String {
     format!(
-        "<!-- latency:begin -->\n<!-- generated by `bench latency` with `--readme`; do not edit by hand -->\n`{command}` on {}:\n\n{}<!-- latency:end -->",
+        "Layers, measured in the same rounds: the platform is a timer thread (absolute 1 ms \
+         sleeps, cyclictest-like) on {} at {} through every round; each ring's quantity is its \
+         whole tick, deadline -> command at the plant. A miss is attributed to a platform stall \
+         when the timer thread woke more than {} µs late in the tick's window, else to the \
+         segment (release jitter, a hop, a stage's compute) furthest above its median.\n\n",
+        opts.cpus
+            .first()
+            .map_or("an unpinned CPU".to_string(), |c| format!("cpu{c}")),
+        if opts.fifo {
+            "SCHED_FIFO 40 (the stages' priority)"
+        } else {
+            "normal priority (as the ring)"
+        },
+        opts.stall_us
+    )
+}
+
+/// The README's latency block (between `<!-- latency:begin -->` and `<!-- latency:end -->`).
+pub fn readme_block(command: &str, opts: &LatencyOptions, run: &LatencyRun) -> String {
+    format!(
+        "<!-- latency:begin -->\n<!-- generated by `bench latency` with `--readme`; do not edit by hand -->\n`{command}` on {}:\n\n{}\n{}<!-- latency:end -->",
         machine(),
-        markdown_table(run)
+        markdown_table(run),
+        markdown_layers(opts, run)
     )
 }
 
@@ -933,6 +1276,10 @@ mod tests {
             recorder,
             out: None,
             progress: false,
+            load: vec![],
+            platform: true,
+            threshold_us: 500,
+            stall_us: 100,
         }
     }
 
@@ -960,10 +1307,19 @@ mod tests {
             ring,
             timing,
             missed_deadlines: 0,
+            missed_ticks: vec![],
             wall_ns: n * 1_000_000,
             recorder_blocked: 0,
             log_bytes: 0,
             warnings: vec![],
+        }
+    }
+
+    fn run_of(results: Vec<RingResult>) -> LatencyRun {
+        LatencyRun {
+            results,
+            platform: None,
+            load: vec![],
         }
     }
 
@@ -980,12 +1336,10 @@ mod tests {
     #[test]
     fn json_has_the_issue_keys_and_ratios() {
         let o = opts(RecorderMode::On, Pace::Realtime);
-        let run = LatencyRun {
-            results: vec![
-                ring(Ring::Bench { recorder: true }, 60_000, 1000),
-                ring(Ring::Baseline, 40_000, 1000),
-            ],
-        };
+        let run = run_of(vec![
+            ring(Ring::Bench { recorder: true }, 60_000, 1000),
+            ring(Ring::Baseline, 40_000, 1000),
+        ]);
         let j = to_json(&o, &run);
         for side in ["bench", "baseline"] {
             for (key, _, _) in QUANTITIES {
@@ -1020,6 +1374,35 @@ mod tests {
             md.contains("| loop (plant pub -> cmd at plant) | bench (recorder on) | 60.0 |"),
             "{md}"
         );
+        // The layers: a platform thread woke 10 µs late every ms; the baseline's whole tick
+        // (deadline -> cmd at the plant) is 6 µs + its 40 µs loop.
+        let mut run = run;
+        let mut p = PlatformRecord::default();
+        for k in 1..=1000u64 {
+            p.samples.push(crate::platform::PlatformSample {
+                deadline_ns: k * 1_000_000,
+                wake_ns: k * 1_000_000 + 10_000,
+            });
+        }
+        run.platform = Some(p);
+        let j = to_json(&o, &run);
+        let near = |v: &Value, x: f64| (v.as_f64().unwrap() - x).abs() < 0.05;
+        assert!(near(&j["platform"]["wake_latency"]["p50"], 10.0), "{j}");
+        assert!(near(&j["baseline"]["tick_total"]["p50"], 46.0), "{j}");
+        let r = j["ratio_baseline_platform"]["p50"].as_f64().unwrap();
+        assert!((r - 4.6).abs() < 0.01, "{r}");
+        assert_eq!(j["bench"]["attribution"]["misses"]["total"], 0, "{j}");
+        let md = markdown_layers(&o, &run);
+        assert!(
+            md.contains("| platform (timer thread) | wake-up latency | 10.0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| *ratio baseline / platform* |  | *4.60* |"),
+            "{md}"
+        );
+        let t = table(&o, &run);
+        assert!(t.contains("per cause"), "{t}");
     }
 
     #[test]
@@ -1033,13 +1416,11 @@ mod tests {
         assert_eq!(o.order(0).len(), 3);
         assert!(o.order(1).contains(&Ring::Vs));
         assert!(ring_records(&o, Ring::Vs));
-        let run = LatencyRun {
-            results: vec![
-                ring(Ring::Bench { recorder: true }, 60_000, 1000),
-                ring(Ring::Vs, 80_000, 1000),
-                ring(Ring::Baseline, 40_000, 1000),
-            ],
-        };
+        let run = run_of(vec![
+            ring(Ring::Bench { recorder: true }, 60_000, 1000),
+            ring(Ring::Vs, 80_000, 1000),
+            ring(Ring::Baseline, 40_000, 1000),
+        ]);
         let j = to_json(&o, &run);
         assert!(j["vs"]["loop_latency"]["p50"].is_number(), "{j}");
         let r = j["ratio_vs"]["loop_latency"]["p50"].as_f64().unwrap();
@@ -1057,9 +1438,7 @@ mod tests {
         let o = opts(RecorderMode::Off, Pace::Max);
         let mut slow = ring(Ring::Bench { recorder: false }, 60_000, 1000);
         slow.wall_ns *= 2;
-        let run = LatencyRun {
-            results: vec![slow, ring(Ring::Baseline, 40_000, 1000)],
-        };
+        let run = run_of(vec![slow, ring(Ring::Baseline, 40_000, 1000)]);
         let j = to_json(&o, &run);
         assert!(j["bench"]["loop_latency"]["p50"].is_number(), "{j}");
         assert!(j.get("bench_no_recorder").is_none());

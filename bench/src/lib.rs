@@ -1,18 +1,22 @@
 //! qc-bench: the bench's library: scenarios on disk, orchestration of the stage processes, the
 //! scheduler, timing statistics, the MCAP recorder, scoring, replay and reports.
 
+pub mod attribution;
 pub mod cli;
 pub mod error;
 pub mod latency;
+pub mod load;
 pub mod logcmd;
 pub mod mcap_log;
 pub mod orchestrator;
 pub mod output;
 pub mod parallel;
+pub mod platform;
 pub mod regress;
 pub mod report;
 pub mod scenario_file;
 pub mod seeds;
+pub mod soak;
 pub mod stats;
 pub mod study;
 pub mod timing;

@@ -57,3 +57,10 @@ pub fn check_cpus(cpus: &[usize]) -> Result<(), CliError> {
         None => Ok(()),
     }
 }
+
+/// `--load KIND[:N]` values (repeatable), or a usage error naming the bad one.
+pub fn parse_loads(v: &[String]) -> Result<Vec<crate::load::LoadSpec>, CliError> {
+    v.iter()
+        .map(|s| s.parse().map_err(CliError::input))
+        .collect()
+}

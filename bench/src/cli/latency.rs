@@ -67,6 +67,20 @@ pub struct LatencyArgs {
     /// Print one JSON object {"bench": {...}, "baseline": {...}, "ratio": {...}, ...}.
     #[arg(long)]
     pub json: bool,
+    /// A standard background load through every round of every ring, repeatable: `cpu`
+    /// (arithmetic hogs), `mem` (a 64 MiB cache/memory thrasher), `io` (4 KiB writes and
+    /// fdatasync), each `:N` workers (default: one per allowed CPU), unpinned at nice 0.
+    #[arg(long = "load", value_name = "KIND[:N]")]
+    pub load: Vec<String>,
+    /// Do not run the platform thread (the cyclictest-like timer beside the rings).
+    #[arg(long)]
+    pub no_platform: bool,
+    /// Also attribute every tick whose deadline -> command at the plant exceeds this (µs).
+    #[arg(long, default_value_t = 500)]
+    pub threshold_us: u64,
+    /// A platform wake-up later than this (µs) is a stall of the machine.
+    #[arg(long, default_value_t = 100)]
+    pub stall_us: u64,
 }
 
 pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
@@ -136,6 +150,10 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
             .map_err(CliError::input)?,
         out: a.out.clone(),
         progress: !a.json,
+        load: parse_loads(&a.load)?,
+        platform: !a.no_platform,
+        threshold_us: a.threshold_us,
+        stall_us: a.stall_us,
     };
     if let Some(d) = &a.out {
         std::fs::create_dir_all(d)
@@ -173,7 +191,7 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
         update_readme(
             readme,
             "latency",
-            &crate::latency::readme_block(&command, &run),
+            &crate::latency::readme_block(&command, &opts, &run),
         )?;
         if !a.json {
             println!("readme: {} (latency block replaced)", readme.display());

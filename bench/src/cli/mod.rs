@@ -9,6 +9,7 @@ pub mod log;
 pub mod regress;
 pub mod report;
 pub mod run;
+pub mod soak;
 pub mod stage;
 
 pub use crate::error::CliError;
@@ -56,6 +57,11 @@ pub enum Cmd {
     /// percentiles side by side with the ratio bench/baseline, and writes reports/latency.md
     /// with a histogram.
     Latency(latency::LatencyArgs),
+    /// Soak: one long realtime run of the ring with the recorder and the platform thread;
+    /// samples the processes' resident memory, open file descriptors and /dev/shm use, reports
+    /// the latency per minute, the misses per cause and each resource's growth, and fails (exit
+    /// 1) on growth beyond its bound or a sample lost in the log.
+    Soak(soak::SoakArgs),
     /// Benchmark the log: write a synthetic run of N ticks, read it back (as `bench score`
     /// does: physics only) and fully, and print the size and the times.
     LogBench(log::LogBenchArgs),
@@ -68,6 +74,13 @@ pub enum Cmd {
     /// needs.
     #[command(hide = true)]
     Stage(stage::StageCmd),
+    /// One worker of a `--load` (started by the bench, not by hand): runs until its standard
+    /// input closes, then prints `ops elapsed_ns`.
+    #[command(hide = true)]
+    LoadWorker {
+        /// cpu, mem or io.
+        kind: String,
+    },
 }
 
 pub fn main() -> ExitCode {
@@ -84,7 +97,9 @@ pub fn main() -> ExitCode {
         Cmd::Info(a) => log::execute_info(&a),
         Cmd::LogBench(a) => log::execute_log_bench(&a),
         Cmd::Latency(a) => latency::execute(&a),
+        Cmd::Soak(a) => soak::execute(&a),
         Cmd::Study(a) => crate::study::execute(&a),
+        Cmd::LoadWorker { kind } => crate::load::worker(&kind).map_err(CliError::run),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,

@@ -57,6 +57,14 @@ pub struct RunArgs {
     /// Do not write a log.
     #[arg(long, conflicts_with = "out")]
     pub no_record: bool,
+    /// A standard background load for the run (multi-process), repeatable: `cpu`, `mem` or
+    /// `io`, each `:N` workers (see `bench latency --load`).
+    #[arg(long = "load", value_name = "KIND[:N]")]
+    pub load: Vec<String>,
+    /// Attribute every tick whose deadline -> command at the plant exceeds this (µs), besides
+    /// the missed deadlines.
+    #[arg(long, default_value_t = 500)]
+    pub threshold_us: u64,
 }
 
 pub fn execute(a: &RunArgs) -> Result<(), CliError> {
@@ -65,6 +73,12 @@ pub fn execute(a: &RunArgs) -> Result<(), CliError> {
         sets.push(format!("seed={seed}"));
     }
     let loaded = scenario_file::load(&a.scenario, &sets)?;
+    let loads = parse_loads(&a.load)?;
+    if a.in_process && !loads.is_empty() {
+        return Err(CliError::input(
+            "--load runs beside the stage processes: drop --in-process",
+        ));
+    }
     if a.in_process {
         no_fault_in_process(&loaded.scenario, &loaded.origin, "run without --in-process")?;
     } else {
@@ -115,6 +129,10 @@ struct Done {
     metrics: RunMetrics,
     timing: Option<crate::timing::TimingStats>,
     log: Option<PathBuf>,
+    /// The misses and over-threshold ticks per cause (multi-process).
+    attribution: Option<crate::attribution::Attribution>,
+    /// The load's intensity and placement (`--load`).
+    load: Option<Value>,
 }
 
 /// `--seeds N` (in process): seeds 1..=N on all cores, each metric's mean and sd.
@@ -180,6 +198,8 @@ fn run_in_process_logged(
             metrics: run_one(scn),
             timing: None,
             log: None,
+            attribution: None,
+            load: None,
         });
     };
     let path = d.join("run.mcap");
@@ -189,6 +209,8 @@ fn run_in_process_logged(
         metrics,
         timing: None,
         log: Some(path),
+        attribution: None,
+        load: None,
     })
 }
 
@@ -215,7 +237,10 @@ fn run_multiprocess_logged(
         ),
     };
     let sink = recorder.as_ref().map(|r| r.sender());
-    let out = match run_multiprocess_cli(a, scn, &loaded.resolved, dir, sink) {
+    let load = crate::load::Load::start(&parse_loads(&a.load)?).map_err(CliError::run)?;
+    let out = run_multiprocess_cli(a, scn, &loaded.resolved, dir, sink);
+    let intensity = load.stop();
+    let out = match out {
         Ok(out) => out,
         Err(e) => {
             if let Some(r) = recorder {
@@ -241,13 +266,27 @@ fn run_multiprocess_logged(
     for w in &out.warnings {
         eprintln!("bench: warning: {w}");
     }
+    let intensity = intensity.map_err(CliError::run)?;
+    let load = (!a.load.is_empty()).then(|| {
+        json!({
+            "workers": crate::load::intensity_json(&intensity),
+            "placement": crate::load::placement(&a.cpus),
+            "text": crate::load::intensity_text(&intensity),
+        })
+    });
+    let missed: Vec<usize> = out.missed_ticks.iter().map(|&k| k as usize).collect();
+    let attribution =
+        crate::attribution::attribute(&out.timing, &missed, None, a.threshold_us * 1000, 0);
     let metrics = score(&out.records, scn.plant.ds0(), &scn.plant.car());
     let log = match recorder {
         None => None,
         Some(r) => {
             let path = r.path().to_path_buf();
             let st = r
-                .finish(&json!({"metrics": metrics, "timing": stats}))
+                .finish(&json!({
+                    "metrics": metrics, "timing": stats,
+                    "attribution": attribution.to_json(), "load": load,
+                }))
                 .map_err(|e| CliError::run(e.to_string()))?;
             st.check_complete()
                 .map_err(|e| CliError::run(format!("{}: {e}", path.display())))?;
@@ -266,6 +305,8 @@ fn run_multiprocess_logged(
         metrics,
         timing: Some(stats),
         log,
+        attribution: Some(attribution),
+        load,
     })
 }
 
@@ -283,6 +324,12 @@ fn print_run(a: &RunArgs, scn: &Scenario, mode: &str, done: Done) {
         {
             obj.insert("timing".into(), t);
         }
+        if let Some(at) = &done.attribution {
+            obj.insert("attribution".into(), at.to_json());
+        }
+        if let Some(l) = &done.load {
+            obj.insert("load".into(), l.clone());
+        }
         if let Some(p) = &done.log {
             obj.insert("log".into(), json!(p.display().to_string()));
         }
@@ -293,6 +340,21 @@ fn print_run(a: &RunArgs, scn: &Scenario, mode: &str, done: Done) {
     print_metrics_table(&format!("{} ({mode}, seed {})", scn.name, scn.seed), &rows);
     if let Some(t) = &done.timing {
         println!("timing:\n{}", t.table());
+    }
+    if let Some(at) = &done.attribution {
+        println!(
+            "missed deadlines per cause: {}; ticks over {} us per cause: {}",
+            at.summary(true),
+            at.threshold_ns / 1000,
+            at.summary(false)
+        );
+    }
+    if let Some(l) = &done.load {
+        println!(
+            "load: {} ({})",
+            l["text"].as_str().unwrap_or(""),
+            l["placement"].as_str().unwrap_or("")
+        );
     }
     if let Some(p) = &done.log {
         println!("log: {}", p.display());

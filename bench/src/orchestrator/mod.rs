@@ -172,11 +172,18 @@ pub struct MpOutcome {
     pub records: Vec<TickRecord>,
     pub timing: Vec<TickTiming>,
     pub missed_deadlines: u64,
+    /// The ticks that missed their deadline, in order (the first [`MISSED_TICKS_KEPT`]; the
+    /// count above is exact either way).
+    pub missed_ticks: Vec<u64>,
     /// Release of tick 0 -> command of the last tick at the bench.
     pub wall_ns: u64,
     /// Warnings (refused FIFO, files that iceoryx2's cleanup left and the bench removed).
     pub warnings: Vec<String>,
 }
+
+/// How many missed ticks a run keeps by number (allocated before the loop: the loop never
+/// allocates).
+pub const MISSED_TICKS_KEPT: usize = 1 << 16;
 
 /// Why a run failed. Every variant that concerns a stage names it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -433,6 +440,7 @@ fn run_inner(
         records,
         timing,
         missed_deadlines: out.missed,
+        missed_ticks: out.missed_ticks,
         wall_ns: out.wall_ns,
         warnings,
     })

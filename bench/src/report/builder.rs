@@ -518,6 +518,25 @@ fn log_timing(
         f.timing.len(),
         if f.truncated { ", truncated log" } else { "" }
     );
+    // Per-miss attribution from /timing alone (no platform thread in a log: the cause is the
+    // segment that grew); a miss is counted as in `logged_timing`'s fallback.
+    let tau = doc.scn.tau_ns();
+    let missed: Vec<usize> = f
+        .timing
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.deadline_ns != 0 && t.cmd_recv_ns > t.deadline_ns + tau)
+        .map(|(i, _)| i)
+        .collect();
+    let att = crate::attribution::attribute(&f.timing, &missed, None, 500_000, 0);
+    let source = format!(
+        "{source} Per cause (from /timing: the segment furthest above its median; \
+         `bench latency` and `bench soak` also test the platform thread): missed \
+         (command at the plant after the next deadline) {}; ticks over 500 µs \
+         (deadline -> command at the plant) {}.",
+        att.summary(true),
+        att.summary(false)
+    );
     (
         vec![(format!("{}, {}", doc.label, f.meta.mode), lat)],
         TimingSection::Present {

@@ -1,0 +1,388 @@
+//! Per-miss attribution: for every missed deadline, and every tick whose latency (deadline ->
+//! command at the plant) is over a threshold, which segment of the tick took the budget, and
+//! whether the platform thread ([`crate::platform`]) stalled in the same window.
+//!
+//! A tick's time from its deadline to its command reaching the plant is the sum of ten segments
+//! (all from the tick's [`TickTiming`], CLOCK_MONOTONIC ns of one machine): the release jitter
+//! (release - deadline), the five hops (release -> plant, plant -> sensor, sensor -> estimator,
+//! estimator -> controller, controller -> plant: a publish -> its receiver's wake-up) and the
+//! four stages' compute (inputs complete -> output published). The segment that took the budget
+//! is the one furthest above its own median over the ring (so a stage that is always slow is
+//! not blamed for a hop that was late once). The cause of a flagged tick is `platform stall`
+//! when the platform thread woke more than `stall` late in the tick's window [deadline, command
+//! at the plant] (the machine itself lost the CPU: the ring could not have kept it), else that
+//! segment. Without a platform thread (`bench run`, `bench report RUN.mcap`) the cause is the
+//! segment.
+
+use crate::platform::PlatformRecord;
+use qc_wire::TickTiming;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+
+/// The ten segments of a tick, in tick order.
+pub const SEGMENTS: [&str; 10] = [
+    "release jitter",
+    "hop release -> plant",
+    "plant compute",
+    "hop plant -> sensor",
+    "sensor compute",
+    "hop sensor -> estimator",
+    "estimator compute",
+    "hop estimator -> controller",
+    "controller compute",
+    "hop controller -> plant",
+];
+
+/// The cause of a platform stall, as counted.
+pub const PLATFORM_STALL: &str = "platform stall";
+/// A flagged tick whose timing is incomplete (a stamp is missing).
+pub const INCOMPLETE: &str = "incomplete timing";
+
+/// The segments of tick `t` (ns), or None when a stamp is missing. Unpaced ticks (deadline 0)
+/// have a release jitter of 0.
+pub fn segments(t: &TickTiming) -> Option<[u64; 10]> {
+    let stamps = [
+        if t.deadline_ns == 0 {
+            t.release_ns
+        } else {
+            t.deadline_ns
+        },
+        t.release_ns,
+        t.plant_in_ns,
+        t.plant_pub_ns,
+        t.sensor_in_ns,
+        t.sensor_pub_ns,
+        t.estimator_in_ns,
+        t.estimator_pub_ns,
+        t.controller_in_ns,
+        t.controller_pub_ns,
+        t.cmd_recv_ns,
+    ];
+    if stamps.contains(&0) {
+        return None;
+    }
+    let mut s = [0u64; 10];
+    for i in 0..10 {
+        s[i] = stamps[i + 1].saturating_sub(stamps[i]);
+    }
+    Some(s)
+}
+
+/// One flagged tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Flagged {
+    /// Index in the ring's pooled timing.
+    pub index: usize,
+    /// Deadline (or release when unpaced), ns.
+    pub start_ns: u64,
+    /// Deadline -> command at the plant, ns (0 when incomplete).
+    pub total_ns: u64,
+    pub missed: bool,
+    /// The cause counted (a segment name, [`PLATFORM_STALL`] or [`INCOMPLETE`]).
+    pub cause: &'static str,
+    /// The segment furthest above its median (also for platform stalls).
+    pub segment: Option<&'static str>,
+    /// Platform wake-ups more than `stall` late in the tick's window.
+    pub platform_stalls: usize,
+}
+
+/// The attribution of one ring.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Attribution {
+    pub threshold_ns: u64,
+    pub stall_ns: u64,
+    /// Whether a platform thread ran beside the ring.
+    pub with_platform: bool,
+    pub flagged: Vec<Flagged>,
+}
+
+impl Attribution {
+    /// Counts per cause of the missed ticks (`missed`) or of the ticks over the threshold.
+    pub fn counts(&self, missed: bool) -> BTreeMap<&'static str, u64> {
+        let mut m = BTreeMap::new();
+        for f in self.flagged.iter().filter(|f| {
+            if missed {
+                f.missed
+            } else {
+                f.total_ns > self.threshold_ns
+            }
+        }) {
+            *m.entry(f.cause).or_insert(0) += 1;
+        }
+        m
+    }
+
+    /// "31: 22 platform stall, 6 controller compute, 3 hop estimator -> controller" (largest
+    /// first); "0" when there is none.
+    pub fn summary(&self, missed: bool) -> String {
+        let c = self.counts(missed);
+        let total: u64 = c.values().sum();
+        if total == 0 {
+            return "0".into();
+        }
+        let mut v: Vec<_> = c.into_iter().collect();
+        v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+        let parts: Vec<String> = v.iter().map(|(k, n)| format!("{n} {k}")).collect();
+        format!("{total}: {}", parts.join(", "))
+    }
+
+    pub fn to_json(&self) -> Value {
+        let side = |missed: bool| {
+            let c = self.counts(missed);
+            json!({"total": c.values().sum::<u64>(), "causes": c})
+        };
+        json!({
+            "threshold_us": self.threshold_ns as f64 / 1000.0,
+            "stall_us": self.stall_ns as f64 / 1000.0,
+            "platform": self.with_platform,
+            "misses": side(true),
+            "over_threshold": side(false),
+        })
+    }
+}
+
+/// Attributes the flagged ticks of a ring: `missed` holds indices into `timing` (sorted or
+/// not); a tick is also flagged when deadline -> command at the plant exceeds `threshold_ns`.
+pub fn attribute(
+    timing: &[TickTiming],
+    missed: &[usize],
+    platform: Option<&PlatformRecord>,
+    threshold_ns: u64,
+    stall_ns: u64,
+) -> Attribution {
+    let segs: Vec<Option<[u64; 10]>> = timing.iter().map(segments).collect();
+    let mut medians = [0u64; 10];
+    for (i, m) in medians.iter_mut().enumerate() {
+        let mut v: Vec<u64> = segs.iter().flatten().map(|s| s[i]).collect();
+        if !v.is_empty() {
+            let mid = v.len() / 2;
+            *m = *v.select_nth_unstable(mid).1;
+        }
+    }
+    let missed_set: std::collections::BTreeSet<usize> = missed.iter().copied().collect();
+    let mut flagged = Vec::new();
+    for (index, (t, s)) in timing.iter().zip(&segs).enumerate() {
+        let total: u64 = s.map_or(0, |s| s.iter().sum());
+        let is_missed = missed_set.contains(&index);
+        if !is_missed && total <= threshold_ns {
+            continue;
+        }
+        let start = if t.deadline_ns == 0 {
+            t.release_ns
+        } else {
+            t.deadline_ns
+        };
+        let segment = s.map(|s| {
+            let (i, _) = s
+                .iter()
+                .zip(&medians)
+                .map(|(v, m)| v.saturating_sub(*m))
+                .enumerate()
+                .max_by_key(|&(i, x)| (x, std::cmp::Reverse(i)))
+                .unwrap_or((0, 0));
+            SEGMENTS[i]
+        });
+        let end = if t.cmd_recv_ns != 0 {
+            t.cmd_recv_ns
+        } else {
+            start + threshold_ns.max(1)
+        };
+        let platform_stalls = platform.map_or(0, |p| p.stalls_in(start, end, stall_ns));
+        let cause = if platform_stalls > 0 {
+            PLATFORM_STALL
+        } else {
+            segment.unwrap_or(INCOMPLETE)
+        };
+        flagged.push(Flagged {
+            index,
+            start_ns: start,
+            total_ns: total,
+            missed: is_missed,
+            cause,
+            segment,
+            platform_stalls,
+        });
+    }
+    Attribution {
+        threshold_ns,
+        stall_ns,
+        with_platform: platform.is_some(),
+        flagged,
+    }
+}
+
+/// The timeline figure: every flagged tick at its time in the run (s, from the ring's first
+/// tick; rounds are laid end to end) and its latency (deadline -> command at the plant, µs, log
+/// scale), coloured by cause, misses filled and over-threshold ticks hollow; one panel per ring.
+pub fn write_timeline(
+    path: &std::path::Path,
+    rings: &[(String, &[TickTiming], &Attribution)],
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    let h = 260 * rings.len().max(1) as u32 + 40;
+    let root = SVGBackend::new(path, (1000, h)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let panels = root.split_evenly((rings.len().max(1), 1));
+    let causes: Vec<&str> = std::iter::once(PLATFORM_STALL)
+        .chain(SEGMENTS)
+        .chain(std::iter::once(INCOMPLETE))
+        .collect();
+    let colour = |c: &str| {
+        let i = causes.iter().position(|x| *x == c).unwrap_or(0);
+        Palette99::pick(i).to_rgba()
+    };
+    for ((label, timing, att), area) in rings.iter().zip(panels.iter()) {
+        let n = timing.len().max(1);
+        let x_max = n as f64 / 1000.0;
+        let ymax = att
+            .flagged
+            .iter()
+            .map(|f| f.total_ns as f64 / 1000.0)
+            .fold(att.threshold_ns as f64 / 1000.0 * 2.0, f64::max)
+            * 1.2;
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "{label}: misses {}; over {:.0} us {}",
+                    att.summary(true),
+                    att.threshold_ns as f64 / 1000.0,
+                    att.summary(false)
+                ),
+                ("sans-serif", 13),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0f64..x_max, (10f64..ymax.max(20.0)).log_scale())
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("time in the ring's ticks (s at 1 kHz)")
+            .y_desc("deadline -> cmd at plant (us)")
+            .draw()
+            .map_err(|e| err(&e))?;
+        let thr = att.threshold_ns as f64 / 1000.0;
+        chart
+            .draw_series(LineSeries::new([(0.0, thr), (x_max, thr)], BLACK.mix(0.4)))
+            .map_err(|e| err(&e))?;
+        let mut seen: Vec<&str> = Vec::new();
+        for f in &att.flagged {
+            if !seen.contains(&f.cause) {
+                seen.push(f.cause);
+            }
+        }
+        // Every flagged tick is marked; ticks of one cause that fall on the same spot of the
+        // figure (0.1 % of the time axis, 1 % of the latency) share one mark, so that a run
+        // with thousands of misses stays a small file.
+        let mut drawn = std::collections::HashSet::new();
+        for cause in seen {
+            let c = colour(cause);
+            let pts: Vec<(f64, f64, bool)> = att
+                .flagged
+                .iter()
+                .filter(|f| f.cause == cause)
+                .map(|f| {
+                    (
+                        f.index as f64 / 1000.0,
+                        (f.total_ns as f64 / 1000.0).max(10.0),
+                        f.missed,
+                    )
+                })
+                .filter(|&(x, y, m)| {
+                    let key = (
+                        cause,
+                        (x / x_max * 1000.0) as u32,
+                        (y.ln() * 100.0) as i64,
+                        m,
+                    );
+                    drawn.insert(key)
+                })
+                .collect();
+            chart
+                .draw_series(pts.iter().map(|&(x, y, m)| {
+                    let style = if m { c.filled() } else { c.stroke_width(1) };
+                    Circle::new((x, y), 3, style)
+                }))
+                .map_err(|e| err(&e))?
+                .label(cause)
+                .legend(move |(x, y)| Circle::new((x, y), 3, c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 11))
+            .draw()
+            .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::platform::PlatformSample;
+
+    fn tick(k: u64, controller_extra: u64, hop_extra: u64) -> TickTiming {
+        let d = 1_000_000 * (k + 1);
+        TickTiming {
+            tick: k,
+            deadline_ns: d,
+            release_ns: d + 1_000,
+            plant_in_ns: d + 10_000,
+            plant_pub_ns: d + 12_000,
+            sensor_in_ns: d + 20_000,
+            sensor_pub_ns: d + 21_000,
+            estimator_in_ns: d + 30_000,
+            estimator_pub_ns: d + 31_000,
+            controller_in_ns: d + 40_000 + hop_extra,
+            controller_pub_ns: d + 45_000 + hop_extra + controller_extra,
+            cmd_recv_ns: d + 55_000 + hop_extra + controller_extra,
+        }
+    }
+
+    #[test]
+    fn each_flagged_tick_gets_the_segment_that_grew_or_the_platform() {
+        let mut t: Vec<TickTiming> = (0..100).map(|k| tick(k, 0, 0)).collect();
+        t[10] = tick(10, 1_500_000, 0); // the controller ate the budget: a miss
+        t[20] = tick(20, 0, 600_000); // hop estimator -> controller, over the threshold
+        t[30] = tick(30, 0, 1_200_000); // a miss while the platform stalled
+        t[40].cmd_recv_ns = 0; // a miss with incomplete timing
+        let mut p = PlatformRecord::default();
+        for k in 0..200u64 {
+            let d = 500_000 * (k + 1);
+            let late = if d == 31_000_000 { 900_000 } else { 5_000 };
+            p.samples.push(PlatformSample {
+                deadline_ns: d,
+                wake_ns: d + late,
+            });
+        }
+        let a = attribute(&t, &[10, 30, 40], Some(&p), 500_000, 100_000);
+        assert_eq!(a.flagged.len(), 4, "{a:?}");
+        let m = a.counts(true);
+        assert_eq!(m["controller compute"], 1);
+        assert_eq!(m[PLATFORM_STALL], 1);
+        assert_eq!(m[INCOMPLETE], 1);
+        assert_eq!(a.flagged[2].segment, Some("hop estimator -> controller"));
+        let o = a.counts(false);
+        assert_eq!(o["hop estimator -> controller"], 1);
+        assert_eq!(o.values().sum::<u64>(), 3, "{o:?}");
+        assert_eq!(
+            a.summary(true),
+            "3: 1 controller compute, 1 incomplete timing, 1 platform stall"
+        );
+        let j = a.to_json();
+        assert_eq!(j["misses"]["total"], 3);
+        assert_eq!(j["over_threshold"]["causes"]["platform stall"], 1);
+        // Without the platform thread the stalled tick goes to its segment.
+        let b = attribute(&t, &[10, 30, 40], None, 500_000, 100_000);
+        assert_eq!(b.counts(true)["hop estimator -> controller"], 1);
+        let svg = std::env::temp_dir().join(format!("qc-attr-{}.svg", std::process::id()));
+        write_timeline(&svg, &[("bench".into(), &t, &a)]).unwrap();
+        let text = std::fs::read_to_string(&svg).unwrap();
+        let _ = std::fs::remove_file(&svg);
+        assert!(text.contains("controller compute"), "legend");
+    }
+}
