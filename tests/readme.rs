@@ -213,6 +213,8 @@ impl Values {
                 "S" => "0.4".into(),
                 "X" => "50".into(),
                 "ADDR" => "127.0.0.1:0".into(),
+                "D" => "2s".into(),
+                "KIND:N" => "cpu:1".into(),
                 "key=value" if verb == "regress" => "road.speed=20.0".into(),
                 "key=value" => "duration=0.5".into(),
                 "N" => match prev {
@@ -221,6 +223,7 @@ impl Values {
                     "--ticks" => "2000",
                     "--spin-us" => "100",
                     "--watchdog-ms" => "2000",
+                    "--rss-bound-kib" => "65536",
                     _ => "1",
                 }
                 .into(),
