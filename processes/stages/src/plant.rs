@@ -17,6 +17,8 @@ pub struct Plant {
     ds0: f64,
     ms: f64,
     alpha_v: f64,
+    /// Fs(ds0), the spring force at equilibrium (a constant of the run, computed once).
+    fs0: f64,
     noise: RoadNoise,
     x: PlantState,
     w: f64,
@@ -29,6 +31,7 @@ impl Plant {
             ds0,
             ms: car.ms(ds0),
             alpha_v: road.alpha_v(),
+            fs0: car.fs(ds0),
             noise,
             x: PlantState::zeros(),
             w: 0.0,
@@ -46,20 +49,26 @@ impl Plant {
     /// State derivative with the force `fa` and the road noise `w` held.
     #[inline]
     pub fn deriv(&self, s: &PlantState, fa: f64, w: f64) -> PlantState {
-        let (x1, x2, x3, x4, zr) = (s[0], s[1], s[2], s[3], s[4]);
-        let zr_dot = -self.alpha_v * zr + w;
-        let (a3, a4) = self.accels(x1, x2, x3, x4, fa);
-        PlantState::new(zr_dot - x3, x3 - x4, a3, a4, zr_dot)
+        PlantState::from(self.deriv_a(&[s[0], s[1], s[2], s[3], s[4]], fa, w))
     }
 
-    /// (x3', x4') of docs/model.md section 2.
-    #[inline]
+    /// [`Self::deriv`] on a plain array (the RK4 loop's form: the same operations in the same
+    /// order, so the same bits, without the matrix machinery).
+    #[inline(always)]
+    fn deriv_a(&self, s: &[f64; 5], fa: f64, w: f64) -> [f64; 5] {
+        let [x1, x2, x3, x4, zr] = *s;
+        let zr_dot = -self.alpha_v * zr + w;
+        let (a3, a4) = self.accels(x1, x2, x3, x4, fa);
+        [zr_dot - x3, x3 - x4, a3, a4, zr_dot]
+    }
+
+    /// (x3', x4') of docs/model.md section 2. The suspension force is
+    /// `CarParams::susp_force` with Fs(ds0) taken from `fs0` (the same value, computed once).
+    #[inline(always)]
     fn accels(&self, x1: f64, x2: f64, x3: f64, x4: f64, fa: f64) -> (f64, f64) {
-        let f = self.car.susp_force(self.ds0, x2, x4 - x3);
-        (
-            (self.car.kt * x1 + f - fa) / self.car.mu,
-            (-f + fa) / self.ms,
-        )
+        let c = &self.car;
+        let f = c.fs(self.ds0 - x2) - self.fs0 + c.fd(x4 - x3);
+        ((c.kt * x1 + f - fa) / c.mu, (-f + fa) / self.ms)
     }
 
     fn sample(&self, fa: f64) -> PlantSample {
@@ -92,15 +101,24 @@ impl Stage for Plant {
                 self.w = self.noise.next_w();
             }
             let h = TAU / PLANT_SUBSTEPS as f64;
+            let (h2, h6) = (0.5 * h, h / 6.0);
             let w = self.w;
+            // Classical RK4 on plain arrays, element by element exactly as the vector form
+            // x + (k1 + 2 k2 + 2 k3 + k4) h/6 evaluates it (left to right, no fused operations).
+            let axpy = |x: &[f64; 5], k: &[f64; 5], a: f64| -> [f64; 5] {
+                std::array::from_fn(|i| x[i] + k[i] * a)
+            };
+            let mut x = [self.x[0], self.x[1], self.x[2], self.x[3], self.x[4]];
             for _ in 0..PLANT_SUBSTEPS {
-                let x = self.x;
-                let k1 = self.deriv(&x, fa, w);
-                let k2 = self.deriv(&(x + k1 * (0.5 * h)), fa, w);
-                let k3 = self.deriv(&(x + k2 * (0.5 * h)), fa, w);
-                let k4 = self.deriv(&(x + k3 * h), fa, w);
-                self.x = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+                let k1 = self.deriv_a(&x, fa, w);
+                let k2 = self.deriv_a(&axpy(&x, &k1, h2), fa, w);
+                let k3 = self.deriv_a(&axpy(&x, &k2, h2), fa, w);
+                let k4 = self.deriv_a(&axpy(&x, &k3, h), fa, w);
+                x = std::array::from_fn(|i| {
+                    x[i] + (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * h6
+                });
             }
+            self.x = PlantState::from(x);
         }
         self.sample(fa)
     }
