@@ -204,6 +204,7 @@ impl Values {
                 "M" => "-0.15092".into(),
                 "D1,D2,D3" => "35689,27862,10000".into(),
                 "S" => "0.4".into(),
+                "K/N" => "1/1".into(),
                 "key=value" if verb == "regress" => "road.speed=20.0".into(),
                 "key=value" => "duration=0.5".into(),
                 "N" => match prev {

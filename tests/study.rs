@@ -118,3 +118,61 @@ fn a_folder_without_the_study_is_a_clear_error() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a folder"));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `bench study --partition K/2` in two processes, merged by `--merge`: the report and its
+/// figures are the bytes of the unpartitioned study (which names the unpartitioned command).
+#[test]
+fn a_partitioned_study_merges_to_the_same_report() {
+    let whole = tmpdir("study-whole");
+    let o = study(Path::new("scenarios/thesis"), &whole, 2);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let parts = tmpdir("study-parts");
+    for k in 1..=2 {
+        let o = common::bench()
+            .args(["study", "scenarios/thesis", "--seeds", "2", "--out"])
+            .arg(&parts)
+            .args(["--partition", &format!("{k}/2")])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert!(!parts.join("README.md").exists(), "a part writes no report");
+    let o = common::bench()
+        .args(["study", "scenarios/thesis", "--seeds", "2", "--out"])
+        .arg(whole.join("merged"))
+        .arg("--merge")
+        .arg(parts.join("study.part-2-of-2.json"))
+        .arg(parts.join("study.part-1-of-2.json"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let merged = whole.join("merged");
+    for f in [
+        "README.md",
+        "psd.svg",
+        "ds0.svg",
+        "load_grid.svg",
+        "table_7_3_ratios.svg",
+    ] {
+        let a = std::fs::read_to_string(whole.join(f))
+            .unwrap()
+            .replace(&whole.display().to_string(), "OUT");
+        let b = std::fs::read_to_string(merged.join(f))
+            .unwrap()
+            .replace(&merged.display().to_string(), "OUT");
+        assert!(a == b, "{f}: the merged study differs from the whole one");
+    }
+    // Parts of a study on other seeds do not merge into this one.
+    let o = common::bench()
+        .args(["study", "scenarios/thesis", "--seeds", "3", "--out"])
+        .arg(&merged)
+        .arg("--merge")
+        .arg(parts.join("study.part-1-of-2.json"))
+        .arg(parts.join("study.part-2-of-2.json"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("a part of another run"));
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&parts);
+}

@@ -9,6 +9,7 @@ pub mod mcap_log;
 pub mod orchestrator;
 pub mod output;
 pub mod parallel;
+pub mod partition;
 pub mod regress;
 pub mod report;
 pub mod scenario_file;

@@ -3,12 +3,17 @@
 //! output is the same whatever the machine. (Twenty lines of std; a thread-pool crate would add
 //! a global pool and nothing this needs.)
 
-/// Maps `f` over `items` on all cores (order kept).
-pub fn parallel_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let workers = std::thread::available_parallelism()
+/// How many workers [`parallel_map`] uses for `n` items: one per CPU, at most one per item.
+pub fn workers(n: usize) -> usize {
+    std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
-        .min(items.len().max(1));
+        .min(n.max(1))
+}
+
+/// Maps `f` over `items` on all cores (order kept).
+pub fn parallel_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let workers = workers(items.len());
     let next = std::sync::atomic::AtomicUsize::new(0);
     let mut out: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
     let results = std::sync::Mutex::new(&mut out);

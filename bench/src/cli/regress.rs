@@ -2,6 +2,7 @@
 
 use crate::error::CliError;
 use crate::output::*;
+use crate::partition::{self, PartFile, Partition};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -28,6 +29,17 @@ pub struct RegressArgs {
     /// Print the JSON summary instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Run every scenario on seeds 1..=N instead of its own seeds (a suite becomes a study).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub seeds: Option<u64>,
+    /// Run only part K of N of the jobs (the (case, seed) pairs, round robin) and write
+    /// REPORTS/regress.part-K-of-N.json instead of the reports; `--merge` combines the parts.
+    #[arg(long, value_name = "K/N", conflicts_with_all = ["merge", "update_baseline"])]
+    pub partition: Option<Partition>,
+    /// Run nothing: combine the part files of `--partition 1/N` .. `N/N` (made with the same
+    /// paths, --set and --seeds) into the reports the whole run writes, byte for byte.
+    #[arg(long, value_name = "PARTS", num_args = 1..)]
+    pub merge: Vec<PathBuf>,
 }
 
 pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
@@ -42,6 +54,13 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
     for f in &files {
         cases.extend(regress::expand(f, &a.sets)?);
     }
+    if let Some(n) = a.seeds {
+        for c in &mut cases {
+            c.seeds = (1..=n).collect();
+        }
+    }
+    let jobs = regress::jobs_of(&cases);
+    let fp = partition::fingerprint(&regress::describe(&cases));
     let baseline_path = a
         .baseline
         .clone()
@@ -71,13 +90,40 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
         indicatif::ProgressStyle::with_template("regress {bar:40} {pos}/{len} runs {elapsed}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let outcome = regress::run_all(
-        cases,
-        &baseline,
-        &|c, seed| regress::run_case_in_process(&c.scenario, seed),
-        &|c, seed| regress::run_fault_case(&c.scenario, seed),
-        &pb,
-    );
+    let run = |c: &regress::Case, seed| regress::run_case_in_process(&c.scenario, seed);
+    let run_fault = |c: &regress::Case, seed| regress::run_fault_case(&c.scenario, seed);
+    let mut throughput = None;
+    let results = if let Some(part) = a.partition {
+        let share = part.share(jobs.len());
+        let (results, t) = regress::run_jobs(&cases, &jobs, &share, &run, &run_fault, &pb);
+        let file = PartFile::new(
+            "regress",
+            fp,
+            jobs.len(),
+            part,
+            share.into_iter().zip(results).collect(),
+        );
+        std::fs::create_dir_all(&a.reports)
+            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.reports.display())))?;
+        let path = a.reports.join(part.file_name("regress"));
+        write_file(&path, &file.to_text().map_err(CliError::run)?)?;
+        println!(
+            "part {part}: {} of {} runs. Written: {} (combine the parts with --merge)",
+            file.results.len(),
+            jobs.len(),
+            path.display()
+        );
+        println!("{}", t.line());
+        return Ok(());
+    } else if !a.merge.is_empty() {
+        partition::merge(&a.merge, "regress", &fp, jobs.len()).map_err(CliError::input)?
+    } else {
+        let all: Vec<usize> = (0..jobs.len()).collect();
+        let (results, t) = regress::run_jobs(&cases, &jobs, &all, &run, &run_fault, &pb);
+        throughput = Some(t);
+        results
+    };
+    let outcome = regress::assemble(cases, &jobs, results, &baseline);
     let failed = outcome.rows.iter().filter(|r| r.failed()).count();
     std::fs::create_dir_all(&a.reports)
         .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.reports.display())))?;
@@ -103,6 +149,9 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
     }
     if a.json {
         println!("{summary}");
+        if let Some(t) = throughput {
+            eprintln!("{}", t.line());
+        }
     } else {
         print!("{}", regress::table(&outcome.rows));
         println!(
@@ -117,6 +166,9 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
             md.display(),
             js.display()
         );
+        if let Some(t) = throughput {
+            println!("{}", t.line());
+        }
     }
     if failed > 0 && !a.update_baseline {
         return Err(CliError::run(format!(

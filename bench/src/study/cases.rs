@@ -21,8 +21,9 @@ pub const LOAD_GRID: &str = "thesis_7_4_load_grid";
 pub const COMBINED: &str = "thesis_combined";
 pub const REQUIRED: [&str; 6] = [SPRING, DS0, SUSPENSIONS, TRUE_STATES, LOAD_GRID, COMBINED];
 
-/// One seed's run: its metrics and the series the figures and diagnostics need.
-#[derive(Debug, Clone)]
+/// One seed's run: its metrics and the series the figures and diagnostics need (what a part
+/// file of `bench study --partition` carries).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Run {
     pub seed: u64,
     pub m: RunMetrics,
@@ -138,10 +139,29 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
     run
 }
 
+/// The study's cases and seeds, loaded and checked, and its jobs (every (case index, seed), as
+/// `bench regress` orders them), before anything runs.
+pub struct StudyPlan {
+    pub cases: Vec<Case>,
+    pub seeds: Vec<u64>,
+    pub jobs: Vec<(usize, u64)>,
+}
+
+impl StudyPlan {
+    /// The description that the parts of a partitioned study must share.
+    pub fn describe(&self) -> String {
+        format!(
+            "study seeds {:?}\n{}",
+            self.seeds,
+            crate::regress::describe(&self.cases)
+        )
+    }
+}
+
 /// Loads the study folder (its `*.toml` files, not its subfolders), checks that every family
-/// the study needs is there, and runs every case for `seeds` (default: the files' own seeds,
-/// which must be the same in every file so that cases pair by seed).
-pub fn run_study(dir: &Path, seeds: Option<u64>) -> Result<StudyRuns, String> {
+/// the study needs is there, and settles the seeds: `seeds` (1..=N) or the files' own seeds,
+/// which must be the same in every file so that cases pair by seed.
+pub fn plan(dir: &Path, seeds: Option<u64>) -> Result<StudyPlan, String> {
     if !dir.is_dir() {
         return Err(format!("{}: not a folder of scenario files", dir.display()));
     }
@@ -185,25 +205,41 @@ pub fn run_study(dir: &Path, seeds: Option<u64>) -> Result<StudyRuns, String> {
             c.file.display()
         ));
     }
-    let jobs: Vec<(usize, u64)> = (0..cases.len())
-        .flat_map(|i| seed_list.iter().map(move |&s| (i, s)))
-        .collect();
-    let keeps: Vec<Keep> = cases.iter().map(keep_for).collect();
-    let out = parallel_map(&jobs, |&(i, seed)| {
-        run_one(&cases[i].scenario, seed, keeps[i])
-    });
-    let mut by_case: Vec<CaseRuns> = cases
+    for c in &mut cases {
+        c.seeds = seed_list.clone();
+    }
+    let jobs = crate::regress::jobs_of(&cases);
+    Ok(StudyPlan {
+        cases,
+        seeds: seed_list,
+        jobs,
+    })
+}
+
+/// Runs the jobs `selected` (indices into the plan's jobs) on all cores.
+pub fn run_jobs(plan: &StudyPlan, selected: &[usize]) -> Vec<Run> {
+    let keeps: Vec<Keep> = plan.cases.iter().map(keep_for).collect();
+    parallel_map(selected, |&j| {
+        let (i, seed) = plan.jobs[j];
+        run_one(&plan.cases[i].scenario, seed, keeps[i])
+    })
+}
+
+/// The study's runs from every job's result (`results[j]` is job j's).
+pub fn assemble(plan: StudyPlan, results: Vec<Run>) -> StudyRuns {
+    let mut by_case: Vec<CaseRuns> = plan
+        .cases
         .into_iter()
         .map(|case| CaseRuns {
             case,
             runs: Vec::new(),
         })
         .collect();
-    for ((i, _), r) in jobs.iter().zip(out) {
+    for ((i, _), r) in plan.jobs.iter().zip(results) {
         by_case[*i].runs.push(r);
     }
-    Ok(StudyRuns {
-        seeds: seed_list,
+    StudyRuns {
+        seeds: plan.seeds,
         cases: by_case,
-    })
+    }
 }

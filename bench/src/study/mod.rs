@@ -13,6 +13,7 @@ pub mod verdict;
 
 use crate::error::CliError;
 use crate::output::write_file;
+use crate::partition::{self, PartFile, Partition};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -31,9 +32,18 @@ pub struct StudyArgs {
     /// Where the report and its figures go.
     #[arg(long, default_value = DEFAULT_OUT)]
     pub out: PathBuf,
+    /// Run only part K of N of the jobs (the (case, seed) pairs, round robin) and write
+    /// OUT/study.part-K-of-N.json instead of the report; `--merge` combines the parts.
+    #[arg(long, value_name = "K/N", conflicts_with = "merge")]
+    pub partition: Option<Partition>,
+    /// Run nothing: combine the part files of `--partition 1/N` .. `N/N` (made with the same
+    /// folder and --seeds) into the report the whole study writes, byte for byte.
+    #[arg(long, value_name = "PARTS", num_args = 1..)]
+    pub merge: Vec<PathBuf>,
 }
 
-/// The command line that makes this report (as the report names it).
+/// The command line that makes this report (as the report names it; a merged report names the
+/// unpartitioned command, whose bytes it has).
 fn command_line(a: &StudyArgs) -> String {
     let mut c = "bench study".to_string();
     if a.dir != std::path::Path::new(DEFAULT_DIR) {
@@ -50,7 +60,35 @@ fn command_line(a: &StudyArgs) -> String {
 
 /// Runs the study and writes the report.
 pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
-    let runs = cases::run_study(&a.dir, a.seeds).map_err(CliError::input)?;
+    let plan = cases::plan(&a.dir, a.seeds).map_err(CliError::input)?;
+    let fp = partition::fingerprint(&plan.describe());
+    let n = plan.jobs.len();
+    let results = if let Some(part) = a.partition {
+        let share = part.share(n);
+        let results = cases::run_jobs(&plan, &share);
+        let file = PartFile::new(
+            "study",
+            fp,
+            n,
+            part,
+            share.into_iter().zip(results).collect(),
+        );
+        std::fs::create_dir_all(&a.out)
+            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.out.display())))?;
+        let path = a.out.join(part.file_name("study"));
+        write_file(&path, &file.to_text().map_err(CliError::run)?)?;
+        println!(
+            "part {part}: {} of {n} runs. Written: {} (combine the parts with --merge)",
+            file.results.len(),
+            path.display()
+        );
+        return Ok(());
+    } else if !a.merge.is_empty() {
+        partition::merge(&a.merge, "study", &fp, n).map_err(CliError::input)?
+    } else {
+        cases::run_jobs(&plan, &(0..n).collect::<Vec<_>>())
+    };
+    let runs = cases::assemble(plan, results);
     let study = claims::build(&runs).map_err(CliError::input)?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.out.display())))?;
