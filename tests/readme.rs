@@ -215,6 +215,7 @@ impl Values {
                 "ADDR" => "127.0.0.1:0".into(),
                 "D" => "2s".into(),
                 "KIND:N" => "cpu:1".into(),
+                "K/N" => "1/1".into(),
                 "key=value" if verb == "regress" => "road.speed=20.0".into(),
                 "key=value" => "duration=0.5".into(),
                 "N" => match prev {

@@ -1544,7 +1544,9 @@ mod tests {
             ring(Ring::Baseline, 40_000, 1000),
         ]);
         let j = to_json(&o, &run);
-        let r = j["ratio_live_on_off"]["loop_latency"]["p50"].as_f64().unwrap();
+        let r = j["ratio_live_on_off"]["loop_latency"]["p50"]
+            .as_f64()
+            .unwrap();
         assert!((r - 1.05).abs() < 0.01, "{r}");
         assert_eq!(j["bench_live"]["live_received"], 5001);
         let t = table(&o, &run);

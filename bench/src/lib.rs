@@ -12,6 +12,7 @@ pub mod mcap_log;
 pub mod orchestrator;
 pub mod output;
 pub mod parallel;
+pub mod partition;
 pub mod platform;
 pub mod regress;
 pub mod report;
