@@ -151,7 +151,16 @@ fn json(r: &BenchRun) -> Value {
 /// The metrics of `bench run --json` (without the log's path, the mode and the timing).
 fn metrics(v: &Value) -> Value {
     let mut m = v.as_object().unwrap().clone();
-    for k in ["log", "mode", "timing", "scenario"] {
+    // The run-level keys (the log, the timing, its attribution, a load, a live server): not physics.
+    for k in [
+        "log",
+        "mode",
+        "timing",
+        "scenario",
+        "attribution",
+        "load",
+        "live",
+    ] {
         m.remove(k);
     }
     assert!(m.contains_key("accel_iso_rms_psd"), "{v}");

@@ -1,0 +1,301 @@
+//! The verdicts: every case's rows (its fault, its failed runs, its bands, the baseline), and a
+//! new baseline from the results.
+
+use super::*;
+
+pub(super) fn fmt_band(lo: Option<f64>, hi: Option<f64>, rel: Option<&str>) -> String {
+    let r = |x: f64| format!("{x}");
+    let b = match (lo, hi) {
+        (Some(l), Some(h)) => format!("[{}, {}]", r(l), r(h)),
+        (Some(l), None) => format!(">= {}", r(l)),
+        (None, Some(h)) => format!("<= {}", r(h)),
+        (None, None) => "-".into(),
+    };
+    match rel {
+        Some(o) => format!("x/{o} {b}"),
+        None => b,
+    }
+}
+
+/// Checks the bands of every case and the baseline; returns the table rows.
+pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
+    let mut rows = Vec::new();
+    // Cases by (scenario name, label), for relative bands.
+    let by_name: BTreeMap<(String, String), &CaseResult> = results
+        .iter()
+        .map(|r| ((r.case.name.clone(), r.case.label.clone()), r))
+        .collect();
+    for r in results {
+        if let Some(f) = &r.case.scenario.fault {
+            fault_rows(r, f, &mut rows);
+            continue;
+        }
+        error_rows(r, &mut rows);
+        for b in &r.case.scenario.bands {
+            band_rows(r, b, &by_name, &mut rows);
+        }
+        baseline_rows(r, baseline, &mut rows);
+    }
+    rows
+}
+
+/// The rows of a fault case: what happened per seed; no metrics, no bands, no baseline.
+pub(super) fn fault_rows(r: &CaseResult, f: &FaultCfg, rows: &mut Vec<Row>) {
+    let id = r.case.id();
+    for fr in &r.faults {
+        let (observed, pass) = (fr.observed.clone(), fr.passed);
+        rows.push(Row {
+            scenario: id.clone(),
+            metric: if r.case.seeds.len() == 1 {
+                "fault".into()
+            } else {
+                format!("fault (seed {})", fr.seed)
+            },
+            value: f64::NAN,
+            observed: Some(observed),
+            band: fault_expectation(f),
+            verdict: if pass { "ok".into() } else { "FAIL".into() },
+            note: format!(
+                "{f}, injected into the stage process (multi-process run, watchdog {} ms)",
+                FAULT_WATCHDOG.as_millis()
+            ),
+        });
+    }
+}
+
+/// A row per failed run of a case.
+pub(super) fn error_rows(r: &CaseResult, rows: &mut Vec<Row>) {
+    let id = r.case.id();
+    for (i, run) in r.runs.iter().enumerate() {
+        if let Err(e) = run {
+            rows.push(Row {
+                observed: None,
+                scenario: id.clone(),
+                metric: format!("run (seed {})", r.case.seeds[i]),
+                value: f64::NAN,
+                band: "-".into(),
+                verdict: "ERROR".into(),
+                note: e.clone(),
+            });
+        }
+    }
+}
+
+/// The rows of one band of a case (none when the band names another case).
+pub(super) fn band_rows(
+    r: &CaseResult,
+    b: &Band,
+    by_name: &BTreeMap<(String, String), &CaseResult>,
+    rows: &mut Vec<Row>,
+) {
+    let id = r.case.id();
+    if b.case
+        .as_ref()
+        .is_some_and(|c| !r.case.label.contains(c.as_str()))
+    {
+        return;
+    }
+    let band = fmt_band(b.min, b.max, b.relative_to.as_deref());
+    let inside =
+        |v: f64| v.is_finite() && b.min.is_none_or(|l| v >= l) && b.max.is_none_or(|h| v <= h);
+    let mut push = |value: f64, label: String, note: String| {
+        rows.push(Row {
+            observed: None,
+            scenario: id.clone(),
+            metric: label,
+            value,
+            band: band.clone(),
+            verdict: if inside(value) {
+                "ok".into()
+            } else {
+                "FAIL".into()
+            },
+            note,
+        });
+    };
+    let own = r.values(&b.metric);
+    if own.is_empty() {
+        push(
+            f64::NAN,
+            b.metric.clone(),
+            format!(
+                "no value of `{}` (unknown metric or every run failed)",
+                b.metric
+            ),
+        );
+        return;
+    }
+    let reference: Option<Vec<f64>> = match &b.relative_to {
+        None => None,
+        Some(other) => {
+            // `name` (the same case of another scenario, or its only case) or a
+            // whole case id `name [key=value, ...]`.
+            let o = by_name
+                .get(&(other.clone(), r.case.label.clone()))
+                .or_else(|| by_name.get(&(other.clone(), String::new())))
+                .or_else(|| by_name.values().find(|c| c.case.id() == *other));
+            match o {
+                Some(o) if o.case.seeds == r.case.seeds => Some(o.values(&b.metric)),
+                Some(_) => {
+                    push(
+                        f64::NAN,
+                        b.metric.clone(),
+                        format!("`{other}` ran on other seeds"),
+                    );
+                    return;
+                }
+                None => {
+                    push(
+                        f64::NAN,
+                        b.metric.clone(),
+                        format!("relative_to `{other}`: no such scenario in this run"),
+                    );
+                    return;
+                }
+            }
+        }
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let median = |v: &[f64]| {
+        let mut w = v.to_vec();
+        w.sort_by(|a, b| a.total_cmp(b));
+        let n = w.len();
+        if n % 2 == 1 {
+            w[n / 2]
+        } else {
+            0.5 * (w[n / 2 - 1] + w[n / 2])
+        }
+    };
+    match (b.stat, reference) {
+        (BandStat::Median, None) => push(
+            median(&own),
+            format!("{} (median)", b.metric),
+            b.note.clone(),
+        ),
+        (BandStat::Median, Some(refv)) => push(
+            median(&own) / median(&refv),
+            format!("{} (median ratio)", b.metric),
+            b.note.clone(),
+        ),
+        (BandStat::Mean, None) => push(mean(&own), format!("{} (mean)", b.metric), b.note.clone()),
+        (BandStat::Mean, Some(refv)) => push(
+            mean(&own) / mean(&refv),
+            format!("{} (mean ratio)", b.metric),
+            b.note.clone(),
+        ),
+        (BandStat::Each, refv) => {
+            for (i, v) in own.iter().enumerate() {
+                let (val, lab) = match &refv {
+                    Some(rv) => (
+                        v / rv[i],
+                        format!("{} (ratio, seed {})", b.metric, r.case.seeds[i]),
+                    ),
+                    None => (*v, format!("{} (seed {})", b.metric, r.case.seeds[i])),
+                };
+                push(val, lab, b.note.clone());
+            }
+        }
+    }
+}
+
+/// The baseline rows of a case: a DRIFT row per metric that moved, then one summary row.
+pub(super) fn baseline_rows(r: &CaseResult, baseline: &Baseline, rows: &mut Vec<Row>) {
+    let id = r.case.id();
+    let mut metrics: Vec<String> = BASELINE_METRICS.iter().map(|s| s.to_string()).collect();
+    for b in &r.case.scenario.bands {
+        if !metrics.contains(&b.metric) {
+            metrics.push(b.metric.clone());
+        }
+    }
+    match baseline.cases.get(&id) {
+        None => rows.push(Row {
+            observed: None,
+            scenario: id.clone(),
+            metric: "baseline".into(),
+            value: f64::NAN,
+            band: "-".into(),
+            verdict: "new".into(),
+            note: "no baseline entry (bench regress --update-baseline writes one)".into(),
+        }),
+        Some(bc) if bc.seeds != r.case.seeds => rows.push(Row {
+            observed: None,
+            scenario: id.clone(),
+            metric: "baseline".into(),
+            value: f64::NAN,
+            band: "-".into(),
+            verdict: "new".into(),
+            note: format!(
+                "the baseline ran seeds {:?}, this run {:?}",
+                bc.seeds, r.case.seeds
+            ),
+        }),
+        Some(bc) => {
+            for m in &metrics {
+                let (Some(v), Some(&base)) = (r.mean(m), bc.metrics.get(m)) else {
+                    continue;
+                };
+                let tol = BASELINE_RTOL * base.abs().max(1e-9);
+                let same = (v - base).abs() <= tol || (v.is_nan() && base.is_nan());
+                if !same {
+                    rows.push(Row {
+                        observed: None,
+                        scenario: id.clone(),
+                        metric: format!("{m} (baseline)"),
+                        value: v,
+                        band: format!("{base} ± {:.1e} rel", BASELINE_RTOL),
+                        verdict: "DRIFT".into(),
+                        note: format!(
+                            "baseline {base}, now {v} ({:+.3e} rel)",
+                            (v - base) / base.abs().max(1e-300)
+                        ),
+                    });
+                }
+            }
+            rows.push(Row {
+                observed: None,
+                scenario: id.clone(),
+                metric: "baseline".into(),
+                value: f64::NAN,
+                band: format!("{} metrics, rtol {:.0e}", metrics.len(), BASELINE_RTOL),
+                verdict: "ok".into(),
+                note: String::new(),
+            });
+            // A DRIFT row above makes the case fail; the "ok" row says that it was checked.
+            if rows
+                .iter()
+                .any(|x| x.scenario == id && x.verdict == "DRIFT")
+            {
+                if let Some(last) = rows.last_mut() {
+                    last.verdict = "DRIFT".into();
+                }
+            }
+        }
+    }
+}
+
+/// A new baseline from the results.
+pub fn baseline_of(results: &[CaseResult]) -> Baseline {
+    let mut b = Baseline::default();
+    for r in results {
+        if r.case.scenario.fault.is_some() {
+            // No metrics: a fault case is checked by how its run fails, not against a baseline.
+            continue;
+        }
+        let mut metrics = BTreeMap::new();
+        let mut names: Vec<String> = BASELINE_METRICS.iter().map(|s| s.to_string()).collect();
+        names.extend(r.case.scenario.bands.iter().map(|b| b.metric.clone()));
+        for m in names {
+            if let Some(v) = r.mean(&m) {
+                metrics.insert(m, v);
+            }
+        }
+        b.cases.insert(
+            r.case.id(),
+            BaselineCase {
+                seeds: r.case.seeds.clone(),
+                metrics,
+            },
+        );
+    }
+    b
+}

@@ -1,0 +1,134 @@
+//! The outputs of `bench regress`: the text table, `reports/regress.md` and the JSON summary.
+
+use super::*;
+
+pub(super) fn fmt_value(v: f64) -> String {
+    if v.is_nan() {
+        "-".into()
+    } else if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e5) {
+        format!("{v:.4e}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
+/// The verdict table for people.
+pub fn table(rows: &[Row]) -> String {
+    let hdr = ["scenario", "metric", "value", "band", "verdict"];
+    let cells: Vec<[String; 5]> = rows
+        .iter()
+        .map(|r| {
+            [
+                r.scenario.clone(),
+                r.metric.clone(),
+                r.observed.clone().unwrap_or_else(|| fmt_value(r.value)),
+                r.band.clone(),
+                r.verdict.clone(),
+            ]
+        })
+        .collect();
+    let mut w = hdr.map(str::len);
+    for c in &cells {
+        for i in 0..5 {
+            w[i] = w[i].max(c[i].chars().count());
+        }
+    }
+    let mut s = String::new();
+    let line = |s: &mut String, c: [&str; 5]| {
+        s.push_str(&format!(
+            "{:<a$}  {:<b$}  {:>c$}  {:<d$}  {}\n",
+            c[0],
+            c[1],
+            c[2],
+            c[3],
+            c[4],
+            a = w[0],
+            b = w[1],
+            c = w[2],
+            d = w[3]
+        ));
+    };
+    line(&mut s, hdr);
+    for c in &cells {
+        line(&mut s, [&c[0], &c[1], &c[2], &c[3], &c[4]]);
+    }
+    s
+}
+
+/// The Markdown report of a regression run.
+pub fn markdown(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
+    let failed = rows.iter().filter(|r| r.failed()).count();
+    let mut s = format!(
+        "# Regression run\n\nWritten by `bench regress` ({mode}). {} scenario cases, {} runs, {} checks, **{}**.\n\n",
+        results.len(),
+        results
+            .iter()
+            .map(|r| r.runs.len() + r.faults.len())
+            .sum::<usize>(),
+        rows.len(),
+        if failed == 0 { "all passed".to_string() } else { format!("{failed} FAILED") }
+    );
+    s.push_str(
+        "| scenario | metric | value | band | verdict | note |\n|---|---|---:|---|---|---|\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            r.scenario,
+            r.metric,
+            r.observed
+                .as_ref()
+                .map(|o| o.replace('|', "\\|"))
+                .unwrap_or_else(|| fmt_value(r.value)),
+            r.band.replace('|', "\\|"),
+            r.verdict,
+            r.note.replace('|', "\\|")
+        ));
+    }
+    s.push_str("\n## Mean metrics per case\n\n| case | seeds | Wk RMS psd (m/s^2) | Wk RMS time | susp. defl. RMS (mm) | tyre defl. RMS (mm) | force RMS (N) | saturation |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
+    for r in results.iter().filter(|r| r.case.scenario.fault.is_none()) {
+        let m = |k: &str| r.mean(k).map(fmt_value).unwrap_or_else(|| "-".into());
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.case.id(),
+            r.case.seeds.len(),
+            m("accel_iso_rms_psd"),
+            m("accel_iso_rms_time"),
+            m("susp_defl_rms_mm"),
+            m("tyre_defl_rms_mm"),
+            m("force_rms_n"),
+            m("saturation_fraction")
+        ));
+    }
+    s
+}
+
+/// The JSON summary.
+pub fn summary_json(o: &Outcome, mode: &str) -> Value {
+    let failed = o.rows.iter().filter(|r| r.failed()).count();
+    let cases: Vec<Value> = o
+        .results
+        .iter()
+        .map(|r| {
+            let mut mean = Map::new();
+            for k in BASELINE_METRICS {
+                if let Some(v) = r.mean(k) {
+                    mean.insert(k.into(), json!(v));
+                }
+            }
+            let mut c = json!({"case": r.case.id(), "file": r.case.file.display().to_string(), "seeds": r.case.seeds, "mean": mean,
+                   "errors": r.runs.iter().filter(|x| x.is_err()).count()});
+            if let Some(f) = &r.case.scenario.fault {
+                let runs: Vec<Value> = r
+                    .faults
+                    .iter()
+                    .map(|fr| json!({"seed": fr.seed, "observed": fr.observed, "passed": fr.passed}))
+                    .collect();
+                c["fault"] = json!({"stage": f.stage.name(), "kind": f.kind.as_str(), "tick": f.tick,
+                                    "expected": fault_expectation(f), "runs": runs});
+            }
+            c
+        })
+        .collect();
+    json!({"mode": mode, "passed": failed == 0, "failed": failed, "checks": o.rows.len(), "rows": o.rows, "cases": cases})
+}
