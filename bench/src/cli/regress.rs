@@ -3,6 +3,7 @@
 use crate::error::CliError;
 use crate::output::*;
 use crate::partition::{self, PartFile, Partition};
+use crate::regress;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -43,7 +44,6 @@ pub struct RegressArgs {
 }
 
 pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
-    use crate::regress;
     let paths = if a.paths.is_empty() {
         vec![PathBuf::from("scenarios")]
     } else {
@@ -65,21 +65,7 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
         .baseline
         .clone()
         .unwrap_or_else(|| a.reports.join("baseline.json"));
-    let baseline: regress::Baseline = match std::fs::read_to_string(&baseline_path) {
-        Ok(t) => serde_json::from_str(&t).map_err(|e| {
-            CliError::input(format!(
-                "{}: not a baseline file: {e}",
-                baseline_path.display()
-            ))
-        })?,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => regress::Baseline::default(),
-        Err(e) => {
-            return Err(CliError::input(format!(
-                "{}: cannot read: {e}",
-                baseline_path.display()
-            )))
-        }
-    };
+    let baseline = read_baseline(&baseline_path)?;
     let mode = if cases.iter().any(|c| c.scenario.fault.is_some()) {
         "in-process; fault cases multi-process"
     } else {
@@ -103,18 +89,7 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
             part,
             share.into_iter().zip(results).collect(),
         );
-        std::fs::create_dir_all(&a.reports)
-            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.reports.display())))?;
-        let path = a.reports.join(part.file_name("regress"));
-        write_file(&path, &file.to_text().map_err(CliError::run)?)?;
-        println!(
-            "part {part}: {} of {} runs. Written: {} (combine the parts with --merge)",
-            file.results.len(),
-            jobs.len(),
-            path.display()
-        );
-        println!("{}", t.line());
-        return Ok(());
+        return write_part(&a.reports, part, &file, jobs.len(), &t);
     } else if !a.merge.is_empty() {
         partition::merge(&a.merge, "regress", &fp, jobs.len()).map_err(CliError::input)?
     } else {
@@ -153,22 +128,7 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
             eprintln!("{}", t.line());
         }
     } else {
-        print!("{}", regress::table(&outcome.rows));
-        println!(
-            "{} cases, {} checks: {}. Written: {}, {}",
-            outcome.results.len(),
-            outcome.rows.len(),
-            if failed == 0 {
-                "all passed".to_string()
-            } else {
-                format!("{failed} FAILED")
-            },
-            md.display(),
-            js.display()
-        );
-        if let Some(t) = throughput {
-            println!("{}", t.line());
-        }
+        print_outcome(&outcome, failed, &md, &js, throughput.as_ref());
     }
     if failed > 0 && !a.update_baseline {
         return Err(CliError::run(format!(
@@ -177,4 +137,64 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
         )));
     }
     Ok(())
+}
+
+/// The committed baseline (none yet: an empty one, every case "new").
+fn read_baseline(path: &std::path::Path) -> Result<regress::Baseline, CliError> {
+    match std::fs::read_to_string(path) {
+        Ok(t) => serde_json::from_str(&t)
+            .map_err(|e| CliError::input(format!("{}: not a baseline file: {e}", path.display()))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(regress::Baseline::default()),
+        Err(e) => Err(CliError::input(format!(
+            "{}: cannot read: {e}",
+            path.display()
+        ))),
+    }
+}
+
+/// `--partition K/N`: writes the part file into the reports folder and says so.
+fn write_part(
+    reports: &std::path::Path,
+    part: Partition,
+    file: &PartFile<regress::JobResult>,
+    jobs: usize,
+    t: &regress::Throughput,
+) -> Result<(), CliError> {
+    std::fs::create_dir_all(reports)
+        .map_err(|e| CliError::run(format!("{}: cannot create: {e}", reports.display())))?;
+    let path = reports.join(part.file_name("regress"));
+    write_file(&path, &file.to_text().map_err(CliError::run)?)?;
+    println!(
+        "part {part}: {} of {jobs} runs. Written: {} (combine the parts with --merge)",
+        file.results.len(),
+        path.display()
+    );
+    println!("{}", t.line());
+    Ok(())
+}
+
+/// The table, the one-line verdict and the throughput, for a terminal.
+fn print_outcome(
+    outcome: &regress::Outcome,
+    failed: usize,
+    md: &std::path::Path,
+    js: &std::path::Path,
+    throughput: Option<&regress::Throughput>,
+) {
+    print!("{}", regress::table(&outcome.rows));
+    println!(
+        "{} cases, {} checks: {}. Written: {}, {}",
+        outcome.results.len(),
+        outcome.rows.len(),
+        if failed == 0 {
+            "all passed".to_string()
+        } else {
+            format!("{failed} FAILED")
+        },
+        md.display(),
+        js.display()
+    );
+    if let Some(t) = throughput {
+        println!("{}", t.line());
+    }
 }

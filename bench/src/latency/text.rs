@@ -98,9 +98,23 @@ pub fn checks(opts: &LatencyOptions, run: &LatencyRun) -> Vec<(String, bool)> {
 /// The table for people.
 pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
     let mut s = String::new();
+    table_header(&mut s, opts, run);
+    table_percentiles(&mut s, run);
+    s.push('\n');
+    table_layers(&mut s, opts, run);
+    table_targets(&mut s, opts, run);
+    s
+}
+
+/// Column widths of the text table: the quantity, the ring.
+const LW: usize = 38;
+const RW: usize = 24;
+
+/// The settings, the rings' scenarios and the load.
+fn table_header(s: &mut String, opts: &LatencyOptions, run: &LatencyRun) {
     let set = settings_json(opts);
     let _ = writeln!(
-        s,
+        *s,
         "bench latency: {} ticks per ring ({} round(s) of {}), pace {}, cpus {}, fifo {}, spin {} us, idle spin {}, recorder {}",
         opts.ticks_per_round() * opts.rounds as u64,
         opts.rounds,
@@ -114,54 +128,57 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
     );
     if let Some((vs, _)) = &opts.vs {
         let _ = writeln!(
-            s,
+            *s,
             "bench ring: scenario {}; vs ring: scenario {}",
             opts.scenario.name, vs.name
         );
     }
     if !opts.load.is_empty() {
         let _ = writeln!(
-            s,
+            *s,
             "load: {} ({})",
             crate::load::intensity_text(&run.load),
             crate::load::placement(&opts.cpus)
         );
     }
+}
+
+/// Every quantity per ring, the totals and the recorder's and viewer's counters.
+fn table_percentiles(s: &mut String, run: &LatencyRun) {
+    let (lw, rw) = (LW, RW);
     let stats = ring_stats(run);
     let base = stats
         .iter()
         .find(|(r, _)| *r == Ring::Baseline)
         .map(|x| &x.1);
-    let lw = 38;
-    let rw = 24;
-    let _ = write!(s, "{:<lw$} {:<rw$}", "latency, us", "");
+    let _ = write!(*s, "{:<lw$} {:<rw$}", "latency, us", "");
     for (c, _) in COLS {
-        let _ = write!(s, " {c:>9}");
+        let _ = write!(*s, " {c:>9}");
     }
     s.push('\n');
     for row in pct_rows(&stats) {
-        let _ = write!(s, "{:<lw$} {:<rw$}", row.quantity, row.what);
+        let _ = write!(*s, "{:<lw$} {:<rw$}", row.quantity, row.what);
         for c in &row.cells {
-            let _ = write!(s, " {c:>9}");
+            let _ = write!(*s, " {c:>9}");
         }
         s.push('\n');
     }
     s.push('\n');
-    let _ = write!(s, "{:<lw$}", "");
+    let _ = write!(*s, "{:<lw$}", "");
     for (ring, _) in &stats {
-        let _ = write!(s, " {:>24}", ring.label());
+        let _ = write!(*s, " {:>24}", ring.label());
     }
     s.push('\n');
     for (name, cells) in total_rows(&stats, "- (not paced)") {
-        let _ = write!(s, "{name:<lw$}");
+        let _ = write!(*s, "{name:<lw$}");
         for c in cells {
-            let _ = write!(s, " {c:>24}");
+            let _ = write!(*s, " {c:>24}");
         }
         s.push('\n');
     }
     if let (Some(b), Some(m)) = (base, main_bench(run)) {
         let _ = writeln!(
-            s,
+            *s,
             "{:<lw$} {:>24}",
             "ticks per second, bench / baseline",
             fmt_ratio(ratio(m.stats().ticks_per_s, b.ticks_per_s))
@@ -170,7 +187,7 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
     for r in &run.results {
         if matches!(r.ring, Ring::Bench { recorder: true }) {
             let _ = writeln!(
-                s,
+                *s,
                 "recorder: {:.1} MiB of MCAP, sender blocked {} times",
                 r.log_bytes as f64 / (1 << 20) as f64,
                 r.recorder_blocked
@@ -178,49 +195,60 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
         }
         if r.ring == Ring::Live {
             let _ = writeln!(
-                s,
+                *s,
                 "live: the viewer received {} messages; the server sent it {}, dropped {}",
                 r.live_received, r.live_sent, r.live_dropped
             );
         }
     }
-    s.push('\n');
-    let _ = write!(s, "{:<lw$} {:<rw$}", "layers, us", "");
+}
+
+/// The layers (platform, baseline, bench) and the misses per cause.
+fn table_layers(s: &mut String, opts: &LatencyOptions, run: &LatencyRun) {
+    let (lw, rw) = (LW, RW);
+    let _ = write!(*s, "{:<lw$} {:<rw$}", "layers, us", "");
     for (c, _) in COLS {
-        let _ = write!(s, " {c:>9}");
+        let _ = write!(*s, " {c:>9}");
     }
     s.push_str("  misses\n");
     for row in layer_rows(run) {
-        let _ = write!(s, "{:<lw$} {:<rw$}", row.layer, row.quantity);
+        let _ = write!(*s, "{:<lw$} {:<rw$}", row.layer, row.quantity);
         for c in &row.cells {
-            let _ = write!(s, " {c:>9}");
+            let _ = write!(*s, " {c:>9}");
         }
-        let _ = writeln!(s, "  {}", row.misses);
+        let _ = writeln!(*s, "  {}", row.misses);
     }
     if let Some(p) = &run.platform {
         if p.dropped > 0 {
-            let _ = writeln!(s, "platform: {} wake-ups not kept (buffer full)", p.dropped);
+            let _ = writeln!(
+                *s,
+                "platform: {} wake-ups not kept (buffer full)",
+                p.dropped
+            );
         }
     }
     let _ = writeln!(
-        s,
+        *s,
         "\nper cause (a platform stall: the timer thread woke more than {} us late in the tick's window; \
          else the segment furthest above its median):",
         opts.stall_us
     );
     for (label, m, o) in cause_rows(opts, run) {
         let _ = writeln!(
-            s,
+            *s,
             "  {label}: missed {m}; over {} us {o}",
             opts.threshold_us
         );
     }
+}
+
+/// The targets, met or not.
+fn table_targets(s: &mut String, opts: &LatencyOptions, run: &LatencyRun) {
     let checks = checks(opts, run);
     if !checks.is_empty() {
         s.push_str("targets:\n");
         for (text, met) in checks {
-            let _ = writeln!(s, "  [{}] {text}", if met { "met" } else { "NOT met" });
+            let _ = writeln!(*s, "  [{}] {text}", if met { "met" } else { "NOT met" });
         }
     }
-    s
 }

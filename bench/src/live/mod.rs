@@ -38,7 +38,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use crossbeam::channel::{self, Receiver, Sender, TryRecvError, TrySendError};
+use crossbeam::channel::{self, Receiver, Sender, TrySendError};
 use qc_stages::TickRecord;
 use qc_wire::TickTiming;
 
@@ -353,81 +353,13 @@ fn live_thread(
             break None;
         }
         let mut busy = false;
-        // New viewers.
-        loop {
-            match listener.accept() {
-                Ok((stream, peer)) => {
-                    busy = true;
-                    let (tx, vrx) = channel::bounded::<Frame>(VIEWER_QUEUE);
-                    let vs = Arc::new(ViewerShared::new(peer));
-                    let th = viewer::spawn(
-                        stream,
-                        vs.clone(),
-                        vrx.clone(),
-                        hello.clone(),
-                        on_subscribe.clone(),
-                    );
-                    viewers.push(ViewerSlot {
-                        shared: vs,
-                        tx,
-                        rx: vrx,
-                        thread: th,
-                    });
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
-                Err(_) => break,
-            }
-        }
-        // Samples.
-        let mut finish = None;
-        for _ in 0..256 {
-            let msg = match rx.try_recv() {
-                Ok(m) => m,
-                Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => break,
-            };
-            busy = true;
-            match msg {
-                Msg::Tick(rec) => {
-                    let t = rec.k.saturating_mul(TICK_NS) + offset;
-                    end_time = t + TICK_NS;
-                    for ch in 0..4 {
-                        buf.clear();
-                        match ch {
-                            0 => PlantCodec::encode(rec.k, &rec.plant, &mut buf),
-                            1 => MeasCodec::encode(rec.k, &rec.meas, &mut buf),
-                            2 => EstimateCodec::encode(rec.k, &rec.est, &mut buf),
-                            _ => CommandCodec::encode(rec.k, &rec.cmd, &mut buf),
-                        }
-                        fan_out(&viewers, ch, t, &buf);
-                    }
-                }
-                Msg::Timing(tt) => {
-                    buf.clear();
-                    TimingCodec::encode(tt.tick, &tt, &mut buf);
-                    fan_out(&viewers, 4, tt.tick.saturating_mul(TICK_NS) + offset, &buf);
-                }
-                Msg::Offset(ns) => offset = ns,
-                Msg::Finish(s) => {
-                    finish = Some(s);
-                    break;
-                }
-            }
-        }
+        busy |= accept_viewers(&listener, &mut viewers, &hello, &on_subscribe);
+        let (drained, finish) = drain_samples(&rx, &viewers, &mut buf, &mut offset, &mut end_time);
+        busy |= drained;
         if let Some(s) = finish {
             break Some(s);
         }
-        // Viewers that left.
-        viewers.retain_mut(|v| {
-            if v.shared.gone() {
-                if let Some(t) = v.thread.take() {
-                    let _ = t.join();
-                }
-                done.push(v.stats());
-                false
-            } else {
-                true
-            }
-        });
+        reap_viewers(&mut viewers, &mut done);
         if !busy {
             std::thread::sleep(POLL_INTERVAL);
         }
@@ -457,6 +389,90 @@ fn live_thread(
         handover_dropped: 0,
         viewers: done,
     }
+}
+
+/// Accepts every pending connection and starts its viewer thread; true when one came.
+fn accept_viewers(
+    listener: &TcpListener,
+    viewers: &mut Vec<ViewerSlot>,
+    hello: &Arc<protocol::Hello>,
+    on_subscribe: &Arc<dyn Fn() + Send + Sync>,
+) -> bool {
+    let mut busy = false;
+    while let Ok((stream, peer)) = listener.accept() {
+        busy = true;
+        let (tx, vrx) = channel::bounded::<Frame>(VIEWER_QUEUE);
+        let vs = Arc::new(ViewerShared::new(peer));
+        let th = viewer::spawn(
+            stream,
+            vs.clone(),
+            vrx.clone(),
+            hello.clone(),
+            on_subscribe.clone(),
+        );
+        viewers.push(ViewerSlot {
+            shared: vs,
+            tx,
+            rx: vrx,
+            thread: th,
+        });
+    }
+    busy
+}
+
+/// Encodes and fans out up to 256 handed-over messages; (any came, the run's summary if it
+/// ended).
+fn drain_samples(
+    rx: &Receiver<Msg>,
+    viewers: &[ViewerSlot],
+    buf: &mut Vec<u8>,
+    offset: &mut u64,
+    end_time: &mut u64,
+) -> (bool, Option<serde_json::Value>) {
+    let mut busy = false;
+    for _ in 0..256 {
+        let Ok(msg) = rx.try_recv() else { break };
+        busy = true;
+        match msg {
+            Msg::Tick(rec) => {
+                let t = rec.k.saturating_mul(TICK_NS) + *offset;
+                *end_time = t + TICK_NS;
+                for ch in 0..4 {
+                    buf.clear();
+                    match ch {
+                        0 => PlantCodec::encode(rec.k, &rec.plant, buf),
+                        1 => MeasCodec::encode(rec.k, &rec.meas, buf),
+                        2 => EstimateCodec::encode(rec.k, &rec.est, buf),
+                        _ => CommandCodec::encode(rec.k, &rec.cmd, buf),
+                    }
+                    fan_out(viewers, ch, t, buf);
+                }
+            }
+            Msg::Timing(tt) => {
+                buf.clear();
+                TimingCodec::encode(tt.tick, &tt, buf);
+                fan_out(viewers, 4, tt.tick.saturating_mul(TICK_NS) + *offset, buf);
+            }
+            Msg::Offset(ns) => *offset = ns,
+            Msg::Finish(s) => return (true, Some(s)),
+        }
+    }
+    (busy, None)
+}
+
+/// Joins the threads of the viewers that left and keeps their counters.
+fn reap_viewers(viewers: &mut Vec<ViewerSlot>, done: &mut Vec<ViewerStats>) {
+    viewers.retain_mut(|v| {
+        if v.shared.gone() {
+            if let Some(t) = v.thread.take() {
+                let _ = t.join();
+            }
+            done.push(v.stats());
+            false
+        } else {
+            true
+        }
+    });
 }
 
 fn fan_out(viewers: &[ViewerSlot], ch: usize, log_time: u64, payload: &[u8]) {

@@ -171,14 +171,9 @@ fn check_subprotocol(req: &Request, mut resp: Response) -> Result<Response, Erro
     Ok(resp)
 }
 
-/// Serves one viewer until it leaves or the run ends; returns why it ended.
-fn serve(
-    stream: TcpStream,
-    shared: &ViewerShared,
-    rx: &Receiver<Frame>,
-    hello: &Hello,
-    on_subscribe: &(dyn Fn() + Send + Sync),
-) -> Result<String, String> {
+/// The WebSocket handshake (subprotocol `foxglove.websocket.v1`) with bounded buffers, then the
+/// server's hello (serverInfo, advertise); the socket is non-blocking afterwards.
+fn handshake(stream: TcpStream, hello: &Hello) -> Result<WebSocket<TcpStream>, String> {
     let _ = stream.set_nodelay(true);
     set_send_buffer(&stream);
     stream
@@ -203,6 +198,19 @@ fn serve(
     ws.get_mut()
         .set_nonblocking(true)
         .map_err(|e| e.to_string())?;
+
+    Ok(ws)
+}
+
+/// Serves one viewer until it leaves or the run ends; returns why it ended.
+fn serve(
+    stream: TcpStream,
+    shared: &ViewerShared,
+    rx: &Receiver<Frame>,
+    hello: &Hello,
+    on_subscribe: &(dyn Fn() + Send + Sync),
+) -> Result<String, String> {
+    let mut ws = handshake(stream, hello)?;
 
     // Channel index -> subscription id.
     let mut subs: [Option<u32>; 6] = [None; 6];
