@@ -309,8 +309,13 @@ fn run_multiprocess_logged(
     let attribution =
         crate::attribution::attribute(&out.timing, &missed, None, a.threshold_us * 1000, 0);
     let metrics = score(&out.records, scn.plant.ds0(), &scn.plant.car());
+    // The run's summary, the same for the log and the live viewers.
+    let summary = json!({
+        "metrics": metrics, "timing": stats,
+        "attribution": attribution.to_json(), "load": load,
+    });
     let live = live.map(|l| {
-        let st = l.finish(&json!({"metrics": metrics, "timing": stats}));
+        let st = l.finish(&summary);
         for line in st.lines() {
             eprintln!("bench: {line}");
         }
@@ -321,10 +326,7 @@ fn run_multiprocess_logged(
         Some(r) => {
             let path = r.path().to_path_buf();
             let st = r
-                .finish(&json!({
-                    "metrics": metrics, "timing": stats,
-                    "attribution": attribution.to_json(), "load": load,
-                }))
+                .finish(&summary)
                 .map_err(|e| CliError::run(e.to_string()))?;
             st.check_complete()
                 .map_err(|e| CliError::run(format!("{}: {e}", path.display())))?;
