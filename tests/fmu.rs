@@ -148,24 +148,7 @@ fn json(r: &BenchRun) -> Value {
     serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("--json: {e}: {}", r.stdout))
 }
 
-/// The metrics of `bench run --json` (without the log's path, the mode and the timing).
-fn metrics(v: &Value) -> Value {
-    let mut m = v.as_object().unwrap().clone();
-    // The run-level keys (the log, the timing, its attribution, a load, a live server): not physics.
-    for k in [
-        "log",
-        "mode",
-        "timing",
-        "scenario",
-        "attribution",
-        "load",
-        "live",
-    ] {
-        m.remove(k);
-    }
-    assert!(m.contains_key("accel_iso_rms_psd"), "{v}");
-    Value::Object(m)
-}
+use common::physics_metrics as metrics;
 
 // ---- (a) bit-identity ------------------------------------------------------------------------
 

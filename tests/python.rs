@@ -311,15 +311,7 @@ fn run_json(scn: &Path, out_dir: &Path, extra: &[&str], base: &Path) -> (BenchRu
     (r, v)
 }
 
-/// The metrics of `bench run --json` (without the log's path, the mode and the timing).
-fn metrics(v: &Value) -> Value {
-    let mut m = v.as_object().unwrap().clone();
-    for k in ["log", "mode", "timing", "scenario"] {
-        m.remove(k);
-    }
-    assert!(m.contains_key("accel_iso_rms_psd"), "{v}");
-    Value::Object(m)
-}
+use common::physics_metrics as metrics;
 
 /// `bench compare A B` finds no physics difference (text and JSON).
 fn assert_bit_identical(a: &Path, b: &Path) {

@@ -144,3 +144,23 @@ pub fn assert_clean(r: &BenchRun, base: &Path) {
         std::thread::sleep(Duration::from_millis(10));
     }
 }
+
+/// The metrics of `bench run --json`: the object without the run-level keys (the log's path, the
+/// mode, the scenario, the timing, its attribution, a load, a live server), i.e. the physics'
+/// numbers that two runs of the same scenario and seed must share bit for bit.
+pub fn physics_metrics(v: &serde_json::Value) -> serde_json::Value {
+    let mut m = v.as_object().expect("a JSON object").clone();
+    for k in [
+        "log",
+        "mode",
+        "timing",
+        "scenario",
+        "attribution",
+        "load",
+        "live",
+    ] {
+        m.remove(k);
+    }
+    assert!(m.contains_key("accel_iso_rms_psd"), "{v}");
+    serde_json::Value::Object(m)
+}
