@@ -47,6 +47,25 @@ pub fn value_str(v: &Value) -> String {
     }
 }
 
+/// `--cpus`: `none` (unpinned) or CPU numbers `0` / `0,1`, each checked to exist.
+pub fn parse_cpus(text: &str) -> Result<Vec<usize>, CliError> {
+    let cpus: Vec<usize> = if text == "none" {
+        Vec::new()
+    } else {
+        text.split(',')
+            .map(|c| {
+                c.trim().parse::<usize>().map_err(|_| {
+                    CliError::input(format!(
+                        "--cpus {text:?}: expected CPU numbers like 0 or 0,1, or none"
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    check_cpus(&cpus)?;
+    Ok(cpus)
+}
+
 /// CPUs given on the command line must be ones this process may use.
 pub fn check_cpus(cpus: &[usize]) -> Result<(), CliError> {
     let allowed = qc_runtime::rt::allowed_cpus();

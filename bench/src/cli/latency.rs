@@ -102,22 +102,7 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
             a.rounds
         )));
     }
-    let cpus: Vec<usize> = if a.cpus == "none" {
-        Vec::new()
-    } else {
-        a.cpus
-            .split(',')
-            .map(|c| {
-                c.trim().parse::<usize>().map_err(|_| {
-                    CliError::input(format!(
-                        "--cpus {:?}: expected CPU numbers like 0 or 0,1, or none",
-                        a.cpus
-                    ))
-                })
-            })
-            .collect::<Result<_, _>>()?
-    };
-    check_cpus(&cpus)?;
+    let cpus = parse_cpus(&a.cpus)?;
     if a.idle_spin && cpus.is_empty() {
         return Err(CliError::input(
             "--idle-spin needs pinned CPUs (--cpus 0 or 0,1)",

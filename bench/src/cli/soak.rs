@@ -79,22 +79,7 @@ pub fn execute(a: &SoakArgs) -> Result<(), CliError> {
     if a.bucket_s == 0 {
         return Err(CliError::input("--bucket-s: must be at least 1"));
     }
-    let cpus: Vec<usize> = if a.cpus == "none" {
-        Vec::new()
-    } else {
-        a.cpus
-            .split(',')
-            .map(|c| {
-                c.trim().parse::<usize>().map_err(|_| {
-                    CliError::input(format!(
-                        "--cpus {:?}: expected CPU numbers like 0 or 0,1, or none",
-                        a.cpus
-                    ))
-                })
-            })
-            .collect::<Result<_, _>>()?
-    };
-    check_cpus(&cpus)?;
+    let cpus = parse_cpus(&a.cpus)?;
     let mut sets = vec![format!("duration={}", duration_s.ceil() + 1.0)];
     sets.extend(a.sets.iter().cloned());
     let loaded = scenario_file::load(&a.scenario, &sets)?;
