@@ -55,6 +55,11 @@ pub struct ResourceSample {
     pub rss_kib: u64,
     pub fds: u64,
     pub shm_bytes: u64,
+    /// The bench process alone: its resident memory, and the heap bytes its code holds
+    /// ([`qc_alloc_count::live_bytes`]), which tells what the program keeps from what the
+    /// allocator keeps.
+    pub bench_rss_kib: u64,
+    pub bench_heap_kib: u64,
 }
 
 /// A resource's trend after the warm-up.
@@ -201,8 +206,12 @@ pub fn sample_resources(t_s: f64, prefix: &str, root: &Path) -> ResourceSample {
             s.processes += 1;
             s.rss_kib += r;
             s.fds += f;
+            if p == me {
+                s.bench_rss_kib = r;
+            }
         }
     }
+    s.bench_heap_kib = qc_runtime::alloc_count::live_bytes().unwrap_or(0) / 1024;
     s.shm_bytes = run_bytes(prefix, root);
     s
 }
@@ -210,18 +219,39 @@ pub fn sample_resources(t_s: f64, prefix: &str, root: &Path) -> ResourceSample {
 /// A resource: (name, unit, accessor, bound on growth).
 type Series = (&'static str, &'static str, fn(&ResourceSample) -> f64, f64);
 
-/// The trend of each resource after the warm-up (samples at t >= `warmup_s`, at least the
-/// last two).
-pub fn growth(samples: &[ResourceSample], warmup_s: f64, rss_bound_kib: u64) -> Vec<Growth> {
-    let mut after: Vec<&ResourceSample> = samples.iter().filter(|s| s.t_s >= warmup_s).collect();
+/// The trend of each resource between the warm-up and the end of the ticks (samples at
+/// `warmup_s <= t <= end_s`, at least the last two; the samples after `end_s` see the stages
+/// exiting).
+pub fn growth(
+    samples: &[ResourceSample],
+    warmup_s: f64,
+    end_s: f64,
+    rss_bound_kib: u64,
+) -> Vec<Growth> {
+    let mut after: Vec<&ResourceSample> = samples
+        .iter()
+        .filter(|s| s.t_s >= warmup_s && s.t_s <= end_s)
+        .collect();
     if after.len() < 2 {
         after = samples.iter().rev().take(2).rev().collect();
     }
-    let series: [Series; 4] = [
+    let series: [Series; 6] = [
         (
             "resident memory",
             "KiB",
             |s| s.rss_kib as f64,
+            rss_bound_kib as f64,
+        ),
+        (
+            "of which the bench process",
+            "KiB",
+            |s| s.bench_rss_kib as f64,
+            rss_bound_kib as f64,
+        ),
+        (
+            "the bench's heap in use",
+            "KiB",
+            |s| s.bench_heap_kib as f64,
             rss_bound_kib as f64,
         ),
         ("open file descriptors", "fds", |s| s.fds as f64, 0.0),
@@ -360,7 +390,7 @@ pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
     Ok(SoakResult {
         ticks: out.timing.len() as u64,
         missed: out.missed_deadlines,
-        growth: growth(&samples, warmup, opts.rss_bound_kib),
+        growth: growth(&samples, warmup, opts.duration_s, opts.rss_bound_kib),
         timing: out.timing,
         attribution,
         samples,
@@ -409,6 +439,7 @@ pub fn to_json(opts: &SoakOptions, r: &SoakResult) -> Value {
         })).collect::<Vec<_>>(),
         "resources": r.samples.iter().map(|s| json!({
             "t_s": s.t_s, "processes": s.processes, "rss_kib": s.rss_kib, "fds": s.fds,
+            "bench_rss_kib": s.bench_rss_kib, "bench_heap_kib": s.bench_heap_kib,
             "shm_bytes": s.shm_bytes,
         })).collect::<Vec<_>>(),
         "growth": r.growth.iter().map(|g| json!({
@@ -591,7 +622,12 @@ mod tests {
             rss_kib: rss,
             fds,
             shm_bytes: shm,
+            ..ResourceSample::default()
         }
+    }
+
+    fn named<'a>(g: &'a [Growth], name: &str) -> &'a Growth {
+        g.iter().find(|g| g.name == name).unwrap()
     }
 
     #[test]
@@ -599,22 +635,39 @@ mod tests {
         let flat: Vec<_> = (0..20)
             .map(|i| s(i as f64 * 5.0, 50_000 + (i % 2) * 8, 40, 4096))
             .collect();
-        let g = growth(&flat, 10.0, 1024);
+        let g = growth(&flat, 10.0, 1e9, 1024);
         assert!(g.iter().all(|g| g.ok), "{g:?}");
         assert!(g[0].slope_per_h.abs() < 1000.0, "{g:?}");
         // One fd leaked per sample: fails, and the slope says 720 fds/h.
         let leak: Vec<_> = (0..20)
             .map(|i| s(i as f64 * 5.0, 50_000, 40 + i, 4096))
             .collect();
-        let g = growth(&leak, 10.0, 1024);
-        assert!(!g[1].ok);
-        assert!((g[1].slope_per_h - 720.0).abs() < 1e-6, "{g:?}");
+        let g = growth(&leak, 10.0, 1e9, 1024);
+        let fds = named(&g, "open file descriptors");
+        assert!(!fds.ok);
+        assert!((fds.slope_per_h - 720.0).abs() < 1e-6, "{g:?}");
         // Memory: 100 KiB per sample over 17 samples after the warm-up > 1 MiB.
         let grow: Vec<_> = (0..20)
             .map(|i| s(i as f64 * 5.0, 50_000 + 100 * i, 40, 4096))
             .collect();
-        assert!(!growth(&grow, 10.0, 1024)[0].ok);
-        assert!(growth(&grow, 10.0, 4096)[0].ok);
+        assert!(!growth(&grow, 10.0, 1e9, 1024)[0].ok);
+        assert!(growth(&grow, 10.0, 1e9, 4096)[0].ok);
+        // Samples after the end of the ticks (the stages exiting: fewer processes and fds) do
+        // not count.
+        let mut teardown = flat.clone();
+        teardown.push(ResourceSample {
+            processes: 1,
+            fds: 10,
+            ..s(100.0, 20_000, 10, 0)
+        });
+        let g = growth(&teardown, 10.0, 99.0, 1024);
+        assert_eq!(named(&g, "processes").last, 5.0, "{g:?}");
+        assert!(
+            named(&g, "resident memory").slope_per_h.abs() < 1000.0,
+            "{g:?}"
+        );
+        let g = growth(&teardown, 10.0, 1e9, 1024);
+        assert_eq!(named(&g, "processes").last, 1.0, "{g:?}");
     }
 
     #[test]

@@ -9,8 +9,10 @@
 //! on its thread) or [`thread_allocations`] (the calling thread only: a test whose harness runs
 //! other threads meanwhile) before and after the code it checks.
 //!
-//! Counted: every `alloc`, `alloc_zeroed` and `realloc` (a `dealloc` is not). The cost is one
-//! relaxed atomic add and one thread-local add per allocation; nothing on a path that does not
+//! Counted: every `alloc`, `alloc_zeroed` and `realloc` (a `dealloc` is not), and the bytes in
+//! use ([`live_bytes`]: what was allocated and not yet freed, which `bench soak` samples to tell
+//! heap growth from the allocator's own). The cost is two relaxed atomic adds and one
+//! thread-local add per allocation, one atomic add per free; nothing on a path that does not
 //! allocate.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -18,6 +20,7 @@ use std::cell::Cell;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
+static LIVE_BYTES: AtomicU64 = AtomicU64::new(0);
 static INSTALLED: AtomicBool = AtomicBool::new(false);
 
 thread_local! {
@@ -41,18 +44,44 @@ pub struct Counting;
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         count();
-        unsafe { System.alloc(layout) }
+        let p = unsafe { System.alloc(layout) };
+        if !p.is_null() {
+            LIVE_BYTES.fetch_add(layout.size() as u64, Ordering::Relaxed);
+        }
+        p
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         count();
-        unsafe { System.alloc_zeroed(layout) }
+        let p = unsafe { System.alloc_zeroed(layout) };
+        if !p.is_null() {
+            LIVE_BYTES.fetch_add(layout.size() as u64, Ordering::Relaxed);
+        }
+        p
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         count();
-        unsafe { System.realloc(ptr, layout, new_size) }
+        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        if !p.is_null() {
+            // Wrapping: a shrink subtracts (the sum is exact modulo 2^64).
+            let delta = (new_size as u64).wrapping_sub(layout.size() as u64);
+            LIVE_BYTES.fetch_add(delta, Ordering::Relaxed);
+        }
+        p
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        LIVE_BYTES.fetch_sub(layout.size() as u64, Ordering::Relaxed);
         unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+/// Heap bytes in use by the whole process (allocated through this allocator and not freed), or
+/// None when the counting allocator is not the global one.
+#[inline]
+pub fn live_bytes() -> Option<u64> {
+    if INSTALLED.load(Ordering::Relaxed) {
+        Some(LIVE_BYTES.load(Ordering::Relaxed))
+    } else {
+        None
     }
 }
 

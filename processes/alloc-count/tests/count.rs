@@ -34,3 +34,23 @@ fn counts_allocations_globally_and_per_thread() {
     let spawned = g2 - g1;
     assert!(t2 - t1 < spawned, "thread {t1} -> {t2}, global +{spawned}");
 }
+
+#[test]
+fn live_bytes_rise_with_an_allocation_and_fall_when_it_is_freed() {
+    // Other test threads allocate meanwhile, so the block is large enough to stand out of
+    // their noise: 64 MiB, grown by realloc to 96 MiB.
+    const MIB: u64 = 1 << 20;
+    let before = qc_alloc_count::live_bytes().unwrap();
+    let mut v: Vec<u8> = Vec::with_capacity(64 * MIB as usize);
+    std::hint::black_box(&mut v);
+    let held = qc_alloc_count::live_bytes().unwrap();
+    v.reserve_exact(96 * MIB as usize);
+    std::hint::black_box(&mut v);
+    let grown = qc_alloc_count::live_bytes().unwrap();
+    drop(v);
+    let after = qc_alloc_count::live_bytes().unwrap();
+    let d = |a: u64, b: u64| b as i64 - a as i64;
+    assert!(d(before, held) >= (63 * MIB) as i64, "{before} -> {held}");
+    assert!(d(held, grown) >= (31 * MIB) as i64, "{held} -> {grown}");
+    assert!(d(grown, after) <= -(95 * MIB as i64), "{grown} -> {after}");
+}

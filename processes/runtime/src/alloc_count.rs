@@ -3,7 +3,7 @@
 //! and the stage loop then reports (with `QCB_ALLOC_CHECK=1`: fails on) allocations between its
 //! first tick and the stop. The cost is one relaxed atomic add per allocation.
 
-pub use qc_alloc_count::{allocations, thread_allocations, Counting};
+pub use qc_alloc_count::{allocations, live_bytes, thread_allocations, Counting};
 
 /// True when `QCB_ALLOC_CHECK` asks for a hard check.
 pub fn check_requested() -> bool {
