@@ -19,4 +19,4 @@ pub mod stage;
 
 pub use names::RunNames;
 pub use qc_stages::StageName;
-pub use stage::{run_stage, stage_main, StageArgs};
+pub use stage::{run_stage, run_stage_with, stage_main, StageArgs};

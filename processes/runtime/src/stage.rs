@@ -262,12 +262,17 @@ impl<I: Copy, O: Copy + Default> Stage for EmptyStage<I, O> {
     }
 }
 
-/// A stage whose step can fail (an FMU's call returns an error): the loop ends with the error.
-/// Every pure [`Stage`] is one that never fails.
+/// A stage whose step can fail (an FMU's call returns an error, a remote stage's link breaks):
+/// the loop ends with the error. Every pure [`Stage`] is one that never fails.
 pub trait TryStage {
     type Input: Copy;
     type Output: Copy;
     fn try_step(&mut self, k: Tick, input: &Self::Input) -> Result<Self::Output, StageError>;
+    /// The stop message arrived after `ticks` ticks, before the loop forwards it downstream: a
+    /// stage with something to end (a remote stage's far side) ends it here.
+    fn finish(&mut self, _ticks: Tick) -> Result<(), StageError> {
+        Ok(())
+    }
 }
 
 impl<S: Stage> TryStage for S {
@@ -306,6 +311,7 @@ where
         let h = *m.header();
         if h.flags & FLAG_STOP != 0 {
             check_tick(&m, k)?;
+            stage.finish(k)?;
             let hdr = Header {
                 tick: h.tick,
                 publish_ns: rt::now_ns(),
@@ -485,7 +491,25 @@ pub fn create_node(names: &RunNames, node_name: &str) -> Result<Node<ipc::Servic
         .map_err(|e| format!("cannot create the iceoryx2 node: {e:?}"))
 }
 
-fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
+/// What a stage process has set up before its loop: the run's names, the scenario, the
+/// iceoryx2 node and the loop's context.
+pub struct StageEnv {
+    pub names: RunNames,
+    pub scenario: Scenario,
+    pub node: Node<ipc::Service>,
+    pub ctx: LoopCtx,
+}
+
+/// The set-up every stage process does, in this order: follow the parent (`QCB_PARENT_PID`),
+/// the termination flags, the run's names, the scenario file; then `prepare` (what must fail
+/// or start before anything connects and before the process is pinned: loading an FMU,
+/// opening a remote stage's link, whose threads should not share the ring's CPU); then the
+/// real-time settings (their warnings to stderr) and the node.
+pub fn set_up_stage<T>(
+    role: StageName,
+    args: &StageArgs,
+    prepare: impl FnOnce(&Scenario) -> Result<T, StageError>,
+) -> Result<(StageEnv, T), StageError> {
     let parent = std::env::var(ENV_PARENT_PID)
         .ok()
         .and_then(|v| v.parse::<u32>().ok());
@@ -496,13 +520,8 @@ fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
     let text = std::fs::read_to_string(&args.scenario)
         .map_err(|e| format!("cannot read the scenario {}: {e}", args.scenario.display()))?;
     let origin = args.scenario.display().to_string();
-    let scn = Scenario::from_toml_str(&text, &origin).map_err(|e| e.to_string())?;
-    // An FMU in the stage's place is loaded before anything connects: a bad FMU fails at
-    // start-up, naming itself.
-    let fmu = match scn.stages.get(role).and_then(|c| c.fmu()) {
-        Some(f) if !args.empty => Some(FmuController::load(f, &args.run_id, role.binary())?),
-        _ => None,
-    };
+    let scenario = Scenario::from_toml_str(&text, &origin).map_err(|e| e.to_string())?;
+    let prepared = prepare(&scenario)?;
     for w in rt::apply(&args.rt())? {
         eprintln!("{}: warning: {w}", role.binary());
     }
@@ -510,8 +529,34 @@ fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
     let ctx = LoopCtx {
         input_timeout: args.input_timeout(),
         parent,
-        fault: scn.fault.filter(|f| f.stage == role),
+        fault: scenario.fault.filter(|f| f.stage == role),
     };
+    let env = StageEnv {
+        names,
+        scenario,
+        node,
+        ctx,
+    };
+    Ok((env, prepared))
+}
+
+fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
+    // An FMU in the stage's place is loaded before anything connects: a bad FMU fails at
+    // start-up, naming itself.
+    let (env, fmu) = set_up_stage(role, args, |scn| {
+        match scn.stages.get(role).and_then(|c| c.fmu()) {
+            Some(f) if !args.empty => {
+                Ok(Some(FmuController::load(f, &args.run_id, role.binary())?))
+            }
+            _ => Ok(None),
+        }
+    })?;
+    let StageEnv {
+        names,
+        scenario: scn,
+        node,
+        ctx,
+    } = env;
     if let Some(mut fmu) = fmu {
         // Only the controller can be an FMU (the scenario's validation).
         return run_chain::<_, EstimateMsg, CommandMsg>(&mut fmu, &node, &names, &ctx);
@@ -568,8 +613,19 @@ pub fn stage_main(role: StageName) -> i32 {
 /// exit code (0 after a stop message; 3 for an injected `exit` fault; 1 for any other error;
 /// 128 + signal after SIGINT/SIGTERM). Errors go to stderr, naming the stage.
 pub fn run_stage(role: StageName, args: &StageArgs) -> i32 {
+    run_stage_with(role, args, run_role)
+}
+
+/// A stage process whose loop is `body` (the bench's own stages, or another program that runs
+/// [`run_chain`] with its own [`TryStage`], such as the Zenoh bridge): the thread's name, the
+/// exit codes and the error messages of [`run_stage`].
+pub fn run_stage_with(
+    role: StageName,
+    args: &StageArgs,
+    body: impl FnOnce(StageName, &StageArgs) -> Result<u64, StageError> + std::panic::UnwindSafe,
+) -> i32 {
     rt::set_thread_name(role.binary());
-    match std::panic::catch_unwind(|| run_role(role, args)) {
+    match std::panic::catch_unwind(|| body(role, args)) {
         Ok(Ok(_ticks)) => 0,
         Ok(Err(StageError::Terminated(sig))) => 128 + sig,
         Ok(Err(e @ StageError::InjectedExit(_))) => {

@@ -1,0 +1,36 @@
+//! The qc-bridge command line: what it refuses before it touches the network. (The bridge's
+//! end-to-end tests, with the bench, are in the root package's tests/remote.rs; this suite also
+//! makes `cargo test --workspace` build the qc-bridge executable they run.)
+
+use std::process::Command;
+
+fn qc_bridge() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_qc-bridge"))
+}
+
+#[test]
+fn the_plant_cannot_be_remote_and_says_which_stages_can() {
+    let out = qc_bridge()
+        .args(["stage", "plant", "--connect", "tcp/127.0.0.1:1"])
+        .args(["--run-id", "1-abc", "--scenario", "none.toml"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the plant cannot be remote") && err.contains("the controller"),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_unknown_stage_is_a_usage_error() {
+    let out = qc_bridge()
+        .args(["stage", "damper", "--connect", "tcp/127.0.0.1:1"])
+        .args(["--run-id", "1-abc", "--scenario", "none.toml"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("unknown stage \"damper\""), "{err}");
+}

@@ -1,0 +1,191 @@
+//! A stage on another host (qc-bridge, docs/architecture.md "A stage on another host"): two
+//! hosts emulated on this machine, each with its own iceoryx2 base (the two rings share no
+//! memory: other prefixes, other roots), joined only by Zenoh over loopback TCP.
+//!
+//! - the controller on the "remote" side gives the local run's physics bit for bit
+//!   (`bench compare`), and both sides clean up after themselves;
+//! - no host at the endpoint, and a host whose stage cannot start, are errors that name the
+//!   stage and the endpoint, with a non-zero exit.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+mod common;
+use common::{assert_clean, bench, iox_base, run_in_base, serial, tmpdir, BenchRun};
+
+/// The qc-bridge executable, which cargo builds beside the bench (`cargo test --workspace`).
+fn qc_bridge() -> PathBuf {
+    let p = Path::new(env!("CARGO_BIN_EXE_bench")).with_file_name("qc-bridge");
+    assert!(
+        p.is_file(),
+        "{} is missing: it is built by `cargo test --release --workspace` (or `cargo build \
+         --release -p qc-bridge`)",
+        p.display()
+    );
+    p
+}
+
+/// A loopback port that is free now (the host binds it a moment later).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The scenario (2 s of road B, OSMC), with the controller bridged to `endpoint` when given.
+fn scenario(dir: &Path, name: &str, endpoint: Option<&str>) -> PathBuf {
+    let mut text = std::fs::read_to_string("scenarios/osmc_road_b.toml")
+        .unwrap()
+        .replace("duration = 10.0", "duration = 2.0");
+    assert!(text.contains("duration = 2.0"), "{text}");
+    if let Some(ep) = endpoint {
+        text.push_str(&format!(
+            "\n[stages]\ncontroller = [{:?}, \"stage\", \"controller\", \"--connect\", {ep:?}]\n",
+            qc_bridge().display().to_string()
+        ));
+    }
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A host on `endpoint` with its own iceoryx2 base, serving one session.
+fn start_host(endpoint: &str, base: &Path, bench_exe: &Path) -> Child {
+    Command::new(qc_bridge())
+        .args([
+            "host",
+            "--listen",
+            endpoint,
+            "--sessions",
+            "1",
+            "--iox-base",
+        ])
+        .arg(base)
+        .arg("--bench")
+        .arg(bench_exe)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for the host to end (it serves one session) and returns its stderr.
+fn host_log(mut host: Child) -> (i32, String) {
+    let mut err = String::new();
+    host.stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    (host.wait().unwrap().code().unwrap_or(-1), err)
+}
+
+fn run_logged(scn: &Path, out: &Path, base: &Path) -> BenchRun {
+    let mut cmd = bench();
+    cmd.arg("run").arg(scn).arg("--out").arg(out);
+    run_in_base(cmd, base)
+}
+
+#[test]
+fn a_remote_controller_over_zenoh_is_bit_identical_to_the_local_one() {
+    let _g = serial();
+    let dir = tmpdir("remote");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let (local_base, host_base) = (iox_base("rloc"), iox_base("rhost"));
+    let host = start_host(
+        &endpoint,
+        &host_base,
+        Path::new(env!("CARGO_BIN_EXE_bench")),
+    );
+
+    let remote = run_logged(
+        &scenario(&dir, "remote", Some(&endpoint)),
+        &dir.join("remote"),
+        &local_base,
+    );
+    let (host_code, host_err) = host_log(host);
+    assert_eq!(remote.code, 0, "{}\nhost: {host_err}", remote.stderr);
+    assert_eq!(host_code, 0, "{host_err}");
+    assert!(host_err.contains("session controller"), "{host_err}");
+    assert_clean(&remote, &local_base);
+    // The host's ring was its own, and it is gone: nothing under its base.
+    let mut left = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(&host_base) {
+        left.extend(rd.flatten().map(|e| e.path()));
+    }
+    assert!(left.is_empty(), "the host left {left:?}");
+    let _ = std::fs::remove_dir_all(&host_base);
+
+    let local = run_logged(
+        &scenario(&dir, "local", None),
+        &dir.join("local"),
+        &local_base,
+    );
+    assert_eq!(local.code, 0, "{}", local.stderr);
+    assert_clean(&local, &local_base);
+    let out = bench()
+        .arg("compare")
+        .arg(dir.join("local/run.mcap"))
+        .arg(dir.join("remote/run.mcap"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("physics: identical, bit for bit ("), "{text}");
+}
+
+#[test]
+fn no_host_at_the_endpoint_is_an_error_naming_it() {
+    let _g = serial();
+    let dir = tmpdir("remote-nohost");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let base = iox_base("rnone");
+    let r = run_logged(
+        &scenario(&dir, "remote", Some(&endpoint)),
+        &dir.join("out"),
+        &base,
+    );
+    assert_ne!(r.code, 0, "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains(&format!("no qc-bridge host answered at {endpoint}"))
+            && r.stderr.contains("stage controller"),
+        "{}",
+        r.stderr
+    );
+    assert_clean(&r, &base);
+}
+
+#[test]
+fn a_host_whose_stage_cannot_start_refuses_and_the_bench_says_why() {
+    let _g = serial();
+    let dir = tmpdir("remote-refused");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let (base, host_base) = (iox_base("rref"), iox_base("rrefh"));
+    // `false` for the bench: the host's stage process exits at once with status 1.
+    let host = start_host(&endpoint, &host_base, Path::new("/bin/false"));
+    let r = run_logged(
+        &scenario(&dir, "remote", Some(&endpoint)),
+        &dir.join("out"),
+        &base,
+    );
+    let (host_code, host_err) = host_log(host);
+    assert_ne!(r.code, 0, "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains(&format!("the host at {endpoint} refused"))
+            && r.stderr
+                .contains("the stage process exited (exit status: 1)"),
+        "{}",
+        r.stderr
+    );
+    assert_eq!(host_code, 0, "{host_err}");
+    assert_clean(&r, &base);
+    let _ = std::fs::remove_dir_all(&host_base);
+}
