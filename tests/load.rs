@@ -188,3 +188,59 @@ fn a_short_soak_is_flat_and_loses_nothing() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A soak's log keeps the platform thread's stalls: `bench report` of the log attributes every
+/// flagged tick to the same causes, in the same counts, as the soak did (thresholds of 1 µs, so
+/// that every tick is flagged and some are platform stalls).
+#[test]
+fn the_report_of_a_soak_log_attributes_as_the_soak_did() {
+    let _g = serial();
+    let base = iox_base("soaklog");
+    let out = tmpdir("soaklog");
+    let mut cmd = bench();
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["soak", "--duration", "5s", "--sample-s", "1"])
+        .args([
+            "--threshold-us",
+            "1",
+            "--stall-us",
+            "1",
+            "--keep-log",
+            "--json",
+        ])
+        .arg("--out")
+        .arg(&out);
+    let r = run_in_base(cmd, &base);
+    assert_eq!(r.code, 0, "{}\n{}", r.stderr, r.stdout);
+    assert_clean(&r, &base);
+    let j = json(&r.stdout);
+    let over = &j["attribution"]["over_threshold"];
+    assert_eq!(over["total"], 5000, "{j}");
+    let causes = over["causes"].as_object().unwrap();
+    assert!(causes.contains_key("platform stall"), "{j}");
+    let rep = out.join("report");
+    let o = bench()
+        .arg("report")
+        .arg(out.join("soak.mcap"))
+        .arg("--out")
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(rep.join("report.md")).unwrap();
+    let line = md
+        .lines()
+        .find(|l| l.contains("kept in the log's /summary"))
+        .unwrap_or_else(|| panic!("no attribution with the platform's stalls: {md}"));
+    assert!(
+        line.contains("ticks over 1 µs (deadline -> command at the plant) 5000: "),
+        "{line}"
+    );
+    for (cause, n) in causes {
+        assert!(
+            line.contains(&format!(" {n} {cause}")),
+            "{cause} {n}: {line}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -83,14 +83,16 @@ fn shell_commands() -> Vec<String> {
         .collect()
 }
 
-/// The README without "Your controller in Python" and "Your controller as an FMU": their commands
-/// need the Python package's virtual environment or a C compiler and the examples folder, and
-/// tests/python.rs and tests/fmu.rs run them (set-up, the run, its Rust twin and the comparison).
+/// The README without "Your controller in Python", "Your controller as an FMU" and "A stage on
+/// another host": their commands need the Python package's virtual environment, a C compiler and
+/// the examples folder, or a host that serves until stopped, and tests/python.rs, tests/fmu.rs
+/// and tests/remote.rs run them (set-up, the run, its local twin and the comparison).
 fn without_python_section() -> String {
     let mut text = README.to_string();
     for title in [
         "\n## Your controller in Python",
         "\n## Your controller as an FMU",
+        "\n## A stage on another host (Zenoh)",
     ] {
         let Some(b) = text.find(title) else {
             continue;

@@ -11,8 +11,9 @@
 //! not blamed for a hop that was late once). The cause of a flagged tick is `platform stall`
 //! when the platform thread woke more than `stall` late in the tick's window [deadline, command
 //! at the plant] (the machine itself lost the CPU: the ring could not have kept it), else that
-//! segment. Without a platform thread (`bench run`, `bench report RUN.mcap`) the cause is the
-//! segment.
+//! segment. Without a platform thread (`bench run`, and `bench report` of its log) the cause is
+//! the segment; a soak's log keeps the platform's stalls ([`crate::platform::LoggedStalls`]) for
+//! its report.
 
 use crate::platform::PlatformRecord;
 use qc_wire::TickTiming;

@@ -32,7 +32,7 @@ impl PlatformSample {
 }
 
 /// What the platform thread measured.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct PlatformRecord {
     /// In time order.
     pub samples: Vec<PlatformSample>,
@@ -42,6 +42,54 @@ pub struct PlatformRecord {
     pub overruns: u64,
     /// Settings the thread could not get (pinning, FIFO), as warnings.
     pub warnings: Vec<String>,
+}
+
+/// What a log keeps of the platform thread (in its `/summary`, key `platform`): the wake-ups
+/// later than `stall_ns` (all that per-miss attribution needs) and the attribution's thresholds,
+/// so that `bench report RUN.mcap` attributes the misses as the run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggedStalls {
+    pub stall_ns: u64,
+    pub threshold_ns: u64,
+    pub record: PlatformRecord,
+}
+
+impl LoggedStalls {
+    /// `{"stall_ns", "threshold_ns", "samples", "stalls": [[deadline_ns, wake_ns], ...]}`.
+    pub fn to_json(record: &PlatformRecord, stall_ns: u64, threshold_ns: u64) -> serde_json::Value {
+        let stalls: Vec<[u64; 2]> = record
+            .samples
+            .iter()
+            .filter(|s| s.latency_ns() > stall_ns)
+            .map(|s| [s.deadline_ns, s.wake_ns])
+            .collect();
+        serde_json::json!({
+            "stall_ns": stall_ns, "threshold_ns": threshold_ns,
+            "samples": record.samples.len(), "stalls": stalls,
+        })
+    }
+
+    /// The stalls of a log's summary, if the run had a platform thread.
+    pub fn from_json(v: &serde_json::Value) -> Option<LoggedStalls> {
+        let samples = v["stalls"]
+            .as_array()?
+            .iter()
+            .map(|p| {
+                Some(PlatformSample {
+                    deadline_ns: p.get(0)?.as_u64()?,
+                    wake_ns: p.get(1)?.as_u64()?,
+                })
+            })
+            .collect::<Option<Vec<_>>>()?;
+        Some(LoggedStalls {
+            stall_ns: v["stall_ns"].as_u64()?,
+            threshold_ns: v["threshold_ns"].as_u64()?,
+            record: PlatformRecord {
+                samples,
+                ..PlatformRecord::default()
+            },
+        })
+    }
 }
 
 impl PlatformRecord {
@@ -175,11 +223,43 @@ mod tests {
     }
 
     #[test]
+    fn a_logs_stalls_give_the_same_counts_as_the_whole_record() {
+        let ms = 1_000_000;
+        let mut r = PlatformRecord::default();
+        for k in 1..=100u64 {
+            let late = if k % 7 == 0 { 300_000 } else { 5_000 };
+            r.samples.push(PlatformSample {
+                deadline_ns: k * ms,
+                wake_ns: k * ms + late,
+            });
+        }
+        let j = LoggedStalls::to_json(&r, 100_000, 500_000);
+        assert_eq!(j["stalls"].as_array().unwrap().len(), 14, "{j}");
+        let back = LoggedStalls::from_json(&j).unwrap();
+        assert_eq!((back.stall_ns, back.threshold_ns), (100_000, 500_000));
+        for (a, b) in [
+            (0, 100 * ms),
+            (6 * ms, 8 * ms),
+            (8 * ms, 13 * ms),
+            (20 * ms, 21 * ms),
+        ] {
+            assert_eq!(
+                back.record.stalls_in(a, b, 100_000),
+                r.stalls_in(a, b, 100_000),
+                "[{a}, {b}]"
+            );
+        }
+        assert!(LoggedStalls::from_json(&serde_json::json!({"mode": "x"})).is_none());
+    }
+
+    #[test]
     fn the_thread_wakes_every_period_and_stops() {
         let p = PlatformProbe::start(None, None, 1_000_000, 10_000).unwrap();
         let t0 = rt::now_ns();
-        // Wait on the clock for 50 periods (the thread's own samples are the measurement).
-        while rt::now_ns() < t0 + 50_000_000 {
+        // Wait on the clock for 150 periods (the thread's own samples are the measurement; the
+        // slack covers a thread that starts late on a loaded machine: after a late start or a
+        // stall it catches up, one sample per period).
+        while rt::now_ns() < t0 + 150_000_000 {
             std::thread::yield_now();
         }
         let r = p.stop();

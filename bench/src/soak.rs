@@ -379,7 +379,9 @@ pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
     );
     let rs = recorder
         .finish(
-            &json!({"mode": "bench soak", "timing": stats, "attribution": attribution.to_json()}),
+            &json!({"mode": "bench soak", "timing": stats, "attribution": attribution.to_json(),
+                "platform": crate::platform::LoggedStalls::to_json(
+                    &platform, opts.stall_us * 1000, opts.threshold_us * 1000)}),
         )
         .map_err(|e| e.to_string())?;
     rs.check_complete()

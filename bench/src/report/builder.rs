@@ -518,8 +518,9 @@ fn log_timing(
         f.timing.len(),
         if f.truncated { ", truncated log" } else { "" }
     );
-    // Per-miss attribution from /timing alone (no platform thread in a log: the cause is the
-    // segment that grew); a miss is counted as in `logged_timing`'s fallback.
+    // Per-miss attribution from /timing, with the platform thread's stalls when the run had
+    // one (`bench soak` keeps them in the /summary), else the segment that grew; a miss is
+    // counted as in `logged_timing`'s fallback.
     let tau = doc.scn.tau_ns();
     let missed: Vec<usize> = f
         .timing
@@ -528,13 +529,35 @@ fn log_timing(
         .filter(|(_, t)| t.deadline_ns != 0 && t.cmd_recv_ns > t.deadline_ns + tau)
         .map(|(i, _)| i)
         .collect();
-    let att = crate::attribution::attribute(&f.timing, &missed, None, 500_000, 0);
+    let logged = f
+        .summary
+        .as_ref()
+        .and_then(|s| crate::platform::LoggedStalls::from_json(&s["platform"]));
+    let (threshold_ns, stall_ns) = logged
+        .as_ref()
+        .map_or((500_000, 0), |l| (l.threshold_ns, l.stall_ns));
+    let att = crate::attribution::attribute(
+        &f.timing,
+        &missed,
+        logged.as_ref().map(|l| &l.record),
+        threshold_ns,
+        stall_ns,
+    );
+    let how = match &logged {
+        Some(l) => format!(
+            "from /timing and the platform thread's wake-ups later than {} µs, kept in the \
+             log's /summary",
+            l.stall_ns / 1000
+        ),
+        None => "from /timing: the segment furthest above its median; `bench latency` and \
+                 `bench soak` also test the platform thread"
+            .to_string(),
+    };
     let source = format!(
-        "{source} Per cause (from /timing: the segment furthest above its median; \
-         `bench latency` and `bench soak` also test the platform thread): missed \
-         (command at the plant after the next deadline) {}; ticks over 500 µs \
-         (deadline -> command at the plant) {}.",
+        "{source} Per cause ({how}): missed (command at the plant after the next deadline) {}; \
+         ticks over {} µs (deadline -> command at the plant) {}.",
         att.summary(true),
+        threshold_ns / 1000,
         att.summary(false)
     );
     (
