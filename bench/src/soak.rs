@@ -301,14 +301,50 @@ fn rss_slack(unit: &str) -> f64 {
     }
 }
 
+/// The bytes a soak keeps per tick until its end: the physics record and the timing (the
+/// collector's buffers, allocated and touched before the first tick) and the platform sample.
+pub fn bytes_per_tick() -> u64 {
+    (std::mem::size_of::<qc_stages::TickRecord>()
+        + std::mem::size_of::<TickTiming>()
+        + std::mem::size_of::<crate::platform::PlatformSample>()) as u64
+}
+
+/// An error when `ticks` would hold more than 80 % of the `available` memory (bytes).
+pub fn check_memory(ticks: u64, available: u64) -> Result<(), String> {
+    let need = ticks.saturating_mul(bytes_per_tick());
+    if need as f64 > 0.8 * available as f64 {
+        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+        return Err(format!(
+            "a soak of {ticks} ticks keeps every tick in memory ({} bytes per tick: the physics \
+             record, the timing and the platform sample): {:.1} GiB, more than 80 % of the \
+             {:.1} GiB available (MemAvailable in /proc/meminfo); choose a shorter --duration",
+            bytes_per_tick(),
+            gib(need),
+            gib(available)
+        ));
+    }
+    Ok(())
+}
+
+/// MemAvailable of /proc/meminfo, bytes (None where it cannot be read).
+fn mem_available() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
 /// Runs the soak.
 pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
+    let ticks = (opts.duration_s * 1000.0).round().max(1.0) as u64;
+    if let Some(avail) = mem_available() {
+        check_memory(ticks, avail)?;
+    }
     std::fs::create_dir_all(&opts.out)
         .map_err(|e| format!("{}: cannot create: {e}", opts.out.display()))?;
     let scn_path = opts.out.join("scenario.resolved.toml");
     std::fs::write(&scn_path, &opts.resolved)
         .map_err(|e| format!("{}: cannot write: {e}", scn_path.display()))?;
-    let ticks = (opts.duration_s * 1000.0).round().max(1.0) as u64;
     let log = opts.out.join("soak.mcap");
     let meta =
         crate::logcmd::run_meta(&opts.scenario, &opts.resolved, &opts.resolved, "bench soak");
@@ -677,6 +713,20 @@ mod tests {
         let r = sample_resources(0.0, "qcb_no-such-run_", Path::new("/nonexistent-qcb-root"));
         assert!(r.processes >= 1 && r.rss_kib > 0 && r.fds > 0, "{r:?}");
         assert_eq!(r.shm_bytes, 0);
+    }
+
+    #[test]
+    fn a_soak_that_would_not_fit_in_memory_is_refused_with_the_figures() {
+        let per = bytes_per_tick();
+        assert!((300..400).contains(&per), "{per} bytes per tick");
+        // An hour fits in 24 GiB; a day does not.
+        let gib24 = 24u64 << 30;
+        assert!(check_memory(3_600_000, gib24).is_ok());
+        let e = check_memory(86_400_000, gib24).unwrap_err();
+        assert!(
+            e.contains("86400000 ticks") && e.contains("24.0 GiB available"),
+            "{e}"
+        );
     }
 
     #[test]
