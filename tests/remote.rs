@@ -1,6 +1,8 @@
 //! A stage on another host (qc-bridge, docs/architecture.md "A stage on another host"): two
 //! hosts emulated on this machine, each with its own iceoryx2 base (the two rings share no
-//! memory: other prefixes, other roots), joined only by Zenoh over loopback TCP.
+//! memory: other prefixes, other roots), joined only by Zenoh over TCP: across a veth pair
+//! into a network namespace of its own when this machine lets the test create one (root and
+//! `ip`), else over loopback (the test says which).
 //!
 //! - the controller on the "remote" side gives the local run's physics bit for bit
 //!   (`bench compare`), and both sides clean up after themselves;
@@ -52,23 +54,85 @@ fn scenario(dir: &Path, name: &str, endpoint: Option<&str>) -> PathBuf {
     p
 }
 
+/// A network namespace joined to this one by a veth pair (10.<a>.<b>.1 here, .2 there), removed
+/// on drop; None where it cannot be made (not root, no `ip`).
+struct Netns {
+    name: String,
+    remote_addr: String,
+}
+
+fn ip(args: &[&str]) -> bool {
+    Command::new("ip")
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+impl Netns {
+    fn create() -> Option<Netns> {
+        let pid = std::process::id();
+        let name = format!("qcbt{pid}");
+        if !ip(&["netns", "add", &name]) {
+            return None;
+        }
+        let net = format!("10.{}.{}", 200 + (pid >> 8) % 50, pid % 256);
+        let ns = Netns {
+            name: name.clone(),
+            remote_addr: format!("{net}.2"),
+        };
+        let (a, b) = (format!("qcb{pid}a"), format!("qcb{pid}b"));
+        let here = format!("{net}.1/30");
+        let there = format!("{net}.2/30");
+        let ok = ip(&[
+            "link", "add", &a, "type", "veth", "peer", "name", &b, "netns", &name,
+        ]) && ip(&["addr", "add", &here, "dev", &a])
+            && ip(&["link", "set", &a, "up"])
+            && ip(&["-n", &name, "addr", "add", &there, "dev", &b])
+            && ip(&["-n", &name, "link", "set", &b, "up"])
+            && ip(&["-n", &name, "link", "set", "lo", "up"]);
+        // On failure the drop removes what was made.
+        ok.then_some(ns)
+    }
+}
+
+impl Drop for Netns {
+    /// Deleting the namespace deletes the veth pair with it.
+    fn drop(&mut self) {
+        ip(&["netns", "del", &self.name]);
+    }
+}
+
 /// A host on `endpoint` with its own iceoryx2 base, serving one session.
 fn start_host(endpoint: &str, base: &Path, bench_exe: &Path) -> Child {
-    Command::new(qc_bridge())
-        .args([
-            "host",
-            "--listen",
-            endpoint,
-            "--sessions",
-            "1",
-            "--iox-base",
-        ])
-        .arg(base)
-        .arg("--bench")
-        .arg(bench_exe)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+    start_host_in(None, endpoint, base, bench_exe)
+}
+
+/// The same, inside the network namespace `netns` when given.
+fn start_host_in(netns: Option<&Netns>, endpoint: &str, base: &Path, bench_exe: &Path) -> Child {
+    let mut cmd = match netns {
+        Some(ns) => {
+            let mut c = Command::new("ip");
+            c.args(["netns", "exec", &ns.name]).arg(qc_bridge());
+            c
+        }
+        None => Command::new(qc_bridge()),
+    };
+    cmd.args([
+        "host",
+        "--listen",
+        endpoint,
+        "--sessions",
+        "1",
+        "--iox-base",
+    ])
+    .arg(base)
+    .arg("--bench")
+    .arg(bench_exe)
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap()
 }
 
 /// Waits for the host to end (it serves one session) and returns its stderr.
@@ -92,13 +156,21 @@ fn run_logged(scn: &Path, out: &Path, base: &Path) -> BenchRun {
 fn a_remote_controller_over_zenoh_is_bit_identical_to_the_local_one() {
     let _g = serial();
     let dir = tmpdir("remote");
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let netns = Netns::create();
+    let endpoint = match &netns {
+        Some(ns) => format!("tcp/{}:7447", ns.remote_addr),
+        None => format!("tcp/127.0.0.1:{}", free_port()),
+    };
+    match &netns {
+        Some(ns) => eprintln!(
+            "two hosts: namespace {} over a veth pair, {endpoint}",
+            ns.name
+        ),
+        None => eprintln!("two hosts: loopback, {endpoint} (no network namespace here)"),
+    }
     let (local_base, host_base) = (iox_base("rloc"), iox_base("rhost"));
-    let host = start_host(
-        &endpoint,
-        &host_base,
-        Path::new(env!("CARGO_BIN_EXE_bench")),
-    );
+    let bench_exe = Path::new(env!("CARGO_BIN_EXE_bench"));
+    let host = start_host_in(netns.as_ref(), &endpoint, &host_base, bench_exe);
 
     let remote = run_logged(
         &scenario(&dir, "remote", Some(&endpoint)),
