@@ -110,6 +110,36 @@ impl<T: Default + Copy> Channel<T> {
 /// The folder the FMU is unpacked into, removed when the stage ends.
 struct Unpacked(PathBuf);
 
+/// The name of the folder a stage process unpacks its FMU into.
+const UNPACKED_PREFIX: &str = "qcb-fmu-";
+
+/// Removes the unpacked folders (`qcb-fmu-<run id>-<pid>` under `dir`) of stage processes that
+/// are gone (a SIGKILL skips their own removal); returns what it removed. Only folders of this
+/// exact form whose process does not exist are touched.
+fn sweep_dead_unpacked(dir: &Path) -> Vec<PathBuf> {
+    let mut removed = Vec::new();
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return removed;
+    };
+    for e in rd.flatten() {
+        let name = e.file_name();
+        let Some(rest) = name.to_str().and_then(|n| n.strip_prefix(UNPACKED_PREFIX)) else {
+            continue;
+        };
+        let Some(pid) = rest.rsplit('-').next().and_then(|p| p.parse::<i32>().ok()) else {
+            continue;
+        };
+        // SAFETY: kill with signal 0 only checks that the process exists.
+        let gone = pid > 0
+            && unsafe { libc::kill(pid, 0) } != 0
+            && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH);
+        if gone && e.path().is_dir() && std::fs::remove_dir_all(e.path()).is_ok() {
+            removed.push(e.path());
+        }
+    }
+    removed
+}
+
 impl Drop for Unpacked {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
@@ -204,8 +234,14 @@ impl FmuController {
     pub fn load(cfg: &FmuStage, run_id: &str, prefix: &str) -> Result<FmuController, String> {
         let path = cfg.fmu.clone();
         let fail = |m: String| format!("FMU {path}: {m}");
-        let dir =
-            Unpacked(std::env::temp_dir().join(format!("qcb-fmu-{run_id}-{}", std::process::id())));
+        let tmp = std::env::temp_dir();
+        for p in sweep_dead_unpacked(&tmp) {
+            eprintln!(
+                "{prefix}: removed {} (its stage process is gone)",
+                p.display()
+            );
+        }
+        let dir = Unpacked(tmp.join(format!("{UNPACKED_PREFIX}{run_id}-{}", std::process::id())));
         let _ = std::fs::remove_dir_all(&dir.0);
         std::fs::create_dir_all(&dir.0)
             .map_err(|e| fail(format!("cannot create {}: {e}", dir.0.display())))?;
@@ -582,5 +618,37 @@ impl Drop for FmuController {
             (self.fmi.terminate)(self.comp);
             (self.fmi.free_instance)(self.comp);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_unpacked_folders_of_dead_stage_processes_are_swept() {
+        let dir = std::env::temp_dir().join(format!("qcb-sweep-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        // A process that has exited (and been reaped): its pid names no process now.
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let me = std::process::id();
+        let names = [
+            format!("{UNPACKED_PREFIX}run-1-{dead}"), // dead: swept
+            format!("{UNPACKED_PREFIX}run-2-{me}"),   // alive: kept
+            format!("other-{dead}"),                  // not ours: kept
+            format!("{UNPACKED_PREFIX}no-pid-x"),     // not of the form: kept
+        ];
+        for n in &names {
+            std::fs::create_dir_all(dir.join(n).join("binaries")).unwrap();
+        }
+        let removed = sweep_dead_unpacked(&dir);
+        assert_eq!(removed, vec![dir.join(&names[0])]);
+        for n in &names[1..] {
+            assert!(dir.join(n).is_dir(), "{n} was removed");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
