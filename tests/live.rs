@@ -295,3 +295,57 @@ fn live_input_errors_are_named() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--rate 0"));
 }
+
+/// Ctrl-C while `--live-wait` waits for a viewer: exit 1 with the reason, and the log is closed
+/// (a valid MCAP file whose summary says why no tick ran), not left as a bare header.
+#[test]
+fn ctrl_c_while_waiting_for_a_viewer_closes_the_log_and_says_why() {
+    let _g = serial();
+    let base = iox_base("lwait");
+    let out = tmpdir("live-wait");
+    let mut args = vec![
+        "run",
+        SCENARIO,
+        "--live",
+        "127.0.0.1:0",
+        "--live-wait",
+        "--out",
+    ];
+    let out_s = out.to_str().unwrap().to_string();
+    args.push(&out_s);
+    let mut child = start_bench(&args, &base);
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let mut seen = String::new();
+    for line in lines.by_ref().map_while(Result::ok) {
+        seen.push_str(&line);
+        seen.push('\n');
+        if line.contains("waiting for a viewer") {
+            break;
+        }
+    }
+    assert!(seen.contains("waiting for a viewer"), "{seen}");
+    // SAFETY: a signal to the child we started.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    let code = child.wait().unwrap().code();
+    let stderr = format!("{seen}{}", rest.join("\n"));
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("interrupted while waiting for a live viewer"),
+        "{stderr}"
+    );
+    let info = common::bench()
+        .arg("info")
+        .arg(out.join("run.mcap"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(
+        info.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&info.stderr)
+    );
+    assert!(text.contains("/summary"), "{text}");
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&base);
+}

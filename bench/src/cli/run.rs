@@ -255,12 +255,21 @@ fn run_multiprocess_logged(
     let sink = recorder.as_ref().map(|r| r.sender());
     let live = match &a.live {
         None => None,
-        Some(addr) => Some(start_live(
+        Some(addr) => match start_live(
             addr,
             meta,
             &crate::orchestrator::cpus_off_ring(&a.cpus),
             a.live_wait,
-        )?),
+        ) {
+            Ok(l) => Some(l),
+            Err(e) => {
+                // Nothing ran: the log is closed with the reason rather than left as a header.
+                if let Some(r) = recorder {
+                    let _ = r.finish(&json!({"error": e.msg}));
+                }
+                return Err(e);
+            }
+        },
     };
     let live_tx = live.as_ref().map(|l| l.sender());
     let load = crate::load::Load::start(&parse_loads(&a.load)?).map_err(CliError::run)?;
@@ -376,11 +385,22 @@ pub fn start_live(
         crate::live::SUBPROTOCOL
     );
     if wait {
+        // The flags first: Ctrl-C from the moment the bench says it waits ends the wait.
+        let term = qc_runtime::rt::scoped_termination_flags().map_err(CliError::run)?;
         eprintln!("bench: live: waiting for a viewer to subscribe");
-        srv.wait_for_viewer(|| false);
+        let viewer = srv.wait_for_viewer(|| qc_runtime::rt::termination_signal().is_some());
+        drop(term);
+        if !viewer {
+            srv.finish(&json!({"error": LIVE_WAIT_INTERRUPTED}));
+            return Err(CliError::run(LIVE_WAIT_INTERRUPTED.to_string()));
+        }
     }
     Ok(srv)
 }
+
+/// Why a run with `--live-wait` ended before its first tick.
+const LIVE_WAIT_INTERRUPTED: &str =
+    "interrupted while waiting for a live viewer (--live-wait): no tick ran";
 
 /// Prints a run's metrics (and timing, and log), as a table or as one JSON object.
 fn print_run(a: &RunArgs, scn: &Scenario, mode: &str, done: Done) {
