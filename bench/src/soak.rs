@@ -9,7 +9,9 @@
 //! - growth: the least-squares slope of each resource over the samples after the warm-up (the
 //!   first 10 % of the run, at least one sample), per hour, and its growth (last minus first
 //!   sample after the warm-up). The bounds: file descriptors and /dev/shm bytes must not grow
-//!   at all; resident memory by at most `rss_bound_kib`;
+//!   at all; resident memory (the sum, the bench's own, its heap in use) by at most
+//!   `rss_bound_kib` plus the log's index ([`memory_bound_kib`]: the MCAP writer keeps one
+//!   entry per chunk until it writes the file's summary);
 //! - the log: every tick's physics and timing read back from the MCAP file (a lost sample
 //!   fails the soak);
 //! - latency per bucket (`bucket`, default a minute): loop latency and the whole tick
@@ -91,6 +93,8 @@ pub struct SoakResult {
     /// Ticks and timing records read back from the log.
     pub log_ticks: u64,
     pub log_timing: u64,
+    /// MCAP chunks of the log (their index is the writer's one growing resource).
+    pub log_chunks: u32,
     pub warnings: Vec<String>,
 }
 
@@ -226,7 +230,7 @@ pub fn growth(
     samples: &[ResourceSample],
     warmup_s: f64,
     end_s: f64,
-    rss_bound_kib: u64,
+    rss_bound_kib: f64,
 ) -> Vec<Growth> {
     let mut after: Vec<&ResourceSample> = samples
         .iter()
@@ -240,19 +244,19 @@ pub fn growth(
             "resident memory",
             "KiB",
             |s| s.rss_kib as f64,
-            rss_bound_kib as f64,
+            rss_bound_kib,
         ),
         (
             "of which the bench process",
             "KiB",
             |s| s.bench_rss_kib as f64,
-            rss_bound_kib as f64,
+            rss_bound_kib,
         ),
         (
             "the bench's heap in use",
             "KiB",
             |s| s.bench_heap_kib as f64,
-            rss_bound_kib as f64,
+            rss_bound_kib,
         ),
         ("open file descriptors", "fds", |s| s.fds as f64, 0.0),
         (
@@ -301,6 +305,20 @@ fn rss_slack(unit: &str) -> f64 {
     }
 }
 
+/// The most memory the MCAP writer keeps per chunk until it writes the file's summary: MCAP puts
+/// the chunk index at the end of the file, so the writer holds one `ChunkIndex` per chunk
+/// (mcap 0.26: 104 bytes, in a vector that doubles, so at most 208), its map of channel offsets
+/// (one B-tree leaf: 144 bytes with the allocator's overhead) and its compression name (32).
+/// This is the one resource a soak's process may grow by, in proportion to the log's chunks.
+pub const INDEX_BYTES_PER_CHUNK: f64 = 512.0;
+
+/// The growth allowed for the memory rows: the fixed bound, plus the log's index for the chunks
+/// written after the warm-up (the chunks are spread evenly over the run).
+pub fn memory_bound_kib(rss_bound_kib: u64, chunks: u32, duration_s: f64, warmup_s: f64) -> f64 {
+    let after = ((duration_s - warmup_s) / duration_s).clamp(0.0, 1.0);
+    rss_bound_kib as f64 + chunks as f64 * after * INDEX_BYTES_PER_CHUNK / 1024.0
+}
+
 /// The bytes a soak keeps per tick until its end: the physics record and the timing (the
 /// collector's buffers, allocated and touched before the first tick) and the platform sample.
 pub fn bytes_per_tick() -> u64 {
@@ -332,6 +350,19 @@ fn mem_available() -> Option<u64> {
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib * 1024)
+}
+
+/// The bench's heap growth after the warm-up per chunk written meanwhile (bytes), when both
+/// are known.
+fn heap_per_chunk(opts: &SoakOptions, r: &SoakResult) -> Option<f64> {
+    let heap = r
+        .growth
+        .iter()
+        .find(|g| g.name == "the bench's heap in use")?;
+    let warmup = (opts.duration_s * 0.1).max(opts.sample.as_secs_f64() * 0.5);
+    let chunks = r.log_chunks as f64 * ((opts.duration_s - warmup) / opts.duration_s);
+    // Over a few chunks the heap's own wobble (tens of KiB) would dominate.
+    (chunks >= 500.0).then(|| (heap.last - heap.first) * 1024.0 / chunks)
 }
 
 /// Runs the soak.
@@ -428,7 +459,13 @@ pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
     Ok(SoakResult {
         ticks: out.timing.len() as u64,
         missed: out.missed_deadlines,
-        growth: growth(&samples, warmup, opts.duration_s, opts.rss_bound_kib),
+        growth: growth(
+            &samples,
+            warmup,
+            opts.duration_s,
+            memory_bound_kib(opts.rss_bound_kib, rs.chunks, opts.duration_s, warmup),
+        ),
+        log_chunks: rs.chunks,
         timing: out.timing,
         attribution,
         samples,
@@ -484,7 +521,7 @@ pub fn to_json(opts: &SoakOptions, r: &SoakResult) -> Value {
             "name": g.name, "unit": g.unit, "first": g.first, "last": g.last, "max": g.max,
             "slope_per_h": g.slope_per_h, "bound": g.bound, "ok": g.ok,
         })).collect::<Vec<_>>(),
-        "log": r.log.display().to_string(),
+        "log": r.log.display().to_string(), "log_chunks": r.log_chunks,
         "log_ticks": r.log_ticks,
         "log_timing": r.log_timing,
         "failures": r.failures(),
@@ -573,6 +610,19 @@ pub fn markdown(command: &str, opts: &SoakOptions, r: &SoakResult, fig: Option<&
             if g.ok { "yes" } else { "**no**" }
         );
     }
+    let _ = writeln!(
+        md,
+        "\nThe bound on the memory rows is `--rss-bound-kib` ({}) plus the log's index: MCAP keeps \
+         the chunk index at the end of the file, so the writer holds one entry per chunk until \
+         it closes the file, at most {:.0} bytes each (`INDEX_BYTES_PER_CHUNK` in \
+         bench/src/soak.rs). The log has {} chunks.{}",
+        opts.rss_bound_kib,
+        INDEX_BYTES_PER_CHUNK,
+        r.log_chunks,
+        heap_per_chunk(opts, r)
+            .map(|b| format!(" The heap in use grew by {b:.0} bytes per chunk written after the warm-up."))
+            .unwrap_or_default()
+    );
     let f = r.failures();
     let _ = writeln!(
         md,
@@ -673,14 +723,14 @@ mod tests {
         let flat: Vec<_> = (0..20)
             .map(|i| s(i as f64 * 5.0, 50_000 + (i % 2) * 8, 40, 4096))
             .collect();
-        let g = growth(&flat, 10.0, 1e9, 1024);
+        let g = growth(&flat, 10.0, 1e9, 1024.0);
         assert!(g.iter().all(|g| g.ok), "{g:?}");
         assert!(g[0].slope_per_h.abs() < 1000.0, "{g:?}");
         // One fd leaked per sample: fails, and the slope says 720 fds/h.
         let leak: Vec<_> = (0..20)
             .map(|i| s(i as f64 * 5.0, 50_000, 40 + i, 4096))
             .collect();
-        let g = growth(&leak, 10.0, 1e9, 1024);
+        let g = growth(&leak, 10.0, 1e9, 1024.0);
         let fds = named(&g, "open file descriptors");
         assert!(!fds.ok);
         assert!((fds.slope_per_h - 720.0).abs() < 1e-6, "{g:?}");
@@ -688,8 +738,8 @@ mod tests {
         let grow: Vec<_> = (0..20)
             .map(|i| s(i as f64 * 5.0, 50_000 + 100 * i, 40, 4096))
             .collect();
-        assert!(!growth(&grow, 10.0, 1e9, 1024)[0].ok);
-        assert!(growth(&grow, 10.0, 1e9, 4096)[0].ok);
+        assert!(!growth(&grow, 10.0, 1e9, 1024.0)[0].ok);
+        assert!(growth(&grow, 10.0, 1e9, 4096.0)[0].ok);
         // Samples after the end of the ticks (the stages exiting: fewer processes and fds) do
         // not count.
         let mut teardown = flat.clone();
@@ -698,13 +748,13 @@ mod tests {
             fds: 10,
             ..s(100.0, 20_000, 10, 0)
         });
-        let g = growth(&teardown, 10.0, 99.0, 1024);
+        let g = growth(&teardown, 10.0, 99.0, 1024.0);
         assert_eq!(named(&g, "processes").last, 5.0, "{g:?}");
         assert!(
             named(&g, "resident memory").slope_per_h.abs() < 1000.0,
             "{g:?}"
         );
-        let g = growth(&teardown, 10.0, 1e9, 1024);
+        let g = growth(&teardown, 10.0, 1e9, 1024.0);
         assert_eq!(named(&g, "processes").last, 1.0, "{g:?}");
     }
 
@@ -727,6 +777,13 @@ mod tests {
             e.contains("86400000 ticks") && e.contains("24.0 GiB available"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_memory_bound_grows_with_the_logs_chunks_after_the_warm_up() {
+        assert_eq!(memory_bound_kib(1024, 0, 3600.0, 360.0), 1024.0);
+        // 4000 chunks, 90 % of them after the warm-up, 0.5 KiB each.
+        assert!((memory_bound_kib(1024, 4000, 3600.0, 360.0) - (1024.0 + 1800.0)).abs() < 1e-9);
     }
 
     #[test]
