@@ -29,7 +29,8 @@ pub struct SoakArgs {
     /// Seconds of ticks per latency bucket (a row of the table, a point of the figure).
     #[arg(long, default_value_t = 60)]
     pub bucket_s: u64,
-    /// The largest growth of the resident memory allowed after the warm-up (KiB).
+    /// The largest growth of the resident memory allowed after the warm-up (KiB), besides the
+    /// log's chunk index (at most 512 bytes per chunk, which the MCAP writer keeps until the end).
     #[arg(long, default_value_t = 1024)]
     pub rss_bound_kib: u64,
     /// Attribute ticks whose deadline -> command at the plant exceeds this (µs).
