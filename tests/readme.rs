@@ -256,6 +256,12 @@ fn shorten(args: &[String]) -> Vec<String> {
             out.push("duration=1".into());
         }
     }
+    // A verb whose default duration is long (`bench soak`: an hour) gets a test length when
+    // the line names none.
+    let timed = out.first().is_some_and(|v| v == "soak" || v == "latency");
+    if timed && !out.iter().any(|a| a == "--duration") {
+        out.extend(["--duration".into(), "0.4".into()]);
+    }
     let realtime = out
         .windows(2)
         .any(|w| w[0] == "--pace" && w[1] == "realtime");

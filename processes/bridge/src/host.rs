@@ -214,7 +214,10 @@ fn forward<I: TopicMsg, O: TopicMsg>(
     );
     let mut to_stage = Outbox::<I>::new(&in_svc)?;
     let from_stage = Inbox::<O>::new(&out_svc, true)?;
-    let link = HostLink::declare(session, &req.run_id)?;
+    let link = match HostLink::declare(session, &req.run_id) {
+        Ok(l) => l,
+        Err(e) => return Err(refuse(&query, e)),
+    };
     if let Err(e) = wait_connected(&in_svc, &out_svc, ring) {
         return Err(refuse(&query, e));
     }
