@@ -29,7 +29,6 @@ enum Verb {
     /// (the bench appends the stage options).
     Stage {
         /// The stage to run remotely: sensor, estimator or controller.
-        #[arg(value_parser = parse_role)]
         role: StageName,
         /// The host's Zenoh endpoint, e.g. `tcp/192.168.1.20:7447`.
         #[arg(long, value_name = "ENDPOINT")]
@@ -61,13 +60,6 @@ enum Verb {
         #[arg(long, value_name = "N")]
         sessions: Option<u64>,
     },
-}
-
-fn parse_role(s: &str) -> Result<StageName, String> {
-    StageName::ALL
-        .into_iter()
-        .find(|r| r.name() == s)
-        .ok_or_else(|| format!("unknown stage {s:?} (sensor, estimator or controller)"))
 }
 
 /// The `bench` beside this executable (cargo puts both in target/release), else PATH's.

@@ -114,10 +114,7 @@ impl OpenRequest {
                 f[1], f[2]
             ));
         }
-        let role = StageName::ALL
-            .into_iter()
-            .find(|r| r.name() == f[3])
-            .ok_or_else(|| format!("unknown stage {:?}", f[3]))?;
+        let role: StageName = f[3].parse()?;
         qc_runtime::names::validate_run_id(f[4])?;
         let input_timeout_ms = f[5]
             .parse()
