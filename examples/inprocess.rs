@@ -19,9 +19,11 @@ pub fn run(path: &str) -> Result<RunMetrics, String> {
     // tick bound), each tick's record handed to the closure. `Chain::tick` steps one tick
     // when a program wants the loop itself.
     let mut records = Vec::with_capacity(scn.max_ticks() as usize);
-    qc_scenario::run_with(&scn, |rec| records.push(*rec));
+    // A run whose physics stops being a number (a stage's output not finite, a plant state
+    // diverged) ends with that value named: the tick, the stage, the field.
+    qc_scenario::run_with(&scn, |rec| records.push(*rec)).map_err(|d| d.to_string())?;
     // The metrics of docs/model.md section 8, from the 1 kHz records alone.
-    Ok(score(&records, scn.plant.ds0(), &scn.plant.car()))
+    score(&records, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
 }
 
 /// The metrics as printed: one `name value` line each, under their JSON names.

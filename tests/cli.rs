@@ -57,6 +57,33 @@ fn bad_scenarios_give_one_line_naming_file_and_key_and_exit_2() {
     }
 }
 
+/// Issue #25's probes: each of these ran to the end with exit 0 and a NaN ride scored as a
+/// perfect one; RK4 at 0.1 ms cannot integrate them, which the validation now says up front.
+/// A seed beyond TOML's integers blamed the scenario file; the error names the flag now. A
+/// file larger than the cap (`/dev/zero`) is refused, naming it.
+#[test]
+fn scenarios_rk4_cannot_integrate_the_seed_flag_and_huge_files_are_named_with_exit_2() {
+    let f = "scenarios/osmc_road_b.toml";
+    for (set, key) in [
+        ("plant.mu=1e-3", "plant.mu"),
+        ("road.speed=1e6", "road.speed"),
+        ("road.alpha=1e10", "road.alpha"),
+        ("plant.k1s=1e300", "plant.k1s"),
+    ] {
+        let (code, err) = run_bad(std::path::Path::new(f), &["--set", set, "--no-record"]);
+        assert_one_clear_line(code, &err, f, key);
+        assert!(err.contains("cannot be integrated"), "{set}: {err}");
+    }
+    let (code, err) = run_bad(
+        std::path::Path::new(f),
+        &["--seed", "9223372036854775808", "--no-record"],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--seed") && !err.contains(f), "{err}");
+    let (code, err) = run_bad(std::path::Path::new("/dev/zero"), &["--no-record"]);
+    assert_one_clear_line(code, &err, "/dev/zero", "larger than 1 MiB");
+}
+
 #[test]
 fn missing_file_and_bad_set_paths_exit_2() {
     let (code, err) = run_bad(std::path::Path::new("no/such/scenario.toml"), &[]);

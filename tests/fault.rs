@@ -166,7 +166,7 @@ fn a_faulted_run_keeps_every_completed_tick_in_its_log() {
     let scn = qc_bench::scenario_file::load(Path::new("scenarios/fault_estimator_exit.toml"), &[])
         .unwrap()
         .scenario;
-    let reference = qc_scenario::run_in_process(&scn);
+    let reference = qc_scenario::run_in_process(&scn).unwrap();
     for (a, b) in reference.iter().zip(&logged.records) {
         assert!(a.bits_eq(b), "tick {} differs from the in-process run", a.k);
     }
@@ -174,5 +174,42 @@ fn a_faulted_run_keeps_every_completed_tick_in_its_log() {
     let summary = qc_bench::mcap_log::summary_counts(&log).unwrap();
     assert_eq!(summary.messages, 5 * 1000 + 1, "{summary}");
     assert_clean(&r, &base);
+    a_failed_run_s_log_is_scored_as_incomplete(&log, &base);
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue #25: the log of a run that ended in an error scored like a complete run (exit 0,
+/// `"truncated": false`). `bench score` and `bench report` give the metrics of its ticks
+/// marked incomplete with the error, and exit 1 unless `--partial` accepts them.
+fn a_failed_run_s_log_is_scored_as_incomplete(log: &Path, base: &Path) {
+    let l = log.to_str().unwrap();
+    let r = bench(&["score", l, "--json"], base);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    let v: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+    assert_eq!(v["complete"], false, "{v}");
+    assert_eq!(v["ticks"], 1000, "{v}");
+    let why = v["error"].as_str().unwrap();
+    assert!(
+        why.starts_with("the run ended in an error: ") && why.contains("stage estimator"),
+        "{why}"
+    );
+    assert!(
+        r.stderr.contains("not a complete run") && r.stderr.contains("--partial"),
+        "{}",
+        r.stderr
+    );
+    let p = bench(&["score", l, "--json", "--partial"], base);
+    assert_eq!(p.code, 0, "{}", p.stderr);
+    assert_eq!(p.stdout, r.stdout, "the same metrics, accepted");
+    let dir = log.parent().unwrap().join("report");
+    let d = dir.to_str().unwrap();
+    let rep = bench(&["report", l, "--out", d], base);
+    assert_eq!(rep.code, 1, "{}", rep.stderr);
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        md.contains("Incomplete run (the run ended in an error: "),
+        "{md}"
+    );
+    let rep = bench(&["report", l, "--out", d, "--partial"], base);
+    assert_eq!(rep.code, 0, "{}", rep.stderr);
 }

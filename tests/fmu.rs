@@ -425,6 +425,25 @@ fn do_step_errors_name_the_tick_the_status_and_the_message() {
     }
 }
 
+/// Issue #25: an FMU output of NaN ran to the end and scored as a perfect ride. The plant
+/// rejects the force at the tick it arrives, naming the controller; the run exits 1.
+#[test]
+fn an_fmu_output_of_nan_is_rejected_by_the_plant_naming_the_controller() {
+    let _g = serial();
+    let fmu = build_fmu("nan", &["-DQCB_NAN_AT=200"]);
+    let scn = scenario("nan", HEAD, K, 2100.0, &fmu, "");
+    let base = iox_base("nan");
+    let r = bench(&["run", scn.to_str().unwrap(), "--no-record"], &base, &[]);
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(
+        r.stderr.contains("bench: error: tick 201: the plant rejects the force of command 200 from the controller: command.fa = NaN is not a finite number"),
+        "{}",
+        r.stderr
+    );
+    assert_clean(&r, &base);
+    assert_unpacked_removed(r.pid);
+}
+
 #[test]
 fn an_fmu_too_slow_for_the_deadline_is_counted_in_missed_deadlines() {
     let _g = serial();
@@ -455,4 +474,11 @@ fn an_fmu_too_slow_for_the_deadline_is_counted_in_missed_deadlines() {
         "{t}"
     );
     assert!(t["realtime_factor"].as_f64().unwrap() < 0.8, "{t}");
+    // Issue #25: over the budget on every tick, the FMU is named for the misses (not the
+    // release jitter that its lateness piles up, nor a hop).
+    let causes = &json(&r)["attribution"]["misses"]["causes"];
+    assert!(
+        causes["controller compute"].as_u64().unwrap_or(0) >= missed * 9 / 10,
+        "{causes}"
+    );
 }

@@ -91,13 +91,20 @@ fn replay_without_changes_reproduces_every_output_and_with_changes_writes_a_new_
         0.0,
         "the estimator did not change"
     );
-    // The new log differs from the old one first in the controller's output.
-    let c = json(&bench(&[
+    // The new log differs from the old one first in the controller's output; physics that
+    // differ are a finding, exit 1, as `bench replay` (the JSON is printed all the same).
+    let differ = bench(&[
         "compare",
         l,
         out.join("run.mcap").to_str().unwrap(),
         "--json",
-    ]));
+    ]);
+    assert_eq!(differ.status.code(), Some(1), "{differ:?}");
+    assert!(
+        String::from_utf8_lossy(&differ.stderr).contains("differ (first at tick"),
+        "{differ:?}"
+    );
+    let c: serde_json::Value = serde_json::from_slice(&differ.stdout).unwrap();
     assert!(
         c["first_physics_difference"]["field"]
             .as_str()
@@ -134,6 +141,38 @@ fn the_independent_python_reader_decodes_every_channel() {
         "the independent reader failed (install it with: python3 -m pip install -r tests/requirements.txt):\n{}{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Issue #25: `bench info` read the summary section without its CRC, so a damaged summary
+/// printed wrong counts with exit 0. It checks the CRC as `read_run` does.
+#[test]
+fn info_checks_the_summary_section_s_crc() {
+    let dir = tmpdir("info-crc");
+    let (_, log) = run_logged(&dir, &[]);
+    let info = bench(&["info", log.to_str().unwrap()]);
+    assert!(info.status.success(), "{info:?}");
+    let mut bytes = std::fs::read(&log).unwrap();
+    let n = bytes.len();
+    // Footer body: summary_start, summary_offset_start, summary_crc; then the 8-byte magic.
+    let footer = n - 8 - 20;
+    let summary_start = u64::from_le_bytes(bytes[footer..footer + 8].try_into().unwrap()) as usize;
+    // The Statistics record (opcode 0x0b) of the summary: change its message count.
+    let mut at = summary_start;
+    while bytes[at] != 0x0b {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        at += 9 + len;
+        assert!(at < footer, "no Statistics record in the summary");
+    }
+    bytes[at + 9] ^= 0x01;
+    let bad = dir.join("bad-summary.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let o = bench(&["info", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("bad-summary.mcap") && err.contains("CRC"),
+        "{err}"
     );
 }
 

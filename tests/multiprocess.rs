@@ -161,7 +161,7 @@ fn fresh_run_passes(tag: &str) {
     let (scn, path) = scenario(tag, PASSIVE);
     let id = run_id(tag);
     let out = run_ok(&scn, &path, &opts(&id));
-    assert_same(tag, &run_in_process(&scn), &out.records);
+    assert_same(tag, &run_in_process(&scn).unwrap(), &out.records);
 }
 
 #[test]
@@ -169,7 +169,7 @@ fn physics_is_bit_identical_in_every_configuration() {
     let _g = serial();
     for (tag, text) in [("pas", PASSIVE), ("osmc", OSMC_DS0), ("iosmc", IOSMC)] {
         let (scn, path) = scenario(tag, text);
-        let reference = run_in_process(&scn);
+        let reference = run_in_process(&scn).unwrap();
         assert!(
             reference.len() >= 2000,
             "{tag}: {} ticks < 2 s",
@@ -235,7 +235,11 @@ fn replacement_stage_executables_run_bit_identical() {
     let (scn, path) = scenario("repl", &text);
     assert!(scn.stages.controller.is_some() && scn.stages.estimator.is_some());
     let out = run_ok(&scn, &path, &opts(&run_id("repl")));
-    assert_same("replaced stages", &run_in_process(&scn), &out.records);
+    assert_same(
+        "replaced stages",
+        &run_in_process(&scn).unwrap(),
+        &out.records,
+    );
 }
 
 /// A recorder for a test run's log.
@@ -396,7 +400,7 @@ fn sigint_to_the_bench_ends_the_stages_cleanly() {
     let logged = qc_bench::mcap_log::read_run(&log).unwrap();
     assert_same(
         "interrupted run's log",
-        &run_in_process(&scn)[..ticks as usize],
+        &run_in_process(&scn).unwrap()[..ticks as usize],
         &logged.records,
     );
     assert!(
@@ -438,7 +442,7 @@ fn a_stage_killed_mid_run_leaves_every_completed_tick_in_the_log() {
     let logged = qc_bench::mcap_log::read_run(&log).unwrap();
     assert_eq!(logged.records.len() as u64, stats.ticks);
     assert_eq!(logged.timing.len() as u64, stats.ticks);
-    let reference = run_in_process(&scn);
+    let reference = run_in_process(&scn).unwrap();
     assert_same(
         "killed run's log",
         &reference[..logged.records.len()],
@@ -488,7 +492,11 @@ fn the_baseline_ring_runs_empty_stages_for_exactly_the_ticks_asked() {
             ..opts(&id)
         },
     );
-    assert_same("700 ticks", &run_in_process(&scn)[..700], &real.records);
+    assert_same(
+        "700 ticks",
+        &run_in_process(&scn).unwrap()[..700],
+        &real.records,
+    );
 }
 
 #[test]
@@ -503,8 +511,8 @@ fn two_runs_at_once_do_not_see_each_others_samples() {
     let hb = std::thread::spawn(move || run_multiprocess(&b2, &pb, &ob));
     let ra = ha.join().unwrap().unwrap_or_else(|e| panic!("run a: {e}"));
     let rb = hb.join().unwrap().unwrap_or_else(|e| panic!("run b: {e}"));
-    assert_same("run a", &run_in_process(&a), &ra.records);
-    assert_same("run b", &run_in_process(&b), &rb.records);
+    assert_same("run a", &run_in_process(&a).unwrap(), &ra.records);
+    assert_same("run b", &run_in_process(&b).unwrap(), &rb.records);
     assert_clean(&ida);
     assert_clean(&idb);
 }

@@ -377,6 +377,24 @@ fn passive_py_is_bit_identical_to_the_rust_passive_controller() {
     assert_eq!(py["active_ticks"], json!(2000), "{py}");
     assert_eq!(py["active_start_tick"], json!(500), "{py}");
     assert_eq!(metrics(&rust), metrics(&py));
+    // Issue #25: the scenario says `kind = "passive"` (for its Rust twin), yet the logged run
+    // had the Python controller: the report names it and compares it with the passive twin,
+    // rather than "no controller".
+    let log = work_dir().join("passive-py").join("run.mcap");
+    let dir = work_dir().join("passive-py-report");
+    let o = common::bench()
+        .args([
+            "report",
+            log.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("passive.py"), "{md}");
+    assert!(!md.contains("has no controller"), "{md}");
 }
 
 #[test]
@@ -478,6 +496,68 @@ fn a_step_that_raises_is_named_with_the_traceback_s_last_line() {
         "{err}"
     );
     assert!(err.contains("exited with status 1 at tick 300"), "{err}");
+}
+
+/// Issue #25: a controller that returns `Command(fa=nan)` ran to the end with exit 0 and a
+/// NaN ride scored as a perfect one (`accel_iso_rms_psd 0`, "Not uncomfortable"). The plant
+/// rejects the force at the tick it arrives, naming the controller; the run exits 1; its log
+/// holds the ticks before, and `bench score` of it says the run is incomplete.
+#[test]
+fn a_nan_force_is_rejected_by_the_plant_at_the_tick_it_arrives_naming_the_controller() {
+    let _g = serial();
+    let s = script(
+        "nanforce",
+        "from qcbench import Command, run_stage\n\
+         def step(tick, e):\n    return Command(fa=float('nan') if tick == 300 else 0.0)\n\
+         run_stage('controller', step)\n",
+    );
+    let scn = write_scenario(
+        "nanforce",
+        &format!(
+            "seed = 25\nduration = 1.0\n[stages]\ncontroller = {}\n",
+            stage_value(&["python3", s.to_str().unwrap()])
+        ),
+    );
+    let base = iox_base("nanforce");
+    let out = work_dir().join("nanforce-out");
+    let _ = std::fs::remove_dir_all(&out);
+    let r = bench(
+        &[
+            "run",
+            scn.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ],
+        &base,
+    );
+    assert_eq!(r.code, 1, "{}", r.stderr);
+    let want = "tick 301: the plant rejects the force of command 300 from the controller: command.fa = NaN is not a finite number";
+    assert!(
+        r.stderr.contains(&format!("bench: error: {want}")),
+        "{}",
+        r.stderr
+    );
+    assert!(r.stdout.is_empty(), "no metrics: {}", r.stdout);
+    assert!(
+        r.stderr
+            .contains("holds the 301 ticks completed before the failure"),
+        "{}",
+        r.stderr
+    );
+    assert_clean(&r, &base);
+    let log = out.join("run.mcap");
+    let scored = common::bench()
+        .args(["score", log.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&scored.stderr);
+    // The log's last tick holds the NaN command: no metrics over it.
+    assert_eq!(scored.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no metrics over a non-finite signal") && err.contains(want),
+        "{err}"
+    );
 }
 
 #[test]

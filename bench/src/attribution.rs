@@ -7,8 +7,10 @@
 //! (release - deadline), the five hops (release -> plant, plant -> sensor, sensor -> estimator,
 //! estimator -> controller, controller -> plant: a publish -> its receiver's wake-up) and the
 //! four stages' compute (inputs complete -> output published). The segment that took the budget
-//! is the one furthest above its own median over the ring (so a stage that is always slow is
-//! not blamed for a hop that was late once). The cause of a flagged tick is `platform stall`
+//! is a hop or a stage that alone took more than the tick's budget (one period; the longest
+//! such), else the segment furthest above its own median over the ring (so a stage that is
+//! always a little slow is not blamed for a hop that was late once). A stage slow on every tick
+//! is so named on every tick, rather than the release jitter its lateness piles up. The cause of a flagged tick is `platform stall`
 //! when the platform thread woke more than `stall` late in the tick's window [deadline, command
 //! at the plant] (the machine itself lost the CPU: the ring could not have kept it), else that
 //! segment. Without a platform thread (`bench run`, and `bench report` of its log) the cause is
@@ -16,6 +18,7 @@
 //! its report.
 
 use crate::platform::PlatformRecord;
+use qc_stages::params::TAU_NS;
 use qc_wire::TickTiming;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -142,6 +145,17 @@ impl Attribution {
     }
 }
 
+/// The hop or stage (not the release jitter, which is the lateness of the ticks before) that
+/// alone took more than the tick's budget, the longest if several.
+fn over_budget(s: &[u64; 10]) -> Option<usize> {
+    s.iter()
+        .enumerate()
+        .skip(1)
+        .filter(|&(_, &v)| v > TAU_NS)
+        .max_by_key(|&(i, &v)| (v, std::cmp::Reverse(i)))
+        .map(|(i, _)| i)
+}
+
 /// Attributes the flagged ticks of a ring: `missed` holds indices into `timing` (sorted or
 /// not); a tick is also flagged when deadline -> command at the plant exceeds `threshold_ns`.
 pub fn attribute(
@@ -174,6 +188,9 @@ pub fn attribute(
             t.deadline_ns
         };
         let segment = s.map(|s| {
+            if let Some(i) = over_budget(&s) {
+                return SEGMENTS[i];
+            }
             let (i, _) = s
                 .iter()
                 .zip(&medians)
@@ -385,5 +402,44 @@ mod tests {
         let text = std::fs::read_to_string(&svg).unwrap();
         let _ = std::fs::remove_file(&svg);
         assert!(text.contains("controller compute"), "legend");
+    }
+
+    /// Issue #25: a controller that takes 5 ms on every tick (1000 of 1000 missed) was blamed on
+    /// release jitter and hops, each segment being compared with its own median (the
+    /// controller's is 5 ms too). Against the tick's budget it is named on every tick.
+    #[test]
+    fn a_stage_over_the_budget_on_every_tick_is_named() {
+        let t: Vec<TickTiming> = (0..1000)
+            .map(|k| {
+                let mut x = tick(k, 5_000_000, 0);
+                // Each tick is released when the one before closed: 4 ms later per tick (the
+                // release jitter piles up), and the other segments vary a little, as they do.
+                let late = k * 4_000_000 + (k * 7919) % 13_000;
+                for v in [
+                    &mut x.release_ns,
+                    &mut x.plant_in_ns,
+                    &mut x.plant_pub_ns,
+                    &mut x.sensor_in_ns,
+                    &mut x.sensor_pub_ns,
+                    &mut x.estimator_in_ns,
+                    &mut x.estimator_pub_ns,
+                    &mut x.controller_in_ns,
+                    &mut x.controller_pub_ns,
+                    &mut x.cmd_recv_ns,
+                ] {
+                    *v += late;
+                }
+                x.plant_in_ns += (k * 104_729) % 17_000;
+                x
+            })
+            .collect();
+        let all: Vec<usize> = (0..1000).collect();
+        let a = attribute(&t, &all, None, 500_000, 0);
+        assert_eq!(
+            a.counts(true).get("controller compute"),
+            Some(&1000),
+            "{:?}",
+            a.counts(true)
+        );
     }
 }

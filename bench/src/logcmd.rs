@@ -1,5 +1,6 @@
 //! Recording a run to MCAP, and the commands that work on logs: score, replay, compare.
 
+use crate::error::CliError;
 use crate::mcap_log::{
     read_run_with, LogError, LoggedRun, ReadOptions, RecordStats, Recorder, RunMeta,
 };
@@ -62,7 +63,7 @@ pub fn run_in_process_recorded(
     let tx = rec.sender();
     let mut out = Vec::with_capacity(scn.max_ticks() as usize);
     let mut err: Option<LogError> = None;
-    qc_scenario::run_with(scn, |r| {
+    let ran = qc_scenario::run_with(scn, |r| {
         out.push(*r);
         if err.is_none() {
             let t = r.k * scn.tau_ns();
@@ -72,7 +73,25 @@ pub fn run_in_process_recorded(
         }
     });
     drop(tx);
-    let metrics = score(&out, scn.plant.ds0(), &scn.plant.car());
+    // A run that went non-finite or diverged has no metrics: its log is closed with the error
+    // and the ticks before it, as a failed multi-process run's is.
+    let scored = ran
+        .map_err(|d| d.to_string())
+        .and_then(|_| score(&out, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string()));
+    let metrics = match scored {
+        Ok(m) => m,
+        Err(msg) => {
+            match rec.finish(&json!({"error": msg})) {
+                Ok(st) => eprintln!(
+                    "bench: the log {} holds the {} ticks completed before the failure",
+                    path.display(),
+                    st.ticks
+                ),
+                Err(le) => eprintln!("bench: the log could not be closed: {le}"),
+            }
+            return Err(msg);
+        }
+    };
     let summary = json!({"metrics": metrics, "ticks": out.len(), "mode": meta.mode});
     if let Some(e) = err {
         // What was written stays readable; the error says where it stopped.
@@ -121,12 +140,48 @@ pub fn logged_scenario(run: &LoggedRun, path: &Path, sets: &[String]) -> Result<
         .map_err(|e| e.to_string())
 }
 
-/// The metrics recomputed from a log alone.
-pub fn score_log(path: &Path) -> Result<(LoggedRun, Scenario, RunMetrics), String> {
-    let run = read_physics(path)?;
-    let scn = logged_scenario(&run, path, &[])?;
-    let m = score(&run.records, scn.plant.ds0(), &scn.plant.car());
-    Ok((run, scn, m))
+/// Why a log is not the record of a complete run, if it is not: its `/summary` holds the
+/// run's error (the run failed at a tick: the log has the ticks before it), it has no
+/// `/summary` (the run never finished), or the file is truncated.
+pub fn incomplete_reason(run: &LoggedRun) -> Option<String> {
+    let error = run
+        .summary
+        .as_ref()
+        .and_then(|s| s.get("error"))
+        .map(|e| e.as_str().map_or_else(|| e.to_string(), str::to_string));
+    match (error, &run.summary, run.truncated) {
+        (Some(e), _, _) => Some(format!("the run ended in an error: {e}")),
+        (None, None, _) => Some("the log has no /summary: the run did not finish".into()),
+        (None, Some(_), true) => Some("the log is truncated".into()),
+        (None, Some(_), false) => None,
+    }
+}
+
+/// A log scored: the run as read, its scenario, the metrics of the ticks it holds, and why it
+/// is not a complete run, if it is not.
+pub struct LogScore {
+    pub run: LoggedRun,
+    pub scn: Scenario,
+    pub metrics: RunMetrics,
+    pub incomplete: Option<String>,
+}
+
+/// The metrics recomputed from a log alone (of the ticks it holds; `incomplete` says when the
+/// run did not complete). Records that hold a non-finite value have no metrics: an error.
+/// Errors: a log that cannot be read is bad input (exit 2); records with a non-finite value
+/// are a run that failed (exit 1).
+pub fn score_log(path: &Path) -> Result<LogScore, CliError> {
+    let run = read_physics(path).map_err(CliError::input)?;
+    let scn = logged_scenario(&run, path, &[]).map_err(CliError::input)?;
+    let metrics = score(&run.records, scn.plant.ds0(), &scn.plant.car())
+        .map_err(|e| CliError::run(format!("{}: {e}", path.display())))?;
+    let incomplete = incomplete_reason(&run);
+    Ok(LogScore {
+        run,
+        scn,
+        metrics,
+        incomplete,
+    })
 }
 
 /// Which stages a replay re-runs.

@@ -78,7 +78,7 @@ pub struct SeedStudy {
 }
 
 /// Runs `scn` (with its seed replaced) and its passive twin on seeds 1..=n, on all cores.
-pub fn run(scn: &Scenario, n: u64) -> SeedStudy {
+pub fn run(scn: &Scenario, n: u64) -> Result<SeedStudy, String> {
     let mut twin = scn.clone();
     twin.controller.kind = ControllerKind::Passive;
     let jobs: Vec<(Scenario, u64)> = (1..=n)
@@ -89,8 +89,11 @@ pub fn run(scn: &Scenario, n: u64) -> SeedStudy {
             seed: *seed,
             ..s.clone()
         };
-        score(&run_in_process(&s), s.plant.ds0(), &s.plant.car())
+        let recs = run_in_process(&s).map_err(|d| format!("seed {seed}: {d}"))?;
+        score(&recs, s.plant.ds0(), &s.plant.car()).map_err(|e| format!("seed {seed}: {e}"))
     })
+    .into_iter()
+    .collect::<Result<Vec<RunMetrics>, String>>()?
     .into_iter();
     let (mut passive, mut controlled) = (Vec::new(), Vec::new());
     while let (Some(p), Some(c)) = (metrics.next(), metrics.next()) {
@@ -100,13 +103,13 @@ pub fn run(scn: &Scenario, n: u64) -> SeedStudy {
     let a = |v: &[RunMetrics]| v.iter().map(|m| m.accel_iso_rms_psd).collect::<Vec<_>>();
     let ratios = paired_ratios(&a(&passive), &a(&controlled));
     let median_seed = median_index(&ratios).map_or(1, |i| i as u64 + 1);
-    SeedStudy {
+    Ok(SeedStudy {
         name: scn.name.clone(),
         label: format!("{:?}", scn.controller.kind).to_lowercase(),
         passive,
         controlled,
         median_seed,
-    }
+    })
 }
 
 /// Four significant digits (a mean and its sd side by side read alike).
@@ -218,7 +221,7 @@ mod tests {
             "t",
         )
         .unwrap();
-        let s = run(&scn, 5);
+        let s = run(&scn, 5).unwrap();
         assert_eq!(s.seeds(), 5);
         // Pairing: each index is its seed's runs, and the twin is passive on the same road.
         for (i, (p, c)) in s.passive.iter().zip(&s.controlled).enumerate() {
@@ -226,7 +229,8 @@ mod tests {
                 seed: i as u64 + 1,
                 ..scn.clone()
             };
-            let m = score(&run_in_process(&one), one.plant.ds0(), &one.plant.car());
+            let recs = run_in_process(&one).unwrap();
+            let m = score(&recs, one.plant.ds0(), &one.plant.car()).unwrap();
             assert_eq!(c.accel_iso_rms_psd.to_bits(), m.accel_iso_rms_psd.to_bits());
             assert_eq!(p.force_rms_n, 0.0);
         }

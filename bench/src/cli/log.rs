@@ -15,6 +15,16 @@ pub struct ScoreArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Accept the score of an incomplete run (a run that ended in an error, a truncated log):
+    /// exit 0 with the metrics of the ticks the log holds, marked `"complete": false`.
+    #[arg(long)]
+    pub partial: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// A run's log.
+    pub log: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -70,27 +80,59 @@ pub fn print_metrics(title: &str, m: &RunMetrics, json_out: bool, extra: &[(&str
 }
 
 pub fn execute_score(a: &ScoreArgs) -> Result<(), CliError> {
-    let (run, scn, m) = crate::logcmd::score_log(&a.log).map_err(CliError::input)?;
-    let extra = [
+    let s = crate::logcmd::score_log(&a.log)?;
+    let (run, scn) = (&s.run, &s.scn);
+    let mut extra = vec![
         ("scenario", json!(scn.name)),
         ("seed", json!(scn.seed)),
         ("mode", json!(run.meta.mode)),
         ("log", json!(a.log.display().to_string())),
         ("truncated", json!(run.truncated)),
+        ("complete", json!(s.incomplete.is_none())),
     ];
-    print_metrics(
-        &format!("{} (scored from {})", scn.name, a.log.display()),
-        &m,
-        a.json,
-        &extra,
-    );
-    Ok(())
+    if let Some(why) = &s.incomplete {
+        extra.push(("error", json!(why)));
+    }
+    let title = match &s.incomplete {
+        None => format!("{} (scored from {})", scn.name, a.log.display()),
+        Some(_) => format!(
+            "{} (scored from {}: INCOMPLETE, {} ticks)",
+            scn.name,
+            a.log.display(),
+            run.records.len()
+        ),
+    };
+    print_metrics(&title, &s.metrics, a.json, &extra);
+    incomplete_verdict(
+        &a.log,
+        s.incomplete.as_deref(),
+        run.records.len(),
+        a.partial,
+    )
+}
+
+/// A score of an incomplete run is an error (exit 1) unless `--partial` accepts it.
+pub fn incomplete_verdict(
+    log: &std::path::Path,
+    incomplete: Option<&str>,
+    ticks: usize,
+    partial: bool,
+) -> Result<(), CliError> {
+    match incomplete {
+        Some(why) if !partial => Err(CliError::run(format!(
+            "{}: not a complete run ({why}): the metrics above are of its {ticks} ticks only (--partial accepts them)",
+            log.display()
+        ))),
+        _ => Ok(()),
+    }
 }
 
 pub fn execute_compare(a: &CompareArgs) -> Result<(), CliError> {
-    let (ra, sa, ma) = crate::logcmd::score_log(&a.a).map_err(CliError::input)?;
-    let (rb, sb, mb) = crate::logcmd::score_log(&a.b).map_err(CliError::input)?;
-    let (ja, jb) = (metrics_json(&ma), metrics_json(&mb));
+    let la = crate::logcmd::score_log(&a.a)?;
+    let lb = crate::logcmd::score_log(&a.b)?;
+    let (ra, sa, ma) = (&la.run, &la.scn, &la.metrics);
+    let (rb, sb, mb) = (&lb.run, &lb.scn, &lb.metrics);
+    let (ja, jb) = (metrics_json(ma), metrics_json(mb));
     let first = crate::logcmd::first_difference(&ra.records, &rb.records);
     let mut rows = Vec::new();
     let mut diffs = Map::new();
@@ -119,8 +161,8 @@ pub fn execute_compare(a: &CompareArgs) -> Result<(), CliError> {
     if a.json {
         println!(
             "{}",
-            json!({"a": {"log": a.a.display().to_string(), "scenario": sa.name, "metrics": ja},
-                   "b": {"log": a.b.display().to_string(), "scenario": sb.name, "metrics": jb},
+            json!({"a": {"log": a.a.display().to_string(), "scenario": sa.name, "metrics": ja, "complete": la.incomplete.is_none()},
+                   "b": {"log": a.b.display().to_string(), "scenario": sb.name, "metrics": jb, "complete": lb.incomplete.is_none()},
                    "difference_b_minus_a": diffs, "first_physics_difference": first_json})
         );
     } else {
@@ -140,7 +182,15 @@ pub fn execute_compare(a: &CompareArgs) -> Result<(), CliError> {
             Some((k, f)) => println!("physics: first difference at tick {k}, {f}"),
         }
     }
-    Ok(())
+    // As `bench replay`: runs whose physics differ are a finding, exit 1.
+    match &first {
+        None => Ok(()),
+        Some((k, f)) => Err(CliError::run(format!(
+            "the physics of {} and {} differ (first at tick {k}, {f})",
+            a.a.display(),
+            a.b.display()
+        ))),
+    }
 }
 
 pub fn execute_replay(a: &ReplayArgs) -> Result<(), CliError> {
@@ -210,8 +260,9 @@ pub fn execute_replay(a: &ReplayArgs) -> Result<(), CliError> {
             .map_err(|e| CliError::run(e.to_string()))?;
     }
     drop(tx);
-    let m_new = score(&new, scn.plant.ds0(), &scn.plant.car());
-    let m_old = score(&run.records, scn.plant.ds0(), &scn.plant.car());
+    let non_finite = |e: qc_stages::score::NonFiniteSignal| CliError::run(e.to_string());
+    let m_new = score(&new, scn.plant.ds0(), &scn.plant.car()).map_err(non_finite)?;
+    let m_old = score(&run.records, scn.plant.ds0(), &scn.plant.car()).map_err(non_finite)?;
     let cmp = output_comparison(&run.records, &new, stages);
     rec.finish(
         &json!({"metrics": m_new, "replay_of": a.log.display().to_string(), "outputs": cmp}),
@@ -245,7 +296,7 @@ pub fn execute_replay(a: &ReplayArgs) -> Result<(), CliError> {
 }
 
 /// `bench info RUN.mcap`: the MCAP summary of a log.
-pub fn execute_info(a: &ScoreArgs) -> Result<(), CliError> {
+pub fn execute_info(a: &InfoArgs) -> Result<(), CliError> {
     crate::mcap_log::summary_counts(&a.log)
         .map(|s| print!("{s}"))
         .map_err(|e| CliError::input(e.to_string()))

@@ -51,7 +51,7 @@ pub enum Cmd {
     /// their physics differ.
     Compare(log::CompareArgs),
     /// Print the MCAP summary of a log (channels, message counts, size) from its summary section.
-    Info(log::ScoreArgs),
+    Info(log::InfoArgs),
     /// Latency and jitter benchmark: the real stages and, in the same invocation, the baseline
     /// (the identical ring of processes and channels with empty stages: iceoryx2's transport and
     /// wake-ups alone), in alternating rounds; prints loop, per-hop and release-jitter

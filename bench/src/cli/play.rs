@@ -25,13 +25,34 @@ pub struct PlayArgs {
     pub no_wait: bool,
 }
 
-pub fn execute(a: &PlayArgs) -> Result<(), CliError> {
-    if !(a.rate.is_finite() && a.rate > 0.0 && a.rate <= 1e6) {
+/// The slowest and the fastest playback (`--rate`): at 1e-3 a second of log takes 17 minutes;
+/// a smaller rate made the due times overflow and wrap, and the log played at once.
+pub const RATE_RANGE: (f64, f64) = (1e-3, 1e6);
+
+/// `--rate` within [`RATE_RANGE`].
+fn check_rate(rate: f64) -> Result<(), CliError> {
+    let (lo, hi) = RATE_RANGE;
+    if !(rate.is_finite() && (lo..=hi).contains(&rate)) {
         return Err(CliError::input(format!(
-            "--rate {}: must be a number in (0, 1e6]",
-            a.rate
+            "--rate {rate}: must be a number in [{lo}, {hi:e}]"
         )));
     }
+    Ok(())
+}
+
+/// When a tick `dk` ticks after the pass's first is due, `rate` times the log's pace
+/// (saturating: never wraps to the past).
+fn due_ns(start: u64, dk: u64, tick_ns: u64, rate: f64) -> u64 {
+    let after = dk as f64 * tick_ns as f64 / rate;
+    start.saturating_add(if after >= u64::MAX as f64 {
+        u64::MAX
+    } else {
+        after as u64
+    })
+}
+
+pub fn execute(a: &PlayArgs) -> Result<(), CliError> {
+    check_rate(a.rate)?;
     let run = crate::logcmd::read_log(&a.log, true).map_err(CliError::input)?;
     let term = rt::scoped_termination_flags().map_err(CliError::run)?;
     let srv = super::run::start_live(&a.live, &run.meta, &[], false)?;
@@ -79,7 +100,7 @@ pub fn execute(a: &PlayArgs) -> Result<(), CliError> {
         let start = rt::now_ns();
         for (i, rec) in run.records.iter().enumerate() {
             // Tick k is due (t_k - t_0) / rate after the start of the pass.
-            let due = start + ((rec.k - run.records[0].k) as f64 * tick_ns as f64 / a.rate) as u64;
+            let due = due_ns(start, rec.k - run.records[0].k, tick_ns, a.rate);
             while !rt::wait_until_ns(due, 0) {
                 if rt::termination_signal().is_some() {
                     break;
@@ -119,4 +140,27 @@ pub fn execute(a: &PlayArgs) -> Result<(), CliError> {
         eprintln!("bench: {line}");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue #25: `--rate 1e-300` passed the check, the due times overflowed and wrapped, and
+    /// the log played at once. Absurd rates are refused; due times never wrap.
+    #[test]
+    fn absurd_rates_are_refused_and_due_times_never_wrap() {
+        for bad in [1e-300, 1e-4, 0.0, -1.0, f64::NAN, f64::INFINITY, 1e7] {
+            let e = check_rate(bad).unwrap_err();
+            assert_eq!(e.code, 2);
+            assert!(e.msg.starts_with("--rate "), "{}", e.msg);
+        }
+        for ok in [1e-3, 0.5, 1.0, 10.0, 1e6] {
+            check_rate(ok).unwrap();
+        }
+        let start = 1_000_000_000u64;
+        assert_eq!(due_ns(start, 3, 1_000_000, 0.5), start + 6_000_000);
+        assert_eq!(due_ns(start, 1 << 40, 1_000_000, 1e-300), u64::MAX);
+        assert!(due_ns(start, 5, 1_000_000, 1e-3) >= start);
+    }
 }

@@ -26,11 +26,16 @@ pub struct ReportArgs {
     /// the median seed (of the paired a_w ratio).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(2..=10_000))]
     pub seeds: Option<u64>,
+    /// Log targets: accept the report of an incomplete run (a run that ended in an error, a
+    /// truncated log) and exit 0; without it the report is written and the bench exits 1.
+    #[arg(long)]
+    pub partial: bool,
 }
 
 pub fn execute(a: &ReportArgs) -> Result<(), CliError> {
     use crate::report::{log_report, metrics_table_md, scenario_report, write_report};
     let is_log = a.target.extension().is_some_and(|x| x == "mcap");
+    let mut incomplete: Option<(String, usize)> = None;
     let (report, default_dir) = if is_log {
         for (given, what) in [
             (!a.sets.is_empty(), "--set"),
@@ -43,7 +48,8 @@ pub fn execute(a: &ReportArgs) -> Result<(), CliError> {
                 )));
             }
         }
-        let report = log_report(&a.target).map_err(CliError::input)?;
+        let (report, why) = log_report(&a.target).map_err(CliError::input)?;
+        incomplete = why.map(|w| (w, report.runs.last().map_or(0, |r| r.records.len())));
         let dir = a
             .target
             .parent()
@@ -60,7 +66,10 @@ pub fn execute(a: &ReportArgs) -> Result<(), CliError> {
         )?;
         let dir = PathBuf::from("reports").join(&loaded.scenario.name);
         match a.seeds {
-            None => (scenario_report(&a.target, &loaded, &a.sets), dir),
+            None => (
+                scenario_report(&a.target, &loaded, &a.sets).map_err(CliError::run)?,
+                dir,
+            ),
             Some(n) => (seeds_report(a, &loaded, n)?, dir),
         }
     };
@@ -74,7 +83,12 @@ pub fn execute(a: &ReportArgs) -> Result<(), CliError> {
         update_readme(readme, "results", &block)?;
         println!("readme: {} (results block replaced)", readme.display());
     }
-    Ok(())
+    match incomplete {
+        Some((why, ticks)) => {
+            super::log::incomplete_verdict(&a.target, Some(&why), ticks, a.partial)
+        }
+        None => Ok(()),
+    }
 }
 
 /// `bench report SCENARIO --seeds N`: the scenario and its passive twin over seeds 1..=N, then
@@ -90,11 +104,12 @@ pub fn seeds_report(
             loaded.origin
         )));
     }
-    let study = crate::seeds::run(&loaded.scenario, n);
+    let study = crate::seeds::run(&loaded.scenario, n).map_err(CliError::run)?;
     let mut sets = a.sets.clone();
     sets.push(format!("seed={}", study.median_seed));
     let median = scenario_file::load(&a.target, &sets)?;
-    let mut report = crate::report::scenario_report(&a.target, &median, &sets);
+    let mut report =
+        crate::report::scenario_report(&a.target, &median, &sets).map_err(CliError::run)?;
     report.title = format!(
         "{}: {} vs passive over seeds 1..={n} (in-process)",
         study.name, study.label

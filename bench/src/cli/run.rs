@@ -39,8 +39,9 @@ pub struct RunArgs {
     /// A stage that gives no command within this time of a release fails the run.
     #[arg(long, default_value_t = 1000)]
     pub watchdog_ms: u64,
-    /// Override the scenario's seed.
-    #[arg(long)]
+    /// Override the scenario's seed (0..=2^63-1: a scenario file's integers are TOML's, 64-bit
+    /// signed).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64))]
     pub seed: Option<u64>,
     /// Run seeds 1..=N and print the mean and standard deviation of each metric.
     #[arg(long)]
@@ -157,7 +158,13 @@ fn run_seeds(a: &RunArgs, scn: &Scenario, n: u64) -> Result<(), CliError> {
             ..scn.clone()
         })
         .collect();
-    let metrics = parallel_map(&scns, run_one);
+    let metrics = parallel_map(&scns, run_one)
+        .into_iter()
+        .zip(1..)
+        .map(|(m, seed): (Result<RunMetrics, String>, u64)| {
+            m.map_err(|e| CliError::run(format!("seed {seed}: {e}")))
+        })
+        .collect::<Result<Vec<_>, CliError>>()?;
     let runs: Vec<Map<String, Value>> = metrics.iter().map(metrics_json).collect();
     let (mean, std) = aggregate(&runs);
     if a.json {
@@ -209,7 +216,7 @@ fn run_in_process_logged(
 ) -> Result<Done, CliError> {
     let Some(d) = dir else {
         return Ok(Done {
-            metrics: run_one(scn),
+            metrics: run_one(scn).map_err(CliError::run)?,
             timing: None,
             log: None,
             live: None,
@@ -317,7 +324,21 @@ fn run_multiprocess_logged(
     let missed: Vec<usize> = out.missed_ticks.iter().map(|&k| k as usize).collect();
     let attribution =
         crate::attribution::attribute(&out.timing, &missed, None, a.threshold_us * 1000, 0);
-    let metrics = score(&out.records, scn.plant.ds0(), &scn.plant.car());
+    let metrics = match score(&out.records, scn.plant.ds0(), &scn.plant.car()) {
+        Ok(m) => m,
+        Err(e) => {
+            // Records that the stages' checks let through (possible only with stages of one's
+            // own in `[stages]`): no metrics; the log is closed with the error.
+            let failed = json!({"error": e.to_string()});
+            if let Some(l) = live {
+                let _ = l.finish(&failed);
+            }
+            if let Some(r) = recorder {
+                let _ = r.finish(&failed);
+            }
+            return Err(CliError::run(e.to_string()));
+        }
+    };
     // The run's summary, the same for the log and the live viewers.
     let summary = json!({
         "metrics": metrics, "timing": stats,
@@ -502,9 +523,10 @@ pub fn run_multiprocess_cli(
     res
 }
 
-pub fn run_one(scn: &Scenario) -> RunMetrics {
-    let recs = run_in_process(scn);
-    score(&recs, scn.plant.ds0(), &scn.plant.car())
+/// One run in process and its metrics, or why it has none (a value not finite or diverged).
+pub fn run_one(scn: &Scenario) -> Result<RunMetrics, String> {
+    let recs = run_in_process(scn).map_err(|d| d.to_string())?;
+    score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
 }
 
 /// Mean and sample standard deviation of every numeric key over the runs.

@@ -101,6 +101,69 @@ fn a_viewer_that_never_reads_loses_messages_counted_and_blocks_nothing() {
     drop(s);
 }
 
+/// Reads one server frame (unmasked; payload length in the 7-bit, 16-bit or 64-bit form):
+/// (opcode, payload).
+fn read_frame(s: &mut std::net::TcpStream) -> std::io::Result<(u8, Vec<u8>)> {
+    use std::io::Read;
+    let mut h = [0u8; 2];
+    s.read_exact(&mut h)?;
+    let len = match h[1] & 0x7f {
+        126 => {
+            let mut b = [0u8; 2];
+            s.read_exact(&mut b)?;
+            u16::from_be_bytes(b) as usize
+        }
+        127 => {
+            let mut b = [0u8; 8];
+            s.read_exact(&mut b)?;
+            u64::from_be_bytes(b) as usize
+        }
+        n => n as usize,
+    };
+    let mut payload = vec![0u8; len];
+    s.read_exact(&mut payload)?;
+    Ok((h[0] & 0x0f, payload))
+}
+
+/// Issue #25: a status reply to a bad op was written but flushed only with the next data
+/// frame, so a viewer subscribed to nothing never got it. It arrives at once now.
+#[test]
+fn an_error_reply_is_sent_at_once() {
+    use std::io::{Read, Write};
+    let srv = LiveServer::start("127.0.0.1:0", &meta(), &[]).unwrap();
+    let mut s = std::net::TcpStream::connect(srv.local_addr()).unwrap();
+    write!(
+        s,
+        "GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+         Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\
+         Sec-WebSocket-Protocol: {SUBPROTOCOL}\r\n\r\n"
+    )
+    .unwrap();
+    let mut head = Vec::new();
+    let mut b = [0u8; 1];
+    while !head.ends_with(b"\r\n\r\n") {
+        s.read_exact(&mut b).unwrap();
+        head.push(b[0]);
+    }
+    assert!(String::from_utf8_lossy(&head).starts_with("HTTP/1.1 101"));
+    // A masked text frame (mask 0: the payload as is) that is not JSON.
+    let bad = b"{not json";
+    let mut f = vec![0x81u8, 0x80 | bad.len() as u8, 0, 0, 0, 0];
+    f.extend_from_slice(bad);
+    s.write_all(&f).unwrap();
+    s.set_read_timeout(Some(std::time::Duration::from_secs(5)))
+        .unwrap();
+    let reply = loop {
+        let (op, payload) = read_frame(&mut s).expect("the status reply within 5 s");
+        let text = String::from_utf8_lossy(&payload).into_owned();
+        if op == 1 && text.contains("\"status\"") {
+            break text;
+        }
+    };
+    assert!(reply.contains("bad client message"), "{reply}");
+    let _ = srv.finish(&serde_json::json!({}));
+}
+
 #[test]
 fn a_client_without_the_subprotocol_is_refused() {
     use std::io::{Read, Write};

@@ -224,7 +224,10 @@ fn serve(
             match ws.read() {
                 Ok(Message::Text(t)) => {
                     busy = true;
-                    handle_op(&mut ws, t.as_str(), &mut subs, shared, on_subscribe);
+                    // A reply goes out at once (flushed below), not with the next data.
+                    if handle_op(&mut ws, t.as_str(), &mut subs, shared, on_subscribe) {
+                        pending = true;
+                    }
                 }
                 Ok(Message::Close(_)) => return Ok("closed by the viewer".into()),
                 Ok(_) => busy = true,
@@ -312,13 +315,14 @@ fn serve(
     }
 }
 
+/// Handles one client op; true when it wrote a status reply (to be flushed).
 fn handle_op(
     ws: &mut WebSocket<TcpStream>,
     text: &str,
     subs: &mut [Option<u32>; 6],
     shared: &ViewerShared,
     on_subscribe: &(dyn Fn() + Send + Sync),
-) {
+) -> bool {
     let reply = match parse_client(text) {
         Ok(ClientOp::Subscribe(list)) => {
             let mut bad = Vec::new();
@@ -351,9 +355,13 @@ fn handle_op(
         Ok(ClientOp::Other(op)) => Some(status(1, &format!("op {op:?} is not supported"))),
         Err(e) => Some(status(2, &format!("bad client message: {e}"))),
     };
-    if let Some(r) = reply {
+    match reply {
         // A status is best effort: a full socket loses it.
-        let _ = ws.write(Message::text(r));
+        Some(r) => {
+            let _ = ws.write(Message::text(r));
+            true
+        }
+        None => false,
     }
 }
 

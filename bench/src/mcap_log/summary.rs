@@ -4,7 +4,7 @@
 use std::collections::BTreeSet;
 use std::fmt;
 use std::fs::File;
-use std::io::Seek;
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
@@ -84,6 +84,59 @@ impl fmt::Display for McapSummary {
     }
 }
 
+/// The footer's record at the end of an intact file: opcode (1), length (8), summary_start (8),
+/// summary_offset_start (8), summary_crc (4), then the 8-byte magic.
+const FOOTER_RECORD: u64 = 1 + 8 + 20;
+const MAGIC_LEN: u64 = 8;
+
+/// Checks the summary section's CRC32 against the footer's (as `read_run` does while it reads
+/// the whole file): every byte from the summary's start through the footer's
+/// summary_offset_start. A footer CRC of 0 means none was written (MCAP's convention).
+pub(super) fn check_summary_crc(file: &mut File, len: u64, path: &Path) -> Result<(), LogError> {
+    let corrupt = |detail: String| LogError::Corrupt {
+        path: path.to_path_buf(),
+        detail,
+    };
+    let Some(footer_at) = len.checked_sub(MAGIC_LEN + FOOTER_RECORD) else {
+        return Err(corrupt("the file is too short for an MCAP footer".into()));
+    };
+    let mut footer = [0u8; FOOTER_RECORD as usize];
+    file.seek(SeekFrom::Start(footer_at))
+        .and_then(|_| file.read_exact(&mut footer))
+        .map_err(io_err(path, "reading the footer"))?;
+    let u64_at = |i: usize| u64::from_le_bytes(footer[i..i + 8].try_into().unwrap_or([0; 8]));
+    let summary_start = u64_at(9);
+    let crc = u32::from_le_bytes(footer[25..29].try_into().unwrap_or([0; 4]));
+    if summary_start == 0 || crc == 0 {
+        return Ok(());
+    }
+    let covered_end = footer_at + 25;
+    if summary_start > footer_at {
+        return Err(corrupt(format!(
+            "the footer's summary start {summary_start} is beyond the footer at {footer_at}"
+        )));
+    }
+    file.seek(SeekFrom::Start(summary_start))
+        .map_err(io_err(path, "seeking in the log"))?;
+    let mut hasher = crc32fast::Hasher::new();
+    let mut left = covered_end - summary_start;
+    let mut buf = vec![0u8; 64 * 1024];
+    while left > 0 {
+        let n = left.min(buf.len() as u64) as usize;
+        file.read_exact(&mut buf[..n])
+            .map_err(io_err(path, "reading the summary section"))?;
+        hasher.update(&buf[..n]);
+        left -= n as u64;
+    }
+    let got = hasher.finalize();
+    if got != crc {
+        return Err(corrupt(format!(
+            "the summary section's CRC32 is {got:#010x}, the footer says {crc:#010x}: the summary is damaged"
+        )));
+    }
+    Ok(())
+}
+
 /// The summary section of an intact file (seeks from its end).
 pub(super) fn read_summary_section(
     file: &mut File,
@@ -121,6 +174,7 @@ pub fn summary_counts(path: &Path) -> Result<McapSummary, LogError> {
             detail: "the file does not end with the MCAP magic: it has no summary section (read_run reads its readable prefix)".into(),
         });
     }
+    check_summary_crc(&mut file, len, path)?;
     let Some(s) = read_summary_section(&mut file, len, path)? else {
         return Err(LogError::Truncated {
             path: path.to_path_buf(),

@@ -33,6 +33,7 @@
 
 mod children;
 mod collector;
+mod missed;
 mod ports;
 mod scheduler;
 
@@ -176,18 +177,14 @@ pub struct MpOutcome {
     pub records: Vec<TickRecord>,
     pub timing: Vec<TickTiming>,
     pub missed_deadlines: u64,
-    /// The ticks that missed their deadline, in order (the first [`MISSED_TICKS_KEPT`]; the
-    /// count above is exact either way).
+    /// Every tick that missed its deadline, in order (one bit per tick during the run: never
+    /// capped, so the attribution's counts per cause are exact).
     pub missed_ticks: Vec<u64>,
     /// Release of tick 0 -> command of the last tick at the bench.
     pub wall_ns: u64,
     /// Warnings (refused FIFO, files that iceoryx2's cleanup left and the bench removed).
     pub warnings: Vec<String>,
 }
-
-/// How many missed ticks a run keeps by number (allocated before the loop: the loop never
-/// allocates).
-pub const MISSED_TICKS_KEPT: usize = 1 << 16;
 
 /// Why a run failed. Every variant that concerns a stage names it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -221,6 +218,9 @@ pub enum MpError {
     Protocol(String),
     /// The run's recorder failed (its thread stopped: a write error); the run was ended.
     Recorder(String),
+    /// A stage's output was not finite or a plant state diverged (`qc_stages::divergence`: the
+    /// receiving stage refused it; the bench finds the same value in what it received).
+    Diverged(qc_stages::divergence::Divergence),
 }
 
 impl fmt::Display for MpError {
@@ -269,6 +269,7 @@ impl fmt::Display for MpError {
             }
             MpError::Protocol(s) => write!(f, "{s}"),
             MpError::Recorder(s) => write!(f, "the recorder failed, run ended: {s}"),
+            MpError::Diverged(d) => write!(f, "{d}"),
         }
     }
 }
@@ -427,10 +428,17 @@ fn run_inner(
         Err(e) => {
             // Log every tick the ring completed before the failure (nothing recorded is lost).
             let _ = ports.drain(&mut rec);
-            let done = rec.physics_complete();
+            // A stage that refused a non-finite or diverged input ended the run: the bench
+            // names the value as the stage did (and as the in-process run does), from what it
+            // received, and logs only the ticks before it.
+            let bad = qc_stages::divergence::first_in(&rec.records, rec.next);
+            let done = match bad {
+                Some(d) => rec.physics_complete().min(d.ticks_completed()),
+                None => rec.physics_complete(),
+            };
             let _ = stream.push(&rec, done);
             children.terminate_all();
-            return Err(e);
+            return Err(bad.map_or(e, MpError::Diverged));
         }
     };
     // The stop message went round: the stages exit by themselves.
@@ -440,6 +448,11 @@ fn run_inner(
     records.truncate(out.ticks as usize);
     timing.truncate(out.ticks as usize);
     drop(transport);
+    // A stage in place of the bench's own (`[stages]`) may not check its inputs: the run's
+    // records get the stages' checks all the same, the last command's force included.
+    if let Some(d) = qc_stages::divergence::first_in(&records, [out.ticks; 4]) {
+        return Err(MpError::Diverged(d));
+    }
     Ok(MpOutcome {
         run_id: names.run_id.clone(),
         records,

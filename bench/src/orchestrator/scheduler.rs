@@ -43,7 +43,7 @@ pub(super) const STOP_GRACE: Duration = Duration::from_secs(5);
 pub(super) struct Scheduled {
     pub ticks: u64,
     pub missed: u64,
-    /// The missed ticks (the first `MISSED_TICKS_KEPT`).
+    /// Every missed tick, in order.
     pub missed_ticks: Vec<Tick>,
     pub wall_ns: u64,
 }
@@ -179,8 +179,7 @@ pub(super) fn schedule(
     let max_ticks = scn.max_ticks() as usize;
     let mut end = scn.run_end();
     let pacing = Pacing::new(opts.pace, scn.tau_ns(), opts.spin_us);
-    let mut missed = 0u64;
-    let mut missed_ticks: Vec<Tick> = Vec::with_capacity(super::MISSED_TICKS_KEPT.min(max_ticks));
+    let mut missed = super::missed::MissedTicks::new(max_ticks);
     let mut first_release = 0u64;
     let mut last_cmd_ns = 0u64;
     let mut k: Tick = 0;
@@ -218,10 +217,7 @@ pub(super) fn schedule(
         rec.cmd(&c)?;
         last_cmd_ns = recv_ns;
         if pacing.missed(deadline, recv_ns) {
-            missed += 1;
-            if missed_ticks.len() < missed_ticks.capacity() {
-                missed_ticks.push(k);
-            }
+            missed.mark(k);
         }
         if let Some(p) = &opts.progress {
             p.store(k + 1, Ordering::Relaxed);
@@ -250,8 +246,8 @@ pub(super) fn schedule(
     }
     Ok(Scheduled {
         ticks: n,
-        missed,
-        missed_ticks,
+        missed: missed.count(),
+        missed_ticks: missed.ticks(),
         wall_ns,
     })
 }

@@ -114,6 +114,25 @@ pub(super) fn band_rows(
         });
     };
     let own = r.values(&b.metric);
+    // A run that holds the metric but not as a number (a NaN or infinity, written as null)
+    // fails the band: it never passes over a value that is not one.
+    let not_numbers = r
+        .runs
+        .iter()
+        .filter_map(|run| run.as_ref().ok())
+        .filter(|m| m.get(&b.metric).is_some_and(Value::is_null))
+        .count();
+    if not_numbers > 0 {
+        push(
+            f64::NAN,
+            b.metric.clone(),
+            format!(
+                "{not_numbers} run(s) give `{}` as no finite number",
+                b.metric
+            ),
+        );
+        return;
+    }
     if own.is_empty() {
         push(
             f64::NAN,

@@ -315,8 +315,9 @@ pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Valu
         seed,
         ..scn.clone()
     };
-    let recs = run_in_process(&scn);
-    let m: RunMetrics = score(&recs, scn.plant.ds0(), &scn.plant.car());
+    let recs = run_in_process(&scn).map_err(|d| d.to_string())?;
+    let m: RunMetrics =
+        score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())?;
     match serde_json::to_value(&m) {
         Ok(Value::Object(o)) => Ok(o),
         _ => Err("cannot encode metrics".into()),

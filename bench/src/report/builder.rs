@@ -94,6 +94,8 @@ struct LogFacts<'a> {
     summary: Option<serde_json::Value>,
     warnings: Vec<String>,
     truncated: bool,
+    /// Why the log is not a complete run (its run ended in an error, or it is truncated).
+    incomplete: Option<String>,
 }
 
 /// What [`build`] knows of its subject besides the main run's records.
@@ -108,7 +110,7 @@ enum Facts<'a> {
 
 /// The report of a scenario (`bench report SCENARIO`): the scenario run in process and, when it
 /// has a controller, its passive twin on the same seed.
-pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Report {
+pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Result<Report, String> {
     build(
         &loaded.scenario,
         Subject::Scenario {
@@ -122,17 +124,42 @@ pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Report 
 /// The report of a run's log (`bench report RUN.mcap`): the logged run as recorded (records and,
 /// when present, timing; a truncated log gives its readable prefix, with its warnings printed)
 /// and, when the logged scenario has a controller, its passive twin run in process now on the
-/// same seed. Errors name the file.
-pub fn log_report(path: &Path) -> Result<Report, String> {
+/// same seed. Errors name the file. The second value says why the log is not a complete run
+/// (`logcmd::incomplete_reason`: its run ended in an error, or the file is truncated), if so.
+pub fn log_report(path: &Path) -> Result<(Report, Option<String>), String> {
     let run = crate::logcmd::read_log(path, true)?;
     let scn = crate::logcmd::logged_scenario(&run, path, &[])?;
-    Ok(build(
+    let incomplete = crate::logcmd::incomplete_reason(&run);
+    let report = build(
         &scn,
         Subject::Log {
             path,
             run: Box::new(run),
         },
-    ))
+    )?;
+    Ok((report, incomplete))
+}
+
+/// The name of the controller that replaced the built-in one in a logged run (`[stages]
+/// controller`: a program's or script's file name, an FMU's), if one did.
+fn external_controller(scn: &Scenario) -> Option<String> {
+    let c = scn.stages.controller.as_ref()?;
+    let file_name = |p: &str| {
+        Path::new(p)
+            .file_name()
+            .map_or_else(|| p.to_string(), |n| n.to_string_lossy().into_owned())
+    };
+    Some(match c.fmu() {
+        Some(f) => file_name(&f.fmu),
+        // `["python3", "ctrl.py", ...]`: the script names the controller better than python3.
+        None => c
+            .argv()
+            .iter()
+            .skip(1)
+            .find(|a| !a.starts_with('-'))
+            .or_else(|| c.argv().first())
+            .map_or_else(|| "external".to_string(), |a| file_name(a)),
+    })
 }
 
 /// The label of a scenario's controller ("passive", "osmc", "iosmc").
@@ -140,8 +167,8 @@ fn controller_label(scn: &Scenario) -> String {
     format!("{:?}", scn.controller.kind).to_lowercase()
 }
 
-fn metrics_of(scn: &Scenario, records: &[TickRecord]) -> RunMetrics {
-    score(records, scn.plant.ds0(), &scn.plant.car())
+fn metrics_of(scn: &Scenario, records: &[TickRecord]) -> Result<RunMetrics, String> {
+    score(records, scn.plant.ds0(), &scn.plant.car()).map_err(|e| format!("{}: {e}", scn.name))
 }
 
 /// The loop latency of each tick in µs (command received by the plant - plant sample
@@ -207,13 +234,21 @@ struct MainRun<'a> {
 }
 
 /// Runs (or takes from the log) the main run and runs the twin, if any, on the same seed.
-fn main_run<'a>(scn: &Scenario, twin: Option<&Scenario>, subject: Subject<'a>) -> MainRun<'a> {
+fn main_run<'a>(
+    scn: &Scenario,
+    twin: Option<&Scenario>,
+    subject: Subject<'a>,
+) -> Result<MainRun<'a>, String> {
     let seed = scn.seed;
     match subject {
         Subject::Scenario { path, given, sets } => {
             let mut scns: Vec<&Scenario> = twin.into_iter().collect();
             scns.push(scn);
-            let mut recs = crate::parallel::parallel_map(&scns, |s| run_in_process(s));
+            let ran = crate::parallel::parallel_map(&scns, |s| run_in_process(s));
+            let mut recs = ran
+                .into_iter()
+                .map(|r| r.map_err(|d| format!("{}: {d}", scn.name)))
+                .collect::<Result<Vec<_>, String>>()?;
             let records = recs.pop().unwrap_or_default();
             let sets_text = if sets.is_empty() {
                 String::new()
@@ -224,7 +259,7 @@ fn main_run<'a>(scn: &Scenario, twin: Option<&Scenario>, subject: Subject<'a>) -
                 "`{}`{sets_text}, run in process by `bench report` on seed {seed}",
                 path.display()
             );
-            MainRun {
+            Ok(MainRun {
                 records,
                 twin_records: recs.pop(),
                 origin,
@@ -233,11 +268,15 @@ fn main_run<'a>(scn: &Scenario, twin: Option<&Scenario>, subject: Subject<'a>) -
                     given,
                     sets_text,
                 },
-            }
+            })
         }
         Subject::Log { path, run } => {
-            let mut twin_recs = twin.map(run_in_process);
-            if run.truncated {
+            let mut twin_recs = twin
+                .map(run_in_process)
+                .transpose()
+                .map_err(|d| format!("the passive twin: {d}"))?;
+            let incomplete = crate::logcmd::incomplete_reason(&run);
+            if incomplete.is_some() {
                 // Compare like with like: the twin over the logged prefix only.
                 if let Some(r) = twin_recs.as_mut() {
                     r.truncate(run.records.len());
@@ -247,10 +286,12 @@ fn main_run<'a>(scn: &Scenario, twin: Option<&Scenario>, subject: Subject<'a>) -
                 "recorded in `{}` ({}){}; metrics recomputed from the log, as `bench score` does",
                 path.display(),
                 run.meta.mode,
-                if run.truncated {
-                    "; the log is truncated: its readable prefix"
-                } else {
-                    ""
+                match &incomplete {
+                    Some(why) => format!(
+                        "; an incomplete run ({why}): the metrics of its {} ticks",
+                        run.records.len()
+                    ),
+                    None => String::new(),
                 }
             );
             let LoggedRun {
@@ -262,7 +303,7 @@ fn main_run<'a>(scn: &Scenario, twin: Option<&Scenario>, subject: Subject<'a>) -
                 truncated,
                 ..
             } = *run;
-            MainRun {
+            Ok(MainRun {
                 records,
                 twin_records: twin_recs,
                 origin,
@@ -273,18 +314,29 @@ fn main_run<'a>(scn: &Scenario, twin: Option<&Scenario>, subject: Subject<'a>) -
                     summary,
                     warnings,
                     truncated,
+                    incomplete,
                 }),
-            }
+            })
         }
     }
 }
 
 /// Everything a report shows, for either subject: the main run (run now, or as logged), its
 /// passive twin (run now on the same seed) when the scenario has a controller, and the timing.
-fn build(scn: &Scenario, subject: Subject) -> Report {
-    let label = controller_label(scn);
+fn build(scn: &Scenario, subject: Subject) -> Result<Report, String> {
+    // A logged run whose controller was a program or an FMU of its own (`[stages]`) ran that
+    // controller, whatever `controller.kind` says (a Python controller's scenario may well
+    // say "passive"): it is named, and compared with the passive twin.
+    let external = match &subject {
+        Subject::Log { run, .. } if run.meta.mode.starts_with("multi-process") => {
+            external_controller(scn)
+        }
+        _ => None,
+    };
+    let label = external.clone().unwrap_or_else(|| controller_label(scn));
     let seed = scn.seed;
-    let twin = (scn.controller.kind != ControllerKind::Passive).then(|| {
+    let controlled = scn.controller.kind != ControllerKind::Passive || external.is_some();
+    let twin = controlled.then(|| {
         let mut p = scn.clone();
         p.controller.kind = ControllerKind::Passive;
         p
@@ -293,14 +345,14 @@ fn build(scn: &Scenario, subject: Subject) -> Report {
         "the passive twin: the same scenario with `controller.kind = \"passive\"`, run in \
          process by `bench report` on the same seed ({seed})"
     );
-    let main = main_run(scn, twin.as_ref(), subject);
+    let main = main_run(scn, twin.as_ref(), subject)?;
 
     let mut runs = Vec::new();
     if let (Some(t), Some(r)) = (&twin, main.twin_records) {
         runs.push(OwnedRun {
             label: "passive".into(),
             origin: twin_origin,
-            metrics: metrics_of(t, &r),
+            metrics: metrics_of(t, &r)?,
             records: r,
             true_ds0: Some(t.plant.ds0()),
         });
@@ -309,7 +361,7 @@ fn build(scn: &Scenario, subject: Subject) -> Report {
     runs.push(OwnedRun {
         label: label.clone(),
         origin: main.origin,
-        metrics: metrics_of(scn, &main.records),
+        metrics: metrics_of(scn, &main.records)?,
         records: main.records,
         true_ds0: Some(scn.plant.ds0()),
     });
@@ -319,14 +371,14 @@ fn build(scn: &Scenario, subject: Subject) -> Report {
         has_twin: twin.is_some(),
         runs,
     };
-    match main.facts {
+    Ok(match main.facts {
         Facts::Scenario {
             path,
             given,
             sets_text,
         } => scenario_document(doc, path, given, &sets_text),
         Facts::Log(facts) => log_document(doc, facts, main_ticks),
-    }
+    })
 }
 
 /// The runs of a report and what its text says of them.
@@ -481,10 +533,15 @@ fn log_notes(doc: &Document, f: &LogFacts, main_ticks: usize) -> Vec<String> {
             ));
         }
     }
-    if f.truncated && doc.has_twin {
+    if let Some(why) = &f.incomplete {
         notes.push(format!(
-            "The log is truncated: the passive twin is cut to the same {main_ticks} \
-             ticks, so that both runs cover the same stretch of road."
+            "Incomplete run ({why}): the metrics are of the {main_ticks} ticks the log holds{}.",
+            if doc.has_twin {
+                ", and the passive twin is cut to the same ticks, so that both runs cover the \
+                 same stretch of road"
+            } else {
+                ""
+            }
         ));
     }
     for w in &f.warnings {

@@ -101,8 +101,8 @@ fn report_writes_figures_and_table() {
     let car = CarParams::default();
     let passive = synth(1, 0, 4000, 1.0, 0.0);
     let osmc = synth(2, 1500, 4000, 0.5, 800.0);
-    let mp = score(&passive, TRUE_DS0, &car);
-    let mo = score(&osmc, TRUE_DS0, &car);
+    let mp = score(&passive, TRUE_DS0, &car).unwrap();
+    let mo = score(&osmc, TRUE_DS0, &car).unwrap();
     let lat_a = latency(5500);
     let dir = tmp_dir("full");
     let input = ReportInput {
@@ -192,7 +192,7 @@ fn report_long_run_stays_small_and_keeps_peaks() {
     let car = CarParams::default();
     let mut long = synth(3, 2000, 120_000, 1.0, 500.0);
     long[60_000].plant.acc_s = 40.0; // a single-tick peak must survive the downsampling
-    let m = score(&long, TRUE_DS0, &car);
+    let m = score(&long, TRUE_DS0, &car).unwrap();
     let dir = tmp_dir("long");
     let lat = latency(122_000);
     let input = ReportInput {
@@ -328,7 +328,7 @@ fn report_errors_are_clear() {
     assert!(err.contains(&dir.display().to_string()), "{err}");
     assert_eq!(metrics_table_md(&[]), "_No runs._\n");
 
-    let m = score(&[], TRUE_DS0, &CarParams::default());
+    let m = score(&[], TRUE_DS0, &CarParams::default()).unwrap();
     let input = ReportInput {
         title: "empty".into(),
         figure_title: "empty".into(),
@@ -351,7 +351,7 @@ fn report_errors_are_clear() {
 
     // A run without an active phase and empty latency data: a report, no panic.
     let only_phase = synth(4, 800, 0, 1.0, 0.0);
-    let m = score(&only_phase, TRUE_DS0, &CarParams::default());
+    let m = score(&only_phase, TRUE_DS0, &CarParams::default()).unwrap();
     let input = ReportInput {
         title: "phase only".into(),
         figure_title: "phase only".into(),

@@ -106,13 +106,14 @@ fn keep_for(case: &Case) -> Keep {
     }
 }
 
-fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
+fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, String> {
     let scn = Scenario {
         seed,
         ..scn.clone()
     };
-    let recs: Vec<TickRecord> = run_in_process(&scn);
-    let m = score(&recs, scn.plant.ds0(), &scn.plant.car());
+    let failed = |e: String| format!("{} seed {seed}: {e}", scn.name);
+    let recs: Vec<TickRecord> = run_in_process(&scn).map_err(|d| failed(d.to_string()))?;
+    let m = score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| failed(e.to_string()))?;
     let start = m.active_start_tick as usize;
     let mut run = Run {
         seed,
@@ -136,7 +137,7 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
             }
         }
     }
-    run
+    Ok(run)
 }
 
 /// The study's cases and seeds, loaded and checked, and its jobs (every (case index, seed), as
@@ -216,13 +217,16 @@ pub fn plan(dir: &Path, seeds: Option<u64>) -> Result<StudyPlan, String> {
     })
 }
 
-/// Runs the jobs `selected` (indices into the plan's jobs) on all cores.
-pub fn run_jobs(plan: &StudyPlan, selected: &[usize]) -> Vec<Run> {
+/// Runs the jobs `selected` (indices into the plan's jobs) on all cores. A run that went
+/// non-finite or diverged has no metrics: the study fails naming it.
+pub fn run_jobs(plan: &StudyPlan, selected: &[usize]) -> Result<Vec<Run>, String> {
     let keeps: Vec<Keep> = plan.cases.iter().map(keep_for).collect();
     parallel_map(selected, |&j| {
         let (i, seed) = plan.jobs[j];
         run_one(&plan.cases[i].scenario, seed, keeps[i])
     })
+    .into_iter()
+    .collect()
 }
 
 /// The study's runs from every job's result (`results[j]` is job j's).

@@ -69,7 +69,7 @@ pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
     let n = plan.jobs.len();
     let results = if let Some(part) = a.partition {
         let share = part.share(n);
-        let results = cases::run_jobs(&plan, &share);
+        let results = cases::run_jobs(&plan, &share).map_err(CliError::run)?;
         let file = PartFile::new(
             "study",
             fp,
@@ -90,7 +90,7 @@ pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
     } else if !a.merge.is_empty() {
         partition::merge(&a.merge, "study", &fp, n).map_err(CliError::input)?
     } else {
-        cases::run_jobs(&plan, &(0..n).collect::<Vec<_>>())
+        cases::run_jobs(&plan, &(0..n).collect::<Vec<_>>()).map_err(CliError::run)?
     };
     let runs = cases::assemble(plan, results);
     let study = claims::build(&runs).map_err(CliError::input)?;

@@ -16,7 +16,8 @@
  * default:
  *   -DQCB_FAIL_AT=N -DQCB_FAIL_STATUS=fmi2Error|fmi2Discard   the Nth fmi2DoStep (from 0) logs a
  *                                                           message and returns that status;
- *   -DQCB_SLOW_US=N                                         every fmi2DoStep busy-waits N us. */
+ *   -DQCB_SLOW_US=N                                         every fmi2DoStep busy-waits N us;
+ *   -DQCB_NAN_AT=N                                          the Nth fmi2DoStep outputs fa = NaN. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -202,6 +203,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 #endif
     (void)t; (void)h;
     law(m);
+#ifdef QCB_NAN_AT
+    if (m->steps == (unsigned long)(QCB_NAN_AT)) m->r[VR_FA] = NAN;
+#endif
     m->steps++;
     return fmi2OK;
 }

@@ -218,6 +218,9 @@ pub fn set_timer_slack_ns(ns: u64) -> Result<(), String> {
     Ok(())
 }
 
+/// Whether this process's memory is locked by [`lock_memory`] (and not unlocked since).
+static MEMORY_LOCKED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 /// Locks current and future pages in RAM (no page faults in the hot loop).
 pub fn lock_memory() -> Result<(), String> {
     // SAFETY: plain syscall.
@@ -225,7 +228,18 @@ pub fn lock_memory() -> Result<(), String> {
     if rc != 0 {
         return Err(format!("mlockall: {}", errno_str()));
     }
+    MEMORY_LOCKED.store(true, Ordering::SeqCst);
     Ok(())
+}
+
+/// Undoes [`lock_memory`] (munlockall): the pages may be paged again, and future ones are not
+/// locked.
+pub fn unlock_memory() {
+    // SAFETY: plain syscall.
+    unsafe {
+        libc::munlockall();
+    }
+    MEMORY_LOCKED.store(false, Ordering::SeqCst);
 }
 
 /// Asks the kernel to send `SIGKILL` to this process when its parent dies, and checks that the
@@ -315,6 +329,8 @@ pub struct SchedState {
     policy: libc::c_int,
     param: libc::sched_param,
     slack: libc::c_int,
+    /// Whether the memory was locked (by [`lock_memory`]) when the state was saved.
+    locked: bool,
 }
 
 /// Saves the calling thread's scheduling state.
@@ -332,12 +348,18 @@ pub fn save_sched() -> SchedState {
             policy,
             param,
             slack,
+            locked: MEMORY_LOCKED.load(Ordering::SeqCst),
         }
     }
 }
 
-/// Puts a saved scheduling state back (best effort).
+/// Puts a saved scheduling state back (best effort), the memory lock included: a run with
+/// `--fifo` locks the bench's memory, which its end unlocks (munlockall) unless it was locked
+/// before.
 pub fn restore_sched(s: &SchedState) {
+    if !s.locked && MEMORY_LOCKED.load(Ordering::SeqCst) {
+        unlock_memory();
+    }
     // SAFETY: values read by save_sched.
     unsafe {
         libc::sched_setscheduler(0, s.policy.max(0), &s.param);
@@ -483,6 +505,28 @@ mod tests {
     #[test]
     fn timer_slack_can_be_set() {
         set_timer_slack_ns(1).unwrap();
+    }
+
+    /// The kB of this process's locked memory (VmLck of /proc/self/status).
+    fn locked_kib() -> u64 {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmLck:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .unwrap()
+    }
+
+    /// Issue #25: the bench's mlockall with `--fifo` outlived the run. The saved scheduling
+    /// state, put back at the run's end, unlocks what the run locked.
+    #[test]
+    fn restoring_the_scheduling_state_undoes_the_memory_lock() {
+        let saved = save_sched();
+        assert_eq!(locked_kib(), 0);
+        lock_memory().unwrap();
+        assert!(locked_kib() > 0);
+        restore_sched(&saved);
+        assert_eq!(locked_kib(), 0);
     }
 
     /// (policy, cpus allowed) of this process's thread named `name`, from /proc.

@@ -29,6 +29,7 @@ use crate::ports::{open_topic, Inbox, Outbox, TopicMsg, WaitEnd};
 use crate::rt::{self, RtOptions};
 use iceoryx2::prelude::*;
 use qc_scenario::{FaultCfg, FaultKind, Scenario};
+use qc_stages::divergence::{check_force, Checked, Divergence};
 use qc_stages::{Stage, StageName, Tick};
 use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, FLAG_STOP};
 use std::path::PathBuf;
@@ -112,6 +113,14 @@ impl std::fmt::Display for StageError {
 impl From<String> for StageError {
     fn from(s: String) -> Self {
         StageError::Other(s)
+    }
+}
+
+impl From<Divergence> for StageError {
+    /// A value received that is not finite or has diverged (off the hot path: the run ends).
+    #[cold]
+    fn from(d: Divergence) -> Self {
+        StageError::Other(d.to_string())
     }
 }
 
@@ -295,6 +304,7 @@ pub fn run_chain<S, I, O>(
 where
     I: TopicMsg,
     O: TopicMsg,
+    I::Body: Checked,
     O::Body: Default,
     S: TryStage<Input = I::Body, Output = O::Body>,
 {
@@ -333,7 +343,11 @@ where
         if k == 1 {
             watch.first_tick(outbox.loans());
         }
-        let y = stage.try_step(k, &m.body())?;
+        // The upstream stage's output, checked before it enters this one (a NaN or a diverged
+        // state is named at the tick it first appears, with the stage that produced it).
+        let input = m.body();
+        input.check(k)?;
+        let y = stage.try_step(k, &input)?;
         let hdr = Header {
             tick: k,
             publish_ns: rt::now_ns(),
@@ -378,6 +392,9 @@ where
                 return Ok(k);
             }
             check_tick(&c, k - 1)?;
+            // The controller's force, checked at the tick it arrives (also the last one's,
+            // before the stop).
+            check_force(k, c.body.fa)?;
             fa_prev = c.body.fa;
         }
         let t = wait_input(&ticks, ctx, k)?;

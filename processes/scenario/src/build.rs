@@ -5,6 +5,7 @@ use crate::controller::ControllerKind;
 use crate::estimator::StateSource;
 use crate::scenario::Scenario;
 use qc_stages::controller::{Controller, IosmcParams, Law, LinearParams, OsmcParams};
+use qc_stages::divergence::Divergence;
 use qc_stages::ekf::{Estimator, EstimatorConfig};
 use qc_stages::plant::Plant;
 use qc_stages::rng::{stream, StreamId};
@@ -111,16 +112,18 @@ impl Scenario {
 }
 
 /// Runs a scenario in one process, handing every tick's record to `sink` (no allocation per
-/// tick here). Returns the number of ticks.
-pub fn run_with(scn: &Scenario, sink: impl FnMut(&TickRecord)) -> u64 {
+/// tick here). Returns the number of ticks, or the first value that is not finite or has
+/// diverged (`qc_stages::divergence`; the records before its tick went to `sink`).
+pub fn run_with(scn: &Scenario, sink: impl FnMut(&TickRecord)) -> Result<u64, Divergence> {
     runner::run_with(scn.chain(), scn.run_end(), sink)
 }
 
-/// Runs a scenario in one process and returns every tick's record.
-pub fn run_in_process(scn: &Scenario) -> Vec<TickRecord> {
+/// Runs a scenario in one process and returns every tick's record, or the run's first value
+/// that is not finite or has diverged.
+pub fn run_in_process(scn: &Scenario) -> Result<Vec<TickRecord>, Divergence> {
     let mut out = Vec::with_capacity(scn.max_ticks() as usize);
-    run_with(scn, |r| out.push(*r));
-    out
+    run_with(scn, |r| out.push(*r))?;
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -137,11 +140,12 @@ mod tests {
     /// (and only the states: d_s0 stays the estimator's), and so changes the force.
     #[test]
     fn true_states_feed_the_plant_states_to_the_controller() {
-        let ekf = run_in_process(&scenario(&["controller.kind=osmc"]));
+        let ekf = run_in_process(&scenario(&["controller.kind=osmc"])).unwrap();
         let truth = run_in_process(&scenario(&[
             "controller.kind=osmc",
             "estimator.states=plant",
-        ]));
+        ]))
+        .unwrap();
         assert_eq!(ekf.len(), truth.len());
         for r in &truth {
             assert_eq!(
@@ -156,5 +160,32 @@ mod tests {
         assert!(ekf.iter().zip(&truth).any(|(a, b)| a.cmd.fa != b.cmd.fa));
         assert!(ekf.iter().any(|r| r.est.x4 != r.plant.x4));
         assert_eq!(ekf[500].est.ds0, truth[500].est.ds0);
+    }
+
+    /// A force that is not a number ends the in-process run at the tick it reaches the plant,
+    /// naming the controller, with the ticks before it handed out (the multi-process plant
+    /// rejects it with the same error at the same tick: tests/python.rs). Before issue #25 the
+    /// run went on to its end and scored NaN as a perfect ride.
+    #[test]
+    fn a_non_finite_force_ends_the_run_naming_the_controller() {
+        use qc_stages::StageName;
+        let mut scn = scenario(&["controller.kind=linear"]);
+        // Past the validation, as a controller of one's own could give it.
+        scn.controller.linear.k = [f64::NAN, 0.0, 0.0, 0.0];
+        let mut seen = 0u64;
+        let d = run_with(&scn, |_| seen += 1).unwrap_err();
+        assert_eq!(
+            (d.stage, d.field, d.tick),
+            (StageName::Controller, "fa", seen)
+        );
+        assert!(seen > 0);
+        assert_eq!(
+            d.to_string(),
+            format!(
+                "tick {seen}: the plant rejects the force of command {} from the controller: command.fa = NaN is not a finite number",
+                seen - 1
+            )
+        );
+        assert_eq!(run_in_process(&scn).unwrap_err(), d);
     }
 }

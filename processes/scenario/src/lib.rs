@@ -19,6 +19,7 @@ pub mod build;
 pub mod controller;
 pub mod error;
 pub mod estimator;
+mod integrable;
 pub mod parse;
 pub mod plant;
 pub mod road;

@@ -4,6 +4,7 @@
 use crate::controller::{validate_controller, ControllerCfg};
 use crate::error::{Check, ScenarioError};
 use crate::estimator::{validate_estimator, EstimatorCfg};
+use crate::integrable::validate_integrable;
 use crate::plant::{validate_plant, PlantCfg};
 use crate::road::{validate_road, RoadCfg};
 use crate::sensor::{validate_sensor, SensorCfg};
@@ -67,6 +68,7 @@ impl Scenario {
         validate_run(self.duration, chk)?;
         validate_plant(&self.plant, chk)?;
         validate_road(&self.road, chk)?;
+        validate_integrable(&self.plant, &self.road, chk)?;
         validate_sensor(&self.sensor, chk)?;
         validate_estimator(&self.estimator, &self.plant, chk)?;
         validate_controller(self, chk)?;

@@ -62,8 +62,8 @@ fn road_matches_the_shaped_filter_theory() {
 #[test]
 fn psd_and_time_wk_rms_agree_on_a_long_passive_run() {
     let scn = scenario("duration = 100.0\n[controller]\nkind = \"passive\"\n");
-    let recs = run_in_process(&scn);
-    let m = score(&recs, scn.plant.ds0(), &scn.plant.car());
+    let recs = run_in_process(&scn).unwrap();
+    let m = score(&recs, scn.plant.ds0(), &scn.plant.car()).unwrap();
     let rel = m.accel_iso_rms_time / m.accel_iso_rms_psd - 1.0;
     assert!(
         rel.abs() < 0.01,
@@ -82,18 +82,18 @@ fn psd_and_time_wk_rms_agree_on_a_long_passive_run() {
 #[test]
 fn same_seed_same_bits_other_seed_other_bits() {
     let text = "duration = 1.0\n[estimator]\nds0_phase = true\nmax_time = 1.0\n[controller]\nkind = \"osmc\"\n";
-    let a = run_in_process(&scenario(text));
-    let b = run_in_process(&scenario(text));
+    let a = run_in_process(&scenario(text)).unwrap();
+    let b = run_in_process(&scenario(text)).unwrap();
     assert_eq!(a.len(), b.len());
     assert!(a.iter().zip(&b).all(|(x, y)| x.bits_eq(y)));
-    let ma = score(&a, -0.15092, &Default::default());
-    let mb = score(&b, -0.15092, &Default::default());
+    let ma = score(&a, -0.15092, &Default::default()).unwrap();
+    let mb = score(&b, -0.15092, &Default::default()).unwrap();
     assert_eq!(
         ma.accel_iso_rms_psd.to_bits(),
         mb.accel_iso_rms_psd.to_bits()
     );
-    let c = run_in_process(&scenario(&format!("seed = 2\n{text}")));
-    let mc = score(&c, -0.15092, &Default::default());
+    let c = run_in_process(&scenario(&format!("seed = 2\n{text}"))).unwrap();
+    let mc = score(&c, -0.15092, &Default::default()).unwrap();
     assert_ne!(
         ma.accel_iso_rms_psd.to_bits(),
         mc.accel_iso_rms_psd.to_bits()
@@ -106,7 +106,7 @@ fn same_seed_same_bits_other_seed_other_bits() {
 #[test]
 fn phase_timing_is_exact() {
     let text = "duration = 0.5\n[estimator]\nds0_phase = true\nmax_time = 0.3\nstop_std = 1e-30\n[controller]\nkind = \"osmc\"\n";
-    let recs = run_in_process(&scenario(text));
+    let recs = run_in_process(&scenario(text)).unwrap();
     assert_eq!(recs.len(), 800);
     assert!(recs[..300]
         .iter()
@@ -125,14 +125,14 @@ fn phase_timing_is_exact() {
 #[test]
 fn osmc_and_iosmc_act_and_osmc_respects_its_reaching_condition() {
     let base = "duration = 5.0\n[controller]\nkind = ";
-    let p = run_in_process(&scenario(&format!("{base}\"passive\"\n")));
-    let o = run_in_process(&scenario(&format!("{base}\"osmc\"\n")));
-    let i = run_in_process(&scenario(&format!("{base}\"iosmc\"\n")));
+    let p = run_in_process(&scenario(&format!("{base}\"passive\"\n"))).unwrap();
+    let o = run_in_process(&scenario(&format!("{base}\"osmc\"\n"))).unwrap();
+    let i = run_in_process(&scenario(&format!("{base}\"iosmc\"\n"))).unwrap();
     let ds0 = -0.15092;
     let (mp, mo, mi) = (
-        score(&p, ds0, &Default::default()),
-        score(&o, ds0, &Default::default()),
-        score(&i, ds0, &Default::default()),
+        score(&p, ds0, &Default::default()).unwrap(),
+        score(&o, ds0, &Default::default()).unwrap(),
+        score(&i, ds0, &Default::default()).unwrap(),
     );
     assert!(mo.force_rms_n > 1.0 && mi.force_rms_n > 1.0);
     assert_eq!(mp.force_rms_n, 0.0);

@@ -2,6 +2,7 @@
 //! stages (docs/model.md). No I/O and no transport: the same code runs in one process and in four.
 
 pub mod design;
+pub mod divergence;
 pub mod ekf;
 pub mod metrics;
 pub mod params;
@@ -10,6 +11,7 @@ pub mod rng;
 pub mod road;
 pub mod sensor;
 pub mod stage_name;
+pub mod stiffness;
 pub mod types;
 
 pub use stage_name::StageName;

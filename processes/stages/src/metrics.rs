@@ -353,11 +353,18 @@ pub fn max_abs(x: &[f64]) -> f64 {
     x.iter().fold(0.0, |m: f64, v| m.max(v.abs()))
 }
 
+/// The comfort "class" of a value that is not a number.
+pub const NO_COMFORT_CLASS: &str = "none (not a number)";
+
 /// Comfort class of thesis table 6.7 for the Wk-weighted RMS `aw` (m/s^2). The table's bands
 /// overlap; this returns the label of the highest band whose lower bound `aw` reaches
-/// (thresholds 0.315, 0.5, 0.8, 1.25, 2.0, see [`COMFORT_THRESHOLDS`]). Values below 0.315,
-/// negative values and NaN give "Not uncomfortable".
+/// (thresholds 0.315, 0.5, 0.8, 1.25, 2.0, see [`COMFORT_THRESHOLDS`]). Values below 0.315
+/// and negative values give "Not uncomfortable"; a value that is not a number has no class
+/// ([`NO_COMFORT_CLASS`]: a NaN ride is not a comfortable one).
 pub fn comfort_class(aw: f64) -> &'static str {
+    if aw.is_nan() {
+        return NO_COMFORT_CLASS;
+    }
     let class = COMFORT_THRESHOLDS.iter().filter(|&&t| aw >= t).count();
     COMFORT_LABELS[class]
 }
@@ -559,7 +566,7 @@ mod tests {
             (100.0, "Extremely uncomfortable"),
             (f64::INFINITY, "Extremely uncomfortable"),
             (-1.0, "Not uncomfortable"),
-            (f64::NAN, "Not uncomfortable"),
+            (f64::NAN, NO_COMFORT_CLASS),
         ];
         for (aw, want) in cases {
             assert_eq!(comfort_class(aw), want, "a_w = {aw}");

@@ -3,6 +3,7 @@
 //! (`Scenario::chain`, `Scenario::run_end`, `qc_scenario::run_in_process`).
 
 use crate::controller::Controller;
+use crate::divergence::{check_force, Checked, Divergence};
 use crate::ekf::Estimator;
 use crate::plant::Plant;
 use crate::sensor::Sensor;
@@ -62,6 +63,36 @@ impl Chain {
             cmd,
         }
     }
+
+    /// [`Self::tick`] with every stage's input checked before it steps, as the stage processes
+    /// check theirs (`qc_stages::divergence`): the force of command k-1 at the plant, the plant's
+    /// sample at the sensor, the measurement at the estimator, the estimate at the controller.
+    /// The same operations in the same order as `tick`, so the same bits.
+    #[inline]
+    pub fn try_tick(&mut self, k: Tick) -> Result<TickRecord, Divergence> {
+        check_force(k, self.fa_prev)?;
+        let plant = self.plant.step(k, &self.fa_prev);
+        plant.check(k)?;
+        let meas = self.sensor.step(k, &plant);
+        meas.check(k)?;
+        let mut est = self.estimator.step(k, &meas);
+        est.check(k)?;
+        if self.true_states {
+            est.x1 = plant.x1;
+            est.x2 = plant.x2;
+            est.x3 = plant.x3;
+            est.x4 = plant.x4;
+        }
+        let cmd = self.controller.step(k, &est);
+        self.fa_prev = cmd.fa;
+        Ok(TickRecord {
+            k,
+            plant,
+            meas,
+            est,
+            cmd,
+        })
+    }
 }
 
 /// Tells, tick by tick, when a run is over: after the tick at which the number of active
@@ -92,14 +123,21 @@ impl RunEnd {
 }
 
 /// Runs the chain in one process until `end` says the run is over, handing every tick's record
-/// to `sink` (no allocation per tick here). Returns the number of ticks.
-pub fn run_with(mut chain: Chain, mut end: RunEnd, mut sink: impl FnMut(&TickRecord)) -> u64 {
+/// to `sink` (no allocation per tick here). Returns the number of ticks, or the first value that
+/// is not finite or has diverged (the records before its tick went to `sink`). The last tick's
+/// force is checked as the plant of a multi-process run checks it, at tick n.
+pub fn run_with(
+    mut chain: Chain,
+    mut end: RunEnd,
+    mut sink: impl FnMut(&TickRecord),
+) -> Result<u64, Divergence> {
     let mut k: Tick = 0;
     loop {
-        let rec = chain.tick(k);
+        let rec = chain.try_tick(k)?;
         sink(&rec);
         if end.is_last(k, rec.cmd.active) {
-            return k + 1;
+            check_force(k + 1, rec.cmd.fa)?;
+            return Ok(k + 1);
         }
         k += 1;
     }

@@ -1,6 +1,7 @@
 //! The metrics of docs/model.md section 8, computed from the logged 1 kHz records alone (so that a run,
 //! `bench score RUN.mcap` and a replay give the same bits).
 
+use crate::divergence::{first_non_finite, Divergence};
 use crate::metrics::{comfort_class, max_abs, rms, wk_rms_psd, wk_rms_time};
 use crate::params::CarParams;
 use crate::types::{Ds0Stop, TickRecord};
@@ -48,8 +49,28 @@ pub struct RunMetrics {
     pub ds0_stop: Option<String>,
 }
 
+/// Why records have no metrics: a value in them is not a number (a metric over it would be
+/// one only by accident: an RMS that skips it, a maximum that ignores it).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("no metrics over a non-finite signal: {0}")]
+pub struct NonFiniteSignal(pub Divergence);
+
 /// Computes the metrics of a run's records. `true_ds0` is the plant's d_s0 (for the error).
-pub fn score(records: &[TickRecord], true_ds0: f64, _car: &CarParams) -> RunMetrics {
+/// Records holding a value that is not finite have no metrics: the error names the first one
+/// (tick, the stage whose output it is, the field).
+pub fn score(
+    records: &[TickRecord],
+    true_ds0: f64,
+    car: &CarParams,
+) -> Result<RunMetrics, NonFiniteSignal> {
+    if let Some(d) = first_non_finite(records) {
+        return Err(NonFiniteSignal(d));
+    }
+    Ok(score_finite(records, true_ds0, car))
+}
+
+/// [`score`] of records known to be finite.
+fn score_finite(records: &[TickRecord], true_ds0: f64, _car: &CarParams) -> RunMetrics {
     let start = records
         .iter()
         .position(|r| r.cmd.active != 0)
