@@ -8,9 +8,7 @@ mod common;
 use common::bench;
 
 fn tmp_scenario(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("qcbench-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
+    let p = common::shared_dir("cli").join(name);
     std::fs::write(&p, text).unwrap();
     p
 }
@@ -137,8 +135,7 @@ fn design_json_reports_the_surface() {
 /// was measured.
 #[test]
 fn bench_latency_prints_both_rings_and_writes_the_report() {
-    let dir = std::env::temp_dir().join(format!("qcbench-lat-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::tmpdir("lat");
     let report = dir.join("lat.md");
     let root = env!("CARGO_MANIFEST_DIR");
     let out = bench()

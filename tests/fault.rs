@@ -138,8 +138,8 @@ fn an_in_process_run_of_a_fault_scenario_is_refused() {
 fn a_faulted_run_keeps_every_completed_tick_in_its_log() {
     let _g = serial();
     let base = iox_base("log");
-    let out = std::env::temp_dir().join(format!("qcbench-fault-log-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    let out = common::tmpdir("fault-log");
+    std::fs::remove_dir(&out).unwrap();
     let r = bench(
         &[
             "run",

@@ -26,9 +26,7 @@ fn repo() -> PathBuf {
 }
 
 fn work_dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qcbench-fmu-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::shared_dir("fmu")
 }
 
 /// Builds the example FMU with `examples/fmu/build.sh OUT [CFLAGS...]`.
@@ -124,24 +122,24 @@ fn scenario(
     p
 }
 
+/// Runs the bench with a temporary folder (`TMPDIR`) of its own, and checks that the run left
+/// nothing there (the stages' folder, the unpacked FMU, the resolved scenario), on every path:
+/// a good run, an FMU refused at start-up, a stage killed by the watchdog.
 fn bench(args: &[&str], base: &Path, env: &[(&str, &str)]) -> BenchRun {
+    let tmp = tempfile::tempdir().unwrap();
     let mut cmd = common::bench();
-    cmd.args(args).current_dir(repo());
+    cmd.args(args).current_dir(repo()).env("TMPDIR", tmp.path());
     for (k, v) in env {
         cmd.env(k, v);
     }
-    common::run_in_base(cmd, base)
-}
-
-/// No unpacked FMU of the bench `pid`'s runs is left in the temporary folder.
-fn assert_unpacked_removed(pid: u32) {
-    let left: Vec<String> = std::fs::read_dir(std::env::temp_dir())
+    let r = common::run_in_base(cmd, base);
+    let left: Vec<_> = std::fs::read_dir(tmp.path())
         .unwrap()
         .flatten()
-        .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        .filter(|n| n.starts_with(&format!("qcb-fmu-{pid}-")))
+        .map(|e| e.path())
         .collect();
-    assert!(left.is_empty(), "unpacked FMUs left: {left:?}");
+    assert!(left.is_empty(), "the run left {left:?}: {}", r.stderr);
+    r
 }
 
 fn json(r: &BenchRun) -> Value {
@@ -177,7 +175,6 @@ fn fmu_controller_is_bit_identical_to_the_rust_linear_law() {
     );
     assert_eq!(r1.code, 0, "{}", r1.stderr);
     assert_clean(&r1, &base);
-    assert_unpacked_removed(r1.pid);
     assert!(
         !r1.stderr.contains("FMU linear ["),
         "the FMU logged: {}",
@@ -266,7 +263,6 @@ fn failing_run(tag: &str, scn: &Path, extra: &[&str]) -> String {
     assert_eq!(r.code, 1, "{tag}: {}", r.stderr);
     assert!(r.stderr.contains("stage controller"), "{tag}: {}", r.stderr);
     assert_clean(&r, &base);
-    assert_unpacked_removed(r.pid);
     r.stderr
 }
 
@@ -302,6 +298,36 @@ fn a_file_that_is_not_an_fmu_is_named() {
         err.contains("not an FMU: the archive has no modelDescription.xml"),
         "{err}"
     );
+}
+
+#[test]
+fn a_model_identifier_that_climbs_out_of_the_archive_is_refused() {
+    // Before: binaries/linux64/../../../x.so, a library outside the archive.
+    let out = with_model_description("climb", |md| {
+        assert!(md.contains("modelIdentifier=\"linear\""), "{md}");
+        md.replace(
+            "modelIdentifier=\"linear\"",
+            "modelIdentifier=\"../../../x\"",
+        )
+    });
+    let err = failing_run("climb", &scenario("climb", HEAD, K, 2100.0, &out, ""), &[]);
+    assert!(
+        err.contains("modelIdentifier \"../../../x\" is not a plain file name"),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_fmu_stage_killed_by_the_watchdog_leaves_no_unpacked_folder() {
+    // The stalled controller is killed (SIGKILL after SIGTERM): its own clean-up never runs;
+    // the bench removes the stages' folder once it has reaped them (checked by `bench`).
+    let head = format!("{HEAD}[fault]\nstage = \"controller\"\ntick = 300\nkind = \"stall\"\n");
+    let err = failing_run(
+        "fmustall",
+        &scenario("fmustall", &head, K, 2100.0, &linear_fmu(), ""),
+        &["--watchdog-ms", "300"],
+    );
+    assert!(err.contains("watchdog"), "{err}");
 }
 
 #[test]

@@ -180,8 +180,7 @@ fn bad_logs_give_clear_errors_and_a_truncated_log_its_readable_prefix() {
 /// `bench` with the iceoryx2 files of its runs under a base of this test process (isolation
 /// from other benches on the machine; the path stays short for the unix socket names).
 fn bench_isolated(args: &[&str]) -> Output {
-    let base = PathBuf::from(format!("/tmp/qcbr-{}", std::process::id()));
-    std::fs::create_dir_all(&base).unwrap();
+    let base = common::shared_iox_base("qcbr");
     common::bench()
         .args(args)
         .env("QCB_IOX_BASE", &base)
@@ -346,7 +345,7 @@ fn report_of_a_multiprocess_log_shows_the_latency_the_timing_and_the_passive_twi
     report_figures(&out, &md);
     let _ = std::fs::remove_dir_all(&dir);
     // The run's iceoryx2 base (empty: the bench removes its files).
-    let _ = std::fs::remove_dir(format!("/tmp/qcbr-{}", std::process::id()));
+    let _ = std::fs::remove_dir(common::shared_iox_base("qcbr"));
 }
 
 #[test]

@@ -53,8 +53,7 @@ const LONG: &str = "seed = 14\nduration = 30.0\n[controller]\nkind = \"osmc\"\n"
 
 /// Writes the scenario and returns it parsed, with the path of its resolved TOML.
 fn scenario(tag: &str, text: &str) -> (Scenario, PathBuf) {
-    let dir = std::env::temp_dir().join(format!("qcbench-mp-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::shared_dir("mp");
     let scn = Scenario::from_toml_str(text, tag).unwrap();
     let p = dir.join(format!("{tag}.toml"));
     std::fs::write(&p, scn.to_toml_string()).unwrap();
@@ -240,8 +239,7 @@ fn replacement_stage_executables_run_bit_identical() {
 
 /// A recorder for a test run's log.
 fn recorder(tag: &str, scn: &Scenario) -> qc_bench::mcap_log::Recorder {
-    let dir = std::env::temp_dir().join(format!("qcbench-mp-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::shared_dir("mp");
     let meta = qc_bench::logcmd::run_meta(scn, "", &scn.to_toml_string(), "multi-process test");
     qc_bench::mcap_log::Recorder::start(&dir.join(format!("{tag}.mcap")), &meta, 4096).unwrap()
 }

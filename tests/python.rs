@@ -262,9 +262,7 @@ fn path_with_venv() -> String {
 // ---- runs through the bench binary ---------------------------------------------------------
 
 fn work_dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qcbench-py-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::shared_dir("py")
 }
 
 /// The `[stages] controller` value that runs `args` (a program and its arguments, relative

@@ -140,8 +140,7 @@ fn assert_no_shm_of(pid: u32) {
 #[test]
 fn a_fault_case_with_the_wrong_expectation_fails() {
     let dir = tmpdir("faultwrong");
-    let base = PathBuf::from(format!("/tmp/qcbr-{:x}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&base);
+    let base = common::iox_base("faultwrong");
     let f = dir.join("fault_wrong.toml");
     std::fs::write(
         &f,

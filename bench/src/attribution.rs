@@ -380,10 +380,10 @@ mod tests {
         // Without the platform thread the stalled tick goes to its segment.
         let b = attribute(&t, &[10, 30, 40], None, 500_000, 100_000);
         assert_eq!(b.counts(true)["hop estimator -> controller"], 1);
-        let svg = std::env::temp_dir().join(format!("qc-attr-{}.svg", std::process::id()));
+        let tmp = tempfile::tempdir().unwrap();
+        let svg = tmp.path().join("attr.svg");
         write_timeline(&svg, &[("bench".into(), &t, &a)]).unwrap();
         let text = std::fs::read_to_string(&svg).unwrap();
-        let _ = std::fs::remove_file(&svg);
         assert!(text.contains("controller compute"), "legend");
     }
 }

@@ -14,6 +14,7 @@ pub mod output;
 pub mod parallel;
 pub mod partition;
 pub mod platform;
+pub mod private_tmp;
 pub mod regress;
 pub mod report;
 pub mod scenario_file;

@@ -322,16 +322,10 @@ fn mem_worker(stop: &AtomicBool) -> u64 {
 }
 
 fn io_worker(stop: &AtomicBool) -> Result<u64, String> {
-    let dir = std::env::temp_dir();
-    let path = dir.join(format!("qcbench-load-io-{}", std::process::id()));
-    let mut f = std::fs::OpenOptions::new()
-        .create_new(true)
-        .read(true)
-        .write(true)
-        .open(&path)
-        .map_err(|e| format!("load-worker io: {}: {e}", path.display()))?;
-    // Unlinked at once: nothing is left behind, whatever happens to the worker.
-    let _ = std::fs::remove_file(&path);
+    // A file without a name (unlinked from the start where the system allows): nothing to
+    // plant or to leave behind, whatever happens to the worker.
+    let mut f =
+        tempfile::tempfile().map_err(|e| format!("load-worker io: a temporary file: {e}"))?;
     let block = [0x5au8; 4096];
     let mut ops = 0u64;
     use std::io::Seek;

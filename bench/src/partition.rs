@@ -286,8 +286,8 @@ mod tests {
 
     #[test]
     fn merge_orders_the_results_and_refuses_bad_sets_of_parts() {
-        let dir = std::env::temp_dir().join(format!("qcb-part-unit-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().to_path_buf();
         let p1 = write(&dir, "a.json", &part(1, 3, 7, "f"));
         let p2 = write(&dir, "b.json", &part(2, 3, 7, "f"));
         let p3 = write(&dir, "c.json", &part(3, 3, 7, "f"));

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::{Mutex, MutexGuard};
+use std::sync::{Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, Instant};
 
 /// The `bench` binary of this build.
@@ -24,10 +24,39 @@ pub fn json_of(mut cmd: Command) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// A fresh, empty temporary folder for this test process and `tag`.
+/// This test process's private folder: made once by `tempfile` in `base` (new, 0700, an
+/// unpredictable name), so nothing of a test lives at a path another user could guess or plant.
+fn private_root(
+    cell: &'static OnceLock<tempfile::TempDir>,
+    base: &Path,
+    prefix: &str,
+) -> &'static Path {
+    cell.get_or_init(|| {
+        tempfile::Builder::new()
+            .prefix(prefix)
+            .tempdir_in(base)
+            .unwrap()
+    })
+    .path()
+}
+
+fn test_root() -> &'static Path {
+    static ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
+    private_root(&ROOT, &std::env::temp_dir(), "qcbench-test-")
+}
+
+/// A fresh, empty folder `tag` in this test process's private folder.
 pub fn tmpdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qcbench-{tag}-{}", std::process::id()));
+    let d = test_root().join(tag);
     let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The folder `tag` in this test process's private folder, created if needed and never emptied
+/// (for files that several tests of the process share).
+pub fn shared_dir(tag: &str) -> PathBuf {
+    let d = test_root().join(tag);
     std::fs::create_dir_all(&d).unwrap();
     d
 }
@@ -40,10 +69,24 @@ pub fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// A short iceoryx2 base for one run (the unix socket paths under it must stay short).
+/// This test process's private folder of iceoryx2 bases, short (in /tmp: the unix socket paths
+/// under a base must stay short).
+fn iox_root() -> &'static Path {
+    static ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
+    private_root(&ROOT, Path::new("/tmp"), "qcbt-")
+}
+
+/// A short iceoryx2 base for one run, not yet created.
 pub fn iox_base(tag: &str) -> PathBuf {
-    let b = PathBuf::from(format!("/tmp/qcbt-{:x}-{tag}", std::process::id()));
+    let b = iox_root().join(tag);
     let _ = std::fs::remove_dir_all(&b);
+    b
+}
+
+/// The iceoryx2 base `tag`, created if needed and never emptied (shared by a suite's runs).
+pub fn shared_iox_base(tag: &str) -> PathBuf {
+    let b = iox_root().join(tag);
+    std::fs::create_dir_all(&b).unwrap();
     b
 }
 

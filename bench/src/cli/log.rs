@@ -50,9 +50,10 @@ pub struct LogBenchArgs {
     /// Ticks of the synthetic run (600,000 = 600 s at 1 kHz).
     #[arg(long, default_value_t = 600_000)]
     pub ticks: u64,
-    /// Folder for the file (removed afterwards).
-    #[arg(long, default_value = "/tmp")]
-    pub dir: PathBuf,
+    /// Folder for the file (the file is removed afterwards); default: a private temporary
+    /// folder, removed afterwards.
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
 }
 
 pub fn print_metrics(title: &str, m: &RunMetrics, json_out: bool, extra: &[(&str, Value)]) {
@@ -253,7 +254,15 @@ pub fn execute_info(a: &ScoreArgs) -> Result<(), CliError> {
 
 /// `bench log-bench`: write and read a synthetic log, print the size and the times.
 pub fn execute_log_bench(a: &LogBenchArgs) -> Result<(), CliError> {
-    crate::mcap_log::bench_log(a.ticks, &a.dir)
+    let temporary;
+    let dir = match &a.dir {
+        Some(d) => d.as_path(),
+        None => {
+            temporary = crate::private_tmp::dir("qcbench-log-bench-").map_err(CliError::run)?;
+            temporary.path()
+        }
+    };
+    crate::mcap_log::bench_log(a.ticks, dir)
         .map(|f| print!("{f}"))
         .map_err(|e| CliError::run(e.to_string()))
 }

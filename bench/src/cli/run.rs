@@ -470,14 +470,21 @@ pub fn run_multiprocess_cli(
     live: Option<crate::live::LiveTx>,
 ) -> Result<crate::orchestrator::MpOutcome, crate::orchestrator::MpError> {
     use crate::orchestrator::{run_multiprocess, MpOptions, Pace};
-    // The stages read the resolved scenario from a file of the run.
-    let scn_dir = match dir {
-        Some(d) => d.to_path_buf(),
-        None => std::env::temp_dir().join(format!("qcbench-{}", std::process::id())),
-    };
+    // The stages read the resolved scenario from a file of the run: in its folder, else in a
+    // private temporary folder (0700, an unpredictable name) removed when this returns.
     let setup = |e: String| crate::orchestrator::MpError::Setup(e);
-    std::fs::create_dir_all(&scn_dir)
-        .map_err(|e| setup(format!("{}: cannot create: {e}", scn_dir.display())))?;
+    let temporary;
+    let scn_dir = match dir {
+        Some(d) => {
+            std::fs::create_dir_all(d)
+                .map_err(|e| setup(format!("{}: cannot create: {e}", d.display())))?;
+            d
+        }
+        None => {
+            temporary = crate::private_tmp::dir("qcbench-run-").map_err(setup)?;
+            temporary.path()
+        }
+    };
     let path = scn_dir.join("scenario.resolved.toml");
     write_file(&path, resolved).map_err(|e| setup(e.msg))?;
     let opts = MpOptions {
@@ -495,11 +502,7 @@ pub fn run_multiprocess_cli(
         live,
         ..MpOptions::default()
     };
-    let res = run_multiprocess(scn, &path, &opts);
-    if dir.is_none() {
-        let _ = std::fs::remove_dir_all(&scn_dir);
-    }
-    res
+    run_multiprocess(scn, &path, &opts)
 }
 
 pub fn run_one(scn: &Scenario) -> RunMetrics {

@@ -226,21 +226,26 @@ impl LatencyRun {
     }
 }
 
-fn run_dir(opts: &LatencyOptions) -> (PathBuf, bool) {
+/// The folder of the run's files: `--out`, else a private temporary folder (0700, an
+/// unpredictable name) removed when the returned guard drops.
+fn run_dir(opts: &LatencyOptions) -> Result<(PathBuf, Option<tempfile::TempDir>), String> {
     match &opts.out {
-        Some(d) => (d.clone(), false),
-        None => (
-            std::env::temp_dir().join(format!("qcbench-latency-{}", std::process::id())),
-            true,
-        ),
+        Some(d) => {
+            std::fs::create_dir_all(d)
+                .map_err(|e| format!("{}: cannot create: {e}", d.display()))?;
+            Ok((d.clone(), None))
+        }
+        None => {
+            let t = crate::private_tmp::dir("qcbench-latency-")?;
+            Ok((t.path().to_path_buf(), Some(t)))
+        }
     }
 }
 
 /// Runs the benchmark: `rounds` rounds of every ring. A ring that fails ends the benchmark with
 /// an error naming the ring, the round and the cause.
 pub fn run(opts: &LatencyOptions) -> Result<LatencyRun, String> {
-    let (dir, temporary) = run_dir(opts);
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    let (dir, _temporary) = run_dir(opts)?;
     let scn_path = dir.join("scenario.resolved.toml");
     std::fs::write(&scn_path, &opts.resolved)
         .map_err(|e| format!("{}: cannot write: {e}", scn_path.display()))?;
@@ -249,11 +254,7 @@ pub fn run(opts: &LatencyOptions) -> Result<LatencyRun, String> {
         std::fs::write(&vs_path, resolved)
             .map_err(|e| format!("{}: cannot write: {e}", vs_path.display()))?;
     }
-    let res = run_rounds(opts, &dir, &[scn_path.as_path(), vs_path.as_path()]);
-    if temporary {
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    res
+    run_rounds(opts, &dir, &[scn_path.as_path(), vs_path.as_path()])
 }
 
 /// `scn_paths`: the bench ring's resolved scenario, then the `--vs` ring's.

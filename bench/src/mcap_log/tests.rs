@@ -12,27 +12,30 @@ use super::synthetic::synthetic_meta;
 use super::writer::{Hooks, Sink, WriterState};
 use super::*;
 
-/// A fresh temporary folder, removed when the test passes (kept when it fails).
-struct TmpDir(PathBuf);
+/// A fresh private temporary folder (`tempfile`), removed when the test passes (kept when it
+/// fails).
+struct TmpDir(Option<tempfile::TempDir>);
 impl Drop for TmpDir {
     fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
+        if std::thread::panicking() {
+            let _ = self.0.take().map(tempfile::TempDir::keep);
         }
     }
 }
 impl std::ops::Deref for TmpDir {
     type Target = Path;
     fn deref(&self) -> &Path {
-        &self.0
+        self.0.as_ref().unwrap().path()
     }
 }
 
 fn tmpdir(name: &str) -> TmpDir {
-    let d = std::env::temp_dir().join(format!("qc-mcap-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    TmpDir(d)
+    TmpDir(Some(
+        tempfile::Builder::new()
+            .prefix(&format!("qc-mcap-{name}-"))
+            .tempdir()
+            .unwrap(),
+    ))
 }
 
 /// A synthetic record with awkward values at some ticks.
@@ -472,7 +475,8 @@ fn mcap_log_write_error_surfaces_at_send_and_finish() {
 
 #[test]
 fn mcap_log_start_errors_name_the_file() {
-    let p = std::env::temp_dir().join("qc-mcap-no-such-dir/x/run.mcap");
+    let tmp = tmpdir("nodir");
+    let p = tmp.join("qc-mcap-no-such-dir/x/run.mcap");
     let e = Recorder::start(&p, &RunMeta::default(), 16).err().unwrap();
     assert!(matches!(e, LogError::Io { .. }), "{e}");
     assert!(

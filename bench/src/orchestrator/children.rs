@@ -4,6 +4,7 @@
 //! every child still running when it is dropped, whatever path led there.
 
 use super::{MpError, MpOptions};
+use qc_runtime::fmu::ENV_STAGE_TMP;
 use qc_runtime::names::RunNames;
 use qc_runtime::rt;
 use qc_runtime::stage::ENV_PARENT_PID;
@@ -49,9 +50,12 @@ fn proc_state(pid: u32) -> Option<char> {
     stat.rsplit_once(')')?.1.trim_start().chars().next()
 }
 
-/// The stage processes of a run, in ring order.
+/// The stage processes of a run, in ring order, and their private scratch folder
+/// (`$QCB_STAGE_TMP` of each stage: an FMU is unpacked there). The folder is removed when this
+/// drops, after [`Drop`] has reaped every stage, so a stage that was killed leaves nothing.
 pub(super) struct Children {
     pub stages: Vec<Stage>,
+    _scratch: tempfile::TempDir,
 }
 
 impl Children {
@@ -171,7 +175,14 @@ pub(super) fn spawn_stages(
     opts: &MpOptions,
     names: &RunNames,
 ) -> Result<Children, MpError> {
-    let mut children = Children { stages: Vec::new() };
+    let scratch = tempfile::Builder::new()
+        .prefix("qcb-stages-")
+        .tempdir()
+        .map_err(|e| MpError::Setup(format!("cannot create the stages' private folder: {e}")))?;
+    let mut children = Children {
+        stages: Vec::new(),
+        _scratch: scratch,
+    };
     for (i, role) in StageName::ALL.iter().enumerate() {
         let (mut cmd, exe) = stage_command(scn, *role, &opts.stage_program);
         cmd.arg("--run-id")
@@ -187,7 +198,8 @@ pub(super) fn spawn_stages(
         if opts.empty_stages {
             cmd.arg("--empty");
         }
-        cmd.env(ENV_PARENT_PID, std::process::id().to_string());
+        cmd.env(ENV_PARENT_PID, std::process::id().to_string())
+            .env(ENV_STAGE_TMP, children._scratch.path());
         for (k, v) in &opts.stage_env {
             cmd.env(k, v);
         }

@@ -283,20 +283,14 @@ pub fn fault_verdict(f: &FaultCfg, outcome: &FaultOutcome) -> (String, bool) {
 /// Runs one seed of a fault case across the four stage processes (the resolved scenario in a
 /// temporary file that the stages read), with the short [`FAULT_WATCHDOG`].
 pub fn run_fault_case(scn: &Scenario, seed: u64) -> FaultOutcome {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static N: AtomicU64 = AtomicU64::new(0);
     let scn = Scenario {
         seed,
         ..scn.clone()
     };
-    let dir = std::env::temp_dir().join(format!(
-        "qcbench-fault-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
-    let path = dir.join("scenario.resolved.toml");
-    let res = std::fs::write(&path, scn.to_toml_string())
+    // Private (0700, an unpredictable name), removed when it drops.
+    let dir = crate::private_tmp::dir("qcbench-fault-")?;
+    let path = dir.path().join("scenario.resolved.toml");
+    std::fs::write(&path, scn.to_toml_string())
         .map_err(|e| format!("{}: cannot write: {e}", path.display()))
         .map(|_| {
             let opts = MpOptions {
@@ -304,9 +298,7 @@ pub fn run_fault_case(scn: &Scenario, seed: u64) -> FaultOutcome {
                 ..MpOptions::default()
             };
             run_multiprocess(&scn, &path, &opts).err()
-        });
-    let _ = std::fs::remove_dir_all(&dir);
-    res
+        })
 }
 
 /// Runs one seed of a case in process.

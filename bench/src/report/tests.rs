@@ -64,8 +64,13 @@ fn synth(seed: u64, phase: usize, active: usize, gain: f64, force: f64) -> Vec<T
     v
 }
 
+/// A path `name` (not yet created) in this test process's private folder.
 fn tmp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qc-report-{}-{name}", std::process::id()));
+    static ROOT: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
+    let d = ROOT
+        .get_or_init(|| tempfile::tempdir().unwrap())
+        .path()
+        .join(name);
     let _ = std::fs::remove_dir_all(&d);
     d
 }

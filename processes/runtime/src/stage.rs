@@ -545,9 +545,7 @@ fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
     // start-up, naming itself.
     let (env, fmu) = set_up_stage(role, args, |scn| {
         match scn.stages.get(role).and_then(|c| c.fmu()) {
-            Some(f) if !args.empty => {
-                Ok(Some(FmuController::load(f, &args.run_id, role.binary())?))
-            }
+            Some(f) if !args.empty => Ok(Some(FmuController::load(f, role.binary())?)),
             _ => Ok(None),
         }
     })?;

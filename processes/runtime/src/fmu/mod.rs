@@ -107,43 +107,30 @@ impl<T: Default + Copy> Channel<T> {
     }
 }
 
-/// The folder the FMU is unpacked into, removed when the stage ends.
-struct Unpacked(PathBuf);
+/// The most bytes an FMU may unpack to: an FMU that claims more (or writes more than it
+/// claims) is refused before it fills the disk.
+pub const MAX_UNPACKED_BYTES: u64 = 256 << 20;
+/// The most entries (files and folders) an FMU's archive may hold.
+pub const MAX_ENTRIES: usize = 10_000;
 
-/// The name of the folder a stage process unpacks its FMU into.
-const UNPACKED_PREFIX: &str = "qcb-fmu-";
+/// The environment variable that names the folder a stage makes its temporary folders in: the
+/// bench (and the bridge's host) create it private for the run and remove it once every stage
+/// process has been reaped, so an FMU unpacked by a stage that was killed goes with it.
+pub const ENV_STAGE_TMP: &str = "QCB_STAGE_TMP";
 
-/// Removes the unpacked folders (`qcb-fmu-<run id>-<pid>` under `dir`) of stage processes that
-/// are gone (a SIGKILL skips their own removal); returns what it removed. Only folders of this
-/// exact form whose process does not exist are touched.
-fn sweep_dead_unpacked(dir: &Path) -> Vec<PathBuf> {
-    let mut removed = Vec::new();
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        return removed;
-    };
-    for e in rd.flatten() {
-        let name = e.file_name();
-        let Some(rest) = name.to_str().and_then(|n| n.strip_prefix(UNPACKED_PREFIX)) else {
-            continue;
-        };
-        let Some(pid) = rest.rsplit('-').next().and_then(|p| p.parse::<i32>().ok()) else {
-            continue;
-        };
-        // SAFETY: kill with signal 0 only checks that the process exists.
-        let gone = pid > 0
-            && unsafe { libc::kill(pid, 0) } != 0
-            && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH);
-        if gone && e.path().is_dir() && std::fs::remove_dir_all(e.path()).is_ok() {
-            removed.push(e.path());
-        }
-    }
-    removed
+/// A new private folder (mode 0700, a name nobody can predict, never one that exists) for the
+/// FMU, in `$QCB_STAGE_TMP` when the bench gives one, else in the system's temporary folder;
+/// removed when the stage ends.
+fn unpack_folder() -> Result<tempfile::TempDir, String> {
+    let base = std::env::var_os(ENV_STAGE_TMP).map_or_else(std::env::temp_dir, PathBuf::from);
+    unpack_folder_in(&base)
 }
 
-impl Drop for Unpacked {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+fn unpack_folder_in(base: &Path) -> Result<tempfile::TempDir, String> {
+    tempfile::Builder::new()
+        .prefix("qcb-fmu-")
+        .tempdir_in(base)
+        .map_err(|e| format!("cannot create a private folder in {}: {e}", base.display()))
 }
 
 /// The FMU as a controller stage. Field order matters for drop: the instance is freed first
@@ -161,7 +148,7 @@ pub struct FmuController {
     out_bool: Channel<c_int>,
     /// The FMU file, as the scenario names it (in errors).
     path: String,
-    _dir: Unpacked,
+    _dir: tempfile::TempDir,
 }
 
 /// The platform folder of FMI 2.0 for this machine (section 2.1.6... of the standard).
@@ -189,8 +176,21 @@ fn file_uri(p: &Path) -> String {
     s
 }
 
-/// Unzips the FMU into `dir`; returns its model description text.
-fn unpack(path: &Path, dir: &Path) -> Result<String, String> {
+/// How much an FMU may unpack to.
+#[derive(Debug, Clone, Copy)]
+struct Limits {
+    bytes: u64,
+    entries: usize,
+}
+
+const LIMITS: Limits = Limits {
+    bytes: MAX_UNPACKED_BYTES,
+    entries: MAX_ENTRIES,
+};
+
+/// Unzips the FMU into `dir` (at most `lim`: entries, and bytes counted as written; every
+/// entry's path inside `dir`, no symbolic link); returns its model description text.
+fn unpack(path: &Path, dir: &Path, lim: Limits) -> Result<String, String> {
     let f = std::fs::File::open(path).map_err(|e| format!("cannot open it: {e}"))?;
     let mut zip = zip::ZipArchive::new(f).map_err(|e| {
         format!("not an FMU: it is not a zip archive ({e}); an FMU is a zip file with modelDescription.xml and binaries/")
@@ -198,10 +198,65 @@ fn unpack(path: &Path, dir: &Path) -> Result<String, String> {
     if zip.index_for_name("modelDescription.xml").is_none() {
         return Err("not an FMU: the archive has no modelDescription.xml".into());
     }
-    zip.extract(dir)
-        .map_err(|e| format!("cannot unpack it into {}: {e}", dir.display()))?;
+    if zip.len() > lim.entries {
+        return Err(format!(
+            "its archive has {} entries, more than the {} the bench unpacks",
+            zip.len(),
+            lim.entries
+        ));
+    }
+    let mut left = lim.bytes;
+    for i in 0..zip.len() {
+        let mut entry = zip
+            .by_index(i)
+            .map_err(|e| format!("entry {i} of its archive: {e}"))?;
+        let name = entry
+            .name()
+            .map_err(|e| format!("entry {i} of its archive: {e}"))?
+            .into_owned();
+        let Some(rel) = entry.enclosed_name() else {
+            return Err(format!("its entry {name:?} points outside the archive"));
+        };
+        let to = dir.join(rel);
+        if entry.is_symlink() {
+            return Err(format!("its entry {name:?} is a symbolic link"));
+        }
+        let mkdir = |d: &Path| {
+            std::fs::create_dir_all(d).map_err(|e| format!("cannot create {}: {e}", d.display()))
+        };
+        if entry.is_dir() {
+            mkdir(&to)?;
+            continue;
+        }
+        if entry.size() > left {
+            return Err(too_big(lim));
+        }
+        if let Some(parent) = to.parent() {
+            mkdir(parent)?;
+        }
+        let mut out = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&to)
+            .map_err(|e| format!("cannot create {}: {e}", to.display()))?;
+        // The declared size can lie: count what is written, one byte past the budget at most.
+        let wrote = std::io::copy(&mut std::io::Read::take(&mut entry, left + 1), &mut out)
+            .map_err(|e| format!("cannot unpack {name:?}: {e}"))?;
+        if wrote > left {
+            return Err(too_big(lim));
+        }
+        left -= wrote;
+    }
     std::fs::read_to_string(dir.join("modelDescription.xml"))
         .map_err(|e| format!("cannot read its modelDescription.xml: {e}"))
+}
+
+fn too_big(lim: Limits) -> String {
+    format!(
+        "it unpacks to more than {} bytes ({} MiB), the most the bench unpacks",
+        lim.bytes,
+        lim.bytes >> 20
+    )
 }
 
 /// The binaries the archive holds, for an error message ("linux32/m.so, win64/m.dll", or "none").
@@ -229,23 +284,13 @@ fn binaries_listing(dir: &Path) -> String {
 }
 
 impl FmuController {
-    /// Loads, maps, instantiates and initialises the FMU of `cfg` for the run `run_id`. Every
-    /// error starts with "FMU PATH: ".
-    pub fn load(cfg: &FmuStage, run_id: &str, prefix: &str) -> Result<FmuController, String> {
+    /// Loads, maps, instantiates and initialises the FMU of `cfg`. Every error starts with
+    /// "FMU PATH: ".
+    pub fn load(cfg: &FmuStage, prefix: &str) -> Result<FmuController, String> {
         let path = cfg.fmu.clone();
         let fail = |m: String| format!("FMU {path}: {m}");
-        let tmp = std::env::temp_dir();
-        for p in sweep_dead_unpacked(&tmp) {
-            eprintln!(
-                "{prefix}: removed {} (its stage process is gone)",
-                p.display()
-            );
-        }
-        let dir = Unpacked(tmp.join(format!("{UNPACKED_PREFIX}{run_id}-{}", std::process::id())));
-        let _ = std::fs::remove_dir_all(&dir.0);
-        std::fs::create_dir_all(&dir.0)
-            .map_err(|e| fail(format!("cannot create {}: {e}", dir.0.display())))?;
-        let xml = unpack(Path::new(&path), &dir.0).map_err(&fail)?;
+        let dir = unpack_folder().map_err(&fail)?;
+        let xml = unpack(Path::new(&path), dir.path(), LIMITS).map_err(&fail)?;
         let md = ModelDescription::parse(&xml)
             .map_err(|e| fail(format!("modelDescription.xml: {e}")))?;
         if md.fmi_version != "2.0" {
@@ -272,11 +317,11 @@ impl FmuController {
             )));
         };
         let rel = format!("binaries/{plat}/{ident}{}", std::env::consts::DLL_SUFFIX);
-        let lib = dir.0.join(&rel);
+        let lib = dir.path().join(&rel);
         if !lib.is_file() {
             return Err(fail(format!(
                 "no binary for this platform: {rel} is not in the archive (its binaries: {})",
-                binaries_listing(&dir.0)
+                binaries_listing(dir.path())
             )));
         }
         let (ins, outs) = map_variables(&md, cfg).map_err(&fail)?;
@@ -299,7 +344,7 @@ impl FmuController {
         let cstr = |s: &str| CString::new(s).map_err(|_| fail(format!("{s:?} holds a NUL")));
         let name = cstr(&md.model_name)?;
         let guid = cstr(&md.guid)?;
-        let res = cstr(&file_uri(&dir.0.join("resources")))?;
+        let res = cstr(&file_uri(&dir.path().join("resources")))?;
         // SAFETY: the arguments are valid NUL-terminated strings and the callbacks outlive the
         // instance (both are owned by the returned value, the instance is freed first).
         let comp = unsafe {
@@ -624,31 +669,78 @@ impl Drop for FmuController {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::io::Write as _;
+    use std::os::unix::fs::PermissionsExt;
+
+    /// A zip at `dir/name` with modelDescription.xml and `files` (name, bytes).
+    fn zip_of(dir: &Path, name: &str, files: &[(String, Vec<u8>)]) -> PathBuf {
+        let p = dir.join(name);
+        let mut z = zip::ZipWriter::new(std::fs::File::create(&p).unwrap());
+        let opts = zip::write::SimpleFileOptions::default();
+        z.start_file("modelDescription.xml", opts).unwrap();
+        z.write_all(b"<fmiModelDescription/>").unwrap();
+        for (n, b) in files {
+            z.start_file(n.as_str(), opts).unwrap();
+            z.write_all(b).unwrap();
+        }
+        z.finish().unwrap();
+        p
+    }
+
+    const SMALL: Limits = Limits {
+        bytes: 1000,
+        entries: 5,
+    };
 
     #[test]
-    fn only_the_unpacked_folders_of_dead_stage_processes_are_swept() {
-        let dir = std::env::temp_dir().join(format!("qcb-sweep-test-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        // A process that has exited (and been reaped): its pid names no process now.
-        let mut child = std::process::Command::new("true").spawn().unwrap();
-        let dead = child.id();
-        child.wait().unwrap();
-        let me = std::process::id();
-        let names = [
-            format!("{UNPACKED_PREFIX}run-1-{dead}"), // dead: swept
-            format!("{UNPACKED_PREFIX}run-2-{me}"),   // alive: kept
-            format!("other-{dead}"),                  // not ours: kept
-            format!("{UNPACKED_PREFIX}no-pid-x"),     // not of the form: kept
-        ];
-        for n in &names {
-            std::fs::create_dir_all(dir.join(n).join("binaries")).unwrap();
-        }
-        let removed = sweep_dead_unpacked(&dir);
-        assert_eq!(removed, vec![dir.join(&names[0])]);
-        for n in &names[1..] {
-            assert!(dir.join(n).is_dir(), "{n} was removed");
-        }
-        std::fs::remove_dir_all(&dir).unwrap();
+    fn an_fmu_that_unpacks_past_the_size_cap_is_refused() {
+        let t = tempfile::tempdir().unwrap();
+        let ok = zip_of(t.path(), "ok.fmu", &[("a.bin".into(), vec![0; 900])]);
+        let out = unpack_folder_in(t.path()).unwrap();
+        assert_eq!(
+            unpack(&ok, out.path(), SMALL).unwrap(),
+            "<fmiModelDescription/>"
+        );
+        // 1001 bytes in two files (zeros: a few bytes compressed).
+        let big = zip_of(
+            t.path(),
+            "big.fmu",
+            &[
+                ("a.bin".into(), vec![0; 600]),
+                ("b.bin".into(), vec![0; 379]),
+            ],
+        );
+        let out = unpack_folder_in(t.path()).unwrap();
+        let e = unpack(&big, out.path(), SMALL).unwrap_err();
+        assert!(e.contains("more than 1000 bytes"), "{e}");
+        assert_eq!(MAX_UNPACKED_BYTES, 256 << 20);
+    }
+
+    #[test]
+    fn an_fmu_of_too_many_entries_is_refused() {
+        let t = tempfile::tempdir().unwrap();
+        let files: Vec<_> = (0..5).map(|i| (format!("f{i}"), vec![1u8])).collect();
+        let many = zip_of(t.path(), "many.fmu", &files);
+        let out = unpack_folder_in(t.path()).unwrap();
+        let e = unpack(&many, out.path(), SMALL).unwrap_err();
+        assert!(e.contains("6 entries, more than the 5"), "{e}");
+        assert_eq!(MAX_ENTRIES, 10_000);
+    }
+
+    #[test]
+    fn the_unpack_folder_is_private_new_and_removed() {
+        let t = tempfile::tempdir().unwrap();
+        // What another user could have planted at the old, predictable name.
+        let planted = t.path().join(format!("qcb-fmu-run-{}", std::process::id()));
+        std::fs::create_dir(&planted).unwrap();
+        let a = unpack_folder_in(t.path()).unwrap();
+        let b = unpack_folder_in(t.path()).unwrap();
+        assert_ne!(a.path(), b.path());
+        assert_ne!(a.path(), planted.as_path());
+        let mode = std::fs::metadata(a.path()).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o700, "{mode:o}");
+        let gone = a.path().to_path_buf();
+        drop(a);
+        assert!(!gone.exists());
     }
 }

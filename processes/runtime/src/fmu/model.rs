@@ -62,14 +62,23 @@ impl ModelDescription {
         let child = |name: &str| root.children().find(|c| c.has_tag_name(name));
         let co_simulation = match child("CoSimulation") {
             Some(cs) => {
-                Some(attr(cs, "modelIdentifier").ok_or("<CoSimulation> has no modelIdentifier")?)
+                let id =
+                    attr(cs, "modelIdentifier").ok_or("<CoSimulation> has no modelIdentifier")?;
+                Some(plain_file_name(&id)?)
             }
             None => None,
         };
-        let mut variables = Vec::new();
+        let mut variables: Vec<Variable> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
         if let Some(mv) = child("ModelVariables") {
             for sv in mv.children().filter(|c| c.has_tag_name("ScalarVariable")) {
                 let name = attr(sv, "name").ok_or("a <ScalarVariable> has no name")?;
+                if !seen.insert(name.clone()) {
+                    return Err(format!(
+                        "two variables are named {name:?} (a variable's name is unique, FMI 2.0 \
+                         section 2.2.7)"
+                    ));
+                }
                 let vr = attr(sv, "valueReference")
                     .ok_or_else(|| format!("variable {name} has no valueReference"))?;
                 let value_reference = vr
@@ -110,6 +119,20 @@ impl ModelDescription {
     }
 }
 
+/// `modelIdentifier` as the plain file name it must be (FMI 2.0: the binary's name without its
+/// suffix): not empty, not `.`, no `..`, no `/`, no `\`, no NUL. Anything else could name a
+/// library outside the archive's `binaries/<platform>/` folder.
+fn plain_file_name(id: &str) -> Result<String, String> {
+    let bad = id.is_empty() || id == "." || id.contains(['/', '\\', '\0']) || id.contains("..");
+    if bad {
+        return Err(format!(
+            "<CoSimulation> modelIdentifier {id:?} is not a plain file name (no `/`, `\\`, `..` \
+             or NUL): it names the library binaries/<platform>/<modelIdentifier> of the archive"
+        ));
+    }
+    Ok(id.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -145,5 +168,36 @@ mod tests {
         assert!(e.contains("<a>"), "{e}");
         let e = ModelDescription::parse("<fmiModelDescription fmiVersion='2.0'><ModelVariables><ScalarVariable name='v'><Real/></ScalarVariable></ModelVariables></fmiModelDescription>").unwrap_err();
         assert!(e.contains("v has no valueReference"), "{e}");
+    }
+
+    fn with_identifier(id: &str) -> String {
+        format!(
+            r#"<fmiModelDescription fmiVersion="2.0"><CoSimulation modelIdentifier="{id}"/></fmiModelDescription>"#
+        )
+    }
+
+    #[test]
+    fn a_model_identifier_that_is_not_a_plain_file_name_is_refused() {
+        for id in ["../../../x", "/abs/x", "a/b", "..", ".", "", "a\\b", "x..y"] {
+            let e = ModelDescription::parse(&with_identifier(id)).map(|m| m.co_simulation);
+            assert!(
+                matches!(&e, Err(m) if m.contains("not a plain file name")),
+                "{id:?}: {e:?}"
+            );
+        }
+        let md = ModelDescription::parse(&with_identifier("ctrl_v2-1")).unwrap();
+        assert_eq!(md.co_simulation.as_deref(), Some("ctrl_v2-1"));
+    }
+
+    #[test]
+    fn two_variables_of_one_name_are_an_error() {
+        let e = ModelDescription::parse(
+            r#"<fmiModelDescription fmiVersion="2.0"><ModelVariables>
+    <ScalarVariable name="fa" valueReference="1" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="fa" valueReference="2" causality="output"><Real/></ScalarVariable>
+  </ModelVariables></fmiModelDescription>"#,
+        )
+        .unwrap_err();
+        assert!(e.contains("two variables are named \"fa\""), "{e}");
     }
 }
