@@ -1,22 +1,31 @@
-//! The host half: `qc-bridge host --listen ENDPOINT` on the machine where the stage runs. It
-//! serves session requests one after the other. A session is one run of the local bench: the
-//! host starts the real stage (`bench stage ROLE`) on a ring of its own (a fresh run id, prefix
+//! The host half: `qc-bridge host --stage ROLE --listen tls/ADDR:PORT --certs DIR` on the
+//! machine where the stage runs. Only a peer whose certificate comes from the host's CA gets a
+//! link (mutual TLS, [`crate::link`]). It serves one session at a time (a request meanwhile is
+//! refused as busy at once). A session is one run of the local bench: the caller sends only
+//! the stage's part of its scenario ([`protocol::role_part`]; anything else is refused), the
+//! host adds its own `[stages]` table (`--stage-config`: a program or an FMU of this machine,
+//! never the caller's), bounds the caller's input timeout, and starts its stage on a ring of
+//! its own (a fresh run id, prefix
 //! and root under its own iceoryx2 base), publishes each input it receives into that ring as
 //! the upstream stage would, and sends the stage's output back. The stop travels the same way;
 //! the session ends when the stage has forwarded it and exited, and the host then cleans the
 //! session's ring like the bench cleans a run.
 
-use crate::link::{self, Side, OPEN_TIMEOUT};
-use crate::protocol::{self, OpenRequest, Received};
+use crate::link::{self, Side, Tls, OPEN_TIMEOUT};
+use crate::protocol::{self, OpenRequest, Received, BUSY, MAX_INPUT_TIMEOUT_MS};
+use crate::wire_bytes::WireBytes;
+use qc_runtime::fmu::ENV_STAGE_TMP;
 use qc_runtime::hygiene;
 use qc_runtime::names::{RunNames, ENV_IOX_BASE};
 use qc_runtime::ports::{open_topic, Inbox, Outbox, TopicMsg, TopicServices, WaitEnd};
 use qc_runtime::rt;
 use qc_runtime::stage::{create_node, ENV_PARENT_PID};
+use qc_scenario::Scenario;
 use qc_stages::StageName;
 use qc_wire::{CommandMsg, EstimateMsg, MeasMsg, PlantMsg, FLAG_STOP};
 use std::path::PathBuf;
 use std::process::{Child, Command};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -31,6 +40,13 @@ const WAIT_SLICE: Duration = Duration::from_millis(100);
 #[derive(Debug, Clone)]
 pub struct HostOptions {
     pub listen: String,
+    /// This host's certificate, its key and the CA its callers' certificates must come from.
+    pub tls: Tls,
+    /// The one stage this host runs (named at start; a request for another is refused).
+    pub role: StageName,
+    /// This host's own `[stages]` table for the stage (TOML; e.g. an FMU of this machine), from
+    /// `--stage-config`; None: the bench's built-in stage.
+    pub stage_config: Option<String>,
     /// The program that runs a stage: `bench` (its verb `stage ROLE` and the stage options are
     /// appended).
     pub bench: PathBuf,
@@ -43,11 +59,20 @@ pub struct HostOptions {
     pub sessions: Option<u64>,
 }
 
-/// Serves sessions until SIGINT/SIGTERM (or `sessions` of them). A failed session is reported
-/// (to stderr and to its local half) and the host goes on serving.
+/// Serves sessions until SIGINT/SIGTERM (or `sessions` of them), one at a time: a request that
+/// comes while a session runs is refused at once as busy. A failed session is reported (to
+/// stderr and to its local half) and the host goes on serving.
 pub fn serve(opts: &HostOptions) -> Result<(), String> {
     rt::install_termination_flags()?;
     hygiene::quiet_iceoryx2_logging();
+    if opts.role == StageName::Plant {
+        return Err(
+            "the plant cannot be remote: bridge the sensor, the estimator or the controller".into(),
+        );
+    }
+    if let Some(own) = &opts.stage_config {
+        check_stage_config(opts.role, own).map_err(|e| format!("--stage-config: {e}"))?;
+    }
     let swept = hygiene::sweep_dead_runs(&opts.iox_base, "");
     if !swept.is_empty() {
         eprintln!(
@@ -55,27 +80,99 @@ pub fn serve(opts: &HostOptions) -> Result<(), String> {
             swept.join(", ")
         );
     }
-    let session = link::open(Side::Listen, &opts.listen)?;
+    let session = link::open(Side::Listen, &opts.listen, &opts.tls)?;
     let queries = session
         .declare_queryable(protocol::OPEN_KEY)
         .wait()
         .map_err(|e| format!("Zenoh: cannot declare {}: {e}", protocol::OPEN_KEY))?;
-    eprintln!("qc-bridge: host listening on {}", opts.listen);
+    eprintln!(
+        "qc-bridge: host of the {} listening on {} (TLS, client certificates of {})",
+        opts.role.name(),
+        opts.listen,
+        opts.tls.ca.display()
+    );
     let mut served = 0u64;
-    while opts.sessions.is_none_or(|n| served < n) {
-        if rt::termination_signal().is_some() {
+    let mut current: Option<JoinHandle<()>> = None;
+    loop {
+        if current.as_ref().is_some_and(JoinHandle::is_finished) {
+            let _ = current.take().map(JoinHandle::join);
+        }
+        let all_served = opts.sessions.is_some_and(|n| served >= n);
+        if (all_served && current.is_none()) || rt::termination_signal().is_some() {
             break;
         }
         let Ok(Some(query)) = queries.recv_timeout(WAIT_SLICE) else {
             continue;
         };
-        served += 1;
-        match run_session(&session, query, opts) {
-            Ok(s) => eprintln!("qc-bridge: session {s} ended"),
-            Err(e) => eprintln!("qc-bridge: {e}"),
+        if current.is_some() || all_served {
+            let why = refuse(
+                &query,
+                format!("{BUSY}: this host serves another session; try again when it has ended"),
+            );
+            eprintln!("qc-bridge: refused a request: {why}");
+            continue;
         }
+        served += 1;
+        let (session, opts) = (session.clone(), opts.clone());
+        current = Some(std::thread::spawn(move || {
+            match run_session(&session, query, &opts) {
+                Ok(s) => eprintln!("qc-bridge: session {s} ended"),
+                Err(e) => eprintln!("qc-bridge: {e}"),
+            }
+        }));
+    }
+    // On SIGINT/SIGTERM the session sees the flag too and ends (its stage with it).
+    if let Some(h) = current {
+        let _ = h.join();
     }
     Ok(())
+}
+
+/// This host's own table: `[stages]` with at most the entry of its role, and a valid one.
+pub fn check_stage_config(role: StageName, text: &str) -> Result<(), String> {
+    let t: toml::Table = text.parse().map_err(|e| format!("not TOML: {e}"))?;
+    let stages = match t.get("stages") {
+        Some(toml::Value::Table(s)) if t.len() == 1 => s,
+        _ => return Err("it holds one table, [stages], and nothing else".into()),
+    };
+    if let Some(k) = stages.keys().find(|k| k.as_str() != role.name()) {
+        return Err(format!(
+            "[stages] names `{k}`: this host runs the {} only",
+            role.name()
+        ));
+    }
+    Scenario::from_toml_str(text, "--stage-config").map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// The scenario the host's stage runs: the caller's part (only the stage's own keys, checked)
+/// and this host's own `[stages]` table; parsed, so that a bad one is refused before anything
+/// starts.
+fn host_scenario(opts: &HostOptions, caller_part: &str) -> Result<(String, Scenario), String> {
+    protocol::check_role_part(opts.role, caller_part)?;
+    let mut text = caller_part.to_string();
+    if let Some(own) = &opts.stage_config {
+        text.push('\n');
+        text.push_str(own);
+    }
+    let scn =
+        Scenario::from_toml_str(&text, "the session's scenario").map_err(|e| e.to_string())?;
+    Ok((text, scn))
+}
+
+/// The request, checked: the host's role, the stage's part of a scenario, a bounded timeout.
+fn accept(bytes: &[u8], opts: &HostOptions) -> Result<(OpenRequest, String, Scenario), String> {
+    let mut req = OpenRequest::parse(bytes)?;
+    if req.role != opts.role {
+        return Err(format!(
+            "this host runs the {}, not the {}",
+            opts.role.name(),
+            req.role.name()
+        ));
+    }
+    req.input_timeout_ms = req.input_timeout_ms.clamp(1, MAX_INPUT_TIMEOUT_MS);
+    let (text, scn) = host_scenario(opts, &req.scenario)?;
+    Ok((req, text, scn))
 }
 
 /// One session, from its request to the stage's exit and the ring's cleanup.
@@ -84,9 +181,8 @@ fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<St
         .payload()
         .map(|p| p.to_bytes().into_owned())
         .unwrap_or_default();
-    let req = match OpenRequest::parse(&bytes) {
-        Ok(r) if r.role != StageName::Plant => r,
-        Ok(_) => return Err(refuse(&query, "the plant cannot be remote".into())),
+    let (req, text, scn) = match accept(&bytes, opts) {
+        Ok(r) => r,
         Err(e) => return Err(refuse(&query, e)),
     };
     let names = RunNames::with_base(&RunNames::fresh_id(), opts.iox_base.clone())?;
@@ -96,8 +192,12 @@ fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<St
         req.run_id,
         names.run_id
     );
+    eprintln!(
+        "qc-bridge: session {label} starting (input timeout {} ms)",
+        req.input_timeout_ms
+    );
     hygiene::prepare_run_root(&names)?;
-    let mut ring = match Ring::start(&req, &names, opts) {
+    let mut ring = match Ring::start(&req, &text, &scn, &names, opts) {
         Ok(r) => r,
         Err(e) => {
             let _ = hygiene::finish_run(&names);
@@ -119,30 +219,50 @@ fn refuse(query: &Query, why: String) -> String {
     why
 }
 
-/// The session's stage process and its scenario file.
+/// The session's stage process, and its private folder (the scenario file, the stage's
+/// temporary folders: 0700, an unpredictable name, removed when the session ends).
 struct Ring {
     child: Child,
-    scenario: PathBuf,
+    _folder: tempfile::TempDir,
     input_timeout: Duration,
 }
 
 impl Ring {
-    fn start(req: &OpenRequest, names: &RunNames, opts: &HostOptions) -> Result<Ring, String> {
-        let scenario = names.root.join("scenario.toml");
-        std::fs::write(&scenario, &req.scenario)
+    fn start(
+        req: &OpenRequest,
+        text: &str,
+        scn: &Scenario,
+        names: &RunNames,
+        opts: &HostOptions,
+    ) -> Result<Ring, String> {
+        let folder = tempfile::Builder::new()
+            .prefix("qcb-session-")
+            .tempdir()
+            .map_err(|e| format!("cannot create the session's private folder: {e}"))?;
+        let scenario = folder.path().join("scenario.toml");
+        std::fs::write(&scenario, text)
             .map_err(|e| format!("cannot write {}: {e}", scenario.display()))?;
-        let mut cmd = Command::new(&opts.bench);
-        cmd.args([
-            "stage",
-            req.role.name(),
-            "--run-id",
-            &names.run_id,
-            "--scenario",
-        ])
-        .arg(&scenario)
-        .args(["--input-timeout-ms", &req.input_timeout_ms.to_string()])
-        .env(ENV_PARENT_PID, std::process::id().to_string())
-        .env(ENV_IOX_BASE, &opts.iox_base);
+        // This host's own program for the stage when its table names one, else the bench's
+        // stage (which loads this host's FMU when the table names one).
+        let (mut cmd, what) = match scn.stages.get(req.role).filter(|c| c.fmu().is_none()) {
+            Some(own) => {
+                let argv = own.argv();
+                let mut c = Command::new(&argv[0]);
+                c.args(&argv[1..]);
+                (c, argv[0].clone())
+            }
+            None => {
+                let mut c = Command::new(&opts.bench);
+                c.args(["stage", req.role.name()]);
+                (c, format!("{} stage", opts.bench.display()))
+            }
+        };
+        cmd.args(["--run-id", &names.run_id, "--scenario"])
+            .arg(&scenario)
+            .args(["--input-timeout-ms", &req.input_timeout_ms.to_string()])
+            .env(ENV_PARENT_PID, std::process::id().to_string())
+            .env(ENV_IOX_BASE, &opts.iox_base)
+            .env(ENV_STAGE_TMP, folder.path());
         if let Some(c) = opts.cpu {
             cmd.args(["--cpu", &c.to_string()]);
         }
@@ -151,11 +271,11 @@ impl Ring {
         }
         let child = cmd
             .spawn()
-            .map_err(|e| format!("cannot start {} stage: {e}", opts.bench.display()))?;
+            .map_err(|e| format!("cannot start {what}: {e}"))?;
         Ok(Ring {
             child,
-            scenario,
-            input_timeout: Duration::from_millis(req.input_timeout_ms.max(1)),
+            _folder: folder,
+            input_timeout: Duration::from_millis(req.input_timeout_ms),
         })
     }
 
@@ -168,7 +288,8 @@ impl Ring {
         }
     }
 
-    /// Waits for the stage to exit (it does after the stop), else terminates it.
+    /// Waits for the stage to exit (it does after the stop), else terminates it. The folder
+    /// goes when the ring drops, after the stage has been reaped.
     fn end(&mut self) {
         let until = Instant::now() + OPEN_TIMEOUT;
         while Instant::now() < until {
@@ -181,7 +302,6 @@ impl Ring {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
-        let _ = std::fs::remove_file(&self.scenario);
     }
 }
 
@@ -200,7 +320,7 @@ fn forward_role(
 }
 
 /// The session's forwarding loop, as the upstream (`I`) and downstream (`O`) of the stage.
-fn forward<I: TopicMsg, O: TopicMsg>(
+fn forward<I: WireBytes, O: WireBytes>(
     session: &Session,
     query: Query,
     req: &OpenRequest,
@@ -274,7 +394,7 @@ impl HostLink {
 
     /// The next input; an error when the stage died, on SIGINT/SIGTERM, or after the input
     /// timeout (the local half is gone).
-    fn next_input<I: TopicMsg>(&self, ring: &mut Ring) -> Result<I, String> {
+    fn next_input<I: WireBytes>(&self, ring: &mut Ring) -> Result<I, String> {
         let until = Instant::now() + ring.input_timeout;
         loop {
             match self

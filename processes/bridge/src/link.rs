@@ -2,6 +2,7 @@
 //! endpoint it is given (no multicast scouting: a bench run talks to its host and nothing else),
 //! and the publisher settings of the samples.
 
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::{Config, Session, Wait};
@@ -18,21 +19,116 @@ pub enum Side {
     Connect,
 }
 
-/// The session's configuration: peer mode, the one endpoint, no scouting.
-pub fn config(side: Side, endpoint: &str) -> Result<Config, String> {
+/// The certificates of one side of the link: the certificate authority that both sides' pairs
+/// come from, and this side's certificate and private key (PEM files; `qc-bridge certs` makes
+/// them).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Tls {
+    pub ca: PathBuf,
+    pub cert: PathBuf,
+    pub key: PathBuf,
+}
+
+/// The files of a `qc-bridge certs` folder.
+pub const CA_FILE: &str = "ca.pem";
+pub const HOST_CERT: &str = "host.pem";
+pub const HOST_KEY: &str = "host.key";
+pub const CLIENT_CERT: &str = "client.pem";
+pub const CLIENT_KEY: &str = "client.key";
+
+impl Tls {
+    /// The files of `side` in the folder `dir` (`ca.pem`, and `host.pem` + `host.key` for the
+    /// host, `client.pem` + `client.key` for the local half); an error names a missing one.
+    pub fn in_dir(dir: &Path, side: Side) -> Result<Tls, String> {
+        let (cert, key) = match side {
+            Side::Listen => (HOST_CERT, HOST_KEY),
+            Side::Connect => (CLIENT_CERT, CLIENT_KEY),
+        };
+        let tls = Tls {
+            ca: dir.join(CA_FILE),
+            cert: dir.join(cert),
+            key: dir.join(key),
+        };
+        for f in [&tls.ca, &tls.cert, &tls.key] {
+            if !f.is_file() {
+                return Err(format!(
+                    "--certs {}: {} is missing (`qc-bridge certs --out DIR` makes the CA and \
+                     both pairs; docs/security.md)",
+                    dir.display(),
+                    f.display()
+                ));
+            }
+        }
+        Ok(tls)
+    }
+}
+
+/// The one transport: TLS with a certificate on both sides.
+pub const SCHEME: &str = "tls/";
+
+/// The session's configuration: peer mode, the one endpoint, no scouting or gossip, TLS only
+/// with mutual authentication (each side checks the other's certificate against the CA; the
+/// local half also checks that the host's certificate names the address it connects to).
+pub fn config(side: Side, endpoint: &str, tls: &Tls) -> Result<Config, String> {
+    if !endpoint.starts_with(SCHEME) {
+        return Err(format!(
+            "endpoint {endpoint:?}: the bridge speaks TLS only (tls/HOST:PORT), with a \
+             certificate on each side (docs/security.md)"
+        ));
+    }
     let mut c = Config::default();
     let ep = serde_json_string(endpoint);
     let set = |c: &mut Config, k: &str, v: &str| {
         c.insert_json5(k, v)
             .map_err(|e| format!("Zenoh configuration {k} = {v}: {e}"))
     };
+    let path = |p: &Path| serde_json_string(&p.to_string_lossy());
     set(&mut c, "mode", "\"peer\"")?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
+    set(&mut c, "scouting/gossip/enabled", "false")?;
+    set(&mut c, "transport/link/protocols", "[\"tls\"]")?;
+    set(
+        &mut c,
+        "transport/link/tls/root_ca_certificate",
+        &path(&tls.ca),
+    )?;
+    set(&mut c, "transport/link/tls/enable_mtls", "true")?;
     match side {
-        Side::Listen => set(&mut c, "listen/endpoints", &format!("[{ep}]"))?,
+        Side::Listen => {
+            set(&mut c, "listen/endpoints", &format!("[{ep}]"))?;
+            set(
+                &mut c,
+                "transport/link/tls/listen_certificate",
+                &path(&tls.cert),
+            )?;
+            set(
+                &mut c,
+                "transport/link/tls/listen_private_key",
+                &path(&tls.key),
+            )?;
+        }
         Side::Connect => {
             set(&mut c, "connect/endpoints", &format!("[{ep}]"))?;
+            // Fail at start-up, within OPEN_TIMEOUT, when no link can be made (no host there,
+            // or one side's certificate is refused), rather than retry in the background.
+            set(
+                &mut c,
+                "connect/timeout_ms",
+                &OPEN_TIMEOUT.as_millis().to_string(),
+            )?;
+            set(&mut c, "connect/exit_on_failure", "true")?;
             set(&mut c, "listen/endpoints", "[]")?;
+            set(
+                &mut c,
+                "transport/link/tls/connect_certificate",
+                &path(&tls.cert),
+            )?;
+            set(
+                &mut c,
+                "transport/link/tls/connect_private_key",
+                &path(&tls.key),
+            )?;
+            set(&mut c, "transport/link/tls/verify_name_on_connect", "true")?;
         }
     }
     Ok(c)
@@ -53,14 +149,22 @@ fn serde_json_string(s: &str) -> String {
 }
 
 /// Opens the session; the error names the endpoint.
-pub fn open(side: Side, endpoint: &str) -> Result<Session, String> {
+pub fn open(side: Side, endpoint: &str, tls: &Tls) -> Result<Session, String> {
     let what = match side {
         Side::Listen => "listen on",
         Side::Connect => "connect to",
     };
-    zenoh::open(config(side, endpoint)?)
+    let hint = match side {
+        Side::Listen => "",
+        Side::Connect => {
+            " (no qc-bridge host listens there, or the host refused this side's certificate, or \
+             this side refused the host's: both pairs must come from one `qc-bridge certs`, and \
+             the host's must name the address connected to)"
+        }
+    };
+    zenoh::open(config(side, endpoint, tls)?)
         .wait()
-        .map_err(|e| format!("Zenoh: cannot {what} {endpoint}: {e}"))
+        .map_err(|e| format!("Zenoh: cannot {what} {endpoint}{hint}: {e}"))
 }
 
 /// The samples' publisher: no batching (each sample leaves at once), blocking instead of
@@ -104,11 +208,28 @@ pub fn wait_matched(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), Stri
 mod tests {
     use super::*;
 
+    fn tls() -> Tls {
+        Tls {
+            ca: "/c/ca.pem".into(),
+            cert: "/c/client.pem".into(),
+            key: "/c/client.key".into(),
+        }
+    }
+
     #[test]
-    fn the_endpoint_is_the_only_one_and_scouting_is_off() {
-        let c = config(Side::Connect, "tcp/127.0.0.1:7447").unwrap();
+    fn the_endpoint_is_the_only_one_and_it_is_tls_with_both_certificates() {
+        let c = config(Side::Connect, "tls/127.0.0.1:7447", &tls()).unwrap();
         let j = format!("{c}");
-        assert!(j.contains("tcp/127.0.0.1:7447"), "{j}");
-        assert!(config(Side::Listen, "tcp/[::1]:7447").is_ok());
+        assert!(j.contains("tls/127.0.0.1:7447"), "{j}");
+        for k in ["/c/ca.pem", "/c/client.pem", "\"enable_mtls\":true"] {
+            assert!(j.contains(k), "{k}: {j}");
+        }
+        assert!(config(Side::Listen, "tls/[::1]:7447", &tls()).is_ok());
+    }
+
+    #[test]
+    fn plain_tcp_is_refused() {
+        let e = config(Side::Listen, "tcp/127.0.0.1:7447", &tls()).unwrap_err();
+        assert!(e.contains("TLS only"), "{e}");
     }
 }

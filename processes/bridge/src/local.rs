@@ -3,9 +3,9 @@
 //! any other for the local ring: the runtime's own loop ([`run_chain`]) with a [`RemoteStage`],
 //! whose step is one exchange with the host: input k out, output k back.
 
-use crate::link::{self, Side, OPEN_TIMEOUT};
+use crate::link::{self, Side, Tls, OPEN_TIMEOUT};
 use crate::protocol::{self, OpenRequest, Received};
-use qc_runtime::ports::TopicMsg;
+use crate::wire_bytes::WireBytes;
 use qc_runtime::rt;
 use qc_runtime::stage::{run_chain, set_up_stage, StageEnv, StageError, TryStage};
 use qc_runtime::StageArgs;
@@ -37,12 +37,19 @@ pub struct RemoteLink {
 }
 
 impl RemoteLink {
-    /// Connects to the host at `endpoint` and asks it for a session running `role` with this
-    /// run's scenario; returns when the host's stage is up and both directions are matched.
-    pub fn open(endpoint: &str, role: StageName, args: &StageArgs) -> Result<Self, String> {
-        let scenario = std::fs::read_to_string(&args.scenario)
+    /// Connects to the host at `endpoint` (TLS, with this side's certificate) and asks it for a
+    /// session running `role` with the stage's part of this run's scenario; returns when the
+    /// host's stage is up and both directions are matched.
+    pub fn open(
+        endpoint: &str,
+        tls: &Tls,
+        role: StageName,
+        args: &StageArgs,
+    ) -> Result<Self, String> {
+        let text = std::fs::read_to_string(&args.scenario)
             .map_err(|e| format!("cannot read the scenario {}: {e}", args.scenario.display()))?;
-        let session = link::open(Side::Connect, endpoint)?;
+        let scenario = protocol::role_part(role, &text)?;
+        let session = link::open(Side::Connect, endpoint, tls)?;
         // Both directions are declared before the request, so the host finds this half's
         // subscriber when it answers.
         let outputs = session
@@ -70,7 +77,7 @@ impl RemoteLink {
     }
 
     /// Sends `m` and waits for the host's answer of the same tick.
-    fn exchange<I: TopicMsg, O: TopicMsg>(&self, m: &I) -> Result<O, StageError> {
+    fn exchange<I: WireBytes, O: WireBytes>(&self, m: &I) -> Result<O, StageError> {
         let tick = m.header().tick;
         self.inputs
             .put(protocol::encode(m))
@@ -114,7 +121,7 @@ impl RemoteLink {
 }
 
 /// The session request, and the host's answer: its run id, or why it refused.
-fn ask(session: &Session, req: &OpenRequest, endpoint: &str) -> Result<String, String> {
+pub fn ask(session: &Session, req: &OpenRequest, endpoint: &str) -> Result<String, String> {
     let replies = session
         .get(protocol::OPEN_KEY)
         .payload(req.to_bytes())
@@ -168,7 +175,7 @@ fn header(tick: Tick, flags: u32) -> Header {
     }
 }
 
-impl<I: TopicMsg, O: TopicMsg> TryStage for RemoteStage<I, O> {
+impl<I: WireBytes, O: WireBytes> TryStage for RemoteStage<I, O> {
     type Input = I::Body;
     type Output = O::Body;
 
@@ -206,7 +213,12 @@ impl<I: TopicMsg, O: TopicMsg> TryStage for RemoteStage<I, O> {
 
 /// The local half's whole stage process: the runtime's set-up with the link opened before the
 /// process is pinned (Zenoh's threads stay off the ring's CPU), then the stage loop.
-pub fn run(role: StageName, args: &StageArgs, endpoint: &str) -> Result<u64, StageError> {
+pub fn run(
+    role: StageName,
+    args: &StageArgs,
+    endpoint: &str,
+    certs: &std::path::Path,
+) -> Result<u64, StageError> {
     if role == StageName::Plant {
         return Err(StageError::Other(
             "the plant cannot be remote: it has two inputs (the release and the command); \
@@ -214,8 +226,10 @@ pub fn run(role: StageName, args: &StageArgs, endpoint: &str) -> Result<u64, Sta
                 .into(),
         ));
     }
+    let tls = Tls::in_dir(certs, Side::Connect).map_err(StageError::Other)?;
+    let tls = &tls;
     let (env, link) = set_up_stage(role, args, |_| {
-        RemoteLink::open(endpoint, role, args).map_err(StageError::Other)
+        RemoteLink::open(endpoint, tls, role, args).map_err(StageError::Other)
     })?;
     let StageEnv {
         names, node, ctx, ..

@@ -3,13 +3,15 @@
 //!
 //! - `qcbench/bridge/open` (a query): the local half asks a host to start a session. The
 //!   request is one line `qcbench-bridge <PROTOCOL> <version> <role> <run id> <input timeout ms>`
-//!   followed by the run's resolved scenario (TOML). The answer is `ready <host run id>` or
-//!   `refused <reason>`.
+//!   followed by the stage's part of the run's scenario ([`role_part`]: its own sections and the
+//!   model data they need, never `[stages]`, `[fault]` or anything else), at most
+//!   [`MAX_REQUEST_BYTES`]. The answer is `ready <host run id>` or `refused <reason>`
+//!   (`refused busy: ...` at once while the host serves another session).
 //! - `qcbench/bridge/<run id>/in`: the local half publishes input k (tick k, or the stop);
 //! - `qcbench/bridge/<run id>/out`: the host publishes output k, or `error <text>` when its side
 //!   failed (the local half ends with that text).
 
-use qc_runtime::ports::TopicMsg;
+use crate::wire_bytes::WireBytes;
 use qc_stages::StageName;
 
 /// The version of this protocol; both halves must speak the same.
@@ -20,6 +22,67 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 pub const OPEN_KEY: &str = "qcbench/bridge/open";
 /// An error from the host, in place of an output.
 const ERROR_PREFIX: &[u8] = b"error ";
+/// The largest session request a host reads (a stage's part of a scenario is a few KiB).
+pub const MAX_REQUEST_BYTES: usize = 64 << 10;
+/// The longest input timeout a host grants a caller: a caller asking for more gets this.
+pub const MAX_INPUT_TIMEOUT_MS: u64 = 60_000;
+/// The beginning of the host's answer while it serves another session.
+pub const BUSY: &str = "busy";
+
+/// The top-level keys of a scenario that a stage's part may hold: the scenario's identity and
+/// seed (every random stream derives from it), and the sections the stage is built from
+/// (qc-scenario's `sensor_stage`, `estimator_config`, `controller_stage`). Never `[stages]`
+/// (a program or an FMU to run), `[fault]`, `[road]`, `[sweep]` or the bands.
+pub fn role_keys(role: StageName) -> &'static [&'static str] {
+    match role {
+        StageName::Sensor => &["name", "description", "seed", "duration", "sensor"],
+        StageName::Estimator => &[
+            "name",
+            "description",
+            "seed",
+            "duration",
+            "plant",
+            "sensor",
+            "estimator",
+        ],
+        _ => &[
+            "name",
+            "description",
+            "seed",
+            "duration",
+            "plant",
+            "controller",
+        ],
+    }
+}
+
+/// The part of the scenario `toml` (the run's resolved scenario) that the host of `role` needs.
+pub fn role_part(role: StageName, toml_text: &str) -> Result<String, String> {
+    let mut t: toml::Table = toml_text
+        .parse()
+        .map_err(|e| format!("the scenario is not TOML: {e}"))?;
+    let keep = role_keys(role);
+    t.retain(|k, _| keep.contains(&k));
+    toml::to_string(&t).map_err(|e| format!("cannot write the {} part: {e}", role.name()))
+}
+
+/// Checks that a caller's scenario text holds only the keys of `role`'s part; the error names
+/// the first other key (a `[stages]` table, for instance: the host runs its own stage).
+pub fn check_role_part(role: StageName, toml_text: &str) -> Result<toml::Table, String> {
+    let t: toml::Table = toml_text
+        .parse()
+        .map_err(|e| format!("the scenario part is not TOML: {e}"))?;
+    let keep = role_keys(role);
+    if let Some(k) = t.keys().find(|k| !keep.contains(&k.as_str())) {
+        return Err(format!(
+            "the request holds `{k}`: a host takes only {} of a caller's scenario for the {} \
+             (it runs its own stage, named when it was started)",
+            keep.join(", "),
+            role.name()
+        ));
+    }
+    Ok(t)
+}
 
 /// The inputs of a session.
 pub fn in_key(run_id: &str) -> String {
@@ -32,10 +95,9 @@ pub fn out_key(run_id: &str) -> String {
 }
 
 /// The bytes of a wire message (its `#[repr(C)]` layout: header, then body).
-pub fn encode<M: TopicMsg>(m: &M) -> Vec<u8> {
-    // SAFETY: every wire message is #[repr(C)] of u64, f64 and u32 fields with explicit padding
-    // fields (qc-wire's header, the bodies of qc-stages::types), so all its bytes are
-    // initialised; the slice lives no longer than `m`.
+pub fn encode<M: WireBytes>(m: &M) -> Vec<u8> {
+    // SAFETY: a WireBytes type has no padding (its layout is checked at compile time), so all
+    // its bytes are initialised; the slice lives no longer than `m`.
     let bytes = unsafe {
         std::slice::from_raw_parts((m as *const M).cast::<u8>(), std::mem::size_of::<M>())
     };
@@ -52,7 +114,7 @@ pub enum Received<M> {
 
 /// A message from its bytes, or the host's error text; anything else is an error naming the
 /// topic and the length.
-pub fn decode<M: TopicMsg>(bytes: &[u8]) -> Result<Received<M>, String> {
+pub fn decode<M: WireBytes>(bytes: &[u8]) -> Result<Received<M>, String> {
     if let Some(text) = bytes.strip_prefix(ERROR_PREFIX) {
         return Ok(Received::Error(String::from_utf8_lossy(text).into_owned()));
     }
@@ -64,8 +126,8 @@ pub fn decode<M: TopicMsg>(bytes: &[u8]) -> Result<Received<M>, String> {
             std::mem::size_of::<M>()
         ));
     }
-    // SAFETY: the length is the message's; every bit pattern is a valid message (plain
-    // integers and floats); read_unaligned because Zenoh's buffer has no alignment guarantee.
+    // SAFETY: the length is the message's; every bit pattern is a valid WireBytes message
+    // (plain integers and floats, checked at compile time); read_unaligned because Zenoh's buffer has no alignment guarantee.
     Ok(Received::Message(unsafe {
         std::ptr::read_unaligned(bytes.as_ptr().cast::<M>())
     }))
@@ -101,6 +163,12 @@ impl OpenRequest {
     /// Parses a request; the error says what is wrong with it (another protocol or version, a
     /// role that cannot be bridged).
     pub fn parse(bytes: &[u8]) -> Result<OpenRequest, String> {
+        if bytes.len() > MAX_REQUEST_BYTES {
+            return Err(format!(
+                "a request of {} bytes (at most {MAX_REQUEST_BYTES})",
+                bytes.len()
+            ));
+        }
         let text =
             std::str::from_utf8(bytes).map_err(|_| "the request is not UTF-8".to_string())?;
         let (line, scenario) = text.split_once('\n').unwrap_or((text, ""));
@@ -177,5 +245,41 @@ mod tests {
         let e = OpenRequest::parse(other.as_bytes()).unwrap_err();
         assert!(e.contains("0.0.9"), "{e}");
         assert!(OpenRequest::parse(b"hello").is_err());
+        let huge = vec![b'#'; MAX_REQUEST_BYTES + 1];
+        assert!(OpenRequest::parse(&huge).unwrap_err().contains("at most"));
+    }
+
+    const CALLER: &str = "seed = 3\nduration = 2.0\n[plant]\nms = 300.0\n[road]\nclass = \"B\"\n\
+        [controller]\nkind = \"osmc\"\n[estimator]\nds0_phase = true\n\
+        [fault]\nstage = \"controller\"\ntick = 3\nkind = \"exit\"\n\
+        [stages]\ncontroller = { fmu = \"/any/file.fmu\" }\n";
+
+    #[test]
+    fn the_local_half_sends_only_the_stages_part_and_the_host_refuses_more() {
+        let part = role_part(StageName::Controller, CALLER).unwrap();
+        let t = check_role_part(StageName::Controller, &part).unwrap();
+        let keys: Vec<&str> = t.keys().map(String::as_str).collect();
+        assert_eq!(keys, ["controller", "duration", "plant", "seed"], "{part}");
+        assert!(!part.contains("/any/file.fmu"), "{part}");
+        // A caller that sends its [stages] (an FMU path of the host's disk) is refused.
+        let e = check_role_part(StageName::Controller, CALLER).unwrap_err();
+        assert!(
+            e.contains("holds `fault`") || e.contains("holds `stages`"),
+            "{e}"
+        );
+        let e = check_role_part(
+            StageName::Controller,
+            "[stages]\ncontroller = { fmu = \"/any/file.fmu\" }\n",
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("holds `stages`") && e.contains("runs its own stage"),
+            "{e}"
+        );
+        let sensor = role_part(StageName::Sensor, CALLER).unwrap();
+        assert!(
+            !sensor.contains("plant") && sensor.contains("seed"),
+            "{sensor}"
+        );
     }
 }

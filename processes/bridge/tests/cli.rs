@@ -11,7 +11,14 @@ fn qc_bridge() -> Command {
 #[test]
 fn the_plant_cannot_be_remote_and_says_which_stages_can() {
     let out = qc_bridge()
-        .args(["stage", "plant", "--connect", "tcp/127.0.0.1:1"])
+        .args([
+            "stage",
+            "plant",
+            "--connect",
+            "tls/127.0.0.1:1",
+            "--certs",
+            "none",
+        ])
         .args(["--run-id", "1-abc", "--scenario", "none.toml"])
         .output()
         .unwrap();
@@ -26,7 +33,14 @@ fn the_plant_cannot_be_remote_and_says_which_stages_can() {
 #[test]
 fn an_unknown_stage_is_a_usage_error() {
     let out = qc_bridge()
-        .args(["stage", "damper", "--connect", "tcp/127.0.0.1:1"])
+        .args([
+            "stage",
+            "damper",
+            "--connect",
+            "tls/127.0.0.1:1",
+            "--certs",
+            "none",
+        ])
         .args(["--run-id", "1-abc", "--scenario", "none.toml"])
         .output()
         .unwrap();

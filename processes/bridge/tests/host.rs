@@ -1,0 +1,260 @@
+//! What a `qc-bridge host` lets in, tried from this process with the bridge's own library:
+//! a peer with no certificate gets no answer, a peer with the CA's client pair gets one; a
+//! request for another stage or with the caller's `[stages]` is refused; a second request while
+//! a session runs is refused as busy at once. (The end-to-end runs are tests/remote.rs.)
+
+use qc_bridge::link::{self, Side, Tls};
+use qc_bridge::local::ask;
+use qc_bridge::protocol::{self, OpenRequest};
+use qc_stages::StageName;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+fn qc_bridge() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_qc-bridge"))
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn certs(dir: &Path) -> PathBuf {
+    let out = qc_bridge()
+        .args(["certs", "--out"])
+        .arg(dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir.to_path_buf()
+}
+
+/// A host of the controller whose "bench" is `bench` (never a real stage here), and the lines
+/// of its stderr as they come.
+struct Host {
+    child: Child,
+    endpoint: String,
+    lines: mpsc::Receiver<String>,
+    seen: Vec<String>,
+    _iox: tempfile::TempDir,
+}
+
+impl Host {
+    fn start(certs: &Path, bench: &Path, sessions: Option<u64>) -> Host {
+        let endpoint = format!("tls/127.0.0.1:{}", free_port());
+        let iox = tempfile::Builder::new()
+            .prefix("qcbh-")
+            .tempdir_in("/tmp")
+            .unwrap();
+        let mut cmd = qc_bridge();
+        cmd.args([
+            "host",
+            "--stage",
+            "controller",
+            "--listen",
+            &endpoint,
+            "--certs",
+        ])
+        .arg(certs)
+        .arg("--bench")
+        .arg(bench)
+        .arg("--iox-base")
+        .arg(iox.path())
+        .stderr(Stdio::piped());
+        if let Some(n) = sessions {
+            cmd.args(["--sessions", &n.to_string()]);
+        }
+        let mut child = cmd.spawn().unwrap();
+        let err = BufReader::new(child.stderr.take().unwrap());
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for l in err.lines().map_while(Result::ok) {
+                if tx.send(l).is_err() {
+                    break;
+                }
+            }
+        });
+        let mut h = Host {
+            child,
+            endpoint,
+            lines,
+            seen: Vec::new(),
+            _iox: iox,
+        };
+        h.wait_for("listening on");
+        h
+    }
+
+    /// Waits (at most 15 s) for a line of the host's stderr that contains `pat`.
+    fn wait_for(&mut self, pat: &str) {
+        let until = Instant::now() + Duration::from_secs(15);
+        while let Ok(l) = self
+            .lines
+            .recv_timeout(until.saturating_duration_since(Instant::now()))
+        {
+            let hit = l.contains(pat);
+            self.seen.push(l);
+            if hit {
+                return;
+            }
+        }
+        panic!("the host never said {pat:?}: {:?}", self.seen);
+    }
+
+    /// The host's stderr once it has ended (SIGKILL when `kill`, else by itself).
+    fn end(mut self, kill: bool) -> String {
+        if kill {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+        self.seen.extend(self.lines.iter());
+        self.seen.join("\n")
+    }
+}
+
+fn request(role: StageName, run_id: &str, scenario: &str) -> OpenRequest {
+    OpenRequest {
+        role,
+        run_id: run_id.into(),
+        input_timeout_ms: u64::MAX,
+        scenario: scenario.into(),
+    }
+}
+
+/// The answer to `req` from a session with `tls`, or why there was none.
+fn ask_with(tls: &Tls, endpoint: &str, req: &OpenRequest) -> Result<String, String> {
+    let session = link::open(Side::Connect, endpoint, tls)?;
+    ask(&session, req, endpoint)
+}
+
+#[test]
+fn only_a_peer_with_a_certificate_of_the_hosts_ca_gets_an_answer() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = certs(&t.path().join("certs"));
+    let host = Host::start(&dir, Path::new("/bin/false"), None);
+    // No client certificate: the host's CA only (this side would trust the host).
+    let mut c = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        ("scouting/multicast/enabled", "false".into()),
+        ("connect/endpoints", format!("[\"{}\"]", host.endpoint)),
+        ("listen/endpoints", "[]".into()),
+        (
+            "transport/link/tls/root_ca_certificate",
+            format!("\"{}\"", dir.join("ca.pem").display()),
+        ),
+        ("connect/timeout_ms", "3000".into()),
+        ("connect/exit_on_failure", "true".into()),
+    ] {
+        c.insert_json5(k, &v).unwrap();
+    }
+    match zenoh::open(c).wait() {
+        Err(_) => {} // no link: refused during the TLS handshake
+        Ok(s) => {
+            let replies = s
+                .get(protocol::OPEN_KEY)
+                .payload(request(StageName::Controller, "1-nocert", "").to_bytes())
+                .timeout(Duration::from_secs(2))
+                .wait()
+                .unwrap();
+            assert!(
+                replies
+                    .recv_timeout(Duration::from_secs(3))
+                    .ok()
+                    .flatten()
+                    .is_none(),
+                "a peer without a certificate got an answer"
+            );
+        }
+    }
+    // With the CA's client pair: an answer (a refusal: this host runs the controller).
+    let tls = Tls::in_dir(&dir, Side::Connect).unwrap();
+    let e = ask_with(
+        &tls,
+        &host.endpoint,
+        &request(StageName::Sensor, "1-cert", ""),
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("refused: this host runs the controller, not the sensor"),
+        "{e}"
+    );
+    let err = host.end(true);
+    assert!(!err.contains("1-nocert"), "{err}");
+}
+
+#[test]
+fn the_callers_stages_table_is_refused_and_the_host_runs_its_own() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = certs(&t.path().join("certs"));
+    let host = Host::start(&dir, Path::new("/bin/false"), None);
+    let tls = Tls::in_dir(&dir, Side::Connect).unwrap();
+    let caller =
+        "[controller]\nkind = \"osmc\"\n[stages]\ncontroller = { fmu = \"/any/file.fmu\" }\n";
+    let e = ask_with(
+        &tls,
+        &host.endpoint,
+        &request(StageName::Controller, "1-stages", caller),
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("the request holds `stages`") && e.contains("runs its own stage"),
+        "{e}"
+    );
+    host.end(true);
+}
+
+#[test]
+fn a_second_request_while_a_session_runs_is_refused_as_busy_at_once() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = certs(&t.path().join("certs"));
+    // A "stage" that never connects: the first session waits for it (bounded: 10 s).
+    let stall = t.path().join("stall.sh");
+    std::fs::write(&stall, "#!/bin/sh\nexec sleep 30\n").unwrap();
+    std::fs::set_permissions(&stall, std::os::unix::fs::PermissionsExt::from_mode(0o700)).unwrap();
+    let mut host = Host::start(&dir, &stall, Some(1));
+    let tls = Tls::in_dir(&dir, Side::Connect).unwrap();
+    let part = "[controller]\nkind = \"osmc\"\n";
+    // The first caller: its subscriber is declared before it asks, as the local half does.
+    let first = {
+        let (tls, ep) = (tls.clone(), host.endpoint.clone());
+        std::thread::spawn(move || {
+            let s = link::open(Side::Connect, &ep, &tls).unwrap();
+            let _outputs = s
+                .declare_subscriber(protocol::out_key("1-first"))
+                .wait()
+                .unwrap();
+            ask(&s, &request(StageName::Controller, "1-first", part), &ep)
+        })
+    };
+    host.wait_for("session controller (run 1-first");
+    let t0 = Instant::now();
+    let r = ask_with(
+        &tls,
+        &host.endpoint,
+        &request(StageName::Controller, "1-second", part),
+    );
+    let took = t0.elapsed();
+    assert!(matches!(&r, Err(e) if e.contains("refused: busy")), "{r:?}");
+    // At once: the link's set-up and one round trip, not the first session's length.
+    assert!(took < Duration::from_secs(3), "busy after {took:?}");
+    // The first ends when its stage does not connect (bounded), the host after it.
+    let r = first.join().unwrap();
+    assert!(
+        matches!(&r, Err(e) if e.contains("did not connect")),
+        "{r:?}"
+    );
+    let err = host.end(false);
+    assert!(err.contains("refused a request: busy"), "{err}");
+}
