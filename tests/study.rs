@@ -37,8 +37,14 @@ fn study_writes_every_claim_and_figure_reproducibly() {
         "7.1 B: change, linear spring",
         "7.1 E: change, linear spring",
         "7.1: change grows with roughness",
-        "7.2 full (tau2): time to the stop",
-        "7.2 half (unit): rejected",
+        "7.2 full: time to the stop",
+        "7.2 half: rejected",
+        "verdict, tau2",
+        "verdict, tau",
+        "The verdicts that change from `tau2` to `tau`",
+        "## The absolute level",
+        "√2 Wk RMS",
+        "Across windows (confounded)",
         "OSMC improves ride comfort by 20.38 %",
         "the maximum suspension deflection of OSMC is lower than IOSMC's",
         "7.4 real full, assumed unloaded",
@@ -136,11 +142,19 @@ fn readme_quotes_the_committed_study() {
     };
     let counts = report
         .lines()
-        .find(|l| l.starts_with("Of ") && l.contains(" claims: "))
+        .find(|l| l.starts_with("Of ") && l.contains(" claims"))
         .expect("report: no counts line");
     assert!(
         block.contains(counts),
         "README's study block does not say `{counts}`: run `bench study --readme README.md`"
+    );
+    let flips = report
+        .lines()
+        .find(|l| l.contains("from `tau2` to `tau`"))
+        .expect("report: no line of the verdicts that flip");
+    assert!(
+        block.contains(flips),
+        "README's study block does not say which verdicts flip: run `bench study --readme README.md`"
     );
     let summary = {
         let s = report.find("## Summary\n\n").expect("report: no summary") + 12;

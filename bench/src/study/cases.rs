@@ -19,7 +19,16 @@ pub const SUSPENSIONS: &str = "thesis_7_3_suspensions";
 pub const TRUE_STATES: &str = "thesis_7_3_true_states";
 pub const LOAD_GRID: &str = "thesis_7_4_load_grid";
 pub const COMBINED: &str = "thesis_combined";
-pub const REQUIRED: [&str; 6] = [SPRING, DS0, SUSPENSIONS, TRUE_STATES, LOAD_GRID, COMBINED];
+pub const COMBINED_FALLBACK: &str = "thesis_combined_fallback";
+pub const REQUIRED: [&str; 7] = [
+    SPRING,
+    DS0,
+    SUSPENSIONS,
+    TRUE_STATES,
+    LOAD_GRID,
+    COMBINED,
+    COMBINED_FALLBACK,
+];
 
 /// One seed's run: its metrics and the series the figures and diagnostics need (what a part
 /// file of `bench study --partition` carries).
@@ -27,7 +36,7 @@ pub const REQUIRED: [&str; 6] = [SPRING, DS0, SUSPENSIONS, TRUE_STATES, LOAD_GRI
 pub struct Run {
     pub seed: u64,
     pub m: RunMetrics,
-    /// Sprung acceleration over the active window (kept for the controller cases on road B).
+    /// Sprung acceleration over the active window (kept for Table 7.1's and 7.3's cases).
     pub acc: Vec<f64>,
     /// Road height zr over the whole run (kept for the passive road cases).
     pub zr: Vec<f64>,
@@ -100,7 +109,7 @@ struct Keep {
 fn keep_for(case: &Case) -> Keep {
     let scn = &case.scenario;
     Keep {
-        acc: case.name == SUSPENSIONS || case.name == TRUE_STATES,
+        acc: case.name == SUSPENSIONS || case.name == TRUE_STATES || case.name == SPRING,
         zr: case.name == SPRING,
         ds0: scn.estimator.ds0_phase && case.name == DS0,
     }

@@ -42,7 +42,39 @@ pub fn md_table(header: &[&str], rows: &[Vec<String>]) -> String {
     s
 }
 
-fn claim_rows(claims: &[&Claim], with_why: bool) -> Vec<Vec<String>> {
+/// Whether any of the claims is answered under both readings of the estimator.
+fn any_alt(claims: &[&Claim]) -> bool {
+    claims.iter().any(|c| c.alt.is_some())
+}
+
+/// The header of a claim table: with the `tau` columns when `dual`, with the why when `with_why`.
+fn claim_header(dual: bool, with_why: bool) -> Vec<&'static str> {
+    let mut h = vec!["claim", "the thesis says", "thesis"];
+    if dual {
+        h.extend([
+            "bench, tau2: mean ± sd [95 % CI]",
+            "verdict, tau2",
+            "bench, tau",
+            "verdict, tau",
+        ]);
+    } else {
+        h.extend(["bench: mean ± sd [95 % CI]", "verdict"]);
+    }
+    if with_why {
+        h.push("why");
+    }
+    h
+}
+
+/// A claim's why under both readings: one text when they agree, else both, named.
+fn why_text(c: &Claim) -> String {
+    match &c.alt {
+        Some(a) if a.why != c.why => format!("tau2: {} tau: {}", c.why, a.why),
+        _ => c.why.clone(),
+    }
+}
+
+fn claim_rows(claims: &[&Claim], with_why: bool, dual: bool) -> Vec<Vec<String>> {
     claims
         .iter()
         .map(|c| {
@@ -53,56 +85,101 @@ fn claim_rows(claims: &[&Claim], with_why: bool) -> Vec<Vec<String>> {
                 c.bench_str(),
                 c.verdict.md(),
             ];
+            if dual {
+                match &c.alt {
+                    Some(a) => r.extend([a.bench_str(), a.verdict.md()]),
+                    None => r.extend(["the same (no estimator)".to_string(), c.verdict.md()]),
+                }
+            }
             if with_why {
-                r.push(c.why.clone());
+                r.push(why_text(c));
             }
             r
         })
         .collect()
 }
 
-/// The summary table (the headline claims), as quoted in the repository's README.
-pub fn summary_table(study: &Study) -> String {
-    let claims: Vec<&Claim> = study
+fn all_claims(study: &Study) -> Vec<&Claim> {
+    study
         .sections
         .iter()
         .flat_map(|s| s.claims.iter())
+        .collect()
+}
+
+/// The summary table (the headline claims), as quoted in the repository's README.
+pub fn summary_table(study: &Study) -> String {
+    let claims: Vec<&Claim> = all_claims(study)
+        .into_iter()
         .filter(|c| c.headline)
         .collect();
+    let dual = any_alt(&claims);
     md_table(
-        &[
-            "claim",
-            "the thesis says",
-            "thesis",
-            "bench: mean ± sd [95 % CI]",
-            "verdict",
-        ],
-        &claim_rows(&claims, false),
+        &claim_header(dual, false),
+        &claim_rows(&claims, false, dual),
     )
 }
 
-/// "Of N claims: a hold, b hold in direction but not in size, c do not hold."
-pub fn counts_line(study: &Study) -> String {
-    let all: Vec<&Claim> = study
-        .sections
-        .iter()
-        .flat_map(|s| s.claims.iter())
-        .collect();
-    let count = |v: Verdict| all.iter().filter(|c| c.verdict == v).count();
+/// "a hold, b hold in direction but not in size, c do not hold" of `verdicts`.
+fn tally(verdicts: &[Verdict]) -> String {
+    let count = |v: Verdict| verdicts.iter().filter(|&&x| x == v).count();
     format!(
-        "Of {} claims: {} hold, {} hold in direction but not in size, {} do not hold.",
-        all.len(),
+        "{} hold, {} hold in direction but not in size, {} do not hold",
         count(Verdict::Holds),
         count(Verdict::DirectionOnly),
         count(Verdict::DoesNotHold)
     )
 }
 
-/// The README's `study` block: the counts and the summary table, between its markers.
+/// The counts of the verdicts under both readings of the estimator.
+pub fn counts_line(study: &Study) -> String {
+    let all = all_claims(study);
+    let printed: Vec<Verdict> = all.iter().map(|c| c.verdict).collect();
+    let alt: Vec<Verdict> = all.iter().map(|c| c.alt_verdict()).collect();
+    let n_alt = all.iter().filter(|c| c.alt.is_some()).count();
+    if n_alt == 0 {
+        return format!("Of {} claims: {}.", all.len(), tally(&printed));
+    }
+    format!(
+        "Of {} claims ({n_alt} of them depend on the estimator and are answered under both readings of its process noise, docs/model.md section 5): with `noise_form = \"tau2\"` (the thesis's W Q Wᵀ as printed) {}; with `noise_form = \"tau\"` (τ Q) {}.",
+        all.len(),
+        tally(&printed),
+        tally(&alt)
+    )
+}
+
+/// The claims whose verdict changes from `tau2` to `tau`, in a sentence.
+pub fn flips_line(study: &Study) -> String {
+    let flips: Vec<String> = all_claims(study)
+        .into_iter()
+        .filter(|c| c.alt_verdict() != c.verdict)
+        .map(|c| {
+            format!(
+                "{} ({} → {})",
+                c.id,
+                c.verdict.as_str(),
+                c.alt_verdict().as_str()
+            )
+        })
+        .collect();
+    if flips.is_empty() {
+        "No verdict changes from `tau2` to `tau`.".into()
+    } else {
+        format!(
+            "The verdicts that change from `tau2` to `tau` ({}): {}.",
+            flips.len(),
+            flips.join("; ")
+        )
+    }
+}
+
+/// The README's `study` block: the counts, the verdicts that flip with the estimator's reading
+/// and the summary table, between its markers.
 pub fn readme_block(study: &Study) -> String {
     format!(
-        "<!-- study:begin -->\n{}\nThe summary, made by `bench study --readme README.md`:\n\n{}<!-- study:end -->",
+        "<!-- study:begin -->\n{}\n\n{}\n\nThe summary, made by `bench study --readme README.md`:\n\n{}<!-- study:end -->",
         counts_line(study),
+        flips_line(study),
         summary_table(study)
     )
 }
@@ -118,6 +195,8 @@ pub fn report(study: &Study, command: &str, seeds: &[u64]) -> String {
         seeds.len()
     ));
     s.push_str(&counts_line(study));
+    s.push_str("\n\n");
+    s.push_str(&flips_line(study));
     s.push_str("\n\n## Summary\n\n");
     s.push_str(&summary_table(study));
     s.push_str("\n## The verdict rule\n\n");
@@ -126,17 +205,13 @@ pub fn report(study: &Study, command: &str, seeds: &[u64]) -> String {
     for sec in &study.sections {
         s.push_str(&format!("\n## {}\n\n{}\n\n", sec.title, sec.intro));
         let claims: Vec<&Claim> = sec.claims.iter().collect();
-        s.push_str(&md_table(
-            &[
-                "claim",
-                "the thesis says",
-                "thesis",
-                "bench: mean ± sd [95 % CI]",
-                "verdict",
-                "why",
-            ],
-            &claim_rows(&claims, true),
-        ));
+        if !claims.is_empty() {
+            let dual = any_alt(&claims);
+            s.push_str(&md_table(
+                &claim_header(dual, true),
+                &claim_rows(&claims, true, dual),
+            ));
+        }
         for d in &sec.details {
             s.push('\n');
             s.push_str(d);

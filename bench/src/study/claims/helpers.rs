@@ -1,6 +1,7 @@
 //! Small helpers the claim modules share: the loads and noise forms of the study's cases, the
 //! metric the tables judge (a_w), shares, paired changes, quantiles and percent formatting.
 
+use super::types::Section;
 use crate::stats::{paired_ratios, Summary};
 use crate::study::cases::Run;
 use crate::study::markdown::num;
@@ -54,4 +55,37 @@ pub(super) fn quantile(v: &[f64], p: f64) -> f64 {
 
 pub(super) fn pct(x: f64) -> String {
     format!("{} %", num(100.0 * x, 3))
+}
+
+/// The estimator's two readings the report shows side by side (docs/model.md section 5): the
+/// thesis's W Q Wᵀ as printed, the claims' own answer, and τ Q, their alternative.
+pub(super) const PRINTED: &str = "tau2";
+pub(super) const ALT: &str = "tau";
+
+/// The section built under [`PRINTED`] with every claim paired with the same claim of the
+/// section built under [`ALT`] (the same claims in the same order), and the alternative's
+/// details after its own.
+pub(super) fn pair(mut a: Section, b: Section) -> Result<Section, String> {
+    if a.claims.len() != b.claims.len() {
+        return Err(format!(
+            "{}: {} claims with noise_form \"{PRINTED}\" but {} with \"{ALT}\"",
+            a.title,
+            a.claims.len(),
+            b.claims.len()
+        ));
+    }
+    for (x, y) in a.claims.iter_mut().zip(&b.claims) {
+        if x.id != y.id {
+            return Err(format!(
+                "{}: claim `{}` paired with `{}`",
+                a.title, x.id, y.id
+            ));
+        }
+        x.alt = Some(y.reading());
+    }
+    for d in b.details {
+        a.details
+            .push(format!("*The same with `noise_form = \"{ALT}\"`:* {d}"));
+    }
+    Ok(a)
 }

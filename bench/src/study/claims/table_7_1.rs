@@ -1,8 +1,9 @@
 //! Table 7.1: the linear against the non-linear spring on roads B-E, with the diagnostics of the
 //! absolute level (the road's spatial PSD against ISO 8608, the unweighted RMS).
 
-use super::helpers::{aw, pct_change, q};
+use super::helpers::{aw, pct, pct_change, q};
 use super::types::{Claim, Section};
+use super::why::{moves, side, within_sym};
 use crate::stats::Summary;
 use crate::study::cases::{CaseRuns, StudyRuns, SPRING};
 use crate::study::markdown::{fmt_summary, md_table, num};
@@ -64,8 +65,7 @@ pub(super) fn section(st: &StudyRuns) -> Result<Section, String> {
     }
     sec.claims.push(growth_claim(&changes[3], &changes[0]));
     sec.details.push(level_details(&level_rows));
-    sec.details
-        .push(road_details(st, &road_rows, level_rows[0][5].clone()));
+    sec.details.push(road_details(st, &road_rows));
     Ok(sec)
 }
 
@@ -90,11 +90,7 @@ fn class_claims(
             t_change,
             s,
             Rule::Effect { reference: 0.0 },
-            if s.mean < 0.0 {
-                "The linear spring is softer by 3 k2s d_s0² = 2.7 % of k1s around the static point, so the body is slightly less excited."
-            } else {
-                "The linear spring keeps the mass but not the stiffness around the static point."
-            },
+            change_why(nl, &s),
         )
         .headline_if(cls == "B" || cls == "E"),
     );
@@ -106,7 +102,7 @@ fn class_claims(
             f64::NAN,
             s,
             Rule::Within { lo: -1.0, hi: 1.0 },
-            "The whole interval of the paired change lies within ±1 %.",
+            format!("The paired change: {}.", within_sym(&s, 1.0, " %")),
         ));
     }
     let wk = Summary::of(&nl.metric(aw));
@@ -119,7 +115,7 @@ fn class_claims(
         wk,
         Rule::Level { tol: 0.1 * t_nl },
         format!(
-            "The bench's Wk-weighted RMS is {} of the thesis's, while its *unweighted* RMS, {} m/s², is {} of it: the thesis's 'ISO-filtered' values are the unweighted level (see the diagnostics).",
+            "The bench's Wk-weighted RMS is {} of the thesis's, its unweighted RMS ({} m/s²) {} of it: which reading of the thesis's level fits is scored against all of its absolute values in the section on the absolute level, not on this value alone.",
             num(wk.mean / t_nl, 3),
             num(raw.mean, 4),
             num(raw.mean / t_nl, 3)
@@ -145,6 +141,19 @@ fn class_claims(
     })
 }
 
+/// The why of a change claim: its side of 0, and how much softer the linear spring is around
+/// the static point (3 k2s d_s0² of k1s).
+fn change_why(nl: &CaseRuns, s: &Summary) -> String {
+    let car = nl.case.scenario.plant.car();
+    let ds0 = nl.case.scenario.plant.ds0();
+    format!(
+        "a_w {} with the linear spring ({}); around the static point the linear spring is softer by 3 k2s d_s0² = {} of k1s.",
+        moves(s, 0.0),
+        side(s, 0.0),
+        pct(3.0 * car.k2s * ds0 * ds0 / car.k1s)
+    )
+}
+
 /// Per seed of a case, the road's PSD ratio to its ISO class over one band of Omega.
 fn road_psd_ratios(c: &CaseRuns, class: RoadClass, band: (f64, f64)) -> Vec<f64> {
     let speed = c.case.scenario.road.speed;
@@ -165,8 +174,12 @@ fn growth_claim(change_e: &[f64], change_b: &[f64]) -> Claim {
         -1.2077 + 0.9250,
         g,
         Rule::Effect { reference: 0.0 },
-        "Per seed, the change on road E minus the change on road B (percentage points): the larger deflections of a rougher road reach further into the cubic term.",
-    ).headline()
+        format!(
+            "Per seed, the change on road E minus the change on road B (percentage points): {}.",
+            side(&g, 0.0)
+        ),
+    )
+    .headline()
 }
 
 /// The diagnostic table of the absolute level.
@@ -180,9 +193,8 @@ fn level_details(level_rows: &[Vec<String>]) -> String {
     )
 }
 
-/// The road's PSD against ISO 8608 and what it says about the two candidate explanations;
-/// `raw_b` is road B's unweighted / thesis cell.
-fn road_details(st: &StudyRuns, road_rows: &[Vec<String>], raw_b: String) -> String {
+/// The road's PSD against ISO 8608 (its cause: docs/model.md section 3).
+fn road_details(st: &StudyRuns, road_rows: &[Vec<String>]) -> String {
     let lvl = |k: usize| -> f64 {
         let nl = st
             .get(SPRING, &[("road.class", "\"B\""), ("plant.k2s", "32000.0")])
@@ -190,18 +202,14 @@ fn road_details(st: &StudyRuns, road_rows: &[Vec<String>], raw_b: String) -> Str
         nl.map(|c| Summary::of(&road_psd_ratios(c, RoadClass::B, OMEGA_BANDS[k])).mean)
             .unwrap_or(f64::NAN)
     };
-    let (r_lo, r_mid) = (lvl(0), lvl(1));
     format!(
-        "**Which of the two candidates, the road or the Wk evaluation?** The road's spatial PSD Φ(Ω), measured from the generated zr of the same runs (periodogram, Ω = 2π f / V), against the ISO 8608 class level Gd(Ω0) (Ω/Ω0)⁻² with Ω0 = 1 rad/m: the mean ratio measured / ISO over the bins of three bands of Ω (at 20 m/s, 0.05-0.5 rad/m is 0.16-1.6 Hz, 0.5-5 rad/m is 1.6-16 Hz, 5-25 rad/m is 16-80 Hz):\n\n{}\n\n\
-Both candidates are measured here. (1) **The road** generated by eq 6.7 / 6.12 (docs/model.md section 3) lies *below* its ISO 8608 class: its PSD is {} of the class level where the body responds (Ω 0.05-0.5 rad/m) and {} around the wheel mode, i.e. about {} of the class's amplitude, on every class alike (each class step quadruples Gd and the ratio stays). (2) **The weighting**: on that road the bench's *unweighted* RMS equals the thesis's 'ISO-2631 filtered' value ({} of it on road B, and within 1 % on every class), while the Wk-weighted RMS, whose filter the bench checks against the standard's table (docs/model.md section 8), is two thirds of it, because the body's 1-2 Hz motion lies where |Wk| is about 0.5. The bench follows the thesis's road equations, so the thesis's runs had the same low road; what separates the numbers is the weighting: the thesis's values behave like an unweighted RMS (appendix B's filters as printed are not the standard's, docs/model.md section 9, item 14). A road at its full ISO class level would raise every absolute value by about {} (the car is nearly linear), which would not make the Wk values agree either.",
+        "**The road's level.** The road's spatial PSD Φ(Ω), measured from the generated zr of the same runs (periodogram, Ω = 2π f / V), against the ISO 8608 class level Gd(Ω0) (Ω/Ω0)⁻² with Ω0 = 1 rad/m: the mean ratio measured / ISO over the bins of three bands of Ω (at 20 m/s, 0.05-0.5 rad/m is 0.16-1.6 Hz, 0.5-5 rad/m is 1.6-16 Hz, 5-25 rad/m is 16-80 Hz):\n\n{}\n\nOn road B the road of eq 6.7 / 6.12 has {} of the class's PSD at Ω 0.05-0.5 rad/m, {} at 0.5-5 rad/m and {} at 5-25 rad/m; each class step quadruples Gd, so the ratios are those of road B on every class. Why the thesis's generator gives this level is derived in docs/model.md section 3. What a road at the class's level would make of a_w is one of the readings scored in the section on the absolute level.",
         md_table(
             &["road", "Gd(Ω0) (1e-6 m³)", "Φ/ISO, Ω 0.05-0.5 rad/m", "Φ/ISO, Ω 0.5-5", "Φ/ISO, Ω 5-25"],
             road_rows
         ),
-        num(r_lo, 2),
-        num(r_mid, 2),
-        num(((r_lo + r_mid) / 2.0).sqrt(), 2),
-        raw_b,
-        num(1.0 / ((r_lo + r_mid) / 2.0).sqrt(), 3),
+        num(lvl(0), 3),
+        num(lvl(1), 3),
+        num(lvl(2), 3),
     )
 }

@@ -1,7 +1,7 @@
 //! Table 7.2: estimating d_s0 for the three loads, per process-noise form, with the d_s0 bands
 //! of the figure and the replay of the stop rule with other thresholds.
 
-use super::helpers::{pct, q, quantile, share, FORMS, LOADS};
+use super::helpers::{pct, q, quantile, share, ALT, FORMS, LOADS, PRINTED};
 use super::types::{Claim, Ds0Band, Ds0Panel, Figure, Section};
 use crate::stats::Summary;
 use crate::study::cases::{CaseRuns, Run, StudyRuns, DS0};
@@ -39,23 +39,33 @@ fn ds0_case<'a>(st: &'a StudyRuns, form: &str, lq: &str) -> Result<&'a CaseRuns,
 pub(super) fn section(st: &StudyRuns) -> Result<(Section, Vec<Ds0Panel>), String> {
     let mut sec = Section {
         title: "Table 7.2: estimating d_s0 for the three loads".into(),
-        intro: "The 5-state EKF on the passive car, road B, from x5 = -0.2 m, with the thesis's stop rule (P55 < 1e-5, then 100 consecutive estimates with a sample standard deviation < 1e-6) and the bench's limit of 5 s; per load and per process-noise form (`estimator.noise_form`: `tau2` is the thesis's W Q Wᵀ, `tau` is τ Q, `unit` is Q). The error is (estimate - true) / |true| in %, judged over the accepted estimates; a rejected estimate (ms outside 600-3000 kg, replaced by the fallback) is counted by its own row, and with its raw value in the medians below.".into(),
+        intro: "The 5-state EKF on the passive car, road B, from x5 = -0.2 m, with the thesis's stop rule (P55 < 1e-5, then 100 consecutive estimates with a sample standard deviation < 1e-6) and the bench's limit of 5 s; per load and per process-noise form (`estimator.noise_form`: `tau2` is the thesis's W Q Wᵀ as printed, `tau` is τ Q, `unit` is Q). The claims show `tau2` and `tau`, the two readings of the thesis (docs/model.md section 5); `unit` is in the tables below. The error is (estimate - true) / |true| in %, judged over the accepted estimates; a rejected estimate (ms outside 600-3000 kg, replaced by the fallback) is counted by its own row, and with its raw value in the medians below.".into(),
         ..Default::default()
     };
     let mut form_rows = Vec::new();
     let mut figs = Vec::new();
     let mut sd_rows = Vec::new();
+    let (mut printed, mut alt) = (Vec::new(), Vec::new());
     for form in FORMS {
         let mut bands = Vec::new();
         for (li, (load, lq)) in LOADS.iter().enumerate() {
             let c = ds0_case(st, form, lq)?;
             let s = LoadStats::of(c);
-            load_claims(&mut sec, &s, form, li, load);
+            let claims = load_claims(&s, form, li, load);
+            if form == PRINTED {
+                printed.extend(claims);
+            } else if form == ALT {
+                alt.extend(claims);
+            }
             form_rows.push(s.form_row(form, load));
             bands.push(ds0_band(c, load));
             sd_rows.push(end_spread_row(c, form, load));
         }
         figs.push((form.to_string(), bands));
+    }
+    for (mut p, a) in printed.into_iter().zip(alt) {
+        p.alt = Some(a.reading());
+        sec.claims.push(p);
     }
     sec.figures.push(Figure {
         file: crate::study::figures::FIG_DS0,
@@ -82,6 +92,8 @@ struct LoadStats {
     w1: Summary,
     w5: Summary,
     rej: Summary,
+    /// The median over the seeds of the sd of the last 100 estimates of the phase, m.
+    end_sd: f64,
 }
 
 impl LoadStats {
@@ -105,6 +117,7 @@ impl LoadStats {
                 r.m.ds0_error_pct.is_some_and(|e| e.abs() < 5.0)
             }),
             rej: share(&c.runs, Run::rejected),
+            end_sd: quantile(&end_sds(c), 0.5),
             err,
             accepted,
             abs_err,
@@ -128,12 +141,17 @@ impl LoadStats {
 }
 
 /// The five claims of one load and form (error, time, the rule fires, within 1 %, rejected).
-fn load_claims(sec: &mut Section, s: &LoadStats, form: &str, li: usize, load: &str) {
+fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
     let (true_ds0, t_est, t_time) = T72[li];
     let t_err = (t_est - true_ds0) / true_ds0.abs() * 100.0;
-    let tag = format!("7.2 {load} ({form})");
-    let thesis_form = form == "tau2";
-    sec.claims.push(
+    let tag = format!("7.2 {load}");
+    let thesis_form = form == PRINTED;
+    let fired = if s.fired.mean == 0.0 {
+        "the stop rule fired on none of the seeds".to_string()
+    } else {
+        format!("the stop rule fired on {} of the seeds", pct(s.fired.mean))
+    };
+    vec![
         Claim::new(
             format!("{tag}: error"),
             format!("{load}: d̂s0 = {t_est} m, error {} %", num(t_err, 3)),
@@ -142,14 +160,13 @@ fn load_claims(sec: &mut Section, s: &LoadStats, form: &str, li: usize, load: &s
             Summary::of(&s.accepted),
             Rule::Level { tol: 1.0 },
             format!(
-                "Over the {} accepted estimates; median |error| {} % over all seeds. The estimate of x5 still wanders at 5 s (see the diagnostics below).",
+                "Over the {} accepted estimates; median |error| {} % over all seeds. At the end of the phase the sd of the last 100 estimates is {} m (median over the seeds; the rule needs < 1e-6 m).",
                 s.accepted.len(),
-                num(quantile(&s.abs_err, 0.5), 3)
+                num(quantile(&s.abs_err, 0.5), 3),
+                format!("{:.2e}", s.end_sd)
             ),
         )
         .headline_if(thesis_form),
-    );
-    sec.claims.push(
         Claim::new(
             format!("{tag}: time to the stop"),
             format!("{load}: the estimate is out after {t_time} s"),
@@ -157,40 +174,42 @@ fn load_claims(sec: &mut Section, s: &LoadStats, form: &str, li: usize, load: &s
             t_time,
             s.time,
             Rule::Level { tol: 0.5 },
-            "The phase's length (the stop rule, or the 5 s limit when the rule has not fired): with the thesis's thresholds the estimate never settles to a window sd < 1e-6 m.",
+            format!(
+                "The phase's length (the stop rule, or the 5 s limit when the rule has not fired): {fired}."
+            ),
         )
         .headline_if(thesis_form && li == 0),
-    );
-    sec.claims.push(Claim::new(
-        format!("{tag}: stop rule fires"),
-        format!("{load}: the stop rule ends the estimation (every time)"),
-        "100 %",
-        1.0,
-        s.fired,
-        Rule::Level { tol: 0.1 },
-        "Share of seeds whose stop rule fired within 5 s.",
-    ));
-    sec.claims.push(Claim::new(
-        format!("{tag}: within 1 %"),
-        format!("{load}: the estimate is within 1 % (maximum error 0.6 %)"),
-        "100 %",
-        1.0,
-        s.w1,
-        Rule::Level { tol: 0.1 },
-        format!(
-            "Share of seeds within 1 %; within 5 %: {} of the seeds.",
-            num(s.w5.mean * 100.0, 3) + " %"
+        Claim::new(
+            format!("{tag}: stop rule fires"),
+            format!("{load}: the stop rule ends the estimation (every time)"),
+            "100 %",
+            1.0,
+            s.fired,
+            Rule::Level { tol: 0.1 },
+            "Share of seeds whose stop rule fired within 5 s.",
         ),
-    ));
-    sec.claims.push(Claim::new(
-        format!("{tag}: rejected"),
-        format!("{load}: no estimate is implausible"),
-        "0 %",
-        0.0,
-        s.rej,
-        Rule::Level { tol: 0.0 },
-        "Share of seeds whose estimate fell outside 600-3000 kg and was replaced by the fallback.",
-    ));
+        Claim::new(
+            format!("{tag}: within 1 %"),
+            format!("{load}: the estimate is within 1 % (maximum error 0.6 %)"),
+            "100 %",
+            1.0,
+            s.w1,
+            Rule::Level { tol: 0.1 },
+            format!(
+                "Share of seeds within 1 %; within 5 %: {} of the seeds.",
+                num(s.w5.mean * 100.0, 3) + " %"
+            ),
+        ),
+        Claim::new(
+            format!("{tag}: rejected"),
+            format!("{load}: no estimate is implausible"),
+            "0 %",
+            0.0,
+            s.rej,
+            Rule::Level { tol: 0.0 },
+            "Share of seeds whose estimate fell outside 600-3000 kg and was replaced by the fallback.",
+        ),
+    ]
 }
 
 /// The d_s0 band of one case over time, every 10 ms.
@@ -214,15 +233,19 @@ fn ds0_band(c: &CaseRuns, load: &str) -> Ds0Band {
     b
 }
 
-/// How much the estimate still moves at the end: the median sd of the last 100 estimates, and
-/// the median P55 at the end.
-fn end_spread_row(c: &CaseRuns, form: &str, load: &str) -> Vec<String> {
-    let sds: Vec<f64> = c
-        .runs
+/// Per seed, the sd of the last 100 estimates of the phase.
+fn end_sds(c: &CaseRuns) -> Vec<f64> {
+    c.runs
         .iter()
         .filter(|r| r.ds0.len() >= 100)
         .map(|r| Summary::of(&r.ds0[r.ds0.len() - 100..]).sd)
-        .collect();
+        .collect()
+}
+
+/// How much the estimate still moves at the end: the median sd of the last 100 estimates, and
+/// the median P55 at the end.
+fn end_spread_row(c: &CaseRuns, form: &str, load: &str) -> Vec<String> {
+    let sds = end_sds(c);
     let p55_end: Vec<f64> = c
         .runs
         .iter()

@@ -1,8 +1,9 @@
 //! Table 7.3: passive, OSMC and IOSMC on road B, with OSMC fed the true states (the estimator's
 //! share of the gain), and the data of the ratio and PSD figures.
 
-use super::helpers::aw;
+use super::helpers::{aw, q};
 use super::types::{Claim, Figure, PsdSeries, RatioGroup, Section};
+use super::why::side;
 use crate::report::psd_bands;
 use crate::stats::{median_index, paired_ratio, paired_ratios, Summary};
 use crate::study::cases::{CaseRuns, StudyRuns, SUSPENSIONS, TRUE_STATES};
@@ -82,16 +83,17 @@ struct ThesisRow<'a> {
 /// figure's groups.
 pub(super) fn section(
     st: &StudyRuns,
+    form: &str,
 ) -> Result<(Section, Vec<PsdSeries>, u64, Vec<RatioGroup>), String> {
     let c = Cases {
-        p: st.get(SUSPENSIONS, &[("controller.kind", "\"passive\"")])?,
-        o: st.get(SUSPENSIONS, &[("controller.kind", "\"osmc\"")])?,
-        i: st.get(SUSPENSIONS, &[("controller.kind", "\"iosmc\"")])?,
+        p: suspension(st, "passive", form)?,
+        o: suspension(st, "osmc", form)?,
+        i: suspension(st, "iosmc", form)?,
         t: st.get(TRUE_STATES, &[])?,
     };
     let mut sec = Section {
         title: "Table 7.3: passive, OSMC and IOSMC on road B".into(),
-        intro: "Unloaded car, road B, 10 s, the controller given the true d_s0 (no estimation phase; the thesis's controller study), the 4-state EKF from x0 = 0. Every comparison is the per-seed paired ratio (the same road and sensor noise). A fourth case, OSMC fed the plant's true states (`estimator.states = \"plant\"`), separates the estimator's share from the controller's.".into(),
+        intro: "Unloaded car, road B, 10 s, the controller given the true d_s0 (no estimation phase; the thesis's controller study), the 4-state EKF from x0 = 0, with the process noise of each reading (`tau2` and `tau` in two columns). Every comparison is the per-seed paired ratio (the same road and sensor noise). A fourth case, OSMC fed the plant's true states (`estimator.states = \"plant\"`), separates the estimator's share from the controller's.".into(),
         ..Default::default()
     };
     let mut ratio_fig = Vec::new();
@@ -143,6 +145,21 @@ pub(super) fn section(
     Ok((sec, psd, st.seeds[mi], ratio_fig))
 }
 
+/// Table 7.3's case of controller `kind` with the estimator's noise form `form`.
+pub(super) fn suspension<'a>(
+    st: &'a StudyRuns,
+    kind: &str,
+    form: &str,
+) -> Result<&'a CaseRuns, String> {
+    st.get(
+        SUSPENSIONS,
+        &[
+            ("controller.kind", &q(kind)),
+            ("estimator.noise_form", &q(form)),
+        ],
+    )
+}
+
 /// The absolute values of one metric against the thesis's.
 fn level_row(th: &ThesisRow, v: &Values) -> Vec<String> {
     vec![
@@ -165,7 +182,15 @@ fn force_claim(th: &ThesisRow, v: &Values) -> Claim {
         th.to / th.ti,
         paired_ratio(&v.iv, &v.ov),
         Rule::Effect { reference: 1.0 },
-        "Both controllers spend a few hundred newtons RMS; the relay law's chatter is smoothed by eps = 1/3.",
+        {
+            let r = paired_ratio(&v.iv, &v.ov);
+            format!(
+                "OSMC {} N RMS, IOSMC {} N RMS (means); the paired ratio: {}.",
+                num(Summary::of(&v.ov).mean, 3),
+                num(Summary::of(&v.iv).mean, 3),
+                side(&r, 1.0)
+            )
+        },
     )
 }
 
@@ -184,11 +209,12 @@ fn comparison_claims(
     let rt = paired_ratio(&v.pv, &v.tv);
     let why_o = if k == 0 {
         format!(
-            "OSMC lowers the weighted acceleration in the 1-4 Hz band (see the PSD); with the true states the ratio would be {}.",
-            num(rt.mean, 3)
+            "The paired ratio: {}; OSMC fed the true states: {} (its share: below).",
+            side(&ro, 1.0),
+            fmt_summary(&rt)
         )
     } else {
-        String::new()
+        format!("The paired ratio: {}.", side(&ro, 1.0))
     };
     sec.claims.push(
         Claim::new(
@@ -213,7 +239,7 @@ fn comparison_claims(
         ti / tp,
         ri,
         Rule::Effect { reference: 1.0 },
-        "",
+        format!("The paired ratio: {}.", side(&ri, 1.0)),
     ));
     if k == 0 || k == 2 {
         sec.claims.push(osmc_iosmc_claim(k, th, v));
@@ -237,15 +263,16 @@ fn comparison_claims(
 
 /// OSMC against IOSMC, for a_w (k = 0) and the maximum suspension deflection (k = 2).
 fn osmc_iosmc_claim(k: usize, th: &ThesisRow, v: &Values) -> Claim {
-    let (claim, why) = if k == 0 {
+    let r = paired_ratio(&v.iv, &v.ov);
+    let (claim, what) = if k == 0 {
         (
             "OSMC gives a lower a_w than IOSMC (better ride comfort)",
-            "Paired OSMC / IOSMC ratio of the Wk RMS.",
+            "Wk RMS",
         )
     } else {
         (
             "the maximum suspension deflection of OSMC is lower than IOSMC's",
-            "Paired OSMC / IOSMC ratio of the maximum |x2|.",
+            "maximum |x2|",
         )
     };
     Claim::new(
@@ -253,9 +280,12 @@ fn osmc_iosmc_claim(k: usize, th: &ThesisRow, v: &Values) -> Claim {
         claim,
         num(th.to / th.ti, 4),
         th.to / th.ti,
-        paired_ratio(&v.iv, &v.ov),
+        r,
         Rule::Effect { reference: 1.0 },
-        why,
+        format!(
+            "Paired OSMC / IOSMC ratio of the {what}: {}.",
+            side(&r, 1.0)
+        ),
     )
     .headline()
 }

@@ -1,8 +1,9 @@
 //! Table 7.4: the wrong load in the controller (the real load against the one it assumes), and
 //! the conclusions 3 and 4 of section 7.5 that rest on the same grid.
 
-use super::helpers::{aw, LOADS};
+use super::helpers::{aw, q, LOADS};
 use super::types::{Claim, Figure, Section};
+use super::why::{moves, side};
 use crate::stats::{paired_ratio, Summary};
 use crate::study::cases::{CaseRuns, StudyRuns, LOAD_GRID};
 use crate::study::markdown::{fmt_summary, md_table, num};
@@ -20,13 +21,20 @@ const T74: Grid3<f64> = [
 
 const GRID_HEADER: [&str; 4] = ["real \\ assumed", "unloaded", "half", "full"];
 
-/// The grid's case for the real load r and the assumed load a (indices into `LOADS`).
-fn cell(st: &StudyRuns, r: usize, a: usize) -> Result<&CaseRuns, String> {
+/// The grid's case for the real load r and the assumed load a (indices into `LOADS`) with the
+/// estimator's noise form `form`.
+pub(super) fn cell<'a>(
+    st: &'a StudyRuns,
+    r: usize,
+    a: usize,
+    form: &str,
+) -> Result<&'a CaseRuns, String> {
     st.get(
         LOAD_GRID,
         &[
             ("plant.load", LOADS[r].1),
             ("estimator.assumed_load", LOADS[a].1),
+            ("estimator.noise_form", &q(form)),
         ],
     )
 }
@@ -49,14 +57,15 @@ struct Grid {
 #[allow(clippy::type_complexity)]
 pub(super) fn section(
     st: &StudyRuns,
+    form: &str,
 ) -> Result<(Section, Grid3<f64>, Grid3<Summary>, Grid3<f64>), String> {
     let mut sec = Section {
         title: "Table 7.4: the wrong load in the controller".into(),
-        intro: "OSMC on road B, 10 s, no estimation phase: the real load (rows) against the load the controller (its sliding surface, its ms and its EKF) assumes (columns). Ratios are per-seed paired ratios to the row's diagonal cell (the same car and road).".into(),
+        intro: "OSMC on road B, 10 s, no estimation phase: the real load (rows) against the load the controller (its sliding surface, its ms and its EKF) assumes (columns), with the process noise of each reading (`tau2` and `tau` in two columns). Ratios are per-seed paired ratios to the row's diagonal cell (the same car and road).".into(),
         ..Default::default()
     };
-    let g = grid(st, &mut sec)?;
-    deflection_claims(st, &mut sec)?;
+    let g = grid(st, &mut sec, form)?;
+    deflection_claims(st, &mut sec, form)?;
     for rl in [1usize, 2] {
         sec.claims.push(Claim::new(
             format!("7.5 conclusion 3: real {}, assumed unloaded", LOADS[rl].0),
@@ -72,7 +81,8 @@ pub(super) fn section(
                 above: true,
             },
             format!(
-                "The thesis's own Table 7.4 gives {} for this ratio.",
+                "The paired ratio of a_w: {}; the thesis's own Table 7.4 gives {} for it.",
+                side(&g.ratios[rl][0], 1.0),
                 num(T74[rl][0] / T74[rl][rl], 4)
             ),
         ));
@@ -97,7 +107,7 @@ pub(super) fn section(
 }
 
 /// Every cell of the grid, with a claim for each off-diagonal cell.
-fn grid(st: &StudyRuns, sec: &mut Section) -> Result<Grid, String> {
+fn grid(st: &StudyRuns, sec: &mut Section, form: &str) -> Result<Grid, String> {
     let mut means = [[0.0; 3]; 3];
     let nan = Summary::of(&[]);
     let mut ratios = [[nan; 3]; 3];
@@ -105,12 +115,12 @@ fn grid(st: &StudyRuns, sec: &mut Section) -> Result<Grid, String> {
     let mut ratio_rows = Vec::new();
     let mut defl_rows = Vec::new();
     for r in 0..3 {
-        let diag = cell(st, r, r)?;
+        let diag = cell(st, r, r, form)?;
         let mut mr = vec![LOADS[r].0.to_string()];
         let mut rr = vec![LOADS[r].0.to_string()];
         let mut dr = vec![LOADS[r].0.to_string()];
         for a in 0..3 {
-            let c = cell(st, r, a)?;
+            let c = cell(st, r, a, form)?;
             let s = Summary::of(&c.metric(aw));
             means[r][a] = s.mean;
             ratios[r][a] = paired_ratio(&diag.metric(aw), &c.metric(aw));
@@ -143,27 +153,28 @@ fn wrong_load_claim(r: usize, a: usize, ratio: Summary) -> Claim {
     let heavier = a > r;
     Claim::new(
         format!("7.4 real {}, assumed {}", LOADS[r].0, LOADS[a].0),
-        format!(
-            "a_w rises when the controller assumes a {} load than the real one",
-            if heavier {
-                "heavier"
-            } else {
-                "lighter (the thesis: falls)"
-            }
-        ),
+        if heavier {
+            "a_w rises when the controller assumes a heavier load than the real one"
+        } else {
+            "a_w falls when the controller assumes a lighter load than the real one"
+        },
         num(T74[r][a] / T74[r][r], 4),
         T74[r][a] / T74[r][r],
         ratio,
         Rule::Effect { reference: 1.0 },
-        "Paired ratio to the matched controller of the same car.",
+        format!(
+            "Paired ratio to the matched controller of the same car: a_w {} ({}).",
+            moves(&ratio, 1.0),
+            side(&ratio, 1.0)
+        ),
     )
     .headline_if(r == 0 && a == 2)
 }
 
 /// The suspension deflection's claims: the full car with the unloaded design (Table 7.4's
 /// text), and conclusion 4 (designing for the full load).
-fn deflection_claims(st: &StudyRuns, sec: &mut Section) -> Result<(), String> {
-    let (full_unl, full_full) = (cell(st, 2, 0)?, cell(st, 2, 2)?);
+fn deflection_claims(st: &StudyRuns, sec: &mut Section, form: &str) -> Result<(), String> {
+    let (full_unl, full_full) = (cell(st, 2, 0, form)?, cell(st, 2, 2, form)?);
     let r = paired_ratio(&defl(full_full), &defl(full_unl));
     sec.claims.push(
         Claim::new(
@@ -173,12 +184,18 @@ fn deflection_claims(st: &StudyRuns, sec: &mut Section) -> Result<(), String> {
             2.67,
             r,
             Rule::Effect { reference: 1.0 },
-            "Paired ratio of the RMS suspension deflection to the matched controller.",
+            format!(
+                "Paired ratio of the RMS suspension deflection to the matched controller: {}.",
+                side(&r, 1.0)
+            ),
         )
         .headline(),
     );
     for rl in [0usize, 1] {
-        let r = paired_ratio(&defl(cell(st, rl, rl)?), &defl(cell(st, rl, 2)?));
+        let r = paired_ratio(
+            &defl(cell(st, rl, rl, form)?),
+            &defl(cell(st, rl, 2, form)?),
+        );
         sec.claims.push(Claim::new(
             format!("7.5 conclusion 4: real {}, assumed full", LOADS[rl].0),
             format!(
@@ -192,7 +209,10 @@ fn deflection_claims(st: &StudyRuns, sec: &mut Section) -> Result<(), String> {
                 reference: 1.0,
                 above: true,
             },
-            "Paired ratio of the RMS suspension deflection to the matched controller.",
+            format!(
+                "Paired ratio of the RMS suspension deflection to the matched controller: {}.",
+                side(&r, 1.0)
+            ),
         ));
     }
     Ok(())

@@ -23,6 +23,27 @@ pub struct Claim {
     pub why: String,
     /// Quoted in the summary table.
     pub headline: bool,
+    /// The same claim under the second reading of the estimator (`noise_form = "tau"`; the
+    /// claim's own answer is the thesis's equations as printed, `tau2`), for the claims whose
+    /// numbers the estimator makes.
+    pub alt: Option<Reading>,
+}
+
+/// A claim's answer under another reading: the bench's value, its verdict and its why.
+#[derive(Debug, Clone)]
+pub struct Reading {
+    pub bench: Summary,
+    pub bench_text: Option<String>,
+    pub verdict: Verdict,
+    pub why: String,
+}
+
+impl Reading {
+    pub fn bench_str(&self) -> String {
+        self.bench_text
+            .clone()
+            .unwrap_or_else(|| fmt_summary(&self.bench))
+    }
 }
 
 impl Claim {
@@ -46,7 +67,27 @@ impl Claim {
             rule,
             why: why.into(),
             headline: false,
+            alt: None,
         }
+    }
+    /// This claim's answer as a reading (to pair it with the same claim under another one).
+    pub fn reading(&self) -> Reading {
+        Reading {
+            bench: self.bench,
+            bench_text: self.bench_text.clone(),
+            verdict: self.verdict,
+            why: self.why.clone(),
+        }
+    }
+    /// Every reading of the claim: its own, and the alternative if it has one.
+    pub fn readings(&self) -> Vec<Reading> {
+        let mut v = vec![self.reading()];
+        v.extend(self.alt.clone());
+        v
+    }
+    /// The verdict under the alternative reading (its own when it has none).
+    pub fn alt_verdict(&self) -> Verdict {
+        self.alt.as_ref().map_or(self.verdict, |a| a.verdict)
     }
     pub(super) fn headline(mut self) -> Claim {
         self.headline = true;
