@@ -179,11 +179,11 @@ mod tests {
         let c = claim(&change, within, "The whole interval lies within ±1 %.");
         assert!(contradiction(&c).is_some(), "the interval is outside ±1");
         let built = within_sym(&c.bench, 1.0, " %");
-        assert!(built.contains("reaches outside ±1 %"), "{built}");
+        assert!(built.contains("reaches outside ±1.00 %"), "{built}");
         assert!(contradiction(&claim(&change, within, &built)).is_none());
         let small = [-0.2, 0.1, 0.0, -0.1];
         let built = within_sym(&Summary::of(&small), 1.0, " %");
-        assert!(built.contains("lies within ±1 %"), "{built}");
+        assert!(built.contains("lies within ±1.00 %"), "{built}");
         assert!(contradiction(&claim(&small, within, &built)).is_none());
         assert!(contradiction(&claim(&small, within, "It reaches outside ±1 %.")).is_some());
     }
@@ -208,7 +208,7 @@ mod tests {
         let below = Summary::of(&[0.92, 0.93, 0.94, 0.93]);
         assert_eq!(moves(&below, 1.0), "falls");
         let s = side(&below, 1.0);
-        assert!(s.ends_with("lies below 1"), "{s}");
+        assert!(s.ends_with("lies below 1.000"), "{s}");
         let c = claim(&[0.92, 0.93, 0.94, 0.93], RATIO, &format!("{s}."));
         assert!(contradiction(&c).is_none());
         for wrong in ["It lies above 1.", "It touches 1.", "It lies below 0.9."] {
@@ -216,7 +216,7 @@ mod tests {
             assert!(contradiction(&c).is_some(), "{wrong}");
         }
         let across = Summary::of(&[0.9, 1.1, 1.0, 0.95]);
-        assert_eq!(side(&across, 1.0), "the 95 % interval touches 1");
+        assert_eq!(side(&across, 1.0), "the 95 % interval touches 1.000");
         assert_eq!(moves(&across, 1.0), "does not move clearly");
     }
 
