@@ -117,8 +117,12 @@ pub fn read_log(path: &Path, with_timing: bool) -> Result<LoggedRun, String> {
 /// The scenario a log was made with (its resolved TOML), with optional overrides.
 pub fn logged_scenario(run: &LoggedRun, path: &Path, sets: &[String]) -> Result<Scenario, String> {
     let origin = format!("{} (scenario.resolved.toml)", path.display());
-    Scenario::from_toml_with_sets(&run.meta.scenario_resolved, sets, &origin)
-        .map_err(|e| e.to_string())
+    let mut scn = Scenario::from_toml_with_sets(&run.meta.scenario_resolved, sets, &origin)
+        .map_err(|e| e.to_string())?;
+    // A measured road: the resolved scenario holds the road file's absolute path.
+    scn.load_road_file(path.parent().unwrap_or(Path::new("")))
+        .map_err(|e| e.to_string())?;
+    Ok(scn)
 }
 
 /// The metrics recomputed from a log alone.

@@ -22,6 +22,8 @@ pub fn load(path: &Path, sets: &[String]) -> Result<Loaded, ScenarioError> {
         msg: format!("cannot read the scenario file: {e}"),
     })?;
     let mut scenario = Scenario::from_toml_with_sets(&given, sets, &origin)?;
+    // A measured road's file resolves against the scenario's folder.
+    scenario.load_road_file(path.parent().unwrap_or(Path::new("")))?;
     if scenario.name.is_empty() {
         scenario.name = path
             .file_stem()

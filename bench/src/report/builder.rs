@@ -4,6 +4,7 @@
 //! multi-process log the loop latency and the timing; [`log_report`]). [`build`] makes the
 //! runs; [`scenario_document`] and [`log_document`] write the text around them.
 
+use super::road_psd::RoadPsd;
 use super::{LatencyData, ReportInput, ReportRun, ScenarioText, TimingSection};
 use crate::mcap_log::LoggedRun;
 use crate::scenario_file::Loaded;
@@ -36,6 +37,8 @@ pub struct Report {
     pub timing: TimingSection,
     pub notes: Vec<String>,
     pub preface: String,
+    /// The road's measured PSD, both forms (a random road of a class only).
+    pub road_psd: Option<RoadPsd>,
 }
 
 impl Report {
@@ -70,6 +73,7 @@ impl Report {
             timing: self.timing.clone(),
             notes: self.notes.clone(),
             preface: self.preface.clone(),
+            road_psd: self.road_psd.as_ref(),
         }
     }
 }
@@ -319,15 +323,22 @@ fn build(scn: &Scenario, subject: Subject) -> Report {
         has_twin: twin.is_some(),
         runs,
     };
-    match main.facts {
+    let mut report = match main.facts {
         Facts::Scenario {
             path,
             given,
             sets_text,
         } => scenario_document(doc, path, given, &sets_text),
         Facts::Log(facts) => log_document(doc, facts, main_ticks),
-    }
+    };
+    report.road_psd = RoadPsd::of(scn, ROAD_PSD_SEEDS, ROAD_PSD_LENGTH_M);
+    report
 }
+
+/// The road PSD figure's seeds and record length per seed (kilometres, so that its lowest
+/// octave, 0.011-0.022 cycles/m, has some 20 periodogram bins per seed).
+const ROAD_PSD_SEEDS: u64 = 20;
+const ROAD_PSD_LENGTH_M: f64 = 2000.0;
 
 /// The runs of a report and what its text says of them.
 struct Document<'s> {
@@ -391,6 +402,7 @@ fn scenario_document(doc: Document, path: &Path, given: &str, sets_text: &str) -
             path.display()
         )],
         preface: String::new(),
+        road_psd: None,
     }
 }
 
@@ -443,6 +455,7 @@ fn log_document(doc: Document, f: LogFacts, main_ticks: usize) -> Report {
         timing,
         notes,
         preface: String::new(),
+        road_psd: None,
     }
 }
 

@@ -8,6 +8,9 @@
 //!   Wk-weighted form |Wk|^2 S (log-log, 0.1-100 Hz), with |Wk|^2 in a panel below;
 //! * `ds0.svg` (when a run had a d_s0 phase): the estimate d_s0(t) against the true value, P55 on
 //!   a log axis, and the stop;
+//! * `road_psd.svg` (when the road is a random road of a class): the road's spatial PSD measured
+//!   from the plant's zr for both forms (`iso8608`, `thesis`), mean and 10-90 % over 20 seeds,
+//!   against the ISO 8608 class lines;
 //! * `latency.svg` (when latency data is given): histograms of the loop latency with log-scaled
 //!   counts and p50 / p99 / p99.9 marked.
 //!
@@ -31,6 +34,7 @@ mod builder;
 mod ds0;
 mod latency;
 pub(crate) mod psd;
+pub(crate) mod road_psd;
 pub(crate) mod style;
 pub(crate) mod tables;
 mod timeseries;
@@ -109,6 +113,8 @@ pub struct ReportInput<'a> {
     pub notes: Vec<String>,
     /// Markdown placed after the summary, before the runs (e.g. the same scenario over seeds).
     pub preface: String,
+    /// The road's measured PSD against ISO 8608, both forms (figure `road_psd.svg`).
+    pub road_psd: Option<&'a road_psd::RoadPsd>,
 }
 
 /// File names of the figures inside the report's folder.

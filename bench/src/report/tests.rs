@@ -146,6 +146,7 @@ fn report_writes_figures_and_table() {
         },
         notes: vec!["synthetic records".into()],
         preface: String::new(),
+        road_psd: None,
     };
     let md_path = write_report(&dir, &input).expect("report");
     assert_eq!(md_path, dir.join("report.md"));
@@ -214,6 +215,7 @@ fn report_long_run_stays_small_and_keeps_peaks() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let md = write_report(&dir, &input).expect("report");
     for fig in [FIG_TIMESERIES, FIG_PSD, FIG_DS0, FIG_LATENCY] {
@@ -322,6 +324,7 @@ fn report_errors_are_clear() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let err = write_report(&dir, &input).expect_err("no runs must fail");
     assert!(err.contains("no runs"), "{err}");
@@ -345,6 +348,7 @@ fn report_errors_are_clear() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let err = write_report(&dir, &input).expect_err("no records must fail");
     assert!(err.contains("no records"), "{err}");
@@ -371,6 +375,7 @@ fn report_errors_are_clear() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let md = write_report(&dir, &input).expect("report");
     let md = std::fs::read_to_string(md).expect("md");
@@ -396,6 +401,7 @@ fn report_errors_are_clear() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let err = write_report(&file.join("sub"), &input).expect_err("not a folder");
     assert!(err.contains(&file.display().to_string()), "{err}");

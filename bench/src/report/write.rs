@@ -5,6 +5,7 @@
 use super::ds0::{draw_ds0, Ds0Phase};
 use super::latency::{draw_latency, LatencyStats};
 use super::psd::draw_psd;
+use super::road_psd::{draw_road_psd, FIG_ROAD_PSD};
 use super::style::write_svg;
 use super::tables::{code_fence, latency_table_md, md_escape, metrics_table_md, timing_table_md};
 use super::timeseries::{draw_timeseries, RunSeries};
@@ -110,6 +111,22 @@ fn draw_figures(dir: &Path, input: &ReportInput) -> Result<Drawn, String> {
             caption: "The d_s0 phase: the EKF's estimate d_s0(t) against the true value \
                       (dashed), its covariance P55 (log axis), and where the phase stopped \
                       (dotted line and ring).",
+        });
+    }
+
+    if let Some(road) = input.road_psd {
+        write_svg(dir, FIG_ROAD_PSD, (1200, 800), |root| {
+            draw_road_psd(root, road)
+        })?;
+        figures.push(Figure {
+            file: FIG_ROAD_PSD,
+            what: "the road's spatial PSD, both forms, against the ISO 8608 class lines",
+            caption: "The road's spatial PSD Φ(Ω) measured from the plant's zr (periodogram, Ω = \
+                      2π f / V, averaged in quarter-octave bands of n) for both forms of the \
+                      scenario's class: road.form = \"iso8608\" (the default) and \"thesis\" \
+                      (eq 6.7-6.13, 0.44-0.57 of the class level: docs/model.md section 3). Solid: \
+                      the mean over seeds; shaded: 10-90 % of seeds; black: the ISO 8608 class \
+                      lines over the standard's band.",
         });
     }
 

@@ -520,7 +520,10 @@ pub fn set_up_stage<T>(
     let text = std::fs::read_to_string(&args.scenario)
         .map_err(|e| format!("cannot read the scenario {}: {e}", args.scenario.display()))?;
     let origin = args.scenario.display().to_string();
-    let scenario = Scenario::from_toml_str(&text, &origin).map_err(|e| e.to_string())?;
+    let mut scenario = Scenario::from_toml_str(&text, &origin).map_err(|e| e.to_string())?;
+    // The bench wrote the road file's absolute path into the resolved scenario.
+    let dir = args.scenario.parent().unwrap_or(std::path::Path::new(""));
+    scenario.load_road_file(dir).map_err(|e| e.to_string())?;
     let prepared = prepare(&scenario)?;
     for w in rt::apply(&args.rt())? {
         eprintln!("{}: warning: {w}", role.binary());

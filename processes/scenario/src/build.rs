@@ -8,7 +8,7 @@ use qc_stages::controller::{Controller, IosmcParams, Law, LinearParams, OsmcPara
 use qc_stages::ekf::{Estimator, EstimatorConfig};
 use qc_stages::plant::Plant;
 use qc_stages::rng::{stream, StreamId};
-use qc_stages::road::{RoadNoise, RoadParams};
+use qc_stages::road::{RoadModel, RoadParams, RoadSource};
 use qc_stages::runner::{self, Chain, RunEnd};
 use qc_stages::sensor::Sensor;
 use qc_stages::TickRecord;
@@ -20,16 +20,24 @@ impl Scenario {
             speed: self.road.speed,
             alpha: self.road.alpha,
             model: self.road.model,
+            form: self.road.form,
         }
     }
 
+    /// The plant on the scenario's road. A "profile" road must have been read first
+    /// ([`Scenario::load_road_file`]); an ISO 8608 road is generated here from the seed.
     pub fn plant_stage(&self) -> Plant {
         let r = self.road_params();
+        let measured = self.road.profile.0.clone();
+        assert!(
+            r.model != RoadModel::Profile || measured.is_some(),
+            "road.model = \"profile\": Scenario::load_road_file was not called"
+        );
         Plant::new(
             self.plant.car(),
             self.plant.ds0(),
             &r,
-            RoadNoise::new(&r, stream(self.seed, StreamId::Road)),
+            RoadSource::new(&r, stream(self.seed, StreamId::Road), measured),
         )
     }
 

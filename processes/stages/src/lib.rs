@@ -8,6 +8,8 @@ pub mod params;
 pub mod plant;
 pub mod rng;
 pub mod road;
+pub mod road_profile;
+pub mod road_psd;
 pub mod sensor;
 pub mod stage_name;
 pub mod types;

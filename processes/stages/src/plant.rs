@@ -1,8 +1,10 @@
 //! The non-linear quarter car of docs/model.md section 2, integrated by classical RK4 at 0.1 ms sub-steps
-//! with the actuator force held over each 1 ms interval (zero-order hold).
+//! with the actuator force held over each 1 ms interval (zero-order hold). The road is the
+//! thesis's shaped noise (zr integrated as a fifth state) or a profile (zr set to the profile's
+//! height at the end of each sub-step, its slope over the sub-step driving x1).
 
 use crate::params::{CarParams, PLANT_SUBSTEPS, TAU};
-use crate::road::{RoadNoise, RoadParams, TICKS_PER_W};
+use crate::road::{RoadParams, RoadSource, TICKS_PER_W};
 use crate::types::{PlantSample, Stage, Tick};
 use nalgebra::SVector;
 
@@ -16,23 +18,31 @@ pub struct Plant {
     /// True static deflection and the sprung mass it implies.
     ds0: f64,
     ms: f64,
+    /// alpha V of the thesis's filter; 0 on a profile road (zr' is then the profile's slope).
     alpha_v: f64,
     /// Fs(ds0), the spring force at equilibrium (a constant of the run, computed once).
     fs0: f64,
-    noise: RoadNoise,
+    road: RoadSource,
     x: PlantState,
+    /// The road input of the last interval: the held noise w (thesis form), or the profile's
+    /// slope zr' over the last sub-step (m/s).
     w: f64,
 }
 
 impl Plant {
-    pub fn new(car: CarParams, ds0: f64, road: &RoadParams, noise: RoadNoise) -> Self {
+    pub fn new(car: CarParams, ds0: f64, road: &RoadParams, source: impl Into<RoadSource>) -> Self {
+        let source = source.into();
+        let alpha_v = match source {
+            RoadSource::Noise(_) => road.alpha_v(),
+            RoadSource::Profile(_) => 0.0,
+        };
         Plant {
             car,
             ds0,
             ms: car.ms(ds0),
-            alpha_v: road.alpha_v(),
+            alpha_v,
             fs0: car.fs(ds0),
-            noise,
+            road: source,
             x: PlantState::zeros(),
             w: 0.0,
         }
@@ -93,34 +103,56 @@ impl Stage for Plant {
     type Output = PlantSample;
 
     /// Tick 0 reports the initial state (static equilibrium, at rest). Tick k >= 1 integrates
-    /// [t_{k-1}, t_k] with Fa_{k-1} held; a new road noise value starts every 5 ms.
+    /// [t_{k-1}, t_k] with Fa_{k-1} held; on the thesis's road a new noise value starts every
+    /// 5 ms, on a profile road each sub-step follows the profile.
     fn step(&mut self, k: Tick, fa: &f64) -> PlantSample {
         let fa = *fa;
         if k > 0 {
-            if (k - 1).is_multiple_of(TICKS_PER_W) {
-                self.w = self.noise.next_w();
-            }
             let h = TAU / PLANT_SUBSTEPS as f64;
-            let (h2, h6) = (0.5 * h, h / 6.0);
-            let w = self.w;
-            // Classical RK4 on plain arrays, element by element exactly as the vector form
-            // x + (k1 + 2 k2 + 2 k3 + k4) h/6 evaluates it (left to right, no fused operations).
-            let axpy = |x: &[f64; 5], k: &[f64; 5], a: f64| -> [f64; 5] {
-                std::array::from_fn(|i| x[i] + k[i] * a)
-            };
             let mut x = [self.x[0], self.x[1], self.x[2], self.x[3], self.x[4]];
-            for _ in 0..PLANT_SUBSTEPS {
-                let k1 = self.deriv_a(&x, fa, w);
-                let k2 = self.deriv_a(&axpy(&x, &k1, h2), fa, w);
-                let k3 = self.deriv_a(&axpy(&x, &k2, h2), fa, w);
-                let k4 = self.deriv_a(&axpy(&x, &k3, h), fa, w);
-                x = std::array::from_fn(|i| {
-                    x[i] + (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * h6
-                });
+            match &mut self.road {
+                RoadSource::Noise(noise) => {
+                    if (k - 1).is_multiple_of(TICKS_PER_W) {
+                        self.w = noise.next_w();
+                    }
+                    let w = self.w;
+                    for _ in 0..PLANT_SUBSTEPS {
+                        x = self.rk4_substep(&x, fa, w, h);
+                    }
+                }
+                RoadSource::Profile(_) => {
+                    for _ in 0..PLANT_SUBSTEPS {
+                        let (z1, slope) = match &mut self.road {
+                            RoadSource::Profile(p) => p.next_substep(h),
+                            RoadSource::Noise(_) => unreachable!("matched above"),
+                        };
+                        x = self.rk4_substep(&x, fa, slope, h);
+                        x[4] = z1;
+                        self.w = slope;
+                    }
+                }
             }
             self.x = PlantState::from(x);
         }
         self.sample(fa)
+    }
+}
+
+impl Plant {
+    /// One classical RK4 sub-step of length `h` on plain arrays, element by element exactly as
+    /// the vector form x + (k1 + 2 k2 + 2 k3 + k4) h/6 evaluates it (left to right, no fused
+    /// operations), with `w` held over the sub-step.
+    #[inline(always)]
+    fn rk4_substep(&self, x: &[f64; 5], fa: f64, w: f64, h: f64) -> [f64; 5] {
+        let (h2, h6) = (0.5 * h, h / 6.0);
+        let axpy = |x: &[f64; 5], k: &[f64; 5], a: f64| -> [f64; 5] {
+            std::array::from_fn(|i| x[i] + k[i] * a)
+        };
+        let k1 = self.deriv_a(x, fa, w);
+        let k2 = self.deriv_a(&axpy(x, &k1, h2), fa, w);
+        let k3 = self.deriv_a(&axpy(x, &k2, h2), fa, w);
+        let k4 = self.deriv_a(&axpy(x, &k3, h), fa, w);
+        std::array::from_fn(|i| x[i] + (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * h6)
     }
 }
 
@@ -129,7 +161,7 @@ mod tests {
     use super::*;
     use crate::params::DS0_UNLOADED;
     use crate::rng::{stream, StreamId};
-    use crate::road::{RoadClass, RoadModel};
+    use crate::road::{RoadClass, RoadForm, RoadModel, RoadNoise};
 
     fn flat() -> RoadParams {
         RoadParams {
@@ -137,6 +169,7 @@ mod tests {
             speed: 20.0,
             alpha: 0.1101,
             model: RoadModel::Flat,
+            form: RoadForm::Thesis,
         }
     }
 
