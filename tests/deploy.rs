@@ -2,7 +2,8 @@
 //! with a matrix of parts 1..=PARTS, the Slurm scripts' `--array` covers PARTS tasks, and every
 //! `bench` command line in them parses with the bench's own command line (clap's `try_parse`),
 //! runs `--partition K/PARTS` or `--merge`, and the merge runs the parts' very scenario paths and
-//! options.
+//! options; the workflow passes actionlint and publishes the merge's JUnit file; the scripts
+//! pass shellcheck. (tests/slurm.rs runs the Slurm scripts on a real single-node Slurm.)
 
 use clap::Parser;
 use qc_bench::cli::{Cli, Cmd};
@@ -106,7 +107,12 @@ fn the_github_actions_matrix_names_existing_commands_and_flags() {
             .collect::<Vec<_>>()
             .join("\n")
     };
-    let merge = bench_lines(&runs("merge"), &[("${{ inputs.seeds }}", "100")]);
+    assert_eq!(
+        y["env"]["SEEDS"].as_str(),
+        Some("${{ inputs.seeds }}"),
+        "the seeds reach the scripts as $SEEDS"
+    );
+    let merge = bench_lines(&runs("merge"), &[("$SEEDS", "100")]);
     assert_eq!(merge.len(), 1, "one bench command in the merge job");
     let part_text = runs("part");
     let part = |k: usize| {
@@ -115,7 +121,7 @@ fn the_github_actions_matrix_names_existing_commands_and_flags() {
         let l = bench_lines(
             &part_text,
             &[
-                ("${{ inputs.seeds }}", "100"),
+                ("$SEEDS", "100"),
                 ("${{ matrix.part }}", &ks),
                 ("${{ env.PARTS }}", &ps),
             ],
@@ -124,6 +130,31 @@ fn the_github_actions_matrix_names_existing_commands_and_flags() {
         l[0].clone()
     };
     check_pair(&part, &merge[0], parts);
+    // The merge writes JUnit results, and a test-report step that runs whatever happened
+    // before it publishes exactly that file.
+    let junit = regress_args(&merge[0])
+        .junit
+        .expect("the merge writes --junit");
+    let report = y["jobs"]["merge"]["steps"]
+        .as_sequence()
+        .unwrap()
+        .iter()
+        .find(|s| {
+            s["uses"]
+                .as_str()
+                .is_some_and(|u| u.starts_with("mikepenz/action-junit-report@"))
+        })
+        .expect("a test-report step in the merge job");
+    assert_eq!(report["if"].as_str(), Some("always()"));
+    assert_eq!(
+        report["with"]["report_paths"].as_str(),
+        Some(junit.display().to_string().as_str())
+    );
+    assert_eq!(
+        y["jobs"]["merge"]["permissions"]["checks"].as_str(),
+        Some("write"),
+        "the report step needs checks: write"
+    );
     // The workflow's default seed count is a valid --seeds.
     let seeds = y["on"]["workflow_dispatch"]["inputs"]["seeds"]["default"]
         .as_str()
@@ -160,8 +191,9 @@ fn the_slurm_array_names_existing_commands_and_flags() {
     let tasks = hi.parse::<usize>().unwrap() + 1;
     let parts: usize = part_text
         .lines()
-        .find_map(|l| l.strip_prefix("PARTS="))
-        .expect("PARTS=")
+        .find_map(|l| l.strip_prefix("PARTS=\"${PARTS:-"))
+        .and_then(|l| l.strip_suffix("}\""))
+        .expect("PARTS=\"${PARTS:-N}\"")
         .parse()
         .unwrap();
     assert_eq!(
@@ -169,17 +201,79 @@ fn the_slurm_array_names_existing_commands_and_flags() {
         "--array=0-{hi} runs {tasks} tasks but PARTS={parts}"
     );
     assert!(part_text.contains("K=$((SLURM_ARRAY_TASK_ID + 1))"));
-    let merge = bench_lines(&merge_text, &[("$SEEDS", "100")]);
+    let vars = [("$SEEDS", "100"), ("$SCENARIOS", "scenarios/")];
+    let merge = bench_lines(&merge_text, &vars);
     assert_eq!(merge.len(), 1);
+    assert!(
+        regress_args(&merge[0]).junit.is_some(),
+        "the merge writes --junit"
+    );
     let part = |k: usize| {
         let p = format!("{k}/{parts}");
-        let l = bench_lines(&part_text, &[("$SEEDS", "100"), ("$K/$PARTS", &p)]);
+        let mut v = vars.to_vec();
+        v.push(("$K/$PARTS", &p));
+        let l = bench_lines(&part_text, &v);
         assert_eq!(l.len(), 1);
         l[0].clone()
     };
     check_pair(&part, &merge[0], parts);
-    // submit.sh submits both, the merge after every task succeeded.
-    assert!(submit.contains("sbatch --parsable --export=ALL deploy/slurm/regress-part.sbatch"));
+    // submit.sh submits both, PARTS tasks, the merge after every task succeeded.
+    assert!(submit.contains("export PARTS=\"${PARTS:-8}\""));
+    assert!(submit.contains(
+        "sbatch --parsable --array=0-$((PARTS - 1)) --export=ALL deploy/slurm/regress-part.sbatch"
+    ));
     assert!(submit
         .contains("--dependency=afterok:\"$jid\" --export=ALL deploy/slurm/regress-merge.sbatch"));
+}
+
+/// A tool that tests/requirements.txt installs into Python's scripts folder (pip's `bin`).
+fn python_tool(name: &str) -> std::path::PathBuf {
+    let out = std::process::Command::new("python3")
+        .args([
+            "-c",
+            "import sysconfig; print(sysconfig.get_path('scripts'))",
+        ])
+        .output()
+        .expect("python3 runs");
+    let dir = String::from_utf8(out.stdout).unwrap();
+    let path = std::path::Path::new(dir.trim()).join(name);
+    assert!(
+        path.is_file(),
+        "{}: not installed (python3 -m pip install -r tests/requirements.txt)",
+        path.display()
+    );
+    path
+}
+
+#[test]
+fn the_workflow_passes_actionlint_and_the_scripts_pass_shellcheck() {
+    let shellcheck = python_tool("shellcheck");
+    let o = std::process::Command::new(python_tool("actionlint"))
+        .arg(format!("-shellcheck={}", shellcheck.display()))
+        .arg("deploy/github-actions/regress-sweep.yml")
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "actionlint:\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let scripts = [
+        "deploy/slurm/submit.sh",
+        "deploy/slurm/local-cluster.sh",
+        "deploy/slurm/regress-part.sbatch",
+        "deploy/slurm/regress-merge.sbatch",
+        ".ci/run",
+    ];
+    let o = std::process::Command::new(&shellcheck)
+        .args(scripts)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "shellcheck:\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
 }

@@ -1,6 +1,7 @@
 //! Partitioned sweeps: `bench regress --partition K/N` in three separate processes, merged by
 //! `bench regress --merge`, writes the very bytes of the unpartitioned run (reports/regress.json
-//! and regress.md); a missing, duplicated or foreign part is a clear error (exit status 2).
+//! and regress.md), and the JUnit results of the whole run but for their timings; a missing,
+//! duplicated or foreign part is a clear error (exit status 2).
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -26,6 +27,19 @@ fn text(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr)
 }
 
+/// A JUnit document without its timings (` time="..."`), which differ from run to run.
+fn without_times(xml: &str) -> String {
+    let mut out = String::new();
+    let mut rest = xml;
+    while let Some(i) = rest.find(" time=\"") {
+        out.push_str(&rest[..i]);
+        let after = &rest[i + 7..];
+        rest = &after[after.find('"').map_or(after.len(), |j| j + 1)..];
+    }
+    out.push_str(rest);
+    out
+}
+
 fn no_shm_left_by(pid: u32) {
     let prefix = format!("qcb_{pid}-");
     let left: Vec<String> = std::fs::read_dir("/dev/shm")
@@ -42,7 +56,8 @@ fn three_parts_merge_to_the_bytes_of_the_whole_run_and_bad_parts_are_refused() {
     let whole = tmpdir("part-whole");
     // (Some bands of the library do not hold over two seeds: the whole run may fail its checks;
     // the merge must then fail them alike.)
-    let o = regress(&whole, &[]);
+    let whole_junit = whole.join("regress.junit.xml");
+    let o = regress(&whole, &["--junit", whole_junit.to_str().unwrap()]);
     let whole_code = o.status.code();
     assert!(matches!(whole_code, Some(0 | 1)), "{}", text(&o));
     assert!(text(&o).contains("runs/s per core"), "{}", text(&o));
@@ -90,7 +105,8 @@ fn three_parts_merge_to_the_bytes_of_the_whole_run_and_bad_parts_are_refused() {
     // The merge, parts in any order: the same bytes as the whole run.
     let merged = tmpdir("part-merged");
     let order = [&parts[2], &parts[0], &parts[1]];
-    let mut args: Vec<&str> = vec!["--merge"];
+    let merged_junit = merged.join("regress.junit.xml");
+    let mut args: Vec<&str> = vec!["--junit", merged_junit.to_str().unwrap(), "--merge"];
     args.extend(order.iter().map(|p| p.to_str().unwrap()));
     let o = regress(&merged, &args);
     assert_eq!(o.status.code(), whole_code, "{}", text(&o));
@@ -102,6 +118,15 @@ fn three_parts_merge_to_the_bytes_of_the_whole_run_and_bad_parts_are_refused() {
             "{f}: the merged report differs from the whole run's"
         );
     }
+    let (a, b) = (
+        std::fs::read_to_string(&whole_junit).unwrap(),
+        std::fs::read_to_string(&merged_junit).unwrap(),
+    );
+    assert!(a.contains(" time=\"") && b.contains(" time=\""), "timings");
+    assert!(
+        without_times(&a) == without_times(&b),
+        "the merged JUnit file differs from the whole run's beyond its timings"
+    );
 
     // Bad sets of parts: clear errors that name the problem, exit status 2, no report.
     let bad = tmpdir("part-bad");

@@ -153,13 +153,71 @@ fn readme_quotes_the_committed_study() {
     );
 }
 
+/// The study's JUnit file, read by junitparser (tests/read_junit.py): one testcase per claim row
+/// of the report, a suite per section, a claim that holds passed and any other a failure of its
+/// verdict.
+fn every_claim_is_a_testcase(readme: &Path, junit: &Path) {
+    let md = std::fs::read_to_string(readme).unwrap();
+    let o = std::process::Command::new("python3")
+        .arg("tests/read_junit.py")
+        .arg(junit)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "junitparser (python3 -m pip install -r tests/requirements.txt): {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let suites = doc["suites"].as_array().unwrap();
+    let titles: Vec<&str> = suites.iter().map(|s| s["name"].as_str().unwrap()).collect();
+    for t in &titles {
+        assert!(md.contains(&format!("## {t}")), "suite `{t}` is no section");
+    }
+    // The sections' claim rows (after the summary, which repeats the headline claims).
+    let sections = &md[md.find("## The verdict rule").unwrap()..];
+    let rows: Vec<&str> = sections
+        .lines()
+        .filter(|l| l.starts_with("| 7.") || l.starts_with("| combined"))
+        .collect();
+    let cases: Vec<&serde_json::Value> = suites
+        .iter()
+        .flat_map(|s| s["cases"].as_array().unwrap())
+        .collect();
+    assert_eq!(cases.len(), rows.len(), "one testcase per claim row");
+    for (c, row) in cases.iter().zip(&rows) {
+        let name = c["name"].as_str().unwrap();
+        assert!(row.starts_with(&format!("| {name} |")), "{name} / {row}");
+        let results = c["results"].as_array().unwrap();
+        if row.contains("**holds**") {
+            assert!(results.is_empty(), "{name}: {results:?}");
+        } else {
+            assert_eq!(results.len(), 1, "{name}");
+            let kind = results[0]["type"].as_str().unwrap();
+            assert!(
+                row.contains(&format!("**{kind}**")),
+                "{name}: {kind} / {row}"
+            );
+        }
+    }
+    assert!(doc["time"].as_f64().unwrap() > 0.0);
+}
+
 /// `bench study --partition K/2` in two processes, merged by `--merge`: the report and its
 /// figures are the bytes of the unpartitioned study (which names the unpartitioned command).
 #[test]
 fn a_partitioned_study_merges_to_the_same_report() {
     let whole = tmpdir("study-whole");
-    let o = study(Path::new("scenarios/thesis"), &whole, 2);
+    let junit = whole.join("ci").join("study.junit.xml");
+    let o = common::bench()
+        .args(["study", "scenarios/thesis", "--seeds", "2", "--out"])
+        .arg(&whole)
+        .arg("--junit")
+        .arg(&junit)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    every_claim_is_a_testcase(&whole.join("README.md"), &junit);
     let parts = tmpdir("study-parts");
     for k in 1..=2 {
         let o = common::bench()
@@ -177,10 +235,23 @@ fn a_partitioned_study_merges_to_the_same_report() {
         .arg("--merge")
         .arg(parts.join("study.part-2-of-2.json"))
         .arg(parts.join("study.part-1-of-2.json"))
+        .arg("--junit")
+        .arg(whole.join("merged.junit.xml"))
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let merged = whole.join("merged");
+    // The merge's JUnit file is the whole study's but for the time the runs took.
+    let strip = |p: &Path| {
+        let x = std::fs::read_to_string(p).unwrap();
+        let i = x.find(" time=\"").expect("the document's time");
+        let j = i + 7 + x[i + 7..].find('"').unwrap() + 1;
+        format!("{}{}", &x[..i], &x[j..])
+    };
+    assert!(
+        strip(&junit) == strip(&whole.join("merged.junit.xml")),
+        "the merged study's JUnit file differs"
+    );
     for f in [
         "README.md",
         "psd.svg",

@@ -11,6 +11,26 @@ pub fn write_file(path: &std::path::Path, text: &str) -> Result<(), CliError> {
         .map_err(|e| CliError::run(format!("{}: cannot write: {e}", path.display())))
 }
 
+/// Writes a file as [`write_file`] does, creating its folder first.
+pub fn write_file_and_folder(path: &std::path::Path, text: &str) -> Result<(), CliError> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", dir.display())))?;
+    }
+    write_file(path, text)
+}
+
+/// Appends text to a file (created if missing), e.g. GitHub Actions' `$GITHUB_STEP_SUMMARY`.
+pub fn append_file(path: &std::path::Path, text: &str) -> Result<(), CliError> {
+    use std::io::Write;
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .and_then(|mut f| f.write_all(text.as_bytes()))
+        .map_err(|e| CliError::run(format!("{}: cannot append: {e}", path.display())))
+}
+
 /// Replaces the results block of a README.
 pub fn replace_readme_block(readme: &str, block: &str) -> Option<String> {
     replace_marked_block(readme, "results", block)

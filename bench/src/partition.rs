@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The part file's format tag (changes when the layout does).
-pub const PART_FORMAT: &str = "qcbench-part/1";
+pub const PART_FORMAT: &str = "qcbench-part/2";
 
 /// The bench version a part file records: parts of different versions do not merge.
 pub const BENCH_VERSION: &str = env!("CARGO_PKG_VERSION");

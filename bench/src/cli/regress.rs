@@ -41,6 +41,11 @@ pub struct RegressArgs {
     /// paths, --set and --seeds) into the reports the whole run writes, byte for byte.
     #[arg(long, value_name = "PARTS", num_args = 1..)]
     pub merge: Vec<PathBuf>,
+    /// Also write the verdicts as JUnit XML to this file (one testcase per check, a suite per
+    /// scenario file), for a CI's test view. With GITHUB_STEP_SUMMARY set (GitHub Actions),
+    /// the Markdown table is appended there in any case.
+    #[arg(long, value_name = "FILE", conflicts_with = "partition")]
+    pub junit: Option<PathBuf>,
 }
 
 pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
@@ -110,6 +115,7 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
         &regress::markdown(&outcome.rows, &outcome.results, mode),
     )?;
     write_file(&js, &format!("{:#}\n", summary))?;
+    publish_for_ci(a, &outcome, mode, &md)?;
     if a.update_baseline {
         let b = regress::baseline_of(&outcome.results);
         write_file(
@@ -135,6 +141,29 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
             "{failed} regression check(s) failed (see {})",
             md.display()
         )));
+    }
+    Ok(())
+}
+
+/// The JUnit file (`--junit`) and, under GitHub Actions, the step summary.
+fn publish_for_ci(
+    a: &RegressArgs,
+    outcome: &regress::Outcome,
+    mode: &str,
+    md: &std::path::Path,
+) -> Result<(), CliError> {
+    if let Some(file) = &a.junit {
+        write_file_and_folder(file, &regress::junit::document(outcome))?;
+    }
+    if let Some(summary) = std::env::var_os("GITHUB_STEP_SUMMARY").filter(|p| !p.is_empty()) {
+        let text = regress::step_summary(
+            &outcome.rows,
+            &outcome.results,
+            mode,
+            md,
+            regress::STEP_SUMMARY_LIMIT,
+        );
+        append_file(std::path::Path::new(&summary), &text)?;
     }
     Ok(())
 }

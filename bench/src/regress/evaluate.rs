@@ -39,10 +39,20 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
     rows
 }
 
+/// The wall time of seed `i`'s run of a case, s (0 when unknown).
+fn seed_seconds(r: &CaseResult, i: usize) -> f64 {
+    r.seconds.get(i).copied().unwrap_or(0.0)
+}
+
+/// The wall time of every seed's run of a case, s.
+pub fn case_seconds(r: &CaseResult) -> f64 {
+    r.seconds.iter().sum()
+}
+
 /// The rows of a fault case: what happened per seed; no metrics, no bands, no baseline.
 pub(super) fn fault_rows(r: &CaseResult, f: &FaultCfg, rows: &mut Vec<Row>) {
     let id = r.case.id();
-    for fr in &r.faults {
+    for (i, fr) in r.faults.iter().enumerate() {
         let (observed, pass) = (fr.observed.clone(), fr.passed);
         rows.push(Row {
             scenario: id.clone(),
@@ -59,6 +69,7 @@ pub(super) fn fault_rows(r: &CaseResult, f: &FaultCfg, rows: &mut Vec<Row>) {
                 "{f}, injected into the stage process (multi-process run, watchdog {} ms)",
                 FAULT_WATCHDOG.as_millis()
             ),
+            seconds: seed_seconds(r, i),
         });
     }
 }
@@ -76,6 +87,7 @@ pub(super) fn error_rows(r: &CaseResult, rows: &mut Vec<Row>) {
                 band: "-".into(),
                 verdict: "ERROR".into(),
                 note: e.clone(),
+                seconds: seed_seconds(r, i),
             });
         }
     }
@@ -98,7 +110,7 @@ pub(super) fn band_rows(
     let band = fmt_band(b.min, b.max, b.relative_to.as_deref());
     let inside =
         |v: f64| v.is_finite() && b.min.is_none_or(|l| v >= l) && b.max.is_none_or(|h| v <= h);
-    let mut push = |value: f64, label: String, note: String| {
+    let mut push_timed = |value: f64, label: String, note: String, seconds: f64| {
         rows.push(Row {
             observed: None,
             scenario: id.clone(),
@@ -111,8 +123,11 @@ pub(super) fn band_rows(
                 "FAIL".into()
             },
             note,
+            seconds,
         });
     };
+    let total = case_seconds(r);
+    let mut push = |value: f64, label: String, note: String| push_timed(value, label, note, total);
     let own = r.values(&b.metric);
     if own.is_empty() {
         push(
@@ -192,7 +207,7 @@ pub(super) fn band_rows(
                     ),
                     None => (*v, format!("{} (seed {})", b.metric, r.case.seeds[i])),
                 };
-                push(val, lab, b.note.clone());
+                push_timed(val, lab, b.note.clone(), seed_seconds(r, i));
             }
         }
     }
@@ -216,6 +231,7 @@ pub(super) fn baseline_rows(r: &CaseResult, baseline: &Baseline, rows: &mut Vec<
             band: "-".into(),
             verdict: "new".into(),
             note: "no baseline entry (bench regress --update-baseline writes one)".into(),
+            seconds: case_seconds(r),
         }),
         Some(bc) if bc.seeds != r.case.seeds => rows.push(Row {
             observed: None,
@@ -228,6 +244,7 @@ pub(super) fn baseline_rows(r: &CaseResult, baseline: &Baseline, rows: &mut Vec<
                 "the baseline ran seeds {:?}, this run {:?}",
                 bc.seeds, r.case.seeds
             ),
+            seconds: case_seconds(r),
         }),
         Some(bc) => {
             for m in &metrics {
@@ -248,6 +265,7 @@ pub(super) fn baseline_rows(r: &CaseResult, baseline: &Baseline, rows: &mut Vec<
                             "baseline {base}, now {v} ({:+.3e} rel)",
                             (v - base) / base.abs().max(1e-300)
                         ),
+                        seconds: case_seconds(r),
                     });
                 }
             }
@@ -259,6 +277,7 @@ pub(super) fn baseline_rows(r: &CaseResult, baseline: &Baseline, rows: &mut Vec<
                 band: format!("{} metrics, rtol {:.0e}", metrics.len(), BASELINE_RTOL),
                 verdict: "ok".into(),
                 note: String::new(),
+                seconds: case_seconds(r),
             });
             // A DRIFT row above makes the case fail; the "ok" row says that it was checked.
             if rows

@@ -26,12 +26,28 @@ pub fn jobs_of(cases: &[Case]) -> Vec<(usize, u64)> {
 }
 
 /// What one job produced: a seed's metrics (or the error of its run), or how a fault case's
-/// seed ended. This is what a part file carries.
+/// seed ended.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum JobResult {
+pub enum JobOutcome {
     Run(Result<Map<String, Value>, String>),
     Fault { observed: String, passed: bool },
+}
+
+/// One job's outcome and the wall time it took, s (for the JUnit results' timings; no report
+/// shows it, so the reports stay the same bytes from run to run). This is what a part file
+/// carries.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct JobResult {
+    pub outcome: JobOutcome,
+    pub seconds: f64,
+}
+
+/// Runs `f` and returns its value with the wall time it took, s.
+fn timed<T>(f: impl FnOnce() -> T) -> (T, f64) {
+    let t0 = std::time::Instant::now();
+    let v = f();
+    (v, t0.elapsed().as_secs_f64())
 }
 
 /// The description of a run that its part files must share (their fingerprint): every case's
@@ -115,7 +131,7 @@ pub fn run_jobs(
     let (t0, c0) = (std::time::Instant::now(), process_cpu_seconds());
     let out = parallel_map(&plain, |&j| {
         let (i, seed) = jobs[j];
-        let r = run(&cases[i], seed);
+        let r = timed(|| run(&cases[i], seed));
         progress.inc(1);
         r
     });
@@ -126,7 +142,7 @@ pub fn run_jobs(
         workers: crate::parallel::workers(plain.len()),
         simulated: out
             .iter()
-            .filter_map(|r| r.as_ref().ok())
+            .filter_map(|(r, _)| r.as_ref().ok())
             .filter_map(|m| m.get("ticks").and_then(Value::as_f64))
             .sum::<f64>()
             * qc_stages::params::TAU,
@@ -134,16 +150,20 @@ pub fn run_jobs(
     let mut by_job: BTreeMap<usize, JobResult> = plain
         .iter()
         .zip(out)
-        .map(|(&j, r)| (j, JobResult::Run(r)))
+        .map(|(&j, (r, seconds))| {
+            let outcome = JobOutcome::Run(r);
+            (j, JobResult { outcome, seconds })
+        })
         .collect();
     for &j in &faults {
         let (i, seed) = jobs[j];
-        let outcome = run_fault(&cases[i], seed);
+        let (outcome, seconds) = timed(|| run_fault(&cases[i], seed));
         let (observed, passed) = match &cases[i].scenario.fault {
             Some(f) => fault_verdict(f, &outcome),
             None => unreachable!("a fault job's case has [fault]"),
         };
-        by_job.insert(j, JobResult::Fault { observed, passed });
+        let outcome = JobOutcome::Fault { observed, passed };
+        by_job.insert(j, JobResult { outcome, seconds });
         progress.inc(1);
     }
     progress.finish_and_clear();
@@ -165,12 +185,15 @@ pub fn assemble(
             case: c,
             runs: Vec::new(),
             faults: Vec::new(),
+            seconds: Vec::new(),
         })
         .collect();
     for (&(i, seed), r) in jobs.iter().zip(results) {
-        match r {
-            JobResult::Run(r) => results_by_case[i].runs.push(r),
-            JobResult::Fault { observed, passed } => results_by_case[i].faults.push(FaultRun {
+        let case = &mut results_by_case[i];
+        case.seconds.push(r.seconds);
+        match r.outcome {
+            JobOutcome::Run(r) => case.runs.push(r),
+            JobOutcome::Fault { observed, passed } => case.faults.push(FaultRun {
                 seed,
                 observed,
                 passed,

@@ -163,6 +163,8 @@ pub struct CaseResult {
     pub case: Case,
     pub runs: Vec<Result<Map<String, Value>, String>>,
     pub faults: Vec<FaultRun>,
+    /// The wall time of each seed's run, s, in seed order.
+    pub seconds: Vec<f64>,
 }
 
 impl CaseResult {
@@ -196,6 +198,10 @@ pub struct Row {
     pub band: String,
     pub verdict: String,
     pub note: String,
+    /// The wall time of the runs this check reads, s (one seed's, or the case's every seed's):
+    /// the JUnit results' timing. Not in the reports, which stay the same bytes.
+    #[serde(skip)]
+    pub seconds: f64,
 }
 
 impl Row {
@@ -325,6 +331,7 @@ pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Valu
 
 mod evaluate;
 mod jobs;
+pub mod junit;
 mod output;
 #[cfg(test)]
 mod tests;

@@ -55,10 +55,10 @@ pub fn table(rows: &[Row]) -> String {
     s
 }
 
-/// The Markdown report of a regression run.
-pub fn markdown(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
+/// The first lines of the Markdown report: its title and the run's verdict.
+fn markdown_headline(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
     let failed = rows.iter().filter(|r| r.failed()).count();
-    let mut s = format!(
+    format!(
         "# Regression run\n\nWritten by `bench regress` ({mode}). {} scenario cases, {} runs, {} checks, **{}**.\n\n",
         results.len(),
         results
@@ -67,23 +67,35 @@ pub fn markdown(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
             .sum::<usize>(),
         rows.len(),
         if failed == 0 { "all passed".to_string() } else { format!("{failed} FAILED") }
-    );
-    s.push_str(
-        "| scenario | metric | value | band | verdict | note |\n|---|---|---:|---|---|---|\n",
-    );
+    )
+}
+
+/// The header of the Markdown verdict table.
+const MARKDOWN_TABLE_HEADER: &str =
+    "| scenario | metric | value | band | verdict | note |\n|---|---|---:|---|---|---|\n";
+
+/// One row of the Markdown verdict table.
+fn markdown_row(r: &Row) -> String {
+    format!(
+        "| {} | {} | {} | {} | {} | {} |\n",
+        r.scenario,
+        r.metric,
+        r.observed
+            .as_ref()
+            .map(|o| o.replace('|', "\\|"))
+            .unwrap_or_else(|| fmt_value(r.value)),
+        r.band.replace('|', "\\|"),
+        r.verdict,
+        r.note.replace('|', "\\|")
+    )
+}
+
+/// The Markdown report of a regression run.
+pub fn markdown(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
+    let mut s = markdown_headline(rows, results, mode);
+    s.push_str(MARKDOWN_TABLE_HEADER);
     for r in rows {
-        s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} |\n",
-            r.scenario,
-            r.metric,
-            r.observed
-                .as_ref()
-                .map(|o| o.replace('|', "\\|"))
-                .unwrap_or_else(|| fmt_value(r.value)),
-            r.band.replace('|', "\\|"),
-            r.verdict,
-            r.note.replace('|', "\\|")
-        ));
+        s.push_str(&markdown_row(r));
     }
     s.push_str("\n## Mean metrics per case\n\n| case | seeds | Wk RMS psd (m/s^2) | Wk RMS time | susp. defl. RMS (mm) | tyre defl. RMS (mm) | force RMS (N) | saturation |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
     for r in results.iter().filter(|r| r.case.scenario.fault.is_none()) {
@@ -131,4 +143,51 @@ pub fn summary_json(o: &Outcome, mode: &str) -> Value {
         })
         .collect();
     json!({"mode": mode, "passed": failed == 0, "failed": failed, "checks": o.rows.len(), "rows": o.rows, "cases": cases})
+}
+
+/// What GitHub Actions shows of a job's step summary at most (1 MiB per step; more is dropped
+/// whole with an error).
+pub const STEP_SUMMARY_LIMIT: usize = 1 << 20;
+
+/// The Markdown that `bench regress` appends to `$GITHUB_STEP_SUMMARY`: the report
+/// ([`markdown`]) when it fits in `limit` bytes; else its verdict line and the table of the
+/// checks that failed (as many as fit), with how many rows were left out and where the whole
+/// table is.
+pub fn step_summary(
+    rows: &[Row],
+    results: &[CaseResult],
+    mode: &str,
+    full_report: &Path,
+    limit: usize,
+) -> String {
+    let whole = markdown(rows, results, mode);
+    if whole.len() <= limit {
+        return whole;
+    }
+    let failed: Vec<&Row> = rows.iter().filter(|r| r.failed()).collect();
+    let mut s = markdown_headline(rows, results, mode);
+    s.push_str(&format!(
+        "A step summary holds {} KiB: this table has only the checks that failed; the whole table is `{}`.\n\n",
+        limit / 1024,
+        full_report.display()
+    ));
+    s.push_str(MARKDOWN_TABLE_HEADER);
+    let mut shown = 0;
+    for r in &failed {
+        let line = markdown_row(r);
+        // Room for the closing line.
+        if s.len() + line.len() + 200 > limit {
+            break;
+        }
+        s.push_str(&line);
+        shown += 1;
+    }
+    if shown < failed.len() {
+        s.push_str(&format!(
+            "\n{} more failed checks are left out (see `{}`).\n",
+            failed.len() - shown,
+            full_report.display()
+        ));
+    }
+    s
 }

@@ -34,6 +34,9 @@ pub struct Run {
     /// The d_s0 phase: the estimate and P55 of each phase tick (kept for the d_s0 cases).
     pub ds0: Vec<f64>,
     pub p55: Vec<f64>,
+    /// The run's wall time, s (the JUnit results' timing; the report does not show it).
+    #[serde(default)]
+    pub seconds: f64,
 }
 
 impl Run {
@@ -70,6 +73,13 @@ pub struct StudyRuns {
 }
 
 impl StudyRuns {
+    /// The wall time of every run, s.
+    pub fn seconds(&self) -> f64 {
+        self.cases
+            .iter()
+            .flat_map(|c| c.runs.iter().map(|r| r.seconds))
+            .sum()
+    }
     /// The case of scenario `name` whose swept values are exactly `vals` (`key`, value as in
     /// the TOML file, strings quoted), e.g. `("controller.kind", "\"osmc\"")`.
     pub fn get(&self, name: &str, vals: &[(&str, &str)]) -> Result<&CaseRuns, String> {
@@ -107,6 +117,7 @@ fn keep_for(case: &Case) -> Keep {
 }
 
 fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
+    let t0 = std::time::Instant::now();
     let scn = Scenario {
         seed,
         ..scn.clone()
@@ -121,6 +132,7 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
         ds0: Vec::new(),
         p55: Vec::new(),
         m,
+        seconds: 0.0,
     };
     if keep.acc {
         run.acc = recs[start..].iter().map(|r| r.plant.acc_s).collect();
@@ -136,6 +148,7 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
             }
         }
     }
+    run.seconds = t0.elapsed().as_secs_f64();
     run
 }
 

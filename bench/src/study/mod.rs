@@ -8,11 +8,12 @@
 pub mod cases;
 pub mod claims;
 pub mod figures;
+pub mod junit;
 pub mod markdown;
 pub mod verdict;
 
 use crate::error::CliError;
-use crate::output::{update_readme, write_file};
+use crate::output::{update_readme, write_file, write_file_and_folder};
 use crate::partition::{self, PartFile, Partition};
 use clap::Args;
 use std::path::PathBuf;
@@ -44,6 +45,10 @@ pub struct StudyArgs {
     /// folder and --seeds) into the report the whole study writes, byte for byte.
     #[arg(long, value_name = "PARTS", num_args = 1..)]
     pub merge: Vec<PathBuf>,
+    /// Also write the claims as JUnit XML to this file (one testcase per claim, grouped by the
+    /// report's sections; a claim that does not hold is a failure), for a CI's test view.
+    #[arg(long, value_name = "FILE", conflicts_with = "partition")]
+    pub junit: Option<PathBuf>,
 }
 
 /// The command line that makes this report (as the report names it; a merged report names the
@@ -102,6 +107,9 @@ pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
     write_file(&path, &md)?;
     if let Some(readme) = &a.readme {
         update_readme(readme, "study", &markdown::readme_block(&study))?;
+    }
+    if let Some(file) = &a.junit {
+        write_file_and_folder(file, &junit::document(&study, runs.seconds()))?;
     }
     print!("{}", markdown::summary_table(&study));
     println!(
