@@ -22,3 +22,4 @@ pub mod soak;
 pub mod stats;
 pub mod study;
 pub mod timing;
+pub mod tune;

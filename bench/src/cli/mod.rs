@@ -12,6 +12,7 @@ pub mod report;
 pub mod run;
 pub mod soak;
 pub mod stage;
+pub mod tune;
 
 pub use crate::error::CliError;
 use clap::{Parser, Subcommand};
@@ -73,6 +74,11 @@ pub enum Cmd {
     /// write reports/thesis/README.md (every claim: thesis, bench mean ± sd and 95 % CI over
     /// the seeds, verdict, why) with its SVG figures.
     Study(crate::study::StudyArgs),
+    /// Calibrate: search scenario parameters (controller gains, estimator noise, thresholds)
+    /// for an objective over training seeds (Nelder-Mead, in process, on all cores), then
+    /// compare the tuned and the starting settings on held-out seeds, paired by seed; writes
+    /// tune.md, convergence.svg, tune.json and tuned.toml.
+    Tune(tune::TuneArgs),
     /// Run one stage process of a run (started by `bench run`, not by hand): the bench starts
     /// each built-in stage from its own executable, so a copied or installed `bench` is all it
     /// needs.
@@ -104,6 +110,7 @@ pub fn main() -> ExitCode {
         Cmd::Play(a) => play::execute(&a),
         Cmd::Soak(a) => soak::execute(&a),
         Cmd::Study(a) => crate::study::execute(&a),
+        Cmd::Tune(a) => tune::execute(&a),
         Cmd::LoadWorker { kind } => crate::load::worker(&kind).map_err(CliError::run),
     };
     match res {

@@ -45,8 +45,8 @@ impl Scenario {
         let e = &self.estimator;
         EstimatorConfig {
             car: self.plant.car(),
-            r1: self.sensor.r1,
-            r2: self.sensor.r2,
+            r1: e.r1.unwrap_or(self.sensor.r1),
+            r2: e.r2.unwrap_or(self.sensor.r2),
             q1: e.q1,
             q5: e.q5,
             noise_form: e.noise_form,

@@ -20,6 +20,10 @@ pub struct EstimatorCfg {
     pub max_time: f64,
     pub q1: f64,
     pub q5: f64,
+    /// The measurement noise variances the EKF assumes for y1 and y2, (m/s^2)^2 (default: the
+    /// sensor's own `sensor.r1`/`sensor.r2`; a calibration knob for `bench tune`).
+    pub r1: Option<f64>,
+    pub r2: Option<f64>,
     pub noise_form: NoiseForm,
     pub start: EkfStart,
     /// Initial d_s0 guess and initial covariance P0 = p0 I.
@@ -58,6 +62,8 @@ impl Default for EstimatorCfg {
             max_time: 5.0,
             q1: 9e-4,
             q5: 1e-8,
+            r1: None,
+            r2: None,
             noise_form: NoiseForm::Tau2,
             start: EkfStart::Handover,
             x5_0: -0.2,
@@ -96,6 +102,11 @@ pub(crate) fn validate_estimator(
         ("estimator.stop_std", e.stop_std),
     ])?;
     chk.non_negative(&[("estimator.q1", e.q1), ("estimator.q5", e.q5)])?;
+    for (key, r) in [("estimator.r1", e.r1), ("estimator.r2", e.r2)] {
+        if let Some(r) = r {
+            chk.positive(&[(key, r)])?;
+        }
+    }
     chk.finite(&[
         ("estimator.x5_0", e.x5_0),
         ("estimator.fallback_ds0", e.fallback_ds0),
