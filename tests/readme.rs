@@ -1,37 +1,35 @@
-//! The README is what a new user types: every command line it shows is run here, and the way a
-//! user meets the bench (a copied binary, the CI script) is checked.
+//! The README and the pages of `docs/` are what a new user reads and types: every command line
+//! they show is run here, and the way a user meets the bench (a copied binary, the CI script) is
+//! checked. `docs/` (the module) reads the pages and checks their links and the generated
+//! command-line reference.
 //!
-//! - Every fenced `sh` block's lines are run as written (`cargo run --release --` becomes the
-//!   bench binary; the test command is checked against `.ci/run`, not run), with long durations
-//!   shortened: `--duration S` -> 0.4 s, `--set duration=X` -> 1 s, and a realtime `bench run`
-//!   gets `--set duration=0.5`.
-//! - Every line of the command synopsis (the fenced block of `bench ...` lines) is expanded with
-//!   every optional group included (the first alternative of `a|b`) and its placeholders replaced
-//!   by real values (SCENARIO, RUN.mcap, DIR, N, ...), and run.
-//! - Every inline `` `bench VERB ARGS` `` with arguments is expanded the same way and must parse
-//!   (a run may fail by design, e.g. a fault scenario, but clap must accept it).
+//! - Every fenced `sh` block's lines, in README.md and docs/*.md, are run as written
+//!   (`cargo run --release --` becomes the bench binary; the test command is checked against
+//!   `.ci/run`, not run), with long durations shortened: `--duration S` over 2 s -> 0.4 s,
+//!   `--set duration=X` -> 1 s, and a realtime `bench run` gets `--set duration=0.5`; a path
+//!   under `/tmp/` is put in the page's sandbox. A block whose previous line is
+//!   `<!-- not run by tests/readme.rs: REASON -->` is not run (REASON names the test that
+//!   runs it: a Python venv, a C compiler, a host that serves until stopped).
+//! - Every line of the command synopsis (the fenced block of `bench ...` lines in docs/cli.md)
+//!   is expanded with every optional group included (the first alternative of `a|b`) and its
+//!   placeholders replaced by real values (SCENARIO, RUN.mcap, DIR, N, ...), and run.
+//! - Every inline `` `bench VERB ARGS` `` with arguments, in any page, is expanded the same way
+//!   and must parse (a run may fail by design, e.g. a fault scenario, but clap must accept it).
 //!
-//! The commands run in a sandbox folder holding copies of `scenarios/`, `reports/` and the README,
-//! so nothing is written into the checkout.
+//! The commands run in a sandbox folder holding copies of `scenarios/`, `reports/`, `docs/` and
+//! the README, so nothing is written into the checkout.
 
 mod common;
+mod docs;
 
 use common::{bench, tmpdir};
+use docs::{fenced_blocks, pages, root, Page};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const README: &str = include_str!("../README.md");
-/// Shell lines of the README that set up the Python stage rather than run the bench.
-const SETUP: [&str; 3] = [
-    "python3 -m venv",
-    "pip install ./python",
-    "cargo build --release",
-];
 const CI_RUN: &str = include_str!("../.ci/run");
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+/// The page with the command synopsis.
+const CLI_PAGE: &str = "docs/cli.md";
 
 fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
@@ -46,76 +44,46 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
-/// A folder with copies of the repository's scenarios, reports and README.
+/// A folder with copies of the repository's scenarios, reports, docs and README.
 fn sandbox(tag: &str) -> PathBuf {
     let dir = tmpdir(tag);
-    copy_dir(&root().join("scenarios"), &dir.join("scenarios"));
-    copy_dir(&root().join("reports"), &dir.join("reports"));
+    for d in ["scenarios", "reports", "docs"] {
+        copy_dir(&root().join(d), &dir.join(d));
+    }
     std::fs::copy(root().join("README.md"), dir.join("README.md")).unwrap();
     dir
 }
 
-/// The fenced blocks of the README: (info string, lines).
-fn fenced_blocks(text: &str) -> Vec<(String, Vec<String>)> {
-    let mut out = Vec::new();
-    let mut cur: Option<(String, Vec<String>)> = None;
-    for line in text.lines() {
-        if let Some(info) = line.trim_start().strip_prefix("```") {
-            match cur.take() {
-                Some(b) => out.push(b),
-                None => cur = Some((info.trim().to_string(), Vec::new())),
-            }
-        } else if let Some((_, lines)) = cur.as_mut() {
-            lines.push(line.to_string());
-        }
-    }
-    out
-}
-
-/// The lines of the fenced `sh` blocks (comments and blank lines left out).
-fn shell_commands() -> Vec<String> {
-    fenced_blocks(&without_python_section())
+/// The lines of a page's fenced `sh` blocks that run (comments and blank lines left out).
+fn shell_commands(page: &Page) -> Vec<String> {
+    fenced_blocks(&page.text)
         .into_iter()
-        .filter(|(info, _)| info == "sh")
-        .flat_map(|(_, lines)| lines)
+        .filter(|b| b.info == "sh" && !b.not_run)
+        .flat_map(|b| b.lines)
         .map(|l| l.trim().to_string())
         .filter(|l| !l.is_empty() && !l.starts_with('#'))
         .collect()
 }
 
-/// The README without "Your controller in Python", "Your controller as an FMU" and "A stage on
-/// another host": their commands need the Python package's virtual environment, a C compiler and
-/// the examples folder, or a host that serves until stopped, and tests/python.rs, tests/fmu.rs
-/// and tests/remote.rs run them (set-up, the run, its local twin and the comparison).
-fn without_python_section() -> String {
-    let mut text = README.to_string();
-    for title in [
-        "\n## Your controller in Python",
-        "\n## Your controller as an FMU",
-        "\n## A stage on another host (Zenoh)",
-    ] {
-        let Some(b) = text.find(title) else {
-            continue;
-        };
-        let e = text[b + 1..]
-            .find("\n## ")
-            .map_or(text.len(), |e| b + 1 + e);
-        text = format!("{}{}", &text[..b], &text[e..]);
-    }
-    text
+fn readme() -> Page {
+    pages()
+        .into_iter()
+        .next()
+        .expect("README.md is the first page")
 }
 
-/// The synopsis: the fenced block (no info string) whose lines start with `bench `; an indented
-/// line continues the one above.
+/// The synopsis: the fenced block of docs/cli.md (no info string) whose lines start with
+/// `bench `; an indented line continues the one above.
 fn synopsis() -> Vec<String> {
-    let block = fenced_blocks(README)
+    let text = std::fs::read_to_string(root().join(CLI_PAGE)).unwrap();
+    let block = fenced_blocks(&text)
         .into_iter()
-        .find(|(info, lines)| {
-            info.is_empty() && lines.iter().filter(|l| l.starts_with("bench ")).count() > 3
+        .find(|b| {
+            b.info.is_empty() && b.lines.iter().filter(|l| l.starts_with("bench ")).count() > 3
         })
-        .expect("the README has a command synopsis block");
+        .expect("docs/cli.md has a command synopsis block");
     let mut out: Vec<String> = Vec::new();
-    for l in block.1 {
+    for l in block.lines {
         if l.starts_with("bench ") {
             out.push(l.trim().to_string());
         } else if !l.trim().is_empty() {
@@ -127,12 +95,14 @@ fn synopsis() -> Vec<String> {
     out
 }
 
-/// The inline `` `bench VERB ...` `` spans that have arguments.
+/// The inline `` `bench VERB ...` `` spans that have arguments, in every page's prose.
 fn inline_invocations() -> Vec<String> {
     let mut out = Vec::new();
-    for (i, part) in README.split('`').enumerate() {
-        if i % 2 == 1 && part.starts_with("bench ") && part.split_whitespace().count() > 2 {
-            out.push(part.to_string());
+    for page in pages() {
+        for (i, part) in docs::prose(&page.text).split('`').enumerate() {
+            if i % 2 == 1 && part.starts_with("bench ") && part.split_whitespace().count() > 2 {
+                out.push(part.to_string());
+            }
         }
     }
     out.sort();
@@ -242,15 +212,41 @@ impl Values {
     }
 }
 
-/// Shortens a literal command: long durations to test length.
+/// A literal command's paths under `/tmp/` put in the sandbox `dir`, so that a page can name
+/// the path a user would type without the test writing outside its own folder.
+fn sandboxed(dir: &Path, args: Vec<String>) -> Vec<String> {
+    args.into_iter()
+        .map(|a| match a.strip_prefix("/tmp/") {
+            Some(rest) => dir.join("tmp").join(rest).display().to_string(),
+            None => a,
+        })
+        .collect()
+}
+
+/// A `--duration` value in seconds (`90`, `90s`, `10m`, `1h`), if it reads as one.
+fn seconds(v: &str) -> Option<f64> {
+    let (num, unit) = match v.strip_suffix(['s', 'm', 'h']) {
+        Some(n) => (n, &v[n.len()..]),
+        None => (v, "s"),
+    };
+    let scale = match unit {
+        "m" => 60.0,
+        "h" => 3600.0,
+        _ => 1.0,
+    };
+    num.parse::<f64>().ok().map(|x| x * scale)
+}
+
+/// Shortens a literal command: long durations (over 2 s) to test length.
 fn shorten(args: &[String]) -> Vec<String> {
     let mut out = Vec::new();
     let mut it = args.iter().peekable();
     while let Some(a) = it.next() {
         out.push(a.clone());
         if a == "--duration" {
-            it.next();
-            out.push("0.4".into());
+            let v = it.next().cloned().unwrap_or_default();
+            let short = seconds(&v).is_some_and(|s| s <= 2.0);
+            out.push(if short { v } else { "0.4".into() });
         } else if a == "--set" && it.peek().is_some_and(|v| v.starts_with("duration=")) {
             it.next();
             out.push("duration=1".into());
@@ -312,14 +308,14 @@ fn values(sb: &Path) -> Values {
 
 /// The bench's first command as the README gives it.
 fn first_command() -> String {
-    shell_commands()
+    shell_commands(&readme())
         .into_iter()
         .find(|c| c.starts_with("cargo run"))
         .expect("the README's first command is a `cargo run`")
 }
 
 fn test_command() -> String {
-    shell_commands()
+    shell_commands(&readme())
         .into_iter()
         .find(|c| c.contains("cargo test"))
         .expect("the README gives the test command")
@@ -339,44 +335,73 @@ fn ci_runs_the_readmes_first_command_and_its_test_command_exactly() {
     );
 }
 
-#[test]
-fn every_shell_command_of_the_readme_runs() {
-    let sb = sandbox("readme-sh");
+/// Runs the shell lines of one page in a sandbox of its own; returns how many ran.
+fn run_shell_lines_of(page: &Page, tag: &str) -> usize {
+    let sb = sandbox(tag);
+    let test = test_command();
     let mut ran = 0;
-    for line in shell_commands() {
-        if line == test_command() {
+    for line in shell_commands(page) {
+        if line == test {
             continue; // this is the command that runs these tests; .ci/run runs it
         }
         let Some(rest) = ["cargo run --release -- ", "bench ", "target/release/bench "]
             .iter()
             .find_map(|p| line.strip_prefix(p))
         else {
-            // The set-up steps of "Your controller in Python" (tests/python.rs does them).
-            assert!(
-                SETUP.iter().any(|p| line.starts_with(p)),
-                "README shell line is neither a bench command nor a known set-up step: {line}"
+            panic!(
+                "{}: shell line is not a bench command: {line}\n(a block that must not run here \
+                 gets the line `{} REASON -->` before it)",
+                page.path.display(),
+                docs::NOT_RUN
             );
-            continue;
         };
-        if rest.contains("examples/python/") {
-            continue; // needs the Python package's venv: tests/python.rs runs these
-        }
         let rest = rest.split(" #").next().unwrap_or(rest);
-        let args = shorten(
-            &rest
-                .split_whitespace()
-                .map(String::from)
-                .collect::<Vec<_>>(),
-        );
+        let words = rest.split_whitespace().map(String::from).collect();
+        let args = shorten(&sandboxed(&sb, words));
         let out = run_in(&sb, &args);
-        assert!(out.status.success(), "{}", describe(&args, &out));
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            page.path.display(),
+            describe(&args, &out)
+        );
         ran += 1;
     }
+    ran
+}
+
+#[test]
+fn every_shell_command_of_the_readme_runs() {
+    let ran = run_shell_lines_of(&readme(), "readme-sh");
     assert!(ran >= 3, "only {ran} README shell commands found");
 }
 
 #[test]
-fn every_synopsis_line_of_the_readme_runs() {
+fn every_shell_command_of_the_docs_pages_runs() {
+    let mut ran = Vec::new();
+    for (n, page) in pages().iter().enumerate().skip(1) {
+        ran.push((
+            page.path.clone(),
+            run_shell_lines_of(page, &format!("docs-sh-{n}")),
+        ));
+    }
+    let total: usize = ran.iter().map(|r| r.1).sum();
+    assert!(total >= 10, "only {total} shell commands in docs/: {ran:?}");
+    for page in [
+        "docs/cli.md",
+        "docs/logs.md",
+        "docs/latency.md",
+        "docs/live.md",
+    ] {
+        assert!(
+            ran.iter().any(|(p, n)| p == Path::new(page) && *n > 0),
+            "{page} ran no command: {ran:?}"
+        );
+    }
+}
+
+#[test]
+fn every_synopsis_line_of_the_cli_page_runs() {
     let sb = sandbox("readme-syn");
     let vals = values(&sb);
     let lines = synopsis();
@@ -396,7 +421,7 @@ fn every_synopsis_line_of_the_readme_runs() {
 }
 
 #[test]
-fn every_inline_invocation_of_the_readme_parses() {
+fn every_inline_invocation_of_the_documentation_parses() {
     let sb = sandbox("readme-inline");
     let vals = values(&sb);
     let spans = inline_invocations();
@@ -404,7 +429,7 @@ fn every_inline_invocation_of_the_readme_parses() {
     for span in spans {
         let tokens = expand(&span);
         let verb = tokens[1].clone();
-        let args = shorten(&vals.substitute(&verb, &tokens[1..]));
+        let args = shorten(&sandboxed(&sb, vals.substitute(&verb, &tokens[1..])));
         let out = run_in(&sb, &args);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(

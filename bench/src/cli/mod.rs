@@ -7,6 +7,7 @@ pub mod design;
 pub mod latency;
 pub mod log;
 pub mod play;
+pub mod reference;
 pub mod regress;
 pub mod report;
 pub mod run;

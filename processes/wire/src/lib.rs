@@ -1,7 +1,7 @@
 //! The wire contract of qcbench: one `#[repr(C)]` `ZeroCopySend` message type per topic, each
 //! carrying its tick number and the sender's CLOCK_MONOTONIC publish time, and the names of the
 //! iceoryx2 services. An executable built elsewhere that uses these layouts and names can take
-//! the place of any stage (see the README, "The wire contract").
+//! the place of any stage (see docs/remote.md, "The wire contract").
 
 use iceoryx2::prelude::ZeroCopySend;
 pub use qc_stages::{Command, Estimate, Measurement, PlantSample};

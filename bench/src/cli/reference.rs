@@ -1,0 +1,64 @@
+//! The command-line reference of docs/cli.md: every visible verb's `--help`, rendered from the
+//! clap definition (the text `bench VERB --help` prints), between the page's
+//! `<!-- cli-help:begin -->` and `<!-- cli-help:end -->` markers. `tests/docs.rs` checks that the
+//! page holds exactly this block; `cargo run --release --example cli_reference -- docs/cli.md`
+//! rewrites it.
+
+use super::Cli;
+use clap::CommandFactory;
+
+/// The name of the page's generated block (`<!-- cli-help:begin -->` ... `:end -->`).
+pub const BLOCK: &str = "cli-help";
+
+/// The visible verbs, in the order `bench --help` lists them.
+pub fn verbs() -> Vec<String> {
+    visible_verbs(&Cli::command())
+}
+
+/// The long help of one verb, as `bench VERB --help` prints it (plain text, no styles).
+pub fn verb_help(verb: &str) -> Option<String> {
+    help_of(Cli::command(), verb)
+}
+
+/// The generated block of the bench's command line (see [`markdown_of`]).
+pub fn markdown() -> String {
+    markdown_of(Cli::command())
+}
+
+fn visible_verbs(cmd: &clap::Command) -> Vec<String> {
+    cmd.get_subcommands()
+        .filter(|c| !c.is_hide_set())
+        .map(|c| c.get_name().to_string())
+        .collect()
+}
+
+fn help_of(mut cmd: clap::Command, verb: &str) -> Option<String> {
+    cmd.build();
+    let sub = cmd.find_subcommand_mut(verb)?;
+    Some(sub.render_long_help().to_string())
+}
+
+/// `text` without the spaces clap leaves at the ends of its lines (an editor would strip them
+/// from the page), and without its trailing blank lines.
+pub fn without_trailing_spaces(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().map(str::trim_end).collect();
+    lines.join("\n").trim_end().to_string()
+}
+
+/// The generated block of a command line `cmd`: one `### bench VERB` heading and a `text` fence
+/// of its help per visible verb, markers included.
+pub fn markdown_of(cmd: clap::Command) -> String {
+    let mut out = format!(
+        "<!-- {BLOCK}:begin -->\n<!-- generated from the command-line definition by \
+         `cargo run --release --example cli_reference -- docs/cli.md`; do not edit by hand -->\n"
+    );
+    for verb in visible_verbs(&cmd) {
+        let help = help_of(cmd.clone(), &verb).expect("a listed verb has a help");
+        out.push_str(&format!(
+            "\n### bench {verb}\n\n```text\n{}\n```\n",
+            without_trailing_spaces(&help)
+        ));
+    }
+    out.push_str(&format!("<!-- {BLOCK}:end -->"));
+    out
+}
