@@ -28,16 +28,17 @@ pub struct Problem {
     base: toml::Table,
     /// The passive twins' metrics by (twin's resolved TOML, seed): a twin that the parameters
     /// do not change is run once.
-    twins: Mutex<HashMap<(String, u64), RunMetrics>>,
+    twins: Mutex<HashMap<(String, u64), Result<RunMetrics, String>>>,
 }
 
-/// One run of a point: its case (the sweep's label), seed, metrics and passive twin's.
+/// One run of a point: its case (the sweep's label), seed, metrics and passive twin's (or why
+/// the run has none: it diverged, a signal went non-finite).
 #[derive(Debug, Clone)]
 pub struct Run {
     pub case: String,
     pub seed: u64,
-    pub metrics: RunMetrics,
-    pub passive: Option<RunMetrics>,
+    pub metrics: Result<RunMetrics, String>,
+    pub passive: Option<Result<RunMetrics, String>>,
 }
 
 /// A point's result over a set of seeds.
@@ -249,7 +250,7 @@ impl Problem {
         Ok(self.score(u, x, runs))
     }
 
-    fn twin(&self, scn: &Scenario) -> RunMetrics {
+    fn twin(&self, scn: &Scenario) -> Result<RunMetrics, String> {
         let mut twin = scn.clone();
         twin.controller.kind = ControllerKind::Passive;
         let key = (twin.to_toml_string(), twin.seed);
@@ -330,9 +331,11 @@ impl Problem {
     }
 }
 
-/// One run in process, scored.
-pub fn run_one(scn: &Scenario) -> RunMetrics {
-    score(&run_in_process(scn), scn.plant.ds0(), &scn.plant.car())
+/// One run in process, scored (or why it cannot be: the run diverged, a signal went
+/// non-finite).
+pub fn run_one(scn: &Scenario) -> Result<RunMetrics, String> {
+    let records = run_in_process(scn).map_err(|d| d.to_string())?;
+    score(&records, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
 }
 
 /// The mean or the median.
@@ -349,7 +352,10 @@ pub fn statistic(v: &[f64], stat: Stat) -> f64 {
 fn achieved(c: &Constraint, runs: &[Run]) -> (f64, bool) {
     let vals: Vec<Option<f64>> = runs
         .iter()
-        .map(|r| metric_value(&r.metrics, &c.metric).filter(|v| v.is_finite()))
+        .map(|r| {
+            let m = r.metrics.as_ref().ok()?;
+            metric_value(m, &c.metric).filter(|v| v.is_finite())
+        })
         .collect();
     match c.share {
         Some(share) => {
