@@ -7,11 +7,13 @@ pub mod design;
 pub mod latency;
 pub mod log;
 pub mod play;
+pub mod reference;
 pub mod regress;
 pub mod report;
 pub mod run;
 pub mod soak;
 pub mod stage;
+pub mod tune;
 
 pub use crate::error::CliError;
 use clap::{Parser, Subcommand};
@@ -51,7 +53,7 @@ pub enum Cmd {
     /// their physics differ.
     Compare(log::CompareArgs),
     /// Print the MCAP summary of a log (channels, message counts, size) from its summary section.
-    Info(log::ScoreArgs),
+    Info(log::InfoArgs),
     /// Latency and jitter benchmark: the real stages and, in the same invocation, the baseline
     /// (the identical ring of processes and channels with empty stages: iceoryx2's transport and
     /// wake-ups alone), in alternating rounds; prints loop, per-hop and release-jitter
@@ -73,6 +75,11 @@ pub enum Cmd {
     /// write reports/thesis/README.md (every claim: thesis, bench mean ± sd and 95 % CI over
     /// the seeds, verdict, why) with its SVG figures.
     Study(crate::study::StudyArgs),
+    /// Calibrate: search scenario parameters (controller gains, estimator noise, thresholds)
+    /// for an objective over training seeds (Nelder-Mead, in process, on all cores), then
+    /// compare the tuned and the starting settings on held-out seeds, paired by seed; writes
+    /// tune.md, convergence.svg, tune.json and tuned.toml.
+    Tune(tune::TuneArgs),
     /// Run one stage process of a run (started by `bench run`, not by hand): the bench starts
     /// each built-in stage from its own executable, so a copied or installed `bench` is all it
     /// needs.
@@ -104,6 +111,7 @@ pub fn main() -> ExitCode {
         Cmd::Play(a) => play::execute(&a),
         Cmd::Soak(a) => soak::execute(&a),
         Cmd::Study(a) => crate::study::execute(&a),
+        Cmd::Tune(a) => tune::execute(&a),
         Cmd::LoadWorker { kind } => crate::load::worker(&kind).map_err(CliError::run),
     };
     match res {

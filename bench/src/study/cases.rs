@@ -19,7 +19,16 @@ pub const SUSPENSIONS: &str = "thesis_7_3_suspensions";
 pub const TRUE_STATES: &str = "thesis_7_3_true_states";
 pub const LOAD_GRID: &str = "thesis_7_4_load_grid";
 pub const COMBINED: &str = "thesis_combined";
-pub const REQUIRED: [&str; 6] = [SPRING, DS0, SUSPENSIONS, TRUE_STATES, LOAD_GRID, COMBINED];
+pub const COMBINED_FALLBACK: &str = "thesis_combined_fallback";
+pub const REQUIRED: [&str; 7] = [
+    SPRING,
+    DS0,
+    SUSPENSIONS,
+    TRUE_STATES,
+    LOAD_GRID,
+    COMBINED,
+    COMBINED_FALLBACK,
+];
 
 /// One seed's run: its metrics and the series the figures and diagnostics need (what a part
 /// file of `bench study --partition` carries).
@@ -27,13 +36,16 @@ pub const REQUIRED: [&str; 6] = [SPRING, DS0, SUSPENSIONS, TRUE_STATES, LOAD_GRI
 pub struct Run {
     pub seed: u64,
     pub m: RunMetrics,
-    /// Sprung acceleration over the active window (kept for the controller cases on road B).
+    /// Sprung acceleration over the active window (kept for Table 7.1's and 7.3's cases).
     pub acc: Vec<f64>,
     /// Road height zr over the whole run (kept for the passive road cases).
     pub zr: Vec<f64>,
     /// The d_s0 phase: the estimate and P55 of each phase tick (kept for the d_s0 cases).
     pub ds0: Vec<f64>,
     pub p55: Vec<f64>,
+    /// The run's wall time, s (the JUnit results' timing; the report does not show it).
+    #[serde(default)]
+    pub seconds: f64,
 }
 
 impl Run {
@@ -70,6 +82,13 @@ pub struct StudyRuns {
 }
 
 impl StudyRuns {
+    /// The wall time of every run, s.
+    pub fn seconds(&self) -> f64 {
+        self.cases
+            .iter()
+            .flat_map(|c| c.runs.iter().map(|r| r.seconds))
+            .sum()
+    }
     /// The case of scenario `name` whose swept values are exactly `vals` (`key`, value as in
     /// the TOML file, strings quoted), e.g. `("controller.kind", "\"osmc\"")`.
     pub fn get(&self, name: &str, vals: &[(&str, &str)]) -> Result<&CaseRuns, String> {
@@ -100,19 +119,21 @@ struct Keep {
 fn keep_for(case: &Case) -> Keep {
     let scn = &case.scenario;
     Keep {
-        acc: case.name == SUSPENSIONS || case.name == TRUE_STATES,
+        acc: case.name == SUSPENSIONS || case.name == TRUE_STATES || case.name == SPRING,
         zr: case.name == SPRING,
         ds0: scn.estimator.ds0_phase && case.name == DS0,
     }
 }
 
-fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
+fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, String> {
+    let t0 = std::time::Instant::now();
     let scn = Scenario {
         seed,
         ..scn.clone()
     };
-    let recs: Vec<TickRecord> = run_in_process(&scn);
-    let m = score(&recs, scn.plant.ds0(), &scn.plant.car());
+    let failed = |e: String| format!("{} seed {seed}: {e}", scn.name);
+    let recs: Vec<TickRecord> = run_in_process(&scn).map_err(|d| failed(d.to_string()))?;
+    let m = score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| failed(e.to_string()))?;
     let start = m.active_start_tick as usize;
     let mut run = Run {
         seed,
@@ -121,6 +142,7 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
         ds0: Vec::new(),
         p55: Vec::new(),
         m,
+        seconds: 0.0,
     };
     if keep.acc {
         run.acc = recs[start..].iter().map(|r| r.plant.acc_s).collect();
@@ -136,7 +158,8 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Run {
             }
         }
     }
-    run
+    run.seconds = t0.elapsed().as_secs_f64();
+    Ok(run)
 }
 
 /// The study's cases and seeds, loaded and checked, and its jobs (every (case index, seed), as
@@ -216,13 +239,16 @@ pub fn plan(dir: &Path, seeds: Option<u64>) -> Result<StudyPlan, String> {
     })
 }
 
-/// Runs the jobs `selected` (indices into the plan's jobs) on all cores.
-pub fn run_jobs(plan: &StudyPlan, selected: &[usize]) -> Vec<Run> {
+/// Runs the jobs `selected` (indices into the plan's jobs) on all cores. A run that went
+/// non-finite or diverged has no metrics: the study fails naming it.
+pub fn run_jobs(plan: &StudyPlan, selected: &[usize]) -> Result<Vec<Run>, String> {
     let keeps: Vec<Keep> = plan.cases.iter().map(keep_for).collect();
     parallel_map(selected, |&j| {
         let (i, seed) = plan.jobs[j];
         run_one(&plan.cases[i].scenario, seed, keeps[i])
     })
+    .into_iter()
+    .collect()
 }
 
 /// The study's runs from every job's result (`results[j]` is job j's).
