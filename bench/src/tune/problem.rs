@@ -309,25 +309,26 @@ impl Problem {
 
     /// The objective's value of each run, or why a run has none.
     pub fn per_run(&self, runs: &[Run]) -> Result<Vec<f64>, String> {
-        runs.iter()
-            .map(|r| {
-                self.objective
-                    .per_run(&r.metrics, r.passive.as_ref())
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| {
-                        format!(
-                            "{} has no finite value on seed {}{}",
-                            self.objective.describe(),
-                            r.seed,
-                            if r.case.is_empty() {
-                                String::new()
-                            } else {
-                                format!(" ({})", r.case)
-                            }
-                        )
-                    })
-            })
-            .collect()
+        runs.iter().map(|r| self.value_of(r)).collect()
+    }
+
+    fn value_of(&self, r: &Run) -> Result<f64, String> {
+        let case = if r.case.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", r.case)
+        };
+        let at = format!("seed {}{case}", r.seed);
+        let m = r.metrics.as_ref().map_err(|e| format!("{at}: {e}"))?;
+        let p = match &r.passive {
+            Some(Err(e)) => return Err(format!("{at}, the passive twin: {e}")),
+            Some(Ok(p)) => Some(p),
+            None => None,
+        };
+        self.objective
+            .per_run(m, p)
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{} has no finite value on {at}", self.objective.describe()))
     }
 }
 
