@@ -4,6 +4,7 @@
 pub mod attribution;
 pub mod cli;
 pub mod error;
+pub mod export;
 pub mod latency;
 pub mod live;
 pub mod load;

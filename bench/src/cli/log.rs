@@ -53,6 +53,11 @@ pub struct LogBenchArgs {
     /// Folder for the file (removed afterwards).
     #[arg(long, default_value = "/tmp")]
     pub dir: PathBuf,
+    /// The Python that times `qcbench.log.read` on the same file (and pandas on its Parquet
+    /// export); "none" to skip. A Python without qcbench.log is reported, not an error,
+    /// unless given here.
+    #[arg(long, value_name = "PYTHON")]
+    pub python: Option<String>,
 }
 
 pub fn print_metrics(title: &str, m: &RunMetrics, json_out: bool, extra: &[(&str, Value)]) {
@@ -253,7 +258,20 @@ pub fn execute_info(a: &ScoreArgs) -> Result<(), CliError> {
 
 /// `bench log-bench`: write and read a synthetic log, print the size and the times.
 pub fn execute_log_bench(a: &LogBenchArgs) -> Result<(), CliError> {
-    crate::mcap_log::bench_log(a.ticks, &a.dir)
-        .map(|f| print!("{f}"))
-        .map_err(|e| CliError::run(e.to_string()))
+    let f =
+        crate::mcap_log::bench_log(a.ticks, &a.dir).map_err(|e| CliError::run(e.to_string()))?;
+    println!("{f}");
+    if a.python.as_deref() == Some("none") {
+        return Ok(());
+    }
+    let python = a.python.as_deref().unwrap_or("python3");
+    let scratch = a.dir.join("mcap-bench-parquet");
+    let r = crate::export::python_reader_bench(&f.path, &scratch, python, f.read_s, f.read_cpu_s);
+    let _ = std::fs::remove_dir_all(&scratch);
+    match r {
+        Ok(r) => println!("{r}"),
+        Err(e) if a.python.is_none() => println!("  python reader: not measured: {e}"),
+        Err(e) => return Err(CliError::run(e)),
+    }
+    Ok(())
 }

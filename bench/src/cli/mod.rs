@@ -4,6 +4,7 @@
 
 mod common;
 pub mod design;
+pub mod export;
 pub mod latency;
 pub mod log;
 pub mod play;
@@ -52,6 +53,10 @@ pub enum Cmd {
     Compare(log::CompareArgs),
     /// Print the MCAP summary of a log (channels, message counts, size) from its summary section.
     Info(log::ScoreArgs),
+    /// Export a run's log for analysis tools: one CSV or Parquet file per topic (columns
+    /// log_time_ns, tick and the schema's fields, floats bit for bit), columns.csv (types,
+    /// units, descriptions) and summary.json.
+    Export(export::ExportArgs),
     /// Latency and jitter benchmark: the real stages and, in the same invocation, the baseline
     /// (the identical ring of processes and channels with empty stages: iceoryx2's transport and
     /// wake-ups alone), in alternating rounds; prints loop, per-hop and release-jitter
@@ -99,6 +104,7 @@ pub fn main() -> ExitCode {
         Cmd::Replay(a) => log::execute_replay(&a),
         Cmd::Compare(a) => log::execute_compare(&a),
         Cmd::Info(a) => log::execute_info(&a),
+        Cmd::Export(a) => export::execute(&a),
         Cmd::LogBench(a) => log::execute_log_bench(&a),
         Cmd::Latency(a) => latency::execute(&a),
         Cmd::Play(a) => play::execute(&a),

@@ -35,10 +35,14 @@ class Field:
 
 
 def unit_of(name, description):
-    """The unit of a field, from its description's last words (", m.") or its name (_ns)."""
+    """The unit of a field: ``ns`` for a name ending in ``_ns``, else the last word of the first
+    sentence of its description, after its last comma (``"Sprung velocity, m/s. Left out..."``
+    -> ``m/s``), else "" (as ``bench export`` reads it)."""
     if name.endswith("_ns"):
         return "ns"
-    m = _UNIT.search(description or "")
+    description = description or ""
+    i = description.find(". ")
+    m = _UNIT.search(description[: i + 1] if i >= 0 else description)
     return m.group(1) if m else ""
 
 
