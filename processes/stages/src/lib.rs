@@ -2,14 +2,18 @@
 //! stages (docs/model.md). No I/O and no transport: the same code runs in one process and in four.
 
 pub mod design;
+pub mod divergence;
 pub mod ekf;
 pub mod metrics;
 pub mod params;
 pub mod plant;
 pub mod rng;
 pub mod road;
+pub mod road_profile;
+pub mod road_psd;
 pub mod sensor;
 pub mod stage_name;
+pub mod stiffness;
 pub mod types;
 
 pub use stage_name::StageName;
