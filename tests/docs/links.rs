@@ -10,8 +10,7 @@ use std::path::{Component, Path, PathBuf};
 /// A link to one of them is not checked while the page does not exist; the test
 /// `pending_pages_are_still_missing` fails as soon as it does, so that it leaves this list
 /// (and is then checked like every other page).
-const PENDING: [&str; 5] = [
-    "docs/analysis.md",
+const PENDING: [&str; 4] = [
     "docs/ci.md",
     "docs/reliability.md",
     "docs/roads.md",
