@@ -172,7 +172,7 @@ def check_kind(run, caught, expect, timing):
         if run.counts["/plant"] < run.ticks:
             raise Failure("counts below the ticks read")
     if expect == "failed":
-        if not run.failed or not run.error or "failed" not in repr(run) or not any("the run failed" in w for w in run.warnings):
+        if not run.failed or not run.error or "FAILED" not in repr(run) or not any("the run failed" in w for w in run.warnings):
             raise Failure(f"a failed run: failed {run.failed}, error {run.error!r}, {run!r}")
     if timing and "/timing" not in run.topics:
         raise Failure(f"the run recorded timing but the reader has topics {run.topics}")
