@@ -64,6 +64,11 @@ pub struct LogBenchArgs {
     /// folder, removed afterwards.
     #[arg(long)]
     pub dir: Option<PathBuf>,
+    /// The Python that times `qcbench.log.read` on the same file (and pandas on its Parquet
+    /// export); "none" to skip. A Python without qcbench.log is reported, not an error,
+    /// unless given here.
+    #[arg(long, value_name = "PYTHON")]
+    pub python: Option<String>,
 }
 
 pub fn print_metrics(title: &str, m: &RunMetrics, json_out: bool, extra: &[(&str, Value)]) {
@@ -313,7 +318,19 @@ pub fn execute_log_bench(a: &LogBenchArgs) -> Result<(), CliError> {
             temporary.path()
         }
     };
-    crate::mcap_log::bench_log(a.ticks, dir)
-        .map(|f| print!("{f}"))
-        .map_err(|e| CliError::run(e.to_string()))
+    let f = crate::mcap_log::bench_log(a.ticks, dir).map_err(|e| CliError::run(e.to_string()))?;
+    println!("{f}");
+    if a.python.as_deref() == Some("none") {
+        return Ok(());
+    }
+    let python = a.python.as_deref().unwrap_or("python3");
+    let scratch = dir.join("mcap-bench-parquet");
+    let r = crate::export::python_reader_bench(&f.path, &scratch, python, f.read_s, f.read_cpu_s);
+    let _ = std::fs::remove_dir_all(&scratch);
+    match r {
+        Ok(r) => println!("{r}"),
+        Err(e) if a.python.is_none() => println!("  python reader: not measured: {e}"),
+        Err(e) => return Err(CliError::run(e)),
+    }
+    Ok(())
 }
