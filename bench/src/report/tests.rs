@@ -64,8 +64,13 @@ fn synth(seed: u64, phase: usize, active: usize, gain: f64, force: f64) -> Vec<T
     v
 }
 
+/// A path `name` (not yet created) in this test process's private folder.
 fn tmp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("qc-report-{}-{name}", std::process::id()));
+    static ROOT: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
+    let d = ROOT
+        .get_or_init(|| tempfile::tempdir().unwrap())
+        .path()
+        .join(name);
     let _ = std::fs::remove_dir_all(&d);
     d
 }
@@ -101,8 +106,8 @@ fn report_writes_figures_and_table() {
     let car = CarParams::default();
     let passive = synth(1, 0, 4000, 1.0, 0.0);
     let osmc = synth(2, 1500, 4000, 0.5, 800.0);
-    let mp = score(&passive, TRUE_DS0, &car);
-    let mo = score(&osmc, TRUE_DS0, &car);
+    let mp = score(&passive, TRUE_DS0, &car).unwrap();
+    let mo = score(&osmc, TRUE_DS0, &car).unwrap();
     let lat_a = latency(5500);
     let dir = tmp_dir("full");
     let input = ReportInput {
@@ -146,6 +151,7 @@ fn report_writes_figures_and_table() {
         },
         notes: vec!["synthetic records".into()],
         preface: String::new(),
+        road_psd: None,
     };
     let md_path = write_report(&dir, &input).expect("report");
     assert_eq!(md_path, dir.join("report.md"));
@@ -192,7 +198,7 @@ fn report_long_run_stays_small_and_keeps_peaks() {
     let car = CarParams::default();
     let mut long = synth(3, 2000, 120_000, 1.0, 500.0);
     long[60_000].plant.acc_s = 40.0; // a single-tick peak must survive the downsampling
-    let m = score(&long, TRUE_DS0, &car);
+    let m = score(&long, TRUE_DS0, &car).unwrap();
     let dir = tmp_dir("long");
     let lat = latency(122_000);
     let input = ReportInput {
@@ -214,6 +220,7 @@ fn report_long_run_stays_small_and_keeps_peaks() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let md = write_report(&dir, &input).expect("report");
     for fig in [FIG_TIMESERIES, FIG_PSD, FIG_DS0, FIG_LATENCY] {
@@ -322,13 +329,14 @@ fn report_errors_are_clear() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let err = write_report(&dir, &input).expect_err("no runs must fail");
     assert!(err.contains("no runs"), "{err}");
     assert!(err.contains(&dir.display().to_string()), "{err}");
     assert_eq!(metrics_table_md(&[]), "_No runs._\n");
 
-    let m = score(&[], TRUE_DS0, &CarParams::default());
+    let m = score(&[], TRUE_DS0, &CarParams::default()).unwrap();
     let input = ReportInput {
         title: "empty".into(),
         figure_title: "empty".into(),
@@ -345,13 +353,14 @@ fn report_errors_are_clear() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let err = write_report(&dir, &input).expect_err("no records must fail");
     assert!(err.contains("no records"), "{err}");
 
     // A run without an active phase and empty latency data: a report, no panic.
     let only_phase = synth(4, 800, 0, 1.0, 0.0);
-    let m = score(&only_phase, TRUE_DS0, &CarParams::default());
+    let m = score(&only_phase, TRUE_DS0, &CarParams::default()).unwrap();
     let input = ReportInput {
         title: "phase only".into(),
         figure_title: "phase only".into(),
@@ -371,6 +380,7 @@ fn report_errors_are_clear() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let md = write_report(&dir, &input).expect("report");
     let md = std::fs::read_to_string(md).expect("md");
@@ -396,6 +406,7 @@ fn report_errors_are_clear() {
         timing: TimingSection::Absent("synthetic".into()),
         notes: vec![],
         preface: String::new(),
+        road_psd: None,
     };
     let err = write_report(&file.join("sub"), &input).expect_err("not a folder");
     assert!(err.contains(&file.display().to_string()), "{err}");
