@@ -6,16 +6,6 @@ use super::{pages, prose, root};
 use std::collections::HashSet;
 use std::path::{Component, Path, PathBuf};
 
-/// Pages that other branches are writing at the same time and that README.md links already.
-/// A link to one of them is not checked while the page does not exist; the test
-/// `pending_pages_are_still_missing` fails as soon as it does, so that it leaves this list
-/// (and is then checked like every other page).
-const PENDING: [&str; 4] = [
-    "docs/ci.md",
-    "docs/reliability.md",
-    "docs/roads.md",
-    "docs/security.md",
-];
 
 /// The targets of the Markdown links and images of a text (`[text](target)`, `![alt](target)`),
 /// outside code blocks and inline code, with a title (`"..."`) left out.
@@ -94,9 +84,6 @@ fn broken(page: &Path, target: &str) -> Option<String> {
     } else {
         normal(&page.parent().unwrap().join(file))
     };
-    if PENDING.iter().any(|p| Path::new(p) == rel) && !root().join(&rel).exists() {
-        return None;
-    }
     if !root().join(&rel).exists() {
         return Some(format!("{target}: {} does not exist", rel.display()));
     }
@@ -122,16 +109,6 @@ fn every_relative_link_of_the_documentation_resolves() {
     }
     assert!(checked > 50, "only {checked} links found");
     assert!(bad.is_empty(), "broken links:\n{}", bad.join("\n"));
-}
-
-#[test]
-fn pending_pages_are_still_missing() {
-    for p in PENDING {
-        assert!(
-            !root().join(p).exists(),
-            "{p} exists now: remove it from PENDING in tests/docs/links.rs so that its links are checked"
-        );
-    }
 }
 
 #[test]
