@@ -163,6 +163,8 @@ pub struct CaseResult {
     pub case: Case,
     pub runs: Vec<Result<Map<String, Value>, String>>,
     pub faults: Vec<FaultRun>,
+    /// The wall time of each seed's run, s, in seed order.
+    pub seconds: Vec<f64>,
 }
 
 impl CaseResult {
@@ -196,6 +198,10 @@ pub struct Row {
     pub band: String,
     pub verdict: String,
     pub note: String,
+    /// The wall time of the runs this check reads, s (one seed's, or the case's every seed's):
+    /// the JUnit results' timing. Not in the reports, which stay the same bytes.
+    #[serde(skip)]
+    pub seconds: f64,
 }
 
 impl Row {
@@ -283,20 +289,14 @@ pub fn fault_verdict(f: &FaultCfg, outcome: &FaultOutcome) -> (String, bool) {
 /// Runs one seed of a fault case across the four stage processes (the resolved scenario in a
 /// temporary file that the stages read), with the short [`FAULT_WATCHDOG`].
 pub fn run_fault_case(scn: &Scenario, seed: u64) -> FaultOutcome {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static N: AtomicU64 = AtomicU64::new(0);
     let scn = Scenario {
         seed,
         ..scn.clone()
     };
-    let dir = std::env::temp_dir().join(format!(
-        "qcbench-fault-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
-    let path = dir.join("scenario.resolved.toml");
-    let res = std::fs::write(&path, scn.to_toml_string())
+    // Private (0700, an unpredictable name), removed when it drops.
+    let dir = crate::private_tmp::dir("qcbench-fault-")?;
+    let path = dir.path().join("scenario.resolved.toml");
+    std::fs::write(&path, scn.to_toml_string())
         .map_err(|e| format!("{}: cannot write: {e}", path.display()))
         .map(|_| {
             let opts = MpOptions {
@@ -304,9 +304,7 @@ pub fn run_fault_case(scn: &Scenario, seed: u64) -> FaultOutcome {
                 ..MpOptions::default()
             };
             run_multiprocess(&scn, &path, &opts).err()
-        });
-    let _ = std::fs::remove_dir_all(&dir);
-    res
+        })
 }
 
 /// Runs one seed of a case in process.
@@ -315,8 +313,9 @@ pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Valu
         seed,
         ..scn.clone()
     };
-    let recs = run_in_process(&scn);
-    let m: RunMetrics = score(&recs, scn.plant.ds0(), &scn.plant.car());
+    let recs = run_in_process(&scn).map_err(|d| d.to_string())?;
+    let m: RunMetrics =
+        score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())?;
     match serde_json::to_value(&m) {
         Ok(Value::Object(o)) => Ok(o),
         _ => Err("cannot encode metrics".into()),
@@ -325,6 +324,7 @@ pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Valu
 
 mod evaluate;
 mod jobs;
+pub mod junit;
 mod output;
 #[cfg(test)]
 mod tests;
