@@ -13,8 +13,9 @@
 //! - Every line of the command synopsis (the fenced block of `bench ...` lines in docs/cli.md)
 //!   is expanded with every optional group included (the first alternative of `a|b`) and its
 //!   placeholders replaced by real values (SCENARIO, RUN.mcap, DIR, N, ...), and run.
-//! - Every inline `` `bench VERB ARGS` `` with arguments, in any page, is expanded the same way
-//!   and must parse (a run may fail by design, e.g. a fault scenario, but clap must accept it).
+//! - Every inline `` `bench VERB ARGS` `` with arguments, in any page but the contributor's
+//!   docs/architecture.md, is expanded the same way and must parse (a run may fail by design,
+//!   e.g. a fault scenario, but clap must accept it).
 //!
 //! The commands run in a sandbox folder holding copies of `scenarios/`, `reports/`, `docs/` and
 //! the README, so nothing is written into the checkout.
@@ -95,10 +96,19 @@ fn synopsis() -> Vec<String> {
     out
 }
 
-/// The inline `` `bench VERB ...` `` spans that have arguments, in every page's prose.
+/// The page whose inline spans are not commands to type: docs/architecture.md is for a
+/// contributor and names partial command lines (`bench run --live`, `bench stage ROLE ...`)
+/// beside the code that serves them.
+const PARTIAL_SPANS: &str = "docs/architecture.md";
+
+/// The inline `` `bench VERB ...` `` spans that have arguments, in the prose of every page but
+/// [`PARTIAL_SPANS`].
 fn inline_invocations() -> Vec<String> {
     let mut out = Vec::new();
-    for page in pages() {
+    for page in pages()
+        .into_iter()
+        .filter(|p| p.path != Path::new(PARTIAL_SPANS))
+    {
         for (i, part) in docs::prose(&page.text).split('`').enumerate() {
             if i % 2 == 1 && part.starts_with("bench ") && part.split_whitespace().count() > 2 {
                 out.push(part.to_string());

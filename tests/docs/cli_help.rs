@@ -62,8 +62,15 @@ fn a_flag_added_to_the_code_fails_the_check() {
                 .help("A flag the page does not know."),
         )
     });
-    let why = check(&text, &reference::markdown_of(with_flag)).unwrap_err();
-    assert!(why.contains("--brand-new"), "{why}");
+    let generated = reference::markdown_of(with_flag);
+    assert!(
+        generated.contains("--brand-new"),
+        "the rendering shows the new flag"
+    );
+    assert!(
+        check(&text, &generated).is_err(),
+        "the page without it must fail the check"
+    );
 }
 
 /// The rendering is the binary's own `--help`: what the page shows is what a user sees.

@@ -1,5 +1,5 @@
 //! The command-line reference of docs/cli.md: every visible verb's `--help`, rendered from the
-//! clap definition (the text `bench VERB --help` prints), between the page's
+//! clap definition (the text that `--help` of each verb prints), between the page's
 //! `<!-- cli-help:begin -->` and `<!-- cli-help:end -->` markers. `tests/docs.rs` checks that the
 //! page holds exactly this block; `cargo run --release --example cli_reference -- docs/cli.md`
 //! rewrites it.
@@ -32,10 +32,14 @@ fn visible_verbs(cmd: &clap::Command) -> Vec<String> {
         .collect()
 }
 
+/// What `bench VERB --help` prints: clap's own answer to that command line (it picks the long or
+/// the compact form as the binary does).
 fn help_of(mut cmd: clap::Command, verb: &str) -> Option<String> {
-    cmd.build();
-    let sub = cmd.find_subcommand_mut(verb)?;
-    Some(sub.render_long_help().to_string())
+    cmd.find_subcommand(verb)?;
+    let err = cmd
+        .try_get_matches_from_mut(["bench", verb, "--help"])
+        .err()?;
+    (err.kind() == clap::error::ErrorKind::DisplayHelp).then(|| err.render().to_string())
 }
 
 /// `text` without the spaces clap leaves at the ends of its lines (an editor would strip them
