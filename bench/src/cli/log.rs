@@ -25,6 +25,9 @@ pub struct ScoreArgs {
 pub struct InfoArgs {
     /// A run's log.
     pub log: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -298,9 +301,14 @@ pub fn execute_replay(a: &ReplayArgs) -> Result<(), CliError> {
 
 /// `bench info RUN.mcap`: the MCAP summary of a log.
 pub fn execute_info(a: &InfoArgs) -> Result<(), CliError> {
-    crate::mcap_log::summary_counts(&a.log)
-        .map(|s| print!("{s}"))
-        .map_err(|e| CliError::input(e.to_string()))
+    let s = crate::mcap_log::summary_counts(&a.log).map_err(|e| CliError::input(e.to_string()))?;
+    if a.json {
+        let v = serde_json::to_value(&s).map_err(|e| CliError::run(e.to_string()))?;
+        println!("{v}");
+    } else {
+        print!("{s}");
+    }
+    Ok(())
 }
 
 /// `bench log-bench`: write and read a synthetic log, print the size and the times.

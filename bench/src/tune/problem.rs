@@ -240,27 +240,36 @@ impl Problem {
                 })
             })
             .collect();
-        let runs = parallel_map(&jobs, |(case, scn)| Run {
-            case: case.clone(),
-            seed: scn.seed,
-            metrics: run_one(scn),
-            passive: self.objective.ratio_to_passive.then(|| self.twin(scn)),
-        });
+        // A run that goes non-finite or diverges has no metrics: the evaluation is an error
+        // naming it (issue #25), never a number.
+        let runs = parallel_map(&jobs, |(case, scn)| {
+            Ok(Run {
+                case: case.clone(),
+                seed: scn.seed,
+                metrics: run_one(scn).map_err(|e| format!("{case} seed {}: {e}", scn.seed))?,
+                passive: match self.objective.ratio_to_passive {
+                    true => Some(self.twin(scn)?),
+                    false => None,
+                },
+            })
+        })
+        .into_iter()
+        .collect::<Result<Vec<Run>, String>>()?;
         Ok(self.score(u, x, runs))
     }
 
-    fn twin(&self, scn: &Scenario) -> RunMetrics {
+    fn twin(&self, scn: &Scenario) -> Result<RunMetrics, String> {
         let mut twin = scn.clone();
         twin.controller.kind = ControllerKind::Passive;
         let key = (twin.to_toml_string(), twin.seed);
         if let Some(m) = self.twins.lock().ok().and_then(|t| t.get(&key).cloned()) {
-            return m;
+            return Ok(m);
         }
-        let m = run_one(&twin);
+        let m = run_one(&twin).map_err(|e| format!("the passive twin, seed {}: {e}", twin.seed))?;
         if let Ok(mut t) = self.twins.lock() {
             t.insert(key, m.clone());
         }
-        m
+        Ok(m)
     }
 
     /// The objective and the constraints of a point's runs, and its cost.
@@ -330,9 +339,10 @@ impl Problem {
     }
 }
 
-/// One run in process, scored.
-pub fn run_one(scn: &Scenario) -> RunMetrics {
-    score(&run_in_process(scn), scn.plant.ds0(), &scn.plant.car())
+/// One run in process, scored, or why it has no metrics (a value not finite or diverged).
+pub fn run_one(scn: &Scenario) -> Result<RunMetrics, String> {
+    let recs = run_in_process(scn).map_err(|d| d.to_string())?;
+    score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
 }
 
 /// The mean or the median.
