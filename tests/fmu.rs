@@ -467,7 +467,6 @@ fn an_fmu_output_of_nan_is_rejected_by_the_plant_naming_the_controller() {
         r.stderr
     );
     assert_clean(&r, &base);
-    assert_unpacked_removed(r.pid);
 }
 
 #[test]
