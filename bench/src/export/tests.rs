@@ -201,8 +201,8 @@ fn a_run_without_timing_has_no_timing_file() {
 
 #[test]
 fn parquet_files_hold_every_value_bit_for_bit() {
-    use parquet::file::reader::{FileReader, SerializedFileReader};
-    use parquet::record::Field;
+    use ::parquet::file::reader::{FileReader, SerializedFileReader};
+    use ::parquet::record::Field;
     let mut run = run_of(super::parquet::ROW_GROUP as u64 + 5);
     awkward(&mut run);
     let dir = tempfile::tempdir().unwrap();

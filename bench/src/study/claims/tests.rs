@@ -67,6 +67,7 @@ fn fake_run(seed: u64, level: f64, ds0_case: bool, rng: &mut Mix) -> Run {
         } else {
             Vec::new()
         },
+        seconds: 0.0,
     }
 }
 
