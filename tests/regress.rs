@@ -1,7 +1,7 @@
 //! `bench regress`: the committed scenario library passes against the committed baseline, every
 //! scenario file loads and runs, and a broken band or a drifted baseline fails the run.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod common;
 
