@@ -7,6 +7,8 @@
 pub fn dir(prefix: &str) -> Result<tempfile::TempDir, String> {
     tempfile::Builder::new()
         .prefix(prefix)
+        // Owner only, whatever the umask (tempfile's own default follows the umask).
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o700))
         .tempdir()
         .map_err(|e| {
             format!(

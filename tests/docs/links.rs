@@ -6,7 +6,6 @@ use super::{pages, prose, root};
 use std::collections::HashSet;
 use std::path::{Component, Path, PathBuf};
 
-
 /// The targets of the Markdown links and images of a text (`[text](target)`, `![alt](target)`),
 /// outside code blocks and inline code, with a title (`"..."`) left out.
 pub fn link_targets(text: &str) -> Vec<String> {

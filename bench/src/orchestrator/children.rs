@@ -177,6 +177,8 @@ pub(super) fn spawn_stages(
 ) -> Result<Children, MpError> {
     let scratch = tempfile::Builder::new()
         .prefix("qcb-stages-")
+        // Owner only, whatever the umask (tempfile's own default follows the umask).
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o700))
         .tempdir()
         .map_err(|e| MpError::Setup(format!("cannot create the stages' private folder: {e}")))?;
     let mut children = Children {

@@ -67,6 +67,9 @@ mod tests {
         assert!(ticks.len() > 1 << 16, "{}", ticks.len());
         assert!(ticks.windows(2).all(|w| w[0] < w[1]));
         assert!(ticks.iter().all(|k| k % 3 != 1));
-        assert_eq!(ticks.last(), Some(&(n as u64 - 1)));
+        assert_eq!(
+            ticks.last(),
+            (0..n as u64).rev().find(|k| k % 3 != 1).as_ref()
+        );
     }
 }

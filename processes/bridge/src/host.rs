@@ -237,6 +237,8 @@ impl Ring {
     ) -> Result<Ring, String> {
         let folder = tempfile::Builder::new()
             .prefix("qcb-session-")
+            // Owner only, whatever the umask (tempfile's own default follows the umask).
+            .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o700))
             .tempdir()
             .map_err(|e| format!("cannot create the session's private folder: {e}"))?;
         let scenario = folder.path().join("scenario.toml");

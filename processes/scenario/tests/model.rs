@@ -10,11 +10,14 @@ fn scenario(text: &str) -> Scenario {
     Scenario::from_toml_str(text, "test").unwrap()
 }
 
-/// The road that the plant integrates (zr, sampled at the 5 ms noise blocks) has the variance
-/// and the correlation rate of the shaped filter zr' = -alpha V zr + w with w held for 5 ms.
+/// The thesis's road that the plant integrates (zr, sampled at the 5 ms noise blocks) has the
+/// variance and the correlation rate of the shaped filter zr' = -alpha V zr + w with w held for
+/// 5 ms (the ISO 8608 form, the default, is checked by qc-stages' tests/road_psd.rs).
 #[test]
 fn road_matches_the_shaped_filter_theory() {
-    let scn = scenario("duration = 2000.0\n[controller]\nkind = \"passive\"\n");
+    let scn = scenario(
+        "duration = 2000.0\n[road]\nform = \"thesis\"\n[controller]\nkind = \"passive\"\n",
+    );
     let r = scn.road_params();
     let av = r.alpha_v();
     let dt = TAU * TICKS_PER_W as f64;

@@ -129,6 +129,8 @@ fn unpack_folder() -> Result<tempfile::TempDir, String> {
 fn unpack_folder_in(base: &Path) -> Result<tempfile::TempDir, String> {
     tempfile::Builder::new()
         .prefix("qcb-fmu-")
+        // Owner only, whatever the umask (tempfile's own default follows the umask).
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o700))
         .tempdir_in(base)
         .map_err(|e| format!("cannot create a private folder in {}: {e}", base.display()))
 }
