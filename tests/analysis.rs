@@ -57,7 +57,9 @@ fn bench_in_base(args: &[&str], tag: &str) -> BenchRun {
     let _g = serial();
     let base = iox_base(tag);
     let mut cmd = common::bench();
-    cmd.args(args).current_dir(repo());
+    cmd.args(args)
+        .current_dir(repo())
+        .env("PYTHONPATH", repo().join("python"));
     let r = run_in_base(cmd, &base);
     assert_clean(&r, &base);
     r
@@ -89,7 +91,13 @@ fn run_log(dir: &Path, scenario: &str, extra: &[&str], tag: Option<&str>) -> Pat
 /// The bench's reading of `log` (score, CSV and Parquet export), then the Python reader's check.
 fn check_against_the_bench(log: &Path, expect: &str, timing: bool) -> String {
     let dir = log.parent().unwrap();
-    let score = bench_ok(&["score", s(log), "--json"]);
+    // A failed or truncated log scores as incomplete, which `bench score` refuses without
+    // --partial (exit 1): the reader is compared with its partial score.
+    let mut score_args = vec!["score", s(log), "--json"];
+    if expect != "complete" {
+        score_args.push("--partial");
+    }
+    let score = bench_ok(&score_args);
     let score_path = dir.join("score.json");
     std::fs::write(&score_path, &score.stdout).unwrap();
     let (csv, pq) = (dir.join("bench-csv"), dir.join("bench-parquet"));
@@ -125,7 +133,8 @@ fn an_in_process_run_reads_as_the_bench_reads_it() {
         None,
     );
     let out = check_against_the_bench(&log, "complete", false);
-    assert!(out.contains("complete, 2000 ticks"), "{out}");
+    // The d_s0 phase ends by its stop rule (its length varies by seed), then 2000 active ticks.
+    assert!(out.contains("complete, ") && out.contains("bit for bit"), "{out}");
 }
 
 #[test]
@@ -151,7 +160,8 @@ fn a_python_controller_run_reads_as_the_bench_reads_it() {
         Some("apy"),
     );
     let out = check_against_the_bench(&log, "complete", true);
-    assert!(out.contains("complete, 2000 ticks"), "{out}");
+    // The d_s0 phase ends by its stop rule (its length varies by seed), then 2000 active ticks.
+    assert!(out.contains("complete, ") && out.contains("bit for bit"), "{out}");
 }
 
 #[test]

@@ -15,8 +15,17 @@ mod common;
 use common::{assert_clean, iox_base, serial, tmpdir, BenchRun};
 
 const SCENARIO: &str = "scenarios/osmc_road_b.toml";
-/// 1 s of d_s0 phase and 2 s active: 3000 ticks, 3 s of realtime.
-const SHORT: [&str; 4] = ["--set", "duration=2.0", "--set", "estimator.max_time=1.0"];
+/// 1 s of d_s0 phase that ends at its time limit (the scenario's stop rule, which fires earlier
+/// on most seeds, is set out of reach so the length is fixed) and 2 s active: 3000 ticks, 3 s
+/// of realtime.
+const SHORT: [&str; 6] = [
+    "--set",
+    "duration=2.0",
+    "--set",
+    "estimator.max_time=1.0",
+    "--set",
+    "estimator.stop_std=1e-12",
+];
 
 fn client() -> Command {
     let mut c = Command::new("python3");

@@ -31,6 +31,9 @@ fn run_logged(dir: &Path, extra: &[&str]) -> (serde_json::Value, PathBuf) {
         "duration=2.0",
         "--set",
         "estimator.max_time=1.0",
+        // The d_s0 phase runs to its 1 s limit (the stop rule out of reach): 3000 ticks.
+        "--set",
+        "estimator.stop_std=1e-12",
         "--out",
     ];
     let d = dir.to_str().unwrap();
@@ -193,7 +196,8 @@ fn bad_logs_give_clear_errors_and_a_truncated_log_its_readable_prefix() {
     for frac in [0.3, 0.6, 0.95] {
         let cut = dir.join(format!("cut{frac}.mcap"));
         std::fs::write(&cut, &bytes[..(bytes.len() as f64 * frac) as usize]).unwrap();
-        let o = bench(&["score", cut.to_str().unwrap(), "--json"]);
+        // --partial: a readable prefix is scored as what it is (incomplete) and exits 0.
+        let o = bench(&["score", cut.to_str().unwrap(), "--json", "--partial"]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!err.contains("panicked"), "{err}");
         if o.status.success() {
@@ -275,12 +279,15 @@ fn table_row(md: &str, name: &str) -> Vec<String> {
         .collect()
 }
 
+/// `bench report LOG --partial` (a truncated log's report is of its readable prefix; without
+/// --partial it exits 1, which tests/fault.rs checks).
 fn report(log: &Path, out: &Path) -> (Output, String) {
     let o = bench(&[
         "report",
         log.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
+        "--partial",
     ]);
     let md = std::fs::read_to_string(out.join("report.md")).unwrap_or_default();
     (o, md)
