@@ -134,7 +134,10 @@ fn an_in_process_run_reads_as_the_bench_reads_it() {
     );
     let out = check_against_the_bench(&log, "complete", false);
     // The d_s0 phase ends by its stop rule (its length varies by seed), then 2000 active ticks.
-    assert!(out.contains("complete, ") && out.contains("bit for bit"), "{out}");
+    assert!(
+        out.contains("complete, ") && out.contains("bit for bit"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -161,7 +164,10 @@ fn a_python_controller_run_reads_as_the_bench_reads_it() {
     );
     let out = check_against_the_bench(&log, "complete", true);
     // The d_s0 phase ends by its stop rule (its length varies by seed), then 2000 active ticks.
-    assert!(out.contains("complete, ") && out.contains("bit for bit"), "{out}");
+    assert!(
+        out.contains("complete, ") && out.contains("bit for bit"),
+        "{out}"
+    );
 }
 
 #[test]

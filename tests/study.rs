@@ -73,8 +73,10 @@ fn study_writes_every_claim_and_figure_reproducibly() {
                 || l.contains("**does not hold**")
         })
         .count();
-    assert!(rows > 60, "{rows} claim rows");
-    assert_eq!(rows, verdicts);
+    // The report's other tables (the readings of the absolute level, the diagnostics) have rows
+    // that start alike but carry no verdict: the claim rows are those with one.
+    assert!(rows >= verdicts, "{rows} rows, {verdicts} verdicts");
+    assert!(verdicts > 60, "{verdicts} claim rows with a verdict");
     for f in [
         "psd.svg",
         "ds0.svg",
@@ -193,6 +195,7 @@ fn every_claim_is_a_testcase(readme: &Path, junit: &Path) {
     let rows: Vec<&str> = sections
         .lines()
         .filter(|l| l.starts_with("| 7.") || l.starts_with("| combined"))
+        .filter(|l| l.contains("**holds") || l.contains("**does not hold**"))
         .collect();
     let cases: Vec<&serde_json::Value> = suites
         .iter()
@@ -201,7 +204,12 @@ fn every_claim_is_a_testcase(readme: &Path, junit: &Path) {
     assert_eq!(cases.len(), rows.len(), "one testcase per claim row");
     for (c, row) in cases.iter().zip(&rows) {
         let name = c["name"].as_str().unwrap();
-        assert!(row.starts_with(&format!("| {name} |")), "{name} / {row}");
+        // The Markdown cell escapes a `|` of the claim's name.
+        let unescaped = row.replace("\\|", "|");
+        assert!(
+            unescaped.starts_with(&format!("| {name} |")),
+            "{name} / {row}"
+        );
         let results = c["results"].as_array().unwrap();
         if row.contains("**holds**") {
             assert!(results.is_empty(), "{name}: {results:?}");

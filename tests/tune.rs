@@ -120,7 +120,10 @@ fn finds_the_known_optimum_deterministically_and_proves_it_on_held_out_seeds() {
             .arg(a.join("tuned.toml"));
         c
     });
-    assert!(run["metrics"]["force_rms_n"].as_f64().unwrap() < 0.01 * start);
+    let force = run["force_rms_n"]
+        .as_f64()
+        .or(run["metrics"]["force_rms_n"].as_f64());
+    assert!(force.unwrap() < 0.01 * start, "{run}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
