@@ -18,7 +18,7 @@ pub struct TuneArgs {
     /// Search this parameter's range on a log scale (LO > 0). Repeatable.
     #[arg(long = "log", value_name = "KEY")]
     pub log: Vec<String>,
-    /// The metric of each run that the objective aggregates (a key of `bench run --json`, or
+    /// The metric of each run that the objective aggregates (a key of the JSON of bench run, or
     /// ds0_rule_time_s: the d_s0 phase's length when its stop rule fired).
     #[arg(long)]
     pub objective: String,
