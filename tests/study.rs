@@ -211,15 +211,14 @@ fn every_claim_is_a_testcase(readme: &Path, junit: &Path) {
             "{name} / {row}"
         );
         let results = c["results"].as_array().unwrap();
-        if row.contains("**holds**") {
+        // The first verdict of the row (the tau2 reading where a claim has two) is the case's.
+        let first = row.split("**").nth(1).unwrap_or("");
+        if first == "holds" {
             assert!(results.is_empty(), "{name}: {results:?}");
         } else {
             assert_eq!(results.len(), 1, "{name}");
             let kind = results[0]["type"].as_str().unwrap();
-            assert!(
-                row.contains(&format!("**{kind}**")),
-                "{name}: {kind} / {row}"
-            );
+            assert_eq!(kind, first, "{name}: {kind} / {row}");
         }
     }
     assert!(doc["time"].as_f64().unwrap() > 0.0);
