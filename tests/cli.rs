@@ -167,7 +167,7 @@ fn bench_latency_prints_both_rings_and_writes_the_report() {
     let root = env!("CARGO_MANIFEST_DIR");
     let out = bench()
         .current_dir(root)
-        .env("QCB_IOX_BASE", dir.join("iox"))
+        .env("QCB_IOX_BASE", common::iox_base("lat"))
         .args([
             "latency",
             "--duration",
@@ -226,7 +226,7 @@ fn bench_latency_prints_both_rings_and_writes_the_report() {
     // Paced, one round, no recorder: the jitter is measured and deadlines are counted.
     let out = bench()
         .current_dir(root)
-        .env("QCB_IOX_BASE", dir.join("iox"))
+        .env("QCB_IOX_BASE", common::iox_base("lat"))
         .args([
             "latency",
             "--duration",
