@@ -696,3 +696,36 @@ fn sigkill_of_the_bench_takes_the_stages_along_and_the_next_run_cleans_up() {
         "stale files of run {id} left after the next run: {left:?}"
     );
 }
+
+/// Signal faults (`[[faults]]`) on every channel, every kind: the stage processes inject them
+/// on the inputs they receive exactly as the in-process chain does, so the physics stays bit
+/// for bit the in-process run's; and the faults do change it (against the same seed without).
+#[test]
+fn signal_faults_are_bit_identical_in_and_across_processes() {
+    let _g = serial();
+    let faults = "\
+[[faults]]\nchannel = \"meas.y1\"\nkind = \"noise\"\nsd = 0.5\nfrom = 0.2\nto = 0.6\n\
+[[faults]]\nchannel = \"meas.y2\"\nkind = \"stuck\"\nfrom = 0.3\nto = 0.5\n\
+[[faults]]\nchannel = \"meas.y2\"\nkind = \"dropout\"\nfrom = 1.0\nto = 1.1\n\
+[[faults]]\nchannel = \"estimate.x1\"\nkind = \"spike\"\nvalue = 0.01\nfrom = 1.2\n\
+[[faults]]\nchannel = \"estimate.x2\"\nkind = \"delay\"\nticks = 5\nfrom = 0.4\nto = 1.4\n\
+[[faults]]\nchannel = \"estimate.x3\"\nkind = \"drift\"\nrate = 0.2\nfrom = 0.5\nto = 0.9\n\
+[[faults]]\nchannel = \"estimate.x4\"\nkind = \"dropout\"\nfrom = 0.7\nto = 0.8\n\
+[[faults]]\nchannel = \"estimate.x5\"\nkind = \"bias\"\nbias = 0.01\nfrom = 1.5\nto = 1.9\n\
+[[faults]]\nchannel = \"cmd.fa\"\nkind = \"scale\"\ngain = 0.5\nfrom = 0.2\nto = 1.0\n\
+[[faults]]\nchannel = \"cmd.fa\"\nkind = \"delay\"\nticks = 3\nfrom_tick = 1000\nto_tick = 1800\n";
+    let (scn, path) = scenario("sigf", &format!("{OSMC_DS0}{faults}"));
+    let (clean, _) = scenario("sigf0", OSMC_DS0);
+    assert_eq!(scn.fault_plan().faults.len(), 10);
+    let reference = run_in_process(&scn).unwrap();
+    let without = run_in_process(&clean).unwrap();
+    assert!(
+        reference
+            .iter()
+            .zip(&without)
+            .any(|(a, b)| a.plant.x2 != b.plant.x2),
+        "the faults did not change the physics"
+    );
+    let max = run_ok(&scn, &path, &opts(&run_id("sigf-max")));
+    assert_same("signal faults, pace max", &reference, &max.records);
+}

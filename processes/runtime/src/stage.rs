@@ -30,6 +30,7 @@ use crate::rt::{self, RtOptions};
 use iceoryx2::prelude::*;
 use qc_scenario::{FaultCfg, FaultKind, Scenario};
 use qc_stages::divergence::{check_force, Checked, Divergence};
+use qc_stages::fault::{Channel, FaultPlan, FaultTarget, Injector};
 use qc_stages::{Stage, StageName, Tick};
 use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, FLAG_STOP};
 use std::path::PathBuf;
@@ -131,6 +132,9 @@ pub struct LoopCtx {
     pub parent: Option<u32>,
     /// A fault to inject into this stage (the scenario's `[fault]`, when it names this stage).
     pub fault: Option<FaultCfg>,
+    /// The scenario's signal faults (`[[faults]]`): the loop applies those of its input's
+    /// channels to each input it receives, before the stage steps on it.
+    pub signal_faults: FaultPlan,
 }
 
 impl Default for LoopCtx {
@@ -139,6 +143,7 @@ impl Default for LoopCtx {
             input_timeout: DEFAULT_INPUT_TIMEOUT,
             parent: None,
             fault: None,
+            signal_faults: FaultPlan::default(),
         }
     }
 }
@@ -304,10 +309,11 @@ pub fn run_chain<S, I, O>(
 where
     I: TopicMsg,
     O: TopicMsg,
-    I::Body: Checked,
+    I::Body: Checked + FaultTarget,
     O::Body: Default,
     S: TryStage<Input = I::Body, Output = O::Body>,
 {
+    let mut faults = Injector::new(&ctx.signal_faults);
     let inbox = Inbox::<I>::new(&open_topic::<I>(node, names)?, true)?;
     let mut outbox = Outbox::<O>::new(&open_topic::<O>(node, names)?)?;
     let mut watch = AllocWatch {
@@ -347,6 +353,8 @@ where
         // state is named at the tick it first appears, with the stage that produced it).
         let input = m.body();
         input.check(k)?;
+        // The signal faults on this input's channels, as the in-process chain applies them.
+        let input = input.inject(k, &mut faults, &mut |_| {});
         let y = stage.try_step(k, &input)?;
         let hdr = Header {
             tick: k,
@@ -372,6 +380,7 @@ pub fn run_plant<S>(
 where
     S: Stage<Input = f64, Output = qc_wire::PlantSample>,
 {
+    let mut faults = Injector::new(&ctx.signal_faults);
     let ticks = Inbox::<TickMsg>::new(&open_topic::<TickMsg>(node, names)?, true)?;
     let cmds = Inbox::<CommandMsg>::new(&open_topic::<CommandMsg>(node, names)?, true)?;
     let mut outbox = Outbox::<PlantMsg>::new(&open_topic::<PlantMsg>(node, names)?)?;
@@ -395,7 +404,8 @@ where
             // The controller's force, checked at the tick it arrives (also the last one's,
             // before the stop).
             check_force(k, c.body.fa)?;
-            fa_prev = c.body.fa;
+            // A signal fault on `cmd.fa` (the actuator) acts on the force the plant applies.
+            fa_prev = faults.apply_quiet(k - 1, Channel::CmdFa, c.body.fa);
         }
         let t = wait_input(&ticks, ctx, k)?;
         let recv_ns = rt::now_ns();
@@ -550,6 +560,7 @@ pub fn set_up_stage<T>(
         input_timeout: args.input_timeout(),
         parent,
         fault: scenario.fault.filter(|f| f.stage == role),
+        signal_faults: scenario.fault_plan(),
     };
     let env = StageEnv {
         names,

@@ -111,6 +111,7 @@ impl Scenario {
             self.controller_stage(),
             self.estimator.states == StateSource::Plant,
         )
+        .with_faults(&self.fault_plan())
     }
 
     /// The end of a run of the scenario: its active ticks, bounded by its maximum of ticks.

@@ -4,6 +4,7 @@
 use crate::controller::{validate_controller, ControllerCfg};
 use crate::error::{Check, ScenarioError};
 use crate::estimator::{validate_estimator, EstimatorCfg};
+use crate::faults::{validate_faults, SignalFaultCfg};
 use crate::integrable::validate_integrable;
 use crate::plant::{validate_plant, PlantCfg};
 use crate::road::{validate_road, RoadCfg};
@@ -37,6 +38,9 @@ pub struct Scenario {
     pub bands: Vec<Band>,
     /// A deliberate stage fault (multi-process runs): the bench must catch it.
     pub fault: Option<FaultCfg>,
+    /// Signal faults on the wire between stages (`[[faults]]`, docs/faults.md).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<SignalFaultCfg>,
 }
 
 impl Default for Scenario {
@@ -55,6 +59,7 @@ impl Default for Scenario {
             sweep: SweepCfg::default(),
             bands: Vec::new(),
             fault: None,
+            faults: Vec::new(),
         }
     }
 }
@@ -75,7 +80,8 @@ impl Scenario {
         validate_stages(&self.stages, chk)?;
         validate_sweep(&self.sweep, chk)?;
         validate_bands(&self.bands, chk)?;
-        validate_fault(self, chk)
+        validate_fault(self, chk)?;
+        validate_faults(self, chk)
     }
 
     /// The d_s0 the controller assumes when there is no d_s0 phase, if the scenario gives one.

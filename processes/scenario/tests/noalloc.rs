@@ -1,5 +1,6 @@
 //! The step loop allocates nothing: a counting global allocator around a whole run of the four
-//! stages (OSMC with the d_s0 phase, and IOSMC), after start-up.
+//! stages (OSMC with the d_s0 phase, and IOSMC), after start-up; with signal faults of every kind
+//! on the wires too (their state is allocated when the chain is built).
 
 use qc_scenario::Scenario;
 
@@ -13,8 +14,19 @@ fn allocs() -> u64 {
 
 #[test]
 fn the_step_loop_does_not_allocate() {
-    for kind in ["osmc", "iosmc", "passive"] {
-        let text = format!("duration = 1.0\n[estimator]\nds0_phase = true\nmax_time = 1.0\n[controller]\nkind = \"{kind}\"\n");
+    const FAULTS: &str = "\
+[[faults]]\nchannel = \"meas.y1\"\nkind = \"noise\"\nsd = 0.5\nfrom = 0.2\nto = 0.6\n\
+[[faults]]\nchannel = \"meas.y2\"\nkind = \"stuck\"\nfrom = 0.3\nto = 0.5\n\
+[[faults]]\nchannel = \"estimate.x2\"\nkind = \"delay\"\nticks = 5\nfrom = 0.4\nto = 1.4\n\
+[[faults]]\nchannel = \"estimate.x4\"\nkind = \"dropout\"\nfrom = 0.7\nto = 0.8\n\
+[[faults]]\nchannel = \"cmd.fa\"\nkind = \"scale\"\ngain = 0.5\nfrom = 0.2\nto = 1.5\n";
+    for (kind, faults) in [
+        ("osmc", ""),
+        ("iosmc", ""),
+        ("passive", ""),
+        ("osmc", FAULTS),
+    ] {
+        let text = format!("duration = 1.0\n[estimator]\nds0_phase = true\nmax_time = 1.0\n[controller]\nkind = \"{kind}\"\n{faults}");
         let scn = Scenario::from_toml_str(&text, "t").unwrap();
         let mut chain = scn.chain();
         let mut end = scn.run_end();

@@ -4,6 +4,7 @@
 pub mod design;
 pub mod divergence;
 pub mod ekf;
+pub mod fault;
 pub mod metrics;
 pub mod params;
 pub mod plant;

@@ -5,6 +5,7 @@
 use crate::controller::Controller;
 use crate::divergence::{check_force, Checked, Divergence};
 use crate::ekf::Estimator;
+use crate::fault::{FaultPlan, FaultTarget, Injector};
 use crate::plant::Plant;
 use crate::sensor::Sensor;
 use crate::types::{Stage, Tick, TickRecord};
@@ -17,8 +18,14 @@ pub struct Chain {
     pub estimator: Estimator,
     pub controller: Controller,
     fa_prev: f64,
+    /// The force of command k-1 as the controller published it (what the plant checks; it
+    /// differs from `fa_prev` under a fault on `cmd.fa`).
+    fa_published: f64,
     /// `estimator.states = "plant"`: the controller gets the plant's true x1..x4.
     true_states: bool,
+    /// The signal faults (`[[faults]]`) on the wires into the estimator, the controller and
+    /// the plant; empty without faults.
+    faults: Injector,
 }
 
 impl Chain {
@@ -37,8 +44,18 @@ impl Chain {
             estimator,
             controller,
             fa_prev: 0.0,
+            fa_published: 0.0,
             true_states,
+            faults: Injector::default(),
         }
+    }
+
+    /// The chain with the signal faults of `plan` injected between the stages as the stage
+    /// processes inject them (each consumer on the sample it receives; docs/faults.md). The
+    /// records keep the samples the producers published.
+    pub fn with_faults(mut self, plan: &FaultPlan) -> Self {
+        self.faults = Injector::new(plan);
+        self
     }
 
     /// One tick: plant (with Fa_{k-1}) -> sensor -> estimator -> controller.
@@ -46,15 +63,20 @@ impl Chain {
     pub fn tick(&mut self, k: Tick) -> TickRecord {
         let plant = self.plant.step(k, &self.fa_prev);
         let meas = self.sensor.step(k, &plant);
-        let mut est = self.estimator.step(k, &meas);
+        let mut est = self
+            .estimator
+            .step(k, &meas.inject(k, &mut self.faults, &mut |_| {}));
         if self.true_states {
             est.x1 = plant.x1;
             est.x2 = plant.x2;
             est.x3 = plant.x3;
             est.x4 = plant.x4;
         }
-        let cmd = self.controller.step(k, &est);
-        self.fa_prev = cmd.fa;
+        let cmd = self
+            .controller
+            .step(k, &est.inject(k, &mut self.faults, &mut |_| {}));
+        self.fa_published = cmd.fa;
+        self.fa_prev = cmd.inject(k, &mut self.faults, &mut |_| {}).fa;
         TickRecord {
             k,
             plant,
@@ -70,12 +92,14 @@ impl Chain {
     /// The same operations in the same order as `tick`, so the same bits.
     #[inline]
     pub fn try_tick(&mut self, k: Tick) -> Result<TickRecord, Divergence> {
-        check_force(k, self.fa_prev)?;
+        check_force(k, self.fa_published)?;
         let plant = self.plant.step(k, &self.fa_prev);
         plant.check(k)?;
         let meas = self.sensor.step(k, &plant);
         meas.check(k)?;
-        let mut est = self.estimator.step(k, &meas);
+        let mut est = self
+            .estimator
+            .step(k, &meas.inject(k, &mut self.faults, &mut |_| {}));
         est.check(k)?;
         if self.true_states {
             est.x1 = plant.x1;
@@ -83,8 +107,11 @@ impl Chain {
             est.x3 = plant.x3;
             est.x4 = plant.x4;
         }
-        let cmd = self.controller.step(k, &est);
-        self.fa_prev = cmd.fa;
+        let cmd = self
+            .controller
+            .step(k, &est.inject(k, &mut self.faults, &mut |_| {}));
+        self.fa_published = cmd.fa;
+        self.fa_prev = cmd.inject(k, &mut self.faults, &mut |_| {}).fa;
         Ok(TickRecord {
             k,
             plant,
