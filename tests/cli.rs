@@ -273,3 +273,42 @@ fn bench_latency_rejects_bad_settings_with_exit_2() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// Bad signal faults (`[[faults]]`): an unknown channel, a window outside the run, overlapping
+/// faults on one channel, a delay longer than the run: one line naming the file and the key,
+/// exit 2, in process and across processes alike.
+#[test]
+fn bad_signal_faults_give_one_line_naming_file_and_key_and_exit_2() {
+    let base = "duration = 1.0\n";
+    let cases = [
+        (
+            "sf_channel.toml",
+            "[[faults]]\nchannel = \"meas.y9\"\nkind = \"stuck\"\nfrom = 0.1\nto = 0.2\n",
+            "faults[0].channel",
+        ),
+        (
+            "sf_window.toml",
+            "[[faults]]\nchannel = \"meas.y2\"\nkind = \"stuck\"\nfrom = 0.5\nto = 1.5\n",
+            "faults[0].to",
+        ),
+        (
+            "sf_overlap.toml",
+            "[[faults]]\nchannel = \"cmd.fa\"\nkind = \"scale\"\ngain = 0.5\nfrom = 0.1\nto = 0.5\n\
+             [[faults]]\nchannel = \"cmd.fa\"\nkind = \"delay\"\nticks = 5\nfrom = 0.3\nto = 0.6\n",
+            "faults[1]",
+        ),
+        (
+            "sf_delay.toml",
+            "[[faults]]\nchannel = \"cmd.fa\"\nkind = \"delay\"\nticks = 1000\nfrom = 0.1\nto = 0.6\n",
+            "faults[0].ticks",
+        ),
+    ];
+    for (name, body, key) in cases {
+        let p = tmp_scenario(name, &format!("{base}{body}"));
+        let (code, err) = run_bad(&p, &[]);
+        assert_one_clear_line(code, &err, name, key);
+        let out = bench().arg("run").arg(&p).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_one_clear_line(out.status.code().unwrap_or(-1), &err, name, key);
+    }
+}

@@ -729,3 +729,37 @@ fn signal_faults_are_bit_identical_in_and_across_processes() {
     let max = run_ok(&scn, &path, &opts(&run_id("sigf-max")));
     assert_same("signal faults, pace max", &reference, &max.records);
 }
+
+/// The `/fault` channel of a faulted run's log is the same, message for message, whether the
+/// run was in process or across processes (`bench run --out`).
+#[test]
+fn the_fault_channel_is_the_same_in_and_across_processes() {
+    let _g = serial();
+    let text = format!(
+        "{IOSMC}[[faults]]\nchannel = \"meas.y1\"\nkind = \"noise\"\nsd = 0.3\nfrom = 0.5\nto = 0.6\n\
+         [[faults]]\nchannel = \"cmd.fa\"\nkind = \"delay\"\nticks = 5\nfrom = 1.0\nto = 1.2\n"
+    );
+    let (_, path) = scenario("sigflog", &text);
+    let dir = tempfile::tempdir().unwrap();
+    let mut logs = Vec::new();
+    for (tag, extra) in [("inp", vec!["--in-process"]), ("mp", vec![])] {
+        let out = dir.path().join(tag);
+        let st = std::process::Command::new(stage_program())
+            .arg("run")
+            .arg(&path)
+            .args(&extra)
+            .arg("--out")
+            .arg(&out)
+            .env("QCB_IOX_BASE", common::iox_base("sigflog"))
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{tag}: {}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        logs.push(qc_bench::mcap_log::read_fault_events(&out.join("run.mcap")).unwrap());
+    }
+    assert_eq!(logs[0].len(), 300);
+    assert_eq!(logs[0], logs[1]);
+}

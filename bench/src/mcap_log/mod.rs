@@ -25,6 +25,7 @@
 //! | `/command`  | `qcbench.Command`      | tick            | fa fa_raw u s ex_abs active saturated |
 //! | `/timing`   | `qcbench.TickTiming`   | tick (if sent)  | deadline_ns release_ns ... cmd_recv_ns |
 //! | `/summary`  | `qcbench.Summary`      | run             | the run's summary object as given  |
+//! | `/fault`    | `qcbench.FaultEvent`   | faulted sample  | fault channel kind before after (only with `[[faults]]`) |
 //!
 //! Each sample message is a flat JSON object `{"tick":k, <field>:<value>, ...}` in the field
 //! order of the Rust struct. `log_time` is the simulated time t_k = k x 1 ms in ns;
@@ -64,6 +65,7 @@
 
 mod codec;
 mod error;
+mod fault_log;
 mod format;
 mod read;
 mod recorder;
@@ -79,6 +81,7 @@ pub(crate) use codec::{
     summary_schema, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec, SUMMARY_NAME,
 };
 pub use error::LogError;
+pub use fault_log::{read_fault_events, LoggedFault, FAULT_TOPIC};
 pub use format::{
     RunMeta, CHUNK_SIZE, COMPRESSION_LEVEL, COMPRESSION_THREADS, LOG_FORMAT, PHYSICS_TOPICS,
     SUMMARY_TOPIC, TICK_NS, TIMING_TOPIC, TOPICS,

@@ -18,6 +18,7 @@ use super::codec::{
     summary_schema, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec, SUMMARY_NAME,
 };
 use super::error::{io_err, mcap_err, LogError};
+use super::fault_log::{self, FaultLog, FAULT_SCHEMA, FAULT_SCHEMA_NAME, FAULT_TOPIC};
 use super::format::{
     RunMeta, CHUNK_SIZE, COMPRESSION_LEVEL, COMPRESSION_THREADS, LOG_FORMAT, PHYSICS_TOPICS,
     SCENARIO_GIVEN, SCENARIO_RESOLVED, SUMMARY_TOPIC, TICK_NS, TIMING_TOPIC, TOPICS,
@@ -127,6 +128,9 @@ pub(super) struct WriterState {
     chunk_size: u64,
     group_bytes: u64,
     pending_timing: Vec<TickTiming>,
+    /// The `/fault` channel (a run with signal faults only): its id, the mirrored injector,
+    /// its message count and payload bytes.
+    faults: Option<(u16, FaultLog, u64, u64)>,
 }
 
 /// Timing records held back at most before a chunk group is closed anyway.
@@ -170,6 +174,21 @@ impl WriterState {
                 .add_channel(sid, TOPICS[i], "json", &BTreeMap::new())
                 .map_err(mcap_err(path, format!("writing channel {}", TOPICS[i])))?;
         }
+        let plan = fault_log::plan_of(meta);
+        let faults = if plan.is_empty() {
+            None
+        } else {
+            let sid = w
+                .add_schema(FAULT_SCHEMA_NAME, "jsonschema", FAULT_SCHEMA.as_bytes())
+                .map_err(mcap_err(
+                    path,
+                    format!("writing schema {FAULT_SCHEMA_NAME}"),
+                ))?;
+            let id = w
+                .add_channel(sid, FAULT_TOPIC, "json", &BTreeMap::new())
+                .map_err(mcap_err(path, format!("writing channel {FAULT_TOPIC}")))?;
+            Some((id, FaultLog::new(&plan), 0, 0))
+        };
         for (name, text) in [
             (SCENARIO_GIVEN, &meta.scenario_given),
             (SCENARIO_RESOLVED, &meta.scenario_resolved),
@@ -216,6 +235,7 @@ impl WriterState {
             chunk_size,
             group_bytes: 0,
             pending_timing: Vec::with_capacity(MAX_PENDING_TIMING),
+            faults,
         })
     }
 
@@ -313,8 +333,39 @@ impl WriterState {
         self.buf.clear();
         CommandCodec::encode(k, &rec.cmd, &mut self.buf);
         self.write_buf(3, k, t, pt(3))?;
+        self.write_fault_events(rec)?;
         if self.group_bytes >= self.chunk_size {
             self.close_group()?;
+        }
+        Ok(())
+    }
+
+    /// The `/fault` messages of tick `rec.k` (none without signal faults), in the physics chunk.
+    fn write_fault_events(&mut self, rec: &TickRecord) -> Result<(), LogError> {
+        let Some((id, log, count, bytes)) = self.faults.as_mut() else {
+            return Ok(());
+        };
+        let Some(w) = self.w.as_mut() else {
+            return Ok(());
+        };
+        let t = rec.k.saturating_mul(TICK_NS);
+        for e in log.events_of(rec) {
+            self.buf.clear();
+            fault_log::encode(e, &mut self.buf);
+            let header = MessageHeader {
+                channel_id: *id,
+                sequence: rec.k as u32,
+                log_time: t,
+                publish_time: t,
+            };
+            w.write_to_known_channel(&header, &self.buf)
+                .map_err(mcap_err(
+                    &self.path,
+                    format!("writing {FAULT_TOPIC} tick {}", rec.k),
+                ))?;
+            *count += 1;
+            *bytes += self.buf.len() as u64;
+            self.group_bytes += self.buf.len() as u64;
         }
         Ok(())
     }
@@ -380,6 +431,9 @@ impl WriterState {
         for (i, t) in TOPICS.iter().enumerate() {
             md.insert(format!("messages{t}"), self.counts[i].to_string());
         }
+        if let Some((_, _, n, _)) = &self.faults {
+            md.insert(format!("messages{FAULT_TOPIC}"), n.to_string());
+        }
         md.insert("problems".to_string(), self.problems.join("; "));
         let mut w = self.w.take().ok_or_else(|| LogError::Writer {
             path: path.clone(),
@@ -403,12 +457,18 @@ impl WriterState {
         let file_bytes = sink
             .seek(SeekFrom::End(0))
             .map_err(io_err(&path, "sizing the log file"))?;
+        let mut messages = self.counts_map(&self.counts);
+        let mut payload_bytes = self.counts_map(&self.bytes);
+        if let Some((_, _, n, b)) = &self.faults {
+            messages.insert(FAULT_TOPIC.to_string(), *n);
+            payload_bytes.insert(FAULT_TOPIC.to_string(), *b);
+        }
         Ok(RecordStats {
             path,
             ticks,
             timing_ticks: self.counts[4],
-            messages: self.counts_map(&self.counts),
-            payload_bytes: self.counts_map(&self.bytes),
+            messages,
+            payload_bytes,
             file_bytes,
             chunks: summary.stats.map(|s| s.chunk_count).unwrap_or(0),
             sender_blocked,

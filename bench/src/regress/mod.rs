@@ -316,9 +316,35 @@ pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Valu
     let recs = run_in_process(&scn).map_err(|d| d.to_string())?;
     let m: RunMetrics =
         score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())?;
-    match serde_json::to_value(&m) {
+    let mut o = match serde_json::to_value(&m) {
+        Ok(Value::Object(o)) => o,
+        _ => return Err("cannot encode metrics".into()),
+    };
+    if !scn.faults.is_empty() {
+        o.extend(robustness_metrics(&scn, &recs)?);
+    }
+    Ok(o)
+}
+
+/// The robustness metrics of a run with signal faults (`qc_stages::fault::robustness`): its
+/// records against the paired run, the same scenario and seed without the faults.
+fn robustness_metrics(
+    scn: &Scenario,
+    faulted: &[qc_stages::TickRecord],
+) -> Result<Map<String, Value>, String> {
+    let clean_scn = Scenario {
+        faults: Vec::new(),
+        ..scn.clone()
+    };
+    let clean =
+        run_in_process(&clean_scn).map_err(|d| format!("the paired run without faults: {d}"))?;
+    score(&clean, scn.plant.ds0(), &scn.plant.car())
+        .map_err(|e| format!("the paired run without faults: {e}"))?;
+    let r = qc_stages::fault::robustness(faulted, &clean, &scn.fault_plan())
+        .ok_or("the run ended before its faults' window")?;
+    match serde_json::to_value(r) {
         Ok(Value::Object(o)) => Ok(o),
-        _ => Err("cannot encode metrics".into()),
+        _ => Err("cannot encode the robustness metrics".into()),
     }
 }
 

@@ -193,7 +193,11 @@ pub(super) fn tally(
     counts.insert(SUMMARY_TOPIC.into(), summaries as u64);
     for (t, n) in &m.other {
         counts.insert(t.clone(), *n);
-        warnings.push(format!("{n} message(s) on unknown topic {t} ignored"));
+        // `/fault` is known: the signal faults' events, recomputed from the samples (the
+        // physics does not need them).
+        if t != crate::mcap_log::FAULT_TOPIC {
+            warnings.push(format!("{n} message(s) on unknown topic {t} ignored"));
+        }
     }
     // The summary statistics (intact files) must agree with what the data section holds.
     if let Some(st) = &sc.top.stats {

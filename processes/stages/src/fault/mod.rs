@@ -9,8 +9,10 @@
 //! to log the events: the same inputs in the same order give the same bits everywhere.
 
 mod injector;
+pub mod robustness;
 
 pub use injector::{FaultTarget, Injector};
+pub use robustness::{robustness, Robustness};
 
 use crate::types::Tick;
 

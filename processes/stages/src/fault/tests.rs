@@ -108,3 +108,57 @@ fn faults_in_sequence_on_one_channel() {
     assert_eq!(out, [0., 101., 102., 102., 102., 5.]);
     assert_eq!(faults, [0, 0, 1, 1]);
 }
+
+fn records(x2: impl Fn(u64) -> f64, n: u64) -> Vec<crate::TickRecord> {
+    (0..n)
+        .map(|k| {
+            let mut r = crate::TickRecord {
+                k,
+                ..Default::default()
+            };
+            r.plant.x2 = x2(k);
+            r
+        })
+        .collect()
+}
+
+fn plan_100_200() -> FaultPlan {
+    FaultPlan {
+        faults: vec![SignalFault {
+            channel: Channel::MeasY2,
+            from: 100,
+            to: 200,
+            kind: FaultKind::Stuck,
+        }],
+        seed: 1,
+    }
+}
+
+/// The peak deflection is the window's; the recovery is the time from the window's end until
+/// the deflection stays within 1 mm of the paired run's, and a run that does not come back by
+/// its end is not recovered.
+#[test]
+fn robustness_measures_the_window_and_the_recovery() {
+    let clean = records(|_| 0.001, 1000);
+    // 20 mm off in the window, 5 mm off until tick 300, then back.
+    let faulted = records(
+        |k| match k {
+            100..=199 => 0.021,
+            200..=299 => 0.006,
+            _ => 0.001,
+        },
+        1000,
+    );
+    let r = robustness(&faulted, &clean, &plan_100_200()).unwrap();
+    assert!((r.fault_window_s - 0.1).abs() < 1e-12);
+    assert!((r.fault_susp_defl_max_mm - 21.0).abs() < 1e-9);
+    assert!((r.nofault_susp_defl_max_mm - 1.0).abs() < 1e-9);
+    assert!((r.fault_recovery_s - 0.1).abs() < 1e-12);
+    assert_eq!(r.fault_recovered, 1.0);
+    let never = records(|k| if k >= 100 { 0.01 } else { 0.001 }, 1000);
+    let r = robustness(&never, &clean, &plan_100_200()).unwrap();
+    assert_eq!(r.fault_recovered, 0.0);
+    assert!((r.fault_recovery_s - 0.8).abs() < 1e-12);
+    // A run that ends inside the window has no robustness metrics.
+    assert!(robustness(&faulted[..150], &clean, &plan_100_200()).is_none());
+}
