@@ -92,6 +92,11 @@ impl RoadParams {
 
 /// What drives the plant's road: the thesis's held noise (also the flat road: sigma_w = 0), or a
 /// profile walked at the road's speed (the ISO 8608 road, a measured one).
+///
+/// The noise variant carries its generator's state inline (about 320 bytes): one `RoadSource`
+/// lives in the plant for the whole run and is never moved on the hot path, so boxing it would
+/// only add an indirection to every sample.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum RoadSource {
     Noise(RoadNoise),

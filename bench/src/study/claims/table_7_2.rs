@@ -160,10 +160,10 @@ fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
             Summary::of(&s.accepted),
             Rule::Level { tol: 1.0 },
             format!(
-                "Over the {} accepted estimates; median |error| {} % over all seeds. At the end of the phase the sd of the last 100 estimates is {} m (median over the seeds; the rule needs < 1e-6 m).",
+                "Over the {} accepted estimates; median |error| {} % over all seeds. At the end of the phase the sd of the last 100 estimates is {:.2e} m (median over the seeds; the rule needs < 1e-6 m).",
                 s.accepted.len(),
                 num(quantile(&s.abs_err, 0.5), 3),
-                format!("{:.2e}", s.end_sd)
+                s.end_sd
             ),
         )
         .headline_if(thesis_form),
