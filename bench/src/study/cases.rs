@@ -20,7 +20,10 @@ pub const TRUE_STATES: &str = "thesis_7_3_true_states";
 pub const LOAD_GRID: &str = "thesis_7_4_load_grid";
 pub const COMBINED: &str = "thesis_combined";
 pub const COMBINED_FALLBACK: &str = "thesis_combined_fallback";
-pub const REQUIRED: [&str; 7] = [
+/// Table 7.1's and 7.3's cases on the ISO 8608 road (their absolute values beside the thesis's).
+pub const ISO_SPRING: &str = "iso_7_1_spring";
+pub const ISO_SUSPENSIONS: &str = "iso_7_3_suspensions";
+pub const REQUIRED: [&str; 9] = [
     SPRING,
     DS0,
     SUSPENSIONS,
@@ -28,6 +31,8 @@ pub const REQUIRED: [&str; 7] = [
     LOAD_GRID,
     COMBINED,
     COMBINED_FALLBACK,
+    ISO_SPRING,
+    ISO_SUSPENSIONS,
 ];
 
 /// One seed's run: its metrics and the series the figures and diagnostics need (what a part

@@ -9,7 +9,7 @@ use super::table_7_3::suspension;
 use super::table_7_4::cell;
 use super::types::Section;
 use crate::stats::Summary;
-use crate::study::cases::{CaseRuns, Run, StudyRuns, SPRING};
+use crate::study::cases::{CaseRuns, Run, StudyRuns, ISO_SPRING, ISO_SUSPENSIONS, SPRING};
 use crate::study::markdown::{fmt_summary, md_table, num};
 use qc_stages::metrics::{one_sided_psd, wk_gain};
 use qc_stages::road::RoadClass;
@@ -211,6 +211,7 @@ pub(super) fn section(st: &StudyRuns) -> Result<Section, String> {
     sec.details.push(value_table(&targets, &scored));
     sec.details.push(score_table(&scored));
     sec.details.push(road_factor_text(&g));
+    sec.details.push(road_factor_check(st, &g)?);
     sec.details.push(verdict_text(st, &targets, &scored)?);
     Ok(sec)
 }
@@ -284,10 +285,70 @@ fn road_factor_text(g: &[(f64, f64)]) -> String {
     let gw: Vec<f64> = g.iter().map(|x| x.0).collect();
     let gu: Vec<f64> = g.iter().map(|x| x.1).collect();
     format!(
-        "**The road factor.** g is how much a road at its ISO 8608 class level would raise the RMS, per seed from the passive car on road B (Table 7.1's runs): the car taken as linear, each band of f (5 per decade, 0.1-100 Hz) of the response's power is scaled by the class's PSD over the generated road's measured PSD in that band. g_w (Wk-weighted) = {}, g_u (unweighted) = {}. The controlled cars are given their seed's passive factor (their spectra differ; a run on a road generated at the class level would measure them).",
+        "**The road factor.** g is how much a road at its ISO 8608 class level would raise the RMS, per seed from the passive car on road B (Table 7.1's runs): the car taken as linear, each band of f (5 per decade, 0.1-100 Hz) of the response's power is scaled by the class's PSD over the generated road's measured PSD in that band. g_w (Wk-weighted) = {}, g_u (unweighted) = {}. The controlled cars are given their seed's passive factor (their spectra differ; the runs on the ISO road below measure how far that carries).",
         fmt_summary(&Summary::of(&gw)),
         fmt_summary(&Summary::of(&gu)),
     )
+}
+
+/// The road factor's estimate against the measurement: the same cases run on the ISO 8608 road
+/// (`iso_7_1_spring`, `iso_7_3_suspensions`), their a_w against g_w times the thesis road's a_w.
+fn road_factor_check(st: &StudyRuns, g: &[(f64, f64)]) -> Result<String, String> {
+    let mut pairs: Vec<(String, &CaseRuns, &CaseRuns)> = Vec::new();
+    for cls in ["B", "C", "D", "E"] {
+        let thesis = st.get(SPRING, &[("road.class", &q(cls)), ("plant.k2s", "32000.0")])?;
+        let iso = st.get(ISO_SPRING, &[("road.class", &q(cls))])?;
+        pairs.push((format!("7.1 road {cls}, passive"), thesis, iso));
+    }
+    for form in [PRINTED, ALT] {
+        for kind in ["passive", "osmc", "iosmc"] {
+            let iso = st.get(
+                ISO_SUSPENSIONS,
+                &[
+                    ("controller.kind", &q(kind)),
+                    ("estimator.noise_form", &q(form)),
+                ],
+            )?;
+            pairs.push((
+                format!("7.3 {kind}, {form}"),
+                suspension(st, kind, form)?,
+                iso,
+            ));
+        }
+    }
+    let mut ratios = Vec::new();
+    let rows: Vec<Vec<String>> = pairs
+        .iter()
+        .map(|(label, thesis, iso)| {
+            let est: Vec<f64> = thesis
+                .runs
+                .iter()
+                .zip(g)
+                .map(|(r, gs)| Hypothesis::IsoRoadWk.value(r, *gs))
+                .collect();
+            let (e, m) = (Summary::of(&est), Summary::of(&iso.metric(aw)));
+            ratios.push(m.mean / e.mean);
+            vec![
+                label.clone(),
+                fmt_summary(&Summary::of(&thesis.metric(aw))),
+                fmt_summary(&e),
+                fmt_summary(&m),
+                num(m.mean / e.mean, 3),
+            ]
+        })
+        .collect();
+    let (lo, hi) = range(&ratios);
+    Ok(format!(
+        "**The road factor, measured.** The same cases run on the ISO 8608 road (`road.form = \"iso8608\"`: scenarios `{ISO_SPRING}` and `{ISO_SUSPENSIONS}`, the same seeds, another road realisation) against the estimate g_w a_w from the thesis's road:\n\n{}\n\nOver these {} cases the measured a_w is {} to {} of the estimate (mean {}).",
+        md_table(
+            &["case", "a_w, thesis's road (m/s²)", "estimate g_w a_w (m/s²)", "a_w, ISO road (m/s²)", "measured / estimate"],
+            &rows
+        ),
+        ratios.len(),
+        num(lo, 3),
+        num(hi, 3),
+        num(Summary::of(&ratios).mean, 3),
+    ))
 }
 
 /// The best reading, how well it fits, the one nearest to it, and what none explains.

@@ -5,7 +5,7 @@ use super::helpers::{aw, pct, pct_change, q};
 use super::types::{Claim, Section};
 use super::why::{moves, side, within_sym};
 use crate::stats::Summary;
-use crate::study::cases::{CaseRuns, StudyRuns, SPRING};
+use crate::study::cases::{CaseRuns, StudyRuns, ISO_SPRING, SPRING};
 use crate::study::markdown::{fmt_summary, md_table, num};
 use crate::study::verdict::Rule;
 use qc_stages::metrics::one_sided_psd;
@@ -121,7 +121,7 @@ fn class_claims(
             num(raw.mean / t_nl, 3)
         ),
     ).headline_if(cls == "B"));
-    let level_row = vec![
+    let mut level_row = vec![
         cls.to_string(),
         format!("{t_nl}"),
         fmt_summary(&wk),
@@ -130,6 +130,8 @@ fn class_claims(
         num(raw.mean / t_nl, 3),
         fmt_summary(&Summary::of(&nl.metric(|m| m.accel_iso_rms_time))),
     ];
+    let iso = Summary::of(&st.get(ISO_SPRING, &[("road.class", &q(cls))])?.metric(aw));
+    level_row.extend([fmt_summary(&iso), num(iso.mean / t_nl, 3)]);
     let mut road_row = vec![cls.to_string(), format!("{}", class.gd0() * 1e6)];
     for b in OMEGA_BANDS {
         road_row.push(fmt_summary(&Summary::of(&road_psd_ratios(nl, class, b))));
@@ -185,9 +187,9 @@ fn growth_claim(change_e: &[f64], change_b: &[f64]) -> Claim {
 /// The diagnostic table of the absolute level.
 fn level_details(level_rows: &[Vec<String>]) -> String {
     format!(
-        "**Absolute level.** The thesis's values against the bench's Wk-weighted RMS (PSD and time-domain methods) and the bench's unweighted RMS of the same runs (non-linear spring; mean ± sd [95 % CI] over the seeds):\n\n{}",
+        "**Absolute level.** The thesis's values against the bench's Wk-weighted RMS (PSD and time-domain methods) and the bench's unweighted RMS of the same runs (non-linear spring, the thesis's road; mean ± sd [95 % CI] over the seeds), and in the last two columns the same car on the ISO 8608 road of the class (`road.form = \"iso8608\"`, scenario `{ISO_SPRING}`, the same seeds but another road realisation):\n\n{}",
         md_table(
-            &["road", "thesis (m/s²)", "bench a_w, PSD (m/s²)", "bench a_w / thesis", "bench unweighted RMS (m/s²)", "unweighted / thesis", "bench a_w, time filter"],
+            &["road", "thesis (m/s²)", "bench a_w, PSD (m/s²)", "bench a_w / thesis", "bench unweighted RMS (m/s²)", "unweighted / thesis", "bench a_w, time filter", "bench a_w, ISO road (m/s²)", "ISO road / thesis"],
             level_rows
         )
     )

@@ -6,7 +6,7 @@ use super::types::{Claim, Figure, PsdSeries, RatioGroup, Section};
 use super::why::side;
 use crate::report::psd_bands;
 use crate::stats::{median_index, paired_ratio, paired_ratios, Summary};
-use crate::study::cases::{CaseRuns, StudyRuns, SUSPENSIONS, TRUE_STATES};
+use crate::study::cases::{CaseRuns, StudyRuns, ISO_SUSPENSIONS, SUSPENSIONS, TRUE_STATES};
 use crate::study::markdown::{fmt_summary, md_table, num};
 use crate::study::verdict::Rule;
 use qc_stages::score::RunMetrics;
@@ -55,12 +55,14 @@ const T73: [(&str, MetricPick, f64, f64, f64); 6] = [
 /// The row of T73 of the force RMS (it has no passive value to compare with).
 const FORCE: usize = 5;
 
-/// The four cases of the table: passive, OSMC, IOSMC, OSMC fed the true states.
+/// The four cases of the table: passive, OSMC, IOSMC, OSMC fed the true states; and passive,
+/// OSMC and IOSMC on the ISO 8608 road (their absolute values, beside the thesis's road's).
 struct Cases<'a> {
     p: &'a CaseRuns,
     o: &'a CaseRuns,
     i: &'a CaseRuns,
     t: &'a CaseRuns,
+    iso: [&'a CaseRuns; 3],
 }
 
 /// One metric's values per seed in each case.
@@ -90,6 +92,11 @@ pub(super) fn section(
         o: suspension(st, "osmc", form)?,
         i: suspension(st, "iosmc", form)?,
         t: st.get(TRUE_STATES, &[])?,
+        iso: [
+            suspension_on(st, ISO_SUSPENSIONS, "passive", form)?,
+            suspension_on(st, ISO_SUSPENSIONS, "osmc", form)?,
+            suspension_on(st, ISO_SUSPENSIONS, "iosmc", form)?,
+        ],
     };
     let mut sec = Section {
         title: "Table 7.3: passive, OSMC and IOSMC on road B".into(),
@@ -112,7 +119,7 @@ pub(super) fn section(
             iv: c.i.metric(*pick),
             tv: c.t.metric(*pick),
         };
-        level_rows.push(level_row(&th, &v));
+        level_rows.push(level_row(&th, &v, &c.iso.map(|k| k.metric(*pick))));
         if k == FORCE {
             sec.claims.push(force_claim(&th, &v));
             truth_rows.push(vec![
@@ -151,8 +158,19 @@ pub(super) fn suspension<'a>(
     kind: &str,
     form: &str,
 ) -> Result<&'a CaseRuns, String> {
+    suspension_on(st, SUSPENSIONS, kind, form)
+}
+
+/// The case of controller `kind` and noise form `form` of scenario `name` (the thesis's road or
+/// the ISO 8608 one).
+fn suspension_on<'a>(
+    st: &'a StudyRuns,
+    name: &str,
+    kind: &str,
+    form: &str,
+) -> Result<&'a CaseRuns, String> {
     st.get(
-        SUSPENSIONS,
+        name,
         &[
             ("controller.kind", &q(kind)),
             ("estimator.noise_form", &q(form)),
@@ -160,9 +178,10 @@ pub(super) fn suspension<'a>(
     )
 }
 
-/// The absolute values of one metric against the thesis's.
-fn level_row(th: &ThesisRow, v: &Values) -> Vec<String> {
-    vec![
+/// The absolute values of one metric against the thesis's, and on the ISO 8608 road (passive,
+/// OSMC, IOSMC).
+fn level_row(th: &ThesisRow, v: &Values, iso: &[Vec<f64>; 3]) -> Vec<String> {
+    let mut row = vec![
         th.name.to_string(),
         format!("{}", th.tp),
         fmt_summary(&Summary::of(&v.pv)),
@@ -170,7 +189,9 @@ fn level_row(th: &ThesisRow, v: &Values) -> Vec<String> {
         fmt_summary(&Summary::of(&v.ov)),
         format!("{}", th.ti),
         fmt_summary(&Summary::of(&v.iv)),
-    ]
+    ];
+    row.extend(iso.iter().map(|x| fmt_summary(&Summary::of(x))));
+    row
 }
 
 /// OSMC's force RMS against IOSMC's.
@@ -293,7 +314,7 @@ fn osmc_iosmc_claim(k: usize, th: &ThesisRow, v: &Values) -> Claim {
 /// The table of absolute values against the thesis's.
 fn level_details(level_rows: &[Vec<String>]) -> String {
     format!(
-        "**Absolute values** (mean ± sd [95 % CI] over the seeds) against the thesis's:\n\n{}",
+        "**Absolute values** (mean ± sd [95 % CI] over the seeds) against the thesis's, on the thesis's road (`road.form = \"thesis\"`, as every case of this section) and, in the last three columns, the same cases on the ISO 8608 class B road (`road.form = \"iso8608\"`, scenario `{ISO_SUSPENSIONS}`; different road realisations, so not paired with the thesis's road):\n\n{}",
         md_table(
             &[
                 "metric",
@@ -302,7 +323,10 @@ fn level_details(level_rows: &[Vec<String>]) -> String {
                 "thesis OSMC",
                 "bench OSMC",
                 "thesis IOSMC",
-                "bench IOSMC"
+                "bench IOSMC",
+                "bench passive, ISO road",
+                "bench OSMC, ISO road",
+                "bench IOSMC, ISO road"
             ],
             level_rows
         )
