@@ -202,11 +202,14 @@ fn physics_is_bit_identical_in_every_configuration() {
             },
         );
         assert_same(&format!("{tag} pace realtime"), &reference, &rt.records);
-        // Paced: the run cannot be faster than real time.
-        assert!(
-            rt.wall_ns + 2_000_000 >= reference.len() as u64 * 1_000_000,
-            "{tag}: realtime run too fast"
-        );
+        // Paced: no tick is released before its deadline, and the deadlines are one period
+        // apart from the first, so the run cannot be faster than real time. (Its wall time,
+        // counted from the first release, can be: a late first release is caught up.)
+        let d0 = rt.timing[0].deadline_ns;
+        for (k, t) in rt.timing.iter().enumerate() {
+            assert_eq!(t.deadline_ns, d0 + k as u64 * 1_000_000, "{tag}: tick {k}'s deadline");
+            assert!(t.release_ns >= t.deadline_ns, "{tag}: tick {k} released early");
+        }
 
         let split = run_ok(
             &scn,
