@@ -225,10 +225,8 @@ fn a_truncated_log_gives_its_prefix_and_a_damaged_one_an_error_in_both_readers()
     assert_eq!(b.status.code(), Some(2), "{}", text(&b));
     let bench_err = String::from_utf8_lossy(&b.stderr).into_owned();
     assert!(bench_err.contains("damaged MCAP file"), "{bench_err}");
-    let code = format!(
-        "import sys, qcbench.log\ntry:\n    qcbench.log.read(sys.argv[1])\nexcept qcbench.log.LogError as e:\n    print(e.kind, e)\n    sys.exit(3)\n"
-    );
-    let p = python(&["-c", &code, s(&bad)]);
+    let code = "import sys, qcbench.log\ntry:\n    qcbench.log.read(sys.argv[1])\nexcept qcbench.log.LogError as e:\n    print(e.kind, e)\n    sys.exit(3)\n";
+    let p = python(&["-c", code, s(&bad)]);
     assert_eq!(p.status.code(), Some(3), "{} {HINT}", text(&p));
     let py = text(&p);
     assert!(py.starts_with("damaged "), "{py}");
@@ -240,7 +238,7 @@ fn a_truncated_log_gives_its_prefix_and_a_damaged_one_an_error_in_both_readers()
     // Not a log at all: a clear error naming the file, from both.
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"name = \"not a log\"\n").unwrap();
-    let p = python(&["-c", &code, s(&junk)]);
+    let p = python(&["-c", code, s(&junk)]);
     assert_eq!(p.status.code(), Some(3), "{}", text(&p));
     assert!(
         text(&p).contains(&format!("{}: not an MCAP file", junk.display())),

@@ -5,6 +5,7 @@ pub mod attribution;
 pub mod cli;
 pub mod error;
 pub mod export;
+pub mod fmt;
 pub mod junit;
 pub mod latency;
 pub mod live;

@@ -58,6 +58,7 @@
 //! - [`codec`]: the sample messages (serde + schemars) and their schemas.
 //! - [`writer`]: the MCAP file of one run; [`recorder`]: the thread that owns it, fed from
 //!   the control path.
+//! - `open`: opening an MCAP file (its magic bytes) and reading its summary section.
 //! - [`read`]: the reader in its phases (scan and decode, checks, assembly).
 //! - [`summary`]: the summary section, for `bench info`.
 //! - [`synthetic`]: made-up runs for tests and `bench log-bench`.
@@ -65,6 +66,7 @@
 mod codec;
 mod error;
 mod format;
+mod open;
 mod read;
 mod recorder;
 mod summary;

@@ -7,11 +7,10 @@ use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 use serde::Serialize;
 
 use super::error::{io_err, LogError};
-use super::read::{open_mcap, read_retry};
+use super::open::{open_mcap, read_summary_section};
 
 /// One channel of [`McapSummary`].
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -135,32 +134,6 @@ pub(super) fn check_summary_crc(file: &mut File, len: u64, path: &Path) -> Resul
         )));
     }
     Ok(())
-}
-
-/// The summary section of an intact file (seeks from its end).
-pub(super) fn read_summary_section(
-    file: &mut File,
-    len: u64,
-    path: &Path,
-) -> Result<Option<mcap::Summary>, LogError> {
-    let mut r =
-        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(len));
-    while let Some(ev) = r.next_event() {
-        match ev.map_err(|e| LogError::Corrupt {
-            path: path.to_path_buf(),
-            detail: format!("reading the summary section: {e}"),
-        })? {
-            SummaryReadEvent::ReadRequest(n) => {
-                let k = read_retry(file, r.insert(n)).map_err(io_err(path, "reading the log"))?;
-                r.notify_read(k);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let pos = file.seek(to).map_err(io_err(path, "seeking in the log"))?;
-                r.notify_seeked(pos);
-            }
-        }
-    }
-    Ok(r.finish())
 }
 
 /// Reads only the summary section (footer, statistics, channels, chunk indexes) of an MCAP

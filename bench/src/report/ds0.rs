@@ -5,8 +5,8 @@ use super::style::{
     color, draw_axes, draw_legend, fmt_lin_tick, fmt_log_tick, legend_dashed, legend_line,
     lin_range, log_range, minmax_downsample, panel, titled, Area, DrawResult, PanelLayout,
 };
-use super::tables::fmt_sig;
 use super::ReportRun;
+use crate::fmt::fmt_sig;
 use plotters::prelude::*;
 use qc_stages::score::FS_HZ;
 use qc_stages::types::{Ds0Stop, TickRecord};

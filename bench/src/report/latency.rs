@@ -5,7 +5,7 @@ use super::style::{
     color, draw_axes, draw_legend, fmt_lin_tick, fmt_log_tick, legend_dashed, panel, titled, Area,
     DrawResult, PanelLayout,
 };
-use super::tables::fmt_sig;
+use crate::fmt::fmt_sig;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 

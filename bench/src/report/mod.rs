@@ -46,7 +46,6 @@ pub use write::{write_latency_figure, write_report};
 // The helpers the study's claims and Markdown use, at their old paths (its figures use
 // `style` and `psd` directly).
 pub(crate) use psd::psd_bands;
-pub(crate) use tables::{fmt_sig, md_escape};
 
 use crate::timing::TimingStats;
 use qc_stages::score::RunMetrics;

@@ -7,9 +7,9 @@ use super::style::{
     color, draw_axes, draw_legend, fmt_log_tick, legend_dashed, legend_line, log_range, panel,
     titled, Area, DrawResult, PanelLayout,
 };
-use super::tables::fmt_sig;
 use super::timeseries::RunSeries;
 use super::ReportRun;
+use crate::fmt::fmt_sig;
 use plotters::prelude::*;
 use qc_stages::metrics::{one_sided_psd, wk_gain};
 use qc_stages::score::FS_HZ;

@@ -3,6 +3,7 @@
 
 use super::latency::LatencyStats;
 use super::ReportRun;
+use crate::fmt::{fmt_sig, md_escape};
 use crate::timing::TimingStats;
 use qc_stages::score::{RunMetrics, FS_HZ};
 use std::fmt::Write as _;
@@ -211,27 +212,6 @@ fn metric_rows() -> Vec<MetricRow> {
             m.ds0_stop.clone().map(Cell::Text).unwrap_or(Cell::None)
         }),
     ]
-}
-
-/// `v` with `sig` significant digits (scientific notation for very large or small values).
-pub(crate) fn fmt_sig(v: f64, sig: usize) -> String {
-    if !v.is_finite() {
-        return "n/a".to_string();
-    }
-    if v == 0.0 {
-        return "0".to_string();
-    }
-    let mag = v.abs().log10().floor() as i32;
-    if !(-4..6).contains(&mag) {
-        return format!("{:.*e}", sig.saturating_sub(1), v);
-    }
-    let dec = (sig as i32 - 1 - mag).max(0) as usize;
-    format!("{v:.dec$}")
-}
-
-/// A Markdown table cell's text: pipes escaped, line breaks flattened.
-pub(crate) fn md_escape(s: &str) -> String {
-    s.replace('|', "\\|").replace(['\n', '\r'], " ")
 }
 
 /// A backtick fence longer than any run of backticks in `text`.

@@ -2,8 +2,9 @@
 
 use super::builder::logged_timing;
 use super::style::{fmt_log_tick, minmax_downsample};
-use super::tables::{code_fence, fmt_sig, md_escape};
+use super::tables::code_fence;
 use super::*;
+use crate::fmt::{fmt_sig, md_escape};
 use qc_stages::params::CarParams;
 use qc_stages::score::{score, FS_HZ};
 use qc_stages::types::Ds0Stop;

@@ -7,11 +7,12 @@ use super::latency::{draw_latency, LatencyStats};
 use super::psd::draw_psd;
 use super::road_psd::{draw_road_psd, FIG_ROAD_PSD};
 use super::style::write_svg;
-use super::tables::{code_fence, latency_table_md, md_escape, metrics_table_md, timing_table_md};
+use super::tables::{code_fence, latency_table_md, metrics_table_md, timing_table_md};
 use super::timeseries::{draw_timeseries, RunSeries};
 use super::{
     LatencyData, ReportInput, TimingSection, FIG_DS0, FIG_LATENCY, FIG_PSD, FIG_TIMESERIES,
 };
+use crate::fmt::md_escape;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

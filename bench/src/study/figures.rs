@@ -2,13 +2,13 @@
 //! axes and legends as `bench report`).
 
 use super::claims::{FigureData, PsdSeries};
+use crate::fmt::fmt_sig;
 use crate::report::psd::{draw_psd_pair, psd_freq_axis};
 use crate::report::style::{
     color, draw_axes, draw_legend, fmt_lin_tick, fmt_log_tick, legend_dashed, legend_line,
     lin_range, log_range, mesh_style, panel, titled, write_svg, Area, DrawResult, PanelLayout,
     CAPTION_SIZE, FONT, LABEL_SIZE,
 };
-use crate::report::tables::fmt_sig;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 

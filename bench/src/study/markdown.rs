@@ -1,46 +1,9 @@
-//! The study's Markdown: number formats, tables, and the report itself (no dates, no machine
+//! The study's Markdown: its tables and the report itself (no dates, no machine
 //! names: the same runs give the same bytes).
 
 use super::claims::{Claim, Study};
 use super::verdict::{Verdict, RULE_TEXT};
-use crate::report::{fmt_sig, md_escape};
-use crate::stats::Summary;
-
-/// `v` to `sig` significant digits.
-pub fn num(v: f64, sig: usize) -> String {
-    fmt_sig(v, sig)
-}
-
-/// "mean ± sd [lo, hi]" (4 significant digits; the sd to 2).
-pub fn fmt_summary(s: &Summary) -> String {
-    if s.n == 0 {
-        return "n/a".into();
-    }
-    if s.n == 1 || s.sd == 0.0 {
-        return format!("{} (n = {})", num(s.mean, 4), s.n);
-    }
-    format!(
-        "{} ± {} [{}, {}]",
-        num(s.mean, 4),
-        num(s.sd, 2),
-        num(s.ci95_lo, 4),
-        num(s.ci95_hi, 4)
-    )
-}
-
-/// A Markdown table.
-pub fn md_table(header: &[&str], rows: &[Vec<String>]) -> String {
-    let mut s = format!("| {} |\n|", header.join(" | "));
-    for _ in header {
-        s.push_str("---|");
-    }
-    s.push('\n');
-    for r in rows {
-        let cells: Vec<String> = r.iter().map(|c| md_escape(c)).collect();
-        s.push_str(&format!("| {} |\n", cells.join(" | ")));
-    }
-    s
-}
+use crate::fmt::md_table;
 
 /// Whether any of the claims is answered under both readings of the estimator.
 fn any_alt(claims: &[&Claim]) -> bool {

@@ -56,7 +56,7 @@ impl CostFunction for Cost<'_> {
         let e = self
             .problem
             .evaluate(&clamped, &self.seeds)
-            .map_err(|msg| Error::msg(msg))?;
+            .map_err(Error::msg)?;
         let c = e.cost;
         if let Ok(mut m) = self.memo.lock() {
             m.insert(key, c);

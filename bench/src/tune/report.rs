@@ -6,12 +6,12 @@
 use super::problem::{Evaluation, Problem};
 use super::spec::Direction;
 use super::{Outcome, Verdict};
+use crate::fmt::fmt_sig;
+use crate::fmt::md_table;
 use crate::report::style::{
     color, draw_axes, draw_legend, fmt_lin_tick, lin_range, panel, titled, write_svg, Area,
     DrawResult, PanelLayout,
 };
-use crate::report::tables::fmt_sig;
-use crate::study::markdown::md_table;
 use plotters::prelude::*;
 use serde_json::{json, Value};
 use std::path::Path;

@@ -4,6 +4,8 @@
 //! - [`hygiene`]: quiet logging, dead-node cleanup, end-of-run cleanup, permission checks;
 //! - [`ports`]: the ports of a topic with the run's QoS (back-pressure, no lost samples);
 //! - [`stage`]: the generic stage loop and the CLI of the stage binaries;
+//! - [`try_stage`]: [`try_stage::TryStage`] (a stage whose step can fail) and
+//!   [`try_stage::StageError`] (how a stage loop ends), which the loop and the FMU share;
 //! - [`rt`]: CLOCK_MONOTONIC, absolute sleeps, pinning, SCHED_FIFO, timer slack, mlockall,
 //!   parent-death signal, termination flags;
 //! - [`fmu`]: an FMI 2.0 co-simulation FMU as the controller stage;
@@ -16,6 +18,7 @@ pub mod names;
 pub mod ports;
 pub mod rt;
 pub mod stage;
+pub mod try_stage;
 
 pub use names::RunNames;
 pub use qc_stages::StageName;

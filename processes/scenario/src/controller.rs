@@ -1,7 +1,6 @@
 //! `[controller]`: the law (passive, OSMC, IOSMC, linear), its gains and the actuator's limit.
 
 use crate::error::{Check, ScenarioError};
-use crate::scenario::Scenario;
 use qc_stages::design::DEFAULT_DELTA;
 use serde::{Deserialize, Serialize};
 
@@ -94,11 +93,9 @@ impl Default for IosmcCfg {
 }
 
 /// `[controller]`: the limit and every gain (of every law, used or not) finite, the limit and
-/// the OSMC ones positive; and with `kind = "osmc"`, a sliding surface for the d_s0 the
-/// controller starts with and for the fallback d_s0 (it needs the plant and the estimator,
-/// validated before).
-pub(crate) fn validate_controller(scn: &Scenario, chk: Check) -> Result<(), ScenarioError> {
-    let c = &scn.controller;
+/// the OSMC ones positive. (That OSMC has a sliding surface needs the plant and the estimator:
+/// a check across sections, in `validate.rs`.)
+pub(crate) fn validate_controller(c: &ControllerCfg, chk: Check) -> Result<(), ScenarioError> {
     chk.positive(&[
         ("controller.fa_max", c.fa_max),
         ("controller.osmc.U", c.osmc.u),
@@ -113,24 +110,13 @@ pub(crate) fn validate_controller(scn: &Scenario, chk: Check) -> Result<(), Scen
         ("controller.iosmc.b", c.iosmc.b),
     ])?;
     chk.finite_elements("controller.linear.k", &c.linear.k)?;
-    chk.finite_elements("controller.iosmc.G", &c.iosmc.g)?;
-    if c.kind == ControllerKind::Osmc {
-        let ctrl = scn.controller_stage();
-        for ds0 in [scn.assumed_ds0(), scn.estimator.fallback_ds0] {
-            if let Err(e) = ctrl.check_design(ds0) {
-                return chk.bad(
-                    "controller.osmc",
-                    format!("no sliding surface for ds0 = {ds0}: {e}"),
-                );
-            }
-        }
-    }
-    Ok(())
+    chk.finite_elements("controller.iosmc.G", &c.iosmc.g)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::Scenario;
     use crate::test_util::err;
     use qc_stages::controller::{Law, LinearParams};
 

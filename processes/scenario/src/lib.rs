@@ -12,6 +12,7 @@
 //! - [`stages`]: `[stages]` (external executables) and `[fault]`;
 //! - [`sweep`]: `[sweep]` and `[[bands]]` (`bench regress`);
 //! - [`parse`]: TOML text, `--set` overrides, the resolved TOML;
+//! - `validate`: [`Scenario::validate`], each section's check, then the checks across sections;
 //! - [`build`]: the four stages of a scenario, and the in-process run (`run_in_process`);
 //! - [`error`]: the `ScenarioError`.
 
@@ -27,6 +28,7 @@ pub mod scenario;
 pub mod sensor;
 pub mod stages;
 pub mod sweep;
+mod validate;
 
 pub use build::{run_in_process, run_with};
 pub use controller::{ControllerCfg, ControllerKind, IosmcCfg, LinearCfg, OsmcCfg};

@@ -1,8 +1,7 @@
 //! `[road]`: the road class, its form, the vehicle speed, the road model, and a measured
-//! profile's file (read by [`Scenario::load_road_file`], the one place a road touches the disk).
+//! profile's file (read by [`RoadCfg::load_file`], the one place a road touches the disk).
 
 use crate::error::{Check, ScenarioError};
-use crate::scenario::Scenario;
 use qc_stages::road::{RoadClass, RoadForm, RoadModel};
 use qc_stages::road_profile::{ProfileTable, TableError};
 use serde::{Deserialize, Serialize};
@@ -75,15 +74,16 @@ pub(crate) fn validate_road(r: &RoadCfg, chk: Check) -> Result<(), ScenarioError
     }
 }
 
-impl Scenario {
+impl RoadCfg {
     /// Reads `road.file` when the model is "profile": a relative path resolves against `dir` (the
     /// scenario file's folder) and is replaced by the absolute path; the table must cover the
-    /// run's longest length at `road.speed`. Errors name the road file (and its line).
-    pub fn load_road_file(&mut self, dir: &Path) -> Result<(), ScenarioError> {
-        let Some(file) = self.road.file.clone() else {
+    /// run's longest length (`max_ticks` at 1 ms) at `road.speed`. Errors name the road file (and
+    /// its line).
+    pub fn load_file(&mut self, dir: &Path, max_ticks: u64) -> Result<(), ScenarioError> {
+        let Some(file) = self.file.clone() else {
             return Ok(());
         };
-        if self.road.model != RoadModel::Profile {
+        if self.model != RoadModel::Profile {
             return Ok(());
         }
         let path = if file.is_absolute() {
@@ -98,8 +98,8 @@ impl Scenario {
             key: String::new(),
             msg,
         })?;
-        let table = parse_profile_csv(&text, self.road.speed, &origin)?;
-        let need = self.road.speed * self.max_ticks() as f64 * 1e-3;
+        let table = parse_profile_csv(&text, self.speed, &origin)?;
+        let need = self.speed * max_ticks as f64 * 1e-3;
         if table.length() < need {
             return Err(ScenarioError {
                 origin,
@@ -107,13 +107,13 @@ impl Scenario {
                 msg: format!(
                     "the profile covers {:.3} m, the run needs {need:.3} m ({} s at road.speed = {} m/s)",
                     table.length(),
-                    self.max_ticks() as f64 * 1e-3,
-                    self.road.speed
+                    max_ticks as f64 * 1e-3,
+                    self.speed
                 ),
             });
         }
-        self.road.file = Some(path);
-        self.road.profile = LoadedProfile(Some(Arc::new(table)));
+        self.file = Some(path);
+        self.profile = LoadedProfile(Some(Arc::new(table)));
         Ok(())
     }
 }

@@ -1,17 +1,17 @@
-//! The whole scenario: its top-level keys, its sections, the tick counts that follow from it, and
-//! [`Scenario::validate`], which calls the validation function of each section in file order.
+//! The whole scenario: its top-level keys, its sections and the tick counts that follow from it.
+//! Its validation ([`Scenario::validate`]) is in `validate.rs`.
 
-use crate::controller::{validate_controller, ControllerCfg};
-use crate::error::{Check, ScenarioError};
-use crate::estimator::{validate_estimator, EstimatorCfg};
-use crate::integrable::validate_integrable;
-use crate::plant::{validate_plant, PlantCfg};
-use crate::road::{validate_road, RoadCfg};
-use crate::sensor::{validate_sensor, SensorCfg};
-use crate::stages::{validate_fault, validate_stages, FaultCfg, StageOverrides};
-use crate::sweep::{validate_bands, validate_sweep, Band, SweepCfg};
+use crate::controller::ControllerCfg;
+use crate::error::ScenarioError;
+use crate::estimator::EstimatorCfg;
+use crate::plant::PlantCfg;
+use crate::road::RoadCfg;
+use crate::sensor::SensorCfg;
+use crate::stages::{FaultCfg, StageOverrides};
+use crate::sweep::{Band, SweepCfg};
 use qc_stages::params::TAU_NS;
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// The whole scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,22 +60,11 @@ impl Default for Scenario {
 }
 
 impl Scenario {
-    /// Checks every value that the types do not: finite, positive, in range, and what one section
-    /// implies for another (a d_s0 gives a sprung mass on the plant's spring, a fault happens
-    /// within the run, OSMC has a sliding surface). The first failing key is the error.
-    pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
-        let chk = Check { origin };
-        validate_run(self.duration, chk)?;
-        validate_plant(&self.plant, chk)?;
-        validate_road(&self.road, chk)?;
-        validate_integrable(&self.plant, &self.road, chk)?;
-        validate_sensor(&self.sensor, chk)?;
-        validate_estimator(&self.estimator, &self.plant, chk)?;
-        validate_controller(self, chk)?;
-        validate_stages(&self.stages, chk)?;
-        validate_sweep(&self.sweep, chk)?;
-        validate_bands(&self.bands, chk)?;
-        validate_fault(self, chk)
+    /// Reads `road.file` when the model is "profile" ([`RoadCfg::load_file`], for this
+    /// scenario's longest run).
+    pub fn load_road_file(&mut self, dir: &Path) -> Result<(), ScenarioError> {
+        let max_ticks = self.max_ticks();
+        self.road.load_file(dir, max_ticks)
     }
 
     /// The d_s0 the controller assumes when there is no d_s0 phase, if the scenario gives one.
@@ -111,10 +100,4 @@ impl Scenario {
     pub fn tau_ns(&self) -> u64 {
         TAU_NS
     }
-}
-
-/// The top-level keys: `duration` > 0 and a whole number of milliseconds.
-fn validate_run(duration: f64, chk: Check) -> Result<(), ScenarioError> {
-    chk.positive(&[("duration", duration)])?;
-    chk.whole_ms("duration", duration)
 }

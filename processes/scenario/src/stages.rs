@@ -2,7 +2,6 @@
 //! and a deliberate stage fault that the bench must catch.
 
 use crate::error::{Check, ScenarioError};
-use crate::scenario::Scenario;
 use qc_stages::StageName;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -188,46 +187,10 @@ pub(crate) fn validate_stages(s: &StageOverrides, chk: Check) -> Result<(), Scen
     Ok(())
 }
 
-/// `[fault]`: its tick is a tick of the run, its stage is one of the bench's own (not replaced
-/// by an executable in `[stages]`; an FMU runs in the bench's own stage loop, which injects the
-/// fault), and the scenario has no bands (it fails by design).
-pub(crate) fn validate_fault(scn: &Scenario, chk: Check) -> Result<(), ScenarioError> {
-    let Some(f) = &scn.fault else {
-        return Ok(());
-    };
-    let max = scn.max_ticks();
-    if f.tick >= max {
-        return chk.bad(
-            "fault.tick",
-            format!(
-                "must be a tick of the run, below the scenario's {max} ticks (got {}); the fault would never happen",
-                f.tick
-            ),
-        );
-    }
-    if scn.stages.get(f.stage).is_some_and(|c| c.fmu().is_none()) {
-        return chk.bad(
-            "fault.stage",
-            format!(
-                "the {} is replaced by stages.{}, an external executable that cannot inject the fault",
-                f.stage.name(),
-                f.stage.name()
-            ),
-        );
-    }
-    if !scn.bands.is_empty() {
-        return chk.bad(
-            "bands",
-            "a scenario with [fault] fails by design and has no metrics: it cannot have bands"
-                .into(),
-        );
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::Scenario;
     use crate::test_util::err;
 
     #[test]
@@ -309,7 +272,7 @@ mod tests {
 
 #[cfg(test)]
 mod fmu_tests {
-    use super::*;
+    use crate::scenario::Scenario;
     use crate::test_util::err;
 
     #[test]

@@ -92,6 +92,8 @@ impl RoadParams {
 
 /// What drives the plant's road: the thesis's held noise (also the flat road: sigma_w = 0), or a
 /// profile walked at the road's speed (the ISO 8608 road, a measured one).
+// One per run, built once: boxing the larger variant would only add an indirection per tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum RoadSource {
     Noise(RoadNoise),

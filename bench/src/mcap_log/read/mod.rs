@@ -18,8 +18,6 @@ mod checks;
 mod decode;
 mod scan;
 
-pub(super) use scan::{open_mcap, read_retry};
-
 /// A run read back from its log.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct LoggedRun {

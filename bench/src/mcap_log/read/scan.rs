@@ -5,7 +5,7 @@
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fs::File;
-use std::io::{self, Read, Seek, SeekFrom};
+use std::io::{Seek, SeekFrom};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::sync::Mutex;
@@ -17,7 +17,7 @@ use mcap::McapError;
 
 use super::super::error::{corrupt, io_err, panic_text, LogError};
 use super::super::format::{READ_BLOCK, SCENARIO_GIVEN, SCENARIO_RESOLVED, TICK_NS, TIMING_TOPIC};
-use super::super::summary::read_summary_section;
+use super::super::open::{open_mcap, read_retry, read_summary_section};
 use super::decode::{decode_work, ChunkOut, Kind, WorkError};
 use super::ReadOptions;
 
@@ -312,72 +312,6 @@ fn record_bytes(opcode: u8, data: &[u8], into: &mut Vec<u8>) {
     into.push(opcode);
     into.extend_from_slice(&(data.len() as u64).to_le_bytes());
     into.extend_from_slice(data);
-}
-
-pub(in super::super) fn read_retry(f: &mut File, buf: &mut [u8]) -> io::Result<usize> {
-    loop {
-        match f.read(buf) {
-            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-            r => return r,
-        }
-    }
-}
-
-fn read_up_to(f: &mut File, buf: &mut [u8]) -> io::Result<usize> {
-    let mut n = 0;
-    while n < buf.len() {
-        match read_retry(f, &mut buf[n..])? {
-            0 => break,
-            k => n += k,
-        }
-    }
-    Ok(n)
-}
-
-/// Checks the first bytes; returns (file length, whether the file ends with the MCAP magic).
-pub(in super::super) fn open_mcap(path: &Path) -> Result<(File, u64, bool), LogError> {
-    let mut file = File::open(path).map_err(io_err(path, "opening the log"))?;
-    let len = file
-        .metadata()
-        .map_err(io_err(path, "reading the file size"))?
-        .len();
-    let mut head = [0u8; 8];
-    let n = read_up_to(&mut file, &mut head).map_err(io_err(path, "reading the log"))?;
-    let magic = mcap::MAGIC;
-    if n == 0 {
-        return Err(LogError::NotMcap {
-            path: path.to_path_buf(),
-            detail: "the file is empty".into(),
-        });
-    }
-    if head[..n] != magic[..n] {
-        let shown: String = head[..n]
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect::<Vec<_>>()
-            .join(" ");
-        return Err(LogError::NotMcap {
-            path: path.to_path_buf(),
-            detail: format!("it does not start with the MCAP magic bytes (it starts with {shown})"),
-        });
-    }
-    if n < 8 {
-        return Err(LogError::Truncated {
-            path: path.to_path_buf(),
-            detail: format!("the file ends at byte {n}, inside the MCAP magic: nothing to read"),
-        });
-    }
-    let mut intact = false;
-    if len >= 16 {
-        let mut tail = [0u8; 8];
-        file.seek(SeekFrom::End(-8))
-            .map_err(io_err(path, "seeking in the log"))?;
-        let k = read_up_to(&mut file, &mut tail).map_err(io_err(path, "reading the log"))?;
-        intact = k == 8 && tail[..] == magic[..];
-    }
-    file.seek(SeekFrom::Start(0))
-        .map_err(io_err(path, "seeking in the log"))?;
-    Ok((file, len, intact))
 }
 
 /// What identifies a chunk in both its index and its header.

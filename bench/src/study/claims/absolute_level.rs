@@ -8,9 +8,9 @@ use super::helpers::{aw, q, ALT, LOADS, PRINTED};
 use super::table_7_3::suspension;
 use super::table_7_4::cell;
 use super::types::Section;
+use crate::fmt::{fmt_sig, fmt_summary, md_table};
 use crate::stats::Summary;
 use crate::study::cases::{CaseRuns, Run, StudyRuns, SPRING};
-use crate::study::markdown::{fmt_summary, md_table, num};
 use qc_stages::metrics::{one_sided_psd, wk_gain};
 use qc_stages::road::RoadClass;
 use qc_stages::score::FS_HZ;
@@ -225,7 +225,7 @@ fn value_table(targets: &[Target], scored: &[[Vec<f64>; 2]]) -> String {
         .map(|(k, t)| {
             let mut row = vec![t.label.clone(), format!("{}", t.thesis)];
             for s in scored {
-                let (a, b) = (num(s[0][k], 3), num(s[1][k], 3));
+                let (a, b) = (fmt_sig(s[0][k], 3), fmt_sig(s[1][k], 3));
                 row.push(if std::ptr::eq(t.cases[0], t.cases[1]) {
                     a
                 } else {
@@ -253,10 +253,10 @@ fn score_table(scored: &[[Vec<f64>; 2]]) -> String {
                 let (lo, hi) = range(r);
                 row.push(format!(
                     "{} ± {} [{}, {}]",
-                    num(Summary::of(r).mean, 3),
-                    num(Summary::of(r).sd, 2),
-                    num(lo, 3),
-                    num(hi, 3)
+                    fmt_sig(Summary::of(r).mean, 3),
+                    fmt_sig(Summary::of(r).sd, 2),
+                    fmt_sig(lo, 3),
+                    fmt_sig(hi, 3)
                 ));
                 row.push(format!("{} of {}", within5(r), r.len()));
             }
@@ -308,7 +308,7 @@ fn verdict_text(
         let k = (0..targets.len())
             .max_by(|&i, &j| (b[form][i].ln().abs()).total_cmp(&b[form][j].ln().abs()))
             .unwrap_or(0);
-        format!("{} ({})", targets[k].label, num(b[form][k], 3))
+        format!("{} ({})", targets[k].label, fmt_sig(b[form][k], 3))
     };
     let between: Vec<f64> = pooled[best]
         .iter()
@@ -325,23 +325,23 @@ fn verdict_text(
 **What no reading explains.** {none} None of these readings touches the deflections, which the weighting does not enter: Table 7.3's thesis / bench (`tau2`) for the RMS suspension deflection passive {dp}, OSMC {do_}, IOSMC {di}; for the maximum passive {mp}, OSMC {mo}, IOSMC {mi}. A road at the class level would multiply every bench deflection as well (by about g_u).",
         n = 2 * targets.len(),
         bn = HYPOTHESES[best].name(),
-        m0 = num(Summary::of(&b[0]).mean, 3),
-        s0 = num(Summary::of(&b[0]).sd, 2),
+        m0 = fmt_sig(Summary::of(&b[0]).mean, 3),
+        s0 = fmt_sig(Summary::of(&b[0]).sd, 2),
         w0 = within5(&b[0]),
         k = targets.len(),
         x0 = worst(0),
-        m1 = num(Summary::of(&b[1]).mean, 3),
-        s1 = num(Summary::of(&b[1]).sd, 2),
+        m1 = fmt_sig(Summary::of(&b[1]).mean, 3),
+        s1 = fmt_sig(Summary::of(&b[1]).sd, 2),
         w1 = within5(&b[1]),
         x1 = worst(1),
         nn = HYPOTHESES[next].name(),
-        l1 = num(log_rms(&pooled[next]), 3),
-        l0 = num(log_rms(&pooled[best]), 3),
-        fb = num(Summary::of(&between).mean, 3),
-        fs = num(Summary::of(&between).sd, 2),
-        c = num(b71[1].thesis / b71[0].thesis, 4),
-        d = num(b71[2].thesis / b71[0].thesis, 4),
-        e = num(b71[3].thesis / b71[0].thesis, 4),
+        l1 = fmt_sig(log_rms(&pooled[next]), 3),
+        l0 = fmt_sig(log_rms(&pooled[best]), 3),
+        fb = fmt_sig(Summary::of(&between).mean, 3),
+        fs = fmt_sig(Summary::of(&between).sd, 2),
+        c = fmt_sig(b71[1].thesis / b71[0].thesis, 4),
+        d = fmt_sig(b71[2].thesis / b71[0].thesis, 4),
+        e = fmt_sig(b71[3].thesis / b71[0].thesis, 4),
         none = if unexplained.is_empty() {
             "Every value is within ±5 % under at least one reading (not always the same one).".to_string()
         } else {
@@ -367,5 +367,5 @@ fn defl_ratio(
     f: fn(&qc_stages::score::RunMetrics) -> f64,
 ) -> Result<String, String> {
     let c = suspension(st, kind, PRINTED)?;
-    Ok(num(thesis / Summary::of(&c.metric(f)).mean, 3))
+    Ok(fmt_sig(thesis / Summary::of(&c.metric(f)).mean, 3))
 }

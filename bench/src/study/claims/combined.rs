@@ -7,9 +7,9 @@ use super::table_7_3::suspension;
 use super::table_7_4::cell;
 use super::types::{Claim, Section};
 use super::why::side;
+use crate::fmt::{fmt_sig, fmt_summary};
 use crate::stats::{paired_ratios, Summary};
 use crate::study::cases::{CaseRuns, Run, StudyRuns, COMBINED, COMBINED_FALLBACK};
-use crate::study::markdown::{fmt_summary, num};
 use crate::study::verdict::Rule;
 
 /// The cases compared: the combined run's passive twin (handover), OSMC with the handover and
@@ -146,7 +146,7 @@ fn push_claims(sec: &mut Section, c: &Cases, r: &Ratios) {
         Claim::new(
             "combined (handover): OSMC/passive",
             "estimating d_s0 and controlling with it improves ride comfort (Table 7.3: 20.38 %)",
-            num(thesis, 4),
+            fmt_sig(thesis, 4),
             thesis,
             rh,
             Rule::Effect { reference: 1.0 },
@@ -161,7 +161,7 @@ fn push_claims(sec: &mut Section, c: &Cases, r: &Ratios) {
     sec.claims.push(Claim::new(
         "combined (reset): OSMC/passive",
         "the same with the thesis's EKF restart (eq 6.16)",
-        num(thesis, 4),
+        fmt_sig(thesis, 4),
         thesis,
         rr,
         Rule::Effect { reference: 1.0 },
@@ -182,7 +182,7 @@ fn push_claims(sec: &mut Section, c: &Cases, r: &Ratios) {
             format!(
                 "Per seed, OSMC with the estimate over OSMC given the true d_s0 after the same phase (the same window, road and handed-over EKF): {}; the d_s0 it used: {} m on average against the true {} m.",
                 side(&vt, 1.0),
-                num(Summary::of(&c.oh.metric(|m| m.ds0_used)).mean, 4),
+                fmt_sig(Summary::of(&c.oh.metric(|m| m.ds0_used)).mean, 4),
                 c.oh.case.scenario.plant.ds0()
             ),
         )
@@ -194,7 +194,7 @@ fn push_claims(sec: &mut Section, c: &Cases, r: &Ratios) {
         Claim::new(
             "combined / assumed full load",
             "estimating beats assuming the worst case (full load) on the unloaded car",
-            num(tw, 4),
+            fmt_sig(tw, 4),
             tw,
             vf,
             Rule::Effect { reference: 1.0 },

@@ -2,9 +2,9 @@
 //! metric the tables judge (a_w), shares, paired changes, quantiles and percent formatting.
 
 use super::types::Section;
+use crate::fmt::fmt_sig;
 use crate::stats::{paired_ratios, Summary};
 use crate::study::cases::Run;
-use crate::study::markdown::num;
 use qc_stages::score::RunMetrics;
 
 pub(super) const LOADS: [(&str, &str); 3] = [
@@ -54,7 +54,7 @@ pub(super) fn quantile(v: &[f64], p: f64) -> f64 {
 }
 
 pub(super) fn pct(x: f64) -> String {
-    format!("{} %", num(100.0 * x, 3))
+    format!("{} %", fmt_sig(100.0 * x, 3))
 }
 
 /// The estimator's two readings the report shows side by side (docs/model.md section 5): the

@@ -4,9 +4,9 @@
 use super::helpers::{aw, pct, pct_change, q};
 use super::types::{Claim, Section};
 use super::why::{moves, side, within_sym};
+use crate::fmt::{fmt_sig, fmt_summary, md_table};
 use crate::stats::Summary;
 use crate::study::cases::{CaseRuns, StudyRuns, SPRING};
-use crate::study::markdown::{fmt_summary, md_table, num};
 use crate::study::verdict::Rule;
 use qc_stages::metrics::one_sided_psd;
 use qc_stages::road::RoadClass;
@@ -116,18 +116,18 @@ fn class_claims(
         Rule::Level { tol: 0.1 * t_nl },
         format!(
             "The bench's Wk-weighted RMS is {} of the thesis's, its unweighted RMS ({} m/s²) {} of it: which reading of the thesis's level fits is scored against all of its absolute values in the section on the absolute level, not on this value alone.",
-            num(wk.mean / t_nl, 3),
-            num(raw.mean, 4),
-            num(raw.mean / t_nl, 3)
+            fmt_sig(wk.mean / t_nl, 3),
+            fmt_sig(raw.mean, 4),
+            fmt_sig(raw.mean / t_nl, 3)
         ),
     ).headline_if(cls == "B"));
     let level_row = vec![
         cls.to_string(),
         format!("{t_nl}"),
         fmt_summary(&wk),
-        num(wk.mean / t_nl, 3),
+        fmt_sig(wk.mean / t_nl, 3),
         fmt_summary(&raw),
-        num(raw.mean / t_nl, 3),
+        fmt_sig(raw.mean / t_nl, 3),
         fmt_summary(&Summary::of(&nl.metric(|m| m.accel_iso_rms_time))),
     ];
     let mut road_row = vec![cls.to_string(), format!("{}", class.gd0() * 1e6)];
@@ -208,8 +208,8 @@ fn road_details(st: &StudyRuns, road_rows: &[Vec<String>]) -> String {
             &["road", "Gd(Ω0) (1e-6 m³)", "Φ/ISO, Ω 0.05-0.5 rad/m", "Φ/ISO, Ω 0.5-5", "Φ/ISO, Ω 5-25"],
             road_rows
         ),
-        num(lvl(0), 3),
-        num(lvl(1), 3),
-        num(lvl(2), 3),
+        fmt_sig(lvl(0), 3),
+        fmt_sig(lvl(1), 3),
+        fmt_sig(lvl(2), 3),
     )
 }

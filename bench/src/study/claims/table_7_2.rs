@@ -3,9 +3,9 @@
 
 use super::helpers::{pct, q, quantile, share, ALT, FORMS, LOADS, PRINTED};
 use super::types::{Claim, Ds0Band, Ds0Panel, Figure, Section};
+use crate::fmt::{fmt_sig, md_table};
 use crate::stats::Summary;
 use crate::study::cases::{CaseRuns, Run, StudyRuns, DS0};
-use crate::study::markdown::{md_table, num};
 use crate::study::verdict::Rule;
 use qc_stages::ekf::StopRule;
 use qc_stages::score::FS_HZ;
@@ -129,13 +129,13 @@ impl LoadStats {
         vec![
             form.to_string(),
             load.to_string(),
-            num(quantile(&self.err, 0.5), 3),
-            num(quantile(&self.abs_err, 0.5), 3),
+            fmt_sig(quantile(&self.err, 0.5), 3),
+            fmt_sig(quantile(&self.abs_err, 0.5), 3),
             pct(self.fired.mean),
             pct(self.w1.mean),
             pct(self.w5.mean),
             pct(self.rej.mean),
-            num(self.time.mean, 4),
+            fmt_sig(self.time.mean, 4),
         ]
     }
 }
@@ -154,16 +154,16 @@ fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
     vec![
         Claim::new(
             format!("{tag}: error"),
-            format!("{load}: d̂s0 = {t_est} m, error {} %", num(t_err, 3)),
-            format!("{} %", num(t_err, 3)),
+            format!("{load}: d̂s0 = {t_est} m, error {} %", fmt_sig(t_err, 3)),
+            format!("{} %", fmt_sig(t_err, 3)),
             t_err,
             Summary::of(&s.accepted),
             Rule::Level { tol: 1.0 },
             format!(
-                "Over the {} accepted estimates; median |error| {} % over all seeds. At the end of the phase the sd of the last 100 estimates is {} m (median over the seeds; the rule needs < 1e-6 m).",
+                "Over the {} accepted estimates; median |error| {} % over all seeds. At the end of the phase the sd of the last 100 estimates is {:.2e} m (median over the seeds; the rule needs < 1e-6 m).",
                 s.accepted.len(),
-                num(quantile(&s.abs_err, 0.5), 3),
-                format!("{:.2e}", s.end_sd)
+                fmt_sig(quantile(&s.abs_err, 0.5), 3),
+                s.end_sd
             ),
         )
         .headline_if(thesis_form),
@@ -197,7 +197,7 @@ fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
             Rule::Level { tol: 0.1 },
             format!(
                 "Share of seeds within 1 %; within 5 %: {} of the seeds.",
-                num(s.w5.mean * 100.0, 3) + " %"
+                fmt_sig(s.w5.mean * 100.0, 3) + " %"
             ),
         ),
         Claim::new(
@@ -343,10 +343,10 @@ fn replay_thresholds(
         }
         let med = quantile(&times, 0.5);
         score += (med / T72[li].2).ln().abs();
-        cells.push(num(med, 3));
+        cells.push(fmt_sig(med, 3));
     }
     let share_fired = fired_all as f64 / total.max(1) as f64;
     cells.push(pct(share_fired));
-    cells.push(num(quantile(&errs, 0.5), 3));
+    cells.push(fmt_sig(quantile(&errs, 0.5), 3));
     Ok((cells, score, share_fired))
 }

@@ -4,10 +4,10 @@
 use super::helpers::{aw, q};
 use super::types::{Claim, Figure, PsdSeries, RatioGroup, Section};
 use super::why::side;
+use crate::fmt::{fmt_sig, fmt_summary, md_table};
 use crate::report::psd_bands;
 use crate::stats::{median_index, paired_ratio, paired_ratios, Summary};
 use crate::study::cases::{CaseRuns, StudyRuns, SUSPENSIONS, TRUE_STATES};
-use crate::study::markdown::{fmt_summary, md_table, num};
 use crate::study::verdict::Rule;
 use qc_stages::score::RunMetrics;
 
@@ -178,7 +178,7 @@ fn force_claim(th: &ThesisRow, v: &Values) -> Claim {
     Claim::new(
         "7.3 force RMS OSMC/IOSMC",
         "OSMC's force RMS against IOSMC's",
-        num(th.to / th.ti, 4),
+        fmt_sig(th.to / th.ti, 4),
         th.to / th.ti,
         paired_ratio(&v.iv, &v.ov),
         Rule::Effect { reference: 1.0 },
@@ -186,8 +186,8 @@ fn force_claim(th: &ThesisRow, v: &Values) -> Claim {
             let r = paired_ratio(&v.iv, &v.ov);
             format!(
                 "OSMC {} N RMS, IOSMC {} N RMS (means); the paired ratio: {}.",
-                num(Summary::of(&v.ov).mean, 3),
-                num(Summary::of(&v.iv).mean, 3),
+                fmt_sig(Summary::of(&v.ov).mean, 3),
+                fmt_sig(Summary::of(&v.iv).mean, 3),
                 side(&r, 1.0)
             )
         },
@@ -224,7 +224,7 @@ fn comparison_claims(
             } else {
                 format!("OSMC against passive: {name}")
             },
-            num(to / tp, 4),
+            fmt_sig(to / tp, 4),
             to / tp,
             ro,
             Rule::Effect { reference: 1.0 },
@@ -235,7 +235,7 @@ fn comparison_claims(
     sec.claims.push(Claim::new(
         format!("7.3 {name}: IOSMC/passive"),
         format!("IOSMC against passive: {name}"),
-        num(ti / tp, 4),
+        fmt_sig(ti / tp, 4),
         ti / tp,
         ri,
         Rule::Effect { reference: 1.0 },
@@ -278,7 +278,7 @@ fn osmc_iosmc_claim(k: usize, th: &ThesisRow, v: &Values) -> Claim {
     Claim::new(
         format!("7.3 {}: OSMC/IOSMC", th.name),
         claim,
-        num(th.to / th.ti, 4),
+        fmt_sig(th.to / th.ti, 4),
         th.to / th.ti,
         r,
         Rule::Effect { reference: 1.0 },
@@ -356,9 +356,9 @@ fn psd_figure(c: &Cases) -> (Vec<PsdSeries>, usize) {
 fn fmt_summary_pct(s: &Summary) -> String {
     format!(
         "{} ± {} % [{}, {}] %",
-        num(100.0 * s.mean, 3),
-        num(100.0 * s.sd, 2),
-        num(100.0 * s.ci95_lo, 3),
-        num(100.0 * s.ci95_hi, 3)
+        fmt_sig(100.0 * s.mean, 3),
+        fmt_sig(100.0 * s.sd, 2),
+        fmt_sig(100.0 * s.ci95_lo, 3),
+        fmt_sig(100.0 * s.ci95_hi, 3)
     )
 }

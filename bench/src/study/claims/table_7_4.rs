@@ -4,9 +4,9 @@
 use super::helpers::{aw, q, LOADS};
 use super::types::{Claim, Figure, Section};
 use super::why::{moves, side};
+use crate::fmt::{fmt_sig, fmt_summary, md_table};
 use crate::stats::{paired_ratio, Summary};
 use crate::study::cases::{CaseRuns, StudyRuns, LOAD_GRID};
-use crate::study::markdown::{fmt_summary, md_table, num};
 use crate::study::verdict::Rule;
 
 /// A value per cell of the grid, [real load][assumed load].
@@ -83,7 +83,7 @@ pub(super) fn section(
             format!(
                 "The paired ratio of a_w: {}; the thesis's own Table 7.4 gives {} for it.",
                 side(&g.ratios[rl][0], 1.0),
-                num(T74[rl][0] / T74[rl][rl], 4)
+                fmt_sig(T74[rl][0] / T74[rl][rl], 4)
             ),
         ));
     }
@@ -128,7 +128,7 @@ fn grid(st: &StudyRuns, sec: &mut Section, form: &str) -> Result<Grid, String> {
             rr.push(format!(
                 "{} ({})",
                 fmt_summary(&ratios[r][a]),
-                num(T74[r][a] / T74[r][r], 4)
+                fmt_sig(T74[r][a] / T74[r][r], 4)
             ));
             dr.push(fmt_summary(&paired_ratio(&defl(diag), &defl(c))));
             if a != r {
@@ -158,7 +158,7 @@ fn wrong_load_claim(r: usize, a: usize, ratio: Summary) -> Claim {
         } else {
             "a_w falls when the controller assumes a lighter load than the real one"
         },
-        num(T74[r][a] / T74[r][r], 4),
+        fmt_sig(T74[r][a] / T74[r][r], 4),
         T74[r][a] / T74[r][r],
         ratio,
         Rule::Effect { reference: 1.0 },

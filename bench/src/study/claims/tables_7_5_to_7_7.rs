@@ -2,8 +2,8 @@
 //! wrong d̂s0 (deterministic: no runs).
 
 use super::types::{Claim, Section};
+use crate::fmt::{fmt_sig, md_table};
 use crate::stats::Summary;
-use crate::study::markdown::{md_table, num};
 use crate::study::verdict::{half_unit_of, verdict, Rule, Verdict};
 use qc_stages::design::{design_osmc, DEFAULT_DELTA};
 use qc_stages::params::CarParams;
@@ -145,9 +145,14 @@ fn gain_change_claims(car: &CarParams, sec: &mut Section) {
                 t,
                 Summary::of(&[b]),
                 Rule::Digits { half_unit: half_unit_of(t77[r][a]) + shift / 2.0 },
-                format!("100 (ms(d̂s0) / ms(d_s0) - 1), eq 7.2. The thesis's d̂s0 is printed to 0.1 mm: over d̂s0 ± 0.05 mm this cell moves by up to {} percentage points, which the tolerance includes.", num(shift, 2)),
+                format!("100 (ms(d̂s0) / ms(d_s0) - 1), eq 7.2. The thesis's d̂s0 is printed to 0.1 mm: over d̂s0 ± 0.05 mm this cell moves by up to {} percentage points, which the tolerance includes.", fmt_sig(shift, 2)),
             );
-            row.push(format!("{} ({}) {}", num(b, 5), t77[r][a], c.verdict.md()));
+            row.push(format!(
+                "{} ({}) {}",
+                fmt_sig(b, 5),
+                t77[r][a],
+                c.verdict.md()
+            ));
             let quoted = (r == 2 && a == 0) || (r == 0 && a == 2);
             sec.claims.push(c.headline_if(quoted));
         }
@@ -194,11 +199,11 @@ fn unloaded_row_note(car: &CarParams, hat: &[f64; 3], printed: &[&str; 3]) -> St
     let real = 0.5 * (lo + hi);
     let cells: Vec<String> = hat
         .iter()
-        .map(|h| num(gain_change(car, *h, real), 6))
+        .map(|h| fmt_sig(gain_change(car, *h, real), 6))
         .collect();
     format!(
         "The unloaded row differs from the thesis's by about the same amount in every column, while the half and full rows agree to about 0.001 points: not the rounding of the estimates (one per column), but the real unloaded d_s0: the thesis's row is the bench's with d_s0 = {} m (the model's -0.15092 m rounded to 0.1 mm): {} (the thesis: {}).",
-        num(real, 4),
+        fmt_sig(real, 4),
         cells.join(" / "),
         printed.join(" / ")
     )

@@ -1,8 +1,8 @@
 //! What the claims are answered with: a claim, a section of the report, the study, and the data
 //! its figures draw.
 
+use crate::fmt::fmt_summary;
 use crate::stats::Summary;
-use crate::study::markdown::fmt_summary;
 use crate::study::verdict::{verdict, Rule, Verdict};
 
 /// One claim and its answer.

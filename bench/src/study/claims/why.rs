@@ -11,8 +11,8 @@
 //! with these phrases.
 
 use super::types::{Claim, Reading};
+use crate::fmt::fmt_sig;
 use crate::stats::Summary;
-use crate::study::markdown::num;
 use crate::study::verdict::Rule;
 
 /// The interval of a summary (a single value is its own interval).
@@ -28,7 +28,7 @@ fn interval(s: &Summary) -> (f64, f64) {
 /// R" / "lies above R" / "the 95 % interval touches R".
 pub(super) fn side(s: &Summary, r: f64) -> String {
     let (lo, hi) = interval(s);
-    let rs = num(r, 4);
+    let rs = fmt_sig(r, 4);
     if hi < r {
         format!("the whole 95 % interval lies below {rs}")
     } else if lo > r {
@@ -55,20 +55,20 @@ pub(super) fn moves(s: &Summary, r: f64) -> &'static str {
 /// "reaches outside ±b (its far end: X)".
 pub(super) fn within_sym(s: &Summary, b: f64, unit: &str) -> String {
     let (lo, hi) = interval(s);
-    let bs = num(b, 3);
+    let bs = fmt_sig(b, 3);
     if lo >= -b && hi <= b {
         format!(
             "the whole 95 % interval [{}, {}] lies within ±{bs}{unit}",
-            num(lo, 4),
-            num(hi, 4)
+            fmt_sig(lo, 4),
+            fmt_sig(hi, 4)
         )
     } else {
         let far = if lo.abs() > hi.abs() { lo } else { hi };
         format!(
             "the 95 % interval [{}, {}] reaches outside ±{bs}{unit} (its far end: {}{unit})",
-            num(lo, 4),
-            num(hi, 4),
-            num(far, 4)
+            fmt_sig(lo, 4),
+            fmt_sig(hi, 4),
+            fmt_sig(far, 4)
         )
     }
 }

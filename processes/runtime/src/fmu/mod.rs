@@ -27,7 +27,7 @@
 pub mod ffi;
 pub mod model;
 
-use crate::stage::{StageError, TryStage};
+use crate::try_stage::{StageError, TryStage};
 use ffi::{CallbackFunctions, Component, Fmi2, LogSink, Status};
 use model::{ModelDescription, VarType};
 use qc_scenario::FmuStage;
