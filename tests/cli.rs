@@ -273,3 +273,50 @@ fn bench_latency_rejects_bad_settings_with_exit_2() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// A flag that does nothing in a mode is refused by the parser (exit 2, naming both flags),
+/// not silently ignored; `--cpus` reads the same in every verb (`none` too).
+#[test]
+fn flags_that_do_nothing_in_a_mode_are_refused() {
+    for (args, names) in [
+        (
+            &["--in-process", "--pace", "realtime"][..],
+            ["--pace", "--in-process"],
+        ),
+        (&["--in-process", "--fifo"], ["--fifo", "--in-process"]),
+        (
+            &["--in-process", "--seeds", "2", "--out", "x"],
+            ["--out", "--seeds"],
+        ),
+    ] {
+        let out = bench()
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["run", "scenarios/passive_road_b.toml"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        for n in names {
+            assert!(err.contains(n), "{args:?}: {err}");
+        }
+    }
+    for verb in [
+        &["run", "scenarios/passive_road_b.toml"][..],
+        &["latency"],
+        &["soak"],
+    ] {
+        let out = bench()
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(verb)
+            .args(["--cpus", "zero"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{verb:?}: {err}");
+        assert!(
+            err.contains("expected CPU numbers like 0 or 0,1, or none"),
+            "{verb:?}: {err}"
+        );
+    }
+}

@@ -47,23 +47,21 @@ pub fn value_str(v: &Value) -> String {
     }
 }
 
-/// `--cpus`: `none` (unpinned) or CPU numbers `0` / `0,1`, each checked to exist.
-pub fn parse_cpus(text: &str) -> Result<Vec<usize>, CliError> {
-    let cpus: Vec<usize> = if text == "none" {
-        Vec::new()
-    } else {
-        text.split(',')
-            .map(|c| {
-                c.trim().parse::<usize>().map_err(|_| {
-                    CliError::input(format!(
-                        "--cpus {text:?}: expected CPU numbers like 0 or 0,1, or none"
-                    ))
-                })
-            })
-            .collect::<Result<_, _>>()?
-    };
-    check_cpus(&cpus)?;
-    Ok(cpus)
+/// The CPUs of a ring (`--cpus`): empty is unpinned.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CpuList(pub Vec<usize>);
+
+/// `--cpus` in every verb (a clap value parser): `none` (unpinned) or CPU numbers `0` / `0,1`.
+/// Whether they exist is [`check_cpus`]'s to say.
+pub fn cpu_list(text: &str) -> Result<CpuList, String> {
+    if text == "none" {
+        return Ok(CpuList::default());
+    }
+    text.split(',')
+        .map(|c| c.trim().parse::<usize>())
+        .collect::<Result<Vec<_>, _>>()
+        .map(CpuList)
+        .map_err(|_| format!("--cpus {text:?}: expected CPU numbers like 0 or 0,1, or none"))
 }
 
 /// CPUs given on the command line must be ones this process may use.

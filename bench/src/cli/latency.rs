@@ -2,6 +2,7 @@
 
 use super::common::*;
 use crate::error::CliError;
+use crate::orchestrator::Pace;
 use crate::output::*;
 use crate::scenario_file;
 use clap::Args;
@@ -22,13 +23,13 @@ pub struct LatencyArgs {
     #[arg(long, default_value_t = 6)]
     pub rounds: u32,
     /// `realtime` (1 kHz deadlines) or `max` (lockstep, as fast as possible).
-    #[arg(long, default_value = "realtime", value_parser = ["max", "realtime"])]
-    pub pace: String,
+    #[arg(long, value_enum, default_value_t = Pace::Realtime)]
+    pub pace: Pace,
     /// CPUs of the ring, round robin in ring order (bench, plant, sensor, estimator,
     /// controller): `0` puts the whole ring on cpu0 (the floor on a 2-vCPU VM), `0,1`
     /// alternates, `none` leaves it unpinned. The recorder thread goes to the other CPUs.
-    #[arg(long, default_value = "0")]
-    pub cpus: String,
+    #[arg(long, default_value = "0", value_parser = cpu_list)]
+    pub cpus: CpuList,
     /// SCHED_FIFO (priority 40) for the ring, with memory locked; refused without privileges
     /// (a warning, and the run goes on with normal scheduling).
     #[arg(long)]
@@ -89,7 +90,6 @@ pub struct LatencyArgs {
 
 pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
     use crate::latency::{LatencyOptions, RecorderMode};
-    use crate::orchestrator::Pace;
     if !(a.duration > 0.0 && a.duration <= 86_400.0) {
         return Err(CliError::input(format!(
             "--duration {}: must be in (0, 86400] seconds",
@@ -102,7 +102,8 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
             a.rounds
         )));
     }
-    let cpus = parse_cpus(&a.cpus)?;
+    check_cpus(&a.cpus.0)?;
+    let cpus = a.cpus.0.clone();
     if a.idle_spin && cpus.is_empty() {
         return Err(CliError::input(
             "--idle-spin needs pinned CPUs (--cpus 0 or 0,1)",
@@ -123,11 +124,7 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
         vs,
         duration_s: a.duration,
         rounds: a.rounds,
-        pace: if a.pace == "max" {
-            Pace::Max
-        } else {
-            Pace::Realtime
-        },
+        pace: a.pace,
         cpus,
         fifo: a.fifo,
         spin_us: a.spin_us,

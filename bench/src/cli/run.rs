@@ -2,6 +2,7 @@
 
 use super::common::*;
 use crate::error::CliError;
+use crate::orchestrator::Pace;
 use crate::output::*;
 use crate::parallel::parallel_map;
 use crate::scenario_file;
@@ -21,14 +22,15 @@ pub struct RunArgs {
     pub in_process: bool,
     /// Multi-process pacing: `max` (lockstep, as fast as possible) or `realtime` (1 kHz
     /// wall-clock deadlines on CLOCK_MONOTONIC).
-    #[arg(long, default_value = "max", value_parser = ["max", "realtime"])]
-    pub pace: String,
+    #[arg(long, value_enum, default_value_t = Pace::Max, conflicts_with = "in_process")]
+    pub pace: Pace,
     /// CPUs for the processes, round robin in ring order (bench, plant, sensor, estimator,
-    /// controller): `0` puts the ring on cpu0, `0,1` alternates. Default: unpinned.
-    #[arg(long, value_delimiter = ',')]
-    pub cpus: Vec<usize>,
+    /// controller): `0` puts the ring on cpu0, `0,1` alternates, `none` leaves it unpinned.
+    /// Default: unpinned.
+    #[arg(long, value_parser = cpu_list)]
+    pub cpus: Option<CpuList>,
     /// SCHED_FIFO for the bench and the stages where permitted (a warning otherwise).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "in_process")]
     pub fifo: bool,
     /// Realtime pacing: sleep until this many microseconds before each deadline, then spin.
     #[arg(long, default_value_t = 0)]
@@ -53,7 +55,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub json: bool,
     /// Write the run's log to DIR/run.mcap (default: runs/NAME-seedS-DATE-TIME/; not with --seeds).
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", conflicts_with = "seeds")]
     pub out: Option<PathBuf>,
     /// Do not write a log.
     #[arg(long, conflicts_with = "out")]
@@ -76,6 +78,13 @@ pub struct RunArgs {
     pub threshold_us: u64,
 }
 
+impl RunArgs {
+    /// The ring's CPUs (`--cpus`; empty: unpinned).
+    pub fn ring_cpus(&self) -> &[usize] {
+        self.cpus.as_ref().map_or(&[], |c| &c.0)
+    }
+}
+
 pub fn execute(a: &RunArgs) -> Result<(), CliError> {
     let mut sets = a.sets.clone();
     if let Some(seed) = a.seed {
@@ -96,7 +105,7 @@ pub fn execute(a: &RunArgs) -> Result<(), CliError> {
             ));
         }
     } else {
-        check_cpus(&a.cpus)?;
+        check_cpus(a.ring_cpus())?;
     }
     if let Some(n) = a.seeds {
         if !a.in_process {
@@ -112,8 +121,8 @@ pub fn execute(a: &RunArgs) -> Result<(), CliError> {
     } else {
         format!(
             "multi-process, pace {}, cpus {:?}{}",
-            a.pace,
-            a.cpus,
+            a.pace.name(),
+            a.ring_cpus(),
             if a.fifo { ", fifo" } else { "" }
         )
     };
@@ -254,7 +263,7 @@ fn run_multiprocess_logged(
                 &d.join("run.mcap"),
                 meta,
                 crate::logcmd::RECORDER_CAPACITY,
-                &crate::orchestrator::cpus_off_ring(&a.cpus),
+                &crate::orchestrator::cpus_off_ring(a.ring_cpus()),
             )
             .map_err(|e| CliError::run(e.to_string()))?,
         ),
@@ -265,7 +274,7 @@ fn run_multiprocess_logged(
         Some(addr) => match start_live(
             addr,
             meta,
-            &crate::orchestrator::cpus_off_ring(&a.cpus),
+            &crate::orchestrator::cpus_off_ring(a.ring_cpus()),
             a.live_wait,
         ) {
             Ok(l) => Some(l),
@@ -317,7 +326,7 @@ fn run_multiprocess_logged(
     let load = (!a.load.is_empty()).then(|| {
         json!({
             "workers": crate::load::intensity_json(&intensity),
-            "placement": crate::load::placement(&a.cpus),
+            "placement": crate::load::placement(a.ring_cpus()),
             "text": crate::load::intensity_text(&intensity),
         })
     });
@@ -490,7 +499,7 @@ pub fn run_multiprocess_cli(
     sink: Option<crate::mcap_log::RecorderTx>,
     live: Option<crate::live::LiveTx>,
 ) -> Result<crate::orchestrator::MpOutcome, crate::orchestrator::MpError> {
-    use crate::orchestrator::{run_multiprocess, MpOptions, Pace};
+    use crate::orchestrator::{run_multiprocess, MpOptions};
     // The stages read the resolved scenario from a file of the run: in its folder, else in a
     // private temporary folder (0700, an unpredictable name) removed when this returns.
     let setup = |e: String| crate::orchestrator::MpError::Setup(e);
@@ -509,12 +518,8 @@ pub fn run_multiprocess_cli(
     let path = scn_dir.join("scenario.resolved.toml");
     write_file(&path, resolved).map_err(|e| setup(e.msg))?;
     let opts = MpOptions {
-        pace: if a.pace == "realtime" {
-            Pace::Realtime
-        } else {
-            Pace::Max
-        },
-        cpus: a.cpus.clone(),
+        pace: a.pace,
+        cpus: a.ring_cpus().to_vec(),
         fifo: a.fifo,
         spin_us: a.spin_us,
         idle_spin: a.idle_spin,

@@ -15,8 +15,8 @@ pub struct SoakArgs {
     #[arg(long, default_value = "1h")]
     pub duration: String,
     /// CPUs of the ring (as `bench latency --cpus`); the sampler and the recorder go elsewhere.
-    #[arg(long, default_value = "0")]
-    pub cpus: String,
+    #[arg(long, default_value = "0", value_parser = cpu_list)]
+    pub cpus: CpuList,
     /// SCHED_FIFO for the ring where permitted (a warning otherwise).
     #[arg(long)]
     pub fifo: bool,
@@ -80,7 +80,8 @@ pub fn execute(a: &SoakArgs) -> Result<(), CliError> {
     if a.bucket_s == 0 {
         return Err(CliError::input("--bucket-s: must be at least 1"));
     }
-    let cpus = parse_cpus(&a.cpus)?;
+    check_cpus(&a.cpus.0)?;
+    let cpus = a.cpus.0.clone();
     let mut sets = vec![format!("duration={}", duration_s.ceil() + 1.0)];
     sets.extend(a.sets.iter().cloned());
     let loaded = scenario_file::load(&a.scenario, &sets)?;

@@ -83,7 +83,7 @@ pub fn settings_json(opts: &LatencyOptions) -> Value {
         "duration_s": opts.duration_s,
         "rounds": opts.rounds,
         "ticks_per_round": opts.ticks_per_round(),
-        "pace": match opts.pace { Pace::Max => "max", Pace::Realtime => "realtime" },
+        "pace": opts.pace.name(),
         "cpus": opts.cpus,
         "fifo": opts.fifo,
         "spin_us": opts.spin_us,

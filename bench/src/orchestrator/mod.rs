@@ -66,14 +66,25 @@ pub enum Pace {
     Realtime,
 }
 
-impl std::str::FromStr for Pace {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Pace, String> {
-        match s {
-            "max" => Ok(Pace::Max),
-            "realtime" => Ok(Pace::Realtime),
-            _ => Err(format!("pace {s:?}: expected max or realtime")),
+impl Pace {
+    /// Its name on the command line and in the run's mode: `max` or `realtime`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Pace::Max => "max",
+            Pace::Realtime => "realtime",
         }
+    }
+}
+
+/// `--pace max|realtime` (by hand rather than derived, so that the help lists the two names
+/// without the variants' documentation).
+impl clap::ValueEnum for Pace {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[Pace::Max, Pace::Realtime]
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.name()))
     }
 }
 

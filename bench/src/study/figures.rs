@@ -1,7 +1,7 @@
 //! The study's SVG figures, drawn with the report's plotting helpers (same fonts, palette,
 //! axes and legends as `bench report`).
 
-use super::claims::{FigureData, PsdSeries};
+use super::claims::{FigureData, PsdSeries, FIG_DS0, FIG_GRID, FIG_PSD, FIG_RATIOS};
 use crate::fmt::fmt_sig;
 use crate::report::psd::{draw_psd_pair, psd_freq_axis};
 use crate::report::style::{
@@ -11,12 +11,6 @@ use crate::report::style::{
 };
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
-
-pub const FIG_PSD: &str = "psd.svg";
-pub const FIG_DS0: &str = "ds0.svg";
-pub const FIG_GRID: &str = "load_grid.svg";
-pub const FIG_RATIOS: &str = "table_7_3_ratios.svg";
-pub const FIGURES: [&str; 4] = [FIG_PSD, FIG_DS0, FIG_GRID, FIG_RATIOS];
 
 /// Writes every figure into `dir`.
 pub fn write_all(dir: &Path, d: &FigureData) -> Result<Vec<PathBuf>, String> {

@@ -22,7 +22,7 @@ mod why;
 
 pub use types::{
     Claim, Ds0Band, Ds0Panel, Figure, FigureData, PsdBands, PsdSeries, RatioGroup, Reading,
-    Section, Study,
+    Section, Study, FIGURES, FIG_DS0, FIG_GRID, FIG_PSD, FIG_RATIOS,
 };
 pub use why::contradiction;
 

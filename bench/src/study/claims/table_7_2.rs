@@ -68,7 +68,7 @@ pub(super) fn section(st: &StudyRuns) -> Result<(Section, Vec<Ds0Panel>), String
         sec.claims.push(p);
     }
     sec.figures.push(Figure {
-        file: crate::study::figures::FIG_DS0,
+        file: super::types::FIG_DS0,
         caption: "The d_s0 estimate of the 5-state EKF over the phase, for every seed: median (line) and 10-90 % band (shaded) per load, with the true value (dashed), for each process-noise form.".into(),
     });
     sec.details.push(form_details(&form_rows));

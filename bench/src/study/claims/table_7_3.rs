@@ -134,11 +134,11 @@ pub(super) fn section(
         fmt_summary_pct(&estimator_share(&c))
     ));
     sec.figures.push(Figure {
-        file: crate::study::figures::FIG_RATIOS,
+        file: super::types::FIG_RATIOS,
         caption: "Table 7.3 as paired ratios to the passive car: mean and 95 % CI over the seeds (bars and whiskers), the thesis's ratio as a black dot.".into(),
     });
     sec.figures.push(Figure {
-        file: crate::study::figures::FIG_PSD,
+        file: super::types::FIG_PSD,
         caption: "PSD of the sprung acceleration (solid) and its Wk-weighted form |Wk|² S (dashed) for passive, OSMC and IOSMC: one seed (the median seed of the OSMC/passive ratio) and the mean PSD over all seeds.".into(),
     });
     let (psd, mi) = psd_figure(&c);

@@ -100,7 +100,7 @@ pub(super) fn section(
         md_table(&GRID_HEADER, &g.defl_rows)
     ));
     sec.figures.push(Figure {
-        file: crate::study::figures::FIG_GRID,
+        file: super::types::FIG_GRID,
         caption: "Table 7.4 as heat maps: the mean a_w of each cell, and its paired ratio to the row's diagonal, with the thesis's values in parentheses.".into(),
     });
     Ok((sec, g.means, g.ratios, T74))

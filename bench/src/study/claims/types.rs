@@ -141,6 +141,14 @@ pub type RatioGroup = (String, Vec<(String, Summary, f64)>);
 /// (noise form, one band per load).
 pub type Ds0Panel = (String, Vec<Ds0Band>);
 
+/// The figures' file names (in the report's folder), which the claims name and
+/// `study::figures` draws.
+pub const FIG_PSD: &str = "psd.svg";
+pub const FIG_DS0: &str = "ds0.svg";
+pub const FIG_GRID: &str = "load_grid.svg";
+pub const FIG_RATIOS: &str = "table_7_3_ratios.svg";
+pub const FIGURES: [&str; 4] = [FIG_PSD, FIG_DS0, FIG_GRID, FIG_RATIOS];
+
 /// What the figures draw.
 pub struct FigureData {
     /// (label, one seed's PSD bands, mean PSD bands over seeds, mean a_w) for passive, OSMC,
