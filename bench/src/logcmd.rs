@@ -10,7 +10,9 @@ use qc_stages::{Stage, TickRecord};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
-/// The recorder's channel capacity (ticks): a full channel blocks the sender (back-pressure).
+/// The recorder's channel capacity, in messages: a tick is two (its samples and its timing,
+/// `TickFeed::push`), so 2048 ticks, about 2 s at 1 kHz. A full channel blocks the sender
+/// (back-pressure).
 pub const RECORDER_CAPACITY: usize = 4096;
 
 /// A default output folder for a run: runs/NAME-seedS-YYYYmmdd-HHMMSS (UTC).

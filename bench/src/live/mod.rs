@@ -4,11 +4,12 @@
 //!
 //! # Threads and the hand-over
 //! The control path hands every completed tick to [`LiveTx`] exactly where it hands it to the
-//! recorder (`orchestrator::collector::Stream::push`): a copy of the plain sample structs into a
+//! recorder (`orchestrator::collector::TickFeed::push`): a copy of the plain sample structs into a
 //! bounded crossbeam channel that the live thread polls (it never sleeps inside `recv`, so a send
 //! finds no receiver to wake): a few atomic operations, no lock, no system call, no allocation.
-//! Unlike the recorder it never blocks: when the channel is full the tick is dropped and counted
-//! ([`LiveStats::handover_dropped`]); the MCAP log is fed separately and stays complete.
+//! Unlike the recorder it never blocks: when the channel is full the tick's samples are dropped
+//! and counted ([`LiveStats::handover_dropped`]; its timing is dropped uncounted); the MCAP log
+//! is fed separately and stays complete.
 //!
 //! The live thread (`qc-live`, pinned off the ring's CPUs like the recorder) accepts viewers,
 //! encodes each sample with the log's codecs and puts the payload into each subscribed viewer's
@@ -51,7 +52,8 @@ use viewer::{Frame, ViewerShared};
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 /// The WebSocket subprotocol a client must ask for.
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
-/// Ticks the hand-over channel holds (about 4 s at 1 kHz); a full channel drops, counted.
+/// Messages the hand-over channel holds: a tick is two (its samples and its timing,
+/// `TickFeed::push`), so 2048 ticks, about 2 s at 1 kHz. A full channel drops.
 pub const HANDOVER_CAPACITY: usize = 4096;
 /// Messages a viewer's queue holds (about 0.8 s of the five per-tick channels at 1 kHz).
 pub const VIEWER_QUEUE: usize = 4096;
@@ -157,7 +159,9 @@ impl LiveTx {
         self.offer(Msg::Tick(*rec));
     }
 
-    /// Hands tick k's timing to the live server (dropped if it is behind).
+    /// Hands tick k's timing to the live server, dropped if it is behind and not counted:
+    /// [`LiveStats::handover_dropped`] counts ticks whose samples were dropped (a dropped timing
+    /// leaves a gap in `/timing` only).
     #[inline]
     pub fn send_timing(&self, t: &TickTiming) {
         let _ = self.tx.try_send(Msg::Timing(*t));

@@ -147,13 +147,13 @@ impl Collector {
 
 /// Streams completed ticks from the collector to the run's recorder and its live server, in
 /// tick order, each once: the one per-tick hand-over of the control path.
-pub(super) struct Stream<'a> {
+pub(super) struct TickFeed<'a> {
     pub tx: Option<&'a RecorderTx>,
     pub live: Option<&'a LiveTx>,
     pub sent: u64,
 }
 
-impl Stream<'_> {
+impl TickFeed<'_> {
     /// Sends the ticks below `upto` not sent yet: a copy into the recorder's bounded channel
     /// per message (no allocation, no lock; blocks only when the recorder is seconds behind)
     /// and a copy into the live server's (never blocks: dropped and counted when full).

@@ -39,7 +39,7 @@ mod scheduler;
 
 use crate::mcap_log::RecorderTx;
 use children::{describe, spawn_stages, Children};
-use collector::{Collector, Stream};
+use collector::{Collector, TickFeed};
 use ports::{connect, Transport};
 use qc_runtime::hygiene::{self, Cleanup};
 use qc_runtime::names::{iox_base, RunNames};
@@ -122,7 +122,7 @@ pub struct MpOptions {
     /// Keep the ring's CPUs from halting with a SCHED_IDLE spinner each (needs `cpus`; see
     /// `qc_runtime::rt::IdleSpinners`).
     pub idle_spin: bool,
-    /// Stream every completed tick (records and timing) to this recorder during the run, so a
+    /// TickFeed every completed tick (records and timing) to this recorder during the run, so a
     /// run that fails or is interrupted leaves every tick it completed in the log.
     pub sink: Option<RecorderTx>,
     /// Serve every completed tick live (`bench run --live`): handed over where the recorder's
@@ -427,7 +427,7 @@ fn run_inner(
     connect(&transport.svc, &mut children, opts.connect_timeout)?;
 
     let mut rec = Collector::new(scn.max_ticks() as usize);
-    let mut stream = Stream {
+    let mut stream = TickFeed {
         tx: opts.sink.as_ref(),
         live: opts.live.as_ref(),
         sent: 0,

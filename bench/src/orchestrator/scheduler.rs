@@ -22,7 +22,7 @@
 //! within `watchdog` of a release fails the run naming the stopped or stalled stage.
 
 use super::children::{describe, Children};
-use super::collector::{stalled_stage, Collector, Stream};
+use super::collector::{stalled_stage, Collector, TickFeed};
 use super::ports::BenchPorts;
 use super::{MpError, MpOptions, Pace};
 use qc_runtime::ports::{TopicMsg, WaitEnd};
@@ -124,7 +124,6 @@ pub(super) fn wait_command(
     k: Tick,
     released_ns: u64,
     watchdog: Duration,
-    finish_on_signal: bool,
 ) -> Result<(CommandMsg, u64), MpError> {
     let slice = CHECK_SLICE.min(watchdog);
     loop {
@@ -142,14 +141,6 @@ pub(super) fn wait_command(
                 status: describe(&st),
                 tick: k,
             });
-        }
-        if !finish_on_signal {
-            if let Some(sig) = rt::termination_signal() {
-                return Err(MpError::Interrupted {
-                    signal: sig,
-                    ticks: k,
-                });
-            }
         }
         let waited = rt::now_ns().saturating_sub(released_ns);
         if waited > watchdog.as_nanos() as u64 {
@@ -174,7 +165,7 @@ pub(super) fn schedule(
     ports: &mut BenchPorts,
     children: &mut Children,
     rec: &mut Collector,
-    stream: &mut Stream,
+    stream: &mut TickFeed,
 ) -> Result<Scheduled, MpError> {
     let max_ticks = scn.max_ticks() as usize;
     let mut end = scn.run_end();
@@ -202,7 +193,7 @@ pub(super) fn schedule(
         ports.drain(rec)?;
         stream.push(rec, rec.complete())?;
         // The tick in flight is completed even after a SIGINT: the ring then stops cleanly.
-        let (c, recv_ns) = wait_command(ports, rec, children, k, release_ns, opts.watchdog, true)?;
+        let (c, recv_ns) = wait_command(ports, rec, children, k, release_ns, opts.watchdog)?;
         if c.hdr.tick != k || c.hdr.flags & FLAG_STOP != 0 {
             return Err(MpError::Protocol(format!(
                 "bench: topic command: expected tick {k}, got tick {}{}",
@@ -258,11 +249,11 @@ fn stop_round(
     ports: &mut BenchPorts,
     children: &mut Children,
     rec: &mut Collector,
-    stream: &mut Stream,
+    stream: &mut TickFeed,
     n: Tick,
 ) -> Result<(), MpError> {
     let stop_ns = release(ports, n, 0, FLAG_STOP)?;
-    let (c, _) = wait_command(ports, rec, children, n, stop_ns, STOP_GRACE, true)?;
+    let (c, _) = wait_command(ports, rec, children, n, stop_ns, STOP_GRACE)?;
     if c.hdr.flags & FLAG_STOP == 0 {
         return Err(MpError::Protocol(format!(
             "bench: topic command: expected the stop message, got tick {}",
