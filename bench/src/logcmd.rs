@@ -6,7 +6,7 @@ use crate::mcap_log::{
 };
 use qc_scenario::Scenario;
 use qc_stages::score::{score, RunMetrics};
-use qc_stages::{Stage, TickRecord};
+use qc_stages::{Stage, StageName, TickRecord};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -203,16 +203,14 @@ impl StageSet {
     pub fn parse(list: &str) -> Result<StageSet, String> {
         let mut s = StageSet::default();
         for name in list.split(',').map(str::trim).filter(|x| !x.is_empty()) {
-            match name {
-                "plant" => s.plant = true,
-                "sensor" => s.sensor = true,
-                "estimator" => s.estimator = true,
-                "controller" => s.controller = true,
-                other => {
-                    return Err(format!(
-                        "--stages: unknown stage `{other}` (plant, sensor, estimator, controller)"
-                    ))
-                }
+            let stage: StageName = name.parse().map_err(|_| {
+                format!("--stages: unknown stage `{name}` (plant, sensor, estimator, controller)")
+            })?;
+            match stage {
+                StageName::Plant => s.plant = true,
+                StageName::Sensor => s.sensor = true,
+                StageName::Estimator => s.estimator = true,
+                StageName::Controller => s.controller = true,
             }
         }
         if s == StageSet::default() {

@@ -77,6 +77,26 @@ pub struct SeedStudy {
     pub median_seed: u64,
 }
 
+/// One run in process and its metrics, or why it has none (a value not finite or diverged).
+pub fn run_one(scn: &Scenario) -> Result<RunMetrics, String> {
+    let recs = run_in_process(scn).map_err(|d| d.to_string())?;
+    score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
+}
+
+/// Each (scenario, seed) run in process with its seed replaced, on all cores, in order: their
+/// metrics, or the first failure naming its seed.
+pub fn metrics_over_seeds(jobs: &[(Scenario, u64)]) -> Result<Vec<RunMetrics>, String> {
+    parallel_map(jobs, |(s, seed)| {
+        let s = Scenario {
+            seed: *seed,
+            ..s.clone()
+        };
+        run_one(&s).map_err(|e| format!("seed {seed}: {e}"))
+    })
+    .into_iter()
+    .collect()
+}
+
 /// Runs `scn` (with its seed replaced) and its passive twin on seeds 1..=n, on all cores.
 pub fn run(scn: &Scenario, n: u64) -> Result<SeedStudy, String> {
     let mut twin = scn.clone();
@@ -84,17 +104,7 @@ pub fn run(scn: &Scenario, n: u64) -> Result<SeedStudy, String> {
     let jobs: Vec<(Scenario, u64)> = (1..=n)
         .flat_map(|seed| [(twin.clone(), seed), (scn.clone(), seed)])
         .collect();
-    let mut metrics = parallel_map(&jobs, |(s, seed)| {
-        let s = Scenario {
-            seed: *seed,
-            ..s.clone()
-        };
-        let recs = run_in_process(&s).map_err(|d| format!("seed {seed}: {d}"))?;
-        score(&recs, s.plant.ds0(), &s.plant.car()).map_err(|e| format!("seed {seed}: {e}"))
-    })
-    .into_iter()
-    .collect::<Result<Vec<RunMetrics>, String>>()?
-    .into_iter();
+    let mut metrics = metrics_over_seeds(&jobs)?.into_iter();
     let (mut passive, mut controlled) = (Vec::new(), Vec::new());
     while let (Some(p), Some(c)) = (metrics.next(), metrics.next()) {
         passive.push(p);

@@ -4,10 +4,9 @@ use super::common::*;
 use crate::error::CliError;
 use crate::orchestrator::Pace;
 use crate::output::*;
-use crate::parallel::parallel_map;
 use crate::scenario_file;
+pub use crate::seeds::run_one;
 use clap::Args;
-use qc_scenario::run_in_process;
 use qc_scenario::Scenario;
 use qc_stages::score::{score, RunMetrics};
 use serde_json::{json, Map, Value};
@@ -161,19 +160,8 @@ struct Done {
 
 /// `--seeds N` (in process): seeds 1..=N on all cores, each metric's mean and sd.
 fn run_seeds(a: &RunArgs, scn: &Scenario, n: u64) -> Result<(), CliError> {
-    let scns: Vec<Scenario> = (1..=n)
-        .map(|s| Scenario {
-            seed: s,
-            ..scn.clone()
-        })
-        .collect();
-    let metrics = parallel_map(&scns, run_one)
-        .into_iter()
-        .zip(1..)
-        .map(|(m, seed): (Result<RunMetrics, String>, u64)| {
-            m.map_err(|e| CliError::run(format!("seed {seed}: {e}")))
-        })
-        .collect::<Result<Vec<_>, CliError>>()?;
+    let jobs: Vec<(Scenario, u64)> = (1..=n).map(|seed| (scn.clone(), seed)).collect();
+    let metrics = crate::seeds::metrics_over_seeds(&jobs).map_err(CliError::run)?;
     let runs: Vec<Map<String, Value>> = metrics.iter().map(metrics_json).collect();
     let (mean, std) = aggregate(&runs);
     if a.json {
@@ -531,12 +519,6 @@ pub fn run_multiprocess_cli(
     run_multiprocess(scn, &path, &opts)
 }
 
-/// One run in process and its metrics, or why it has none (a value not finite or diverged).
-pub fn run_one(scn: &Scenario) -> Result<RunMetrics, String> {
-    let recs = run_in_process(scn).map_err(|d| d.to_string())?;
-    score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
-}
-
 /// Mean and sample standard deviation of every numeric key over the runs.
 pub fn aggregate(runs: &[Map<String, Value>]) -> (Map<String, Value>, Map<String, Value>) {
     let mut mean = Map::new();
@@ -550,15 +532,9 @@ pub fn aggregate(runs: &[Map<String, Value>]) -> (Map<String, Value>, Map<String
                 .iter()
                 .filter_map(|r| r.get(k).and_then(Value::as_f64))
                 .collect();
-            let n = xs.len() as f64;
-            let m = xs.iter().sum::<f64>() / n;
-            let s = if xs.len() > 1 {
-                (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt()
-            } else {
-                0.0
-            };
-            mean.insert(k.clone(), json!(m));
-            std.insert(k.clone(), json!(s));
+            let s = crate::stats::Summary::of(&xs);
+            mean.insert(k.clone(), json!(s.mean));
+            std.insert(k.clone(), json!(s.sd));
         }
     }
     (mean, std)

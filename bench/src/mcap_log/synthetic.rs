@@ -200,20 +200,6 @@ impl fmt::Display for BenchFigures {
     }
 }
 
-/// CPU time of this process (all threads), seconds.
-fn process_cpu_s() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_PROCESS_CPUTIME_ID is always supported.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return 0.0;
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
-
 /// Writes a synthetic run of `ticks` ticks (with timing) to `dir/mcap-bench.mcap` through the
 /// recorder, reads it back with [`read_run`](super::read_run), checks it bit for bit, and reports size and times.
 pub fn bench_log(ticks: u64, dir: &Path) -> Result<BenchFigures, LogError> {
@@ -222,7 +208,7 @@ pub fn bench_log(ticks: u64, dir: &Path) -> Result<BenchFigures, LogError> {
     let meta = synthetic_meta(ticks);
     let records: Vec<TickRecord> = (0..ticks).map(synthetic_record).collect();
     let timing: Vec<TickTiming> = (0..ticks).map(synthetic_timing).collect();
-    let (cpu0, t0) = (process_cpu_s(), Instant::now());
+    let (cpu0, t0) = (qc_runtime::rt::process_cpu_seconds(), Instant::now());
     let rec = Recorder::start(&path, &meta, 4096)?;
     let tx = rec.sender();
     for (r, t) in records.iter().zip(&timing) {
@@ -243,12 +229,12 @@ pub fn bench_log(ticks: u64, dir: &Path) -> Result<BenchFigures, LogError> {
     let read_threads = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
-    let write_cpu_s = process_cpu_s() - cpu0;
-    let (c1, t1) = (process_cpu_s(), Instant::now());
+    let write_cpu_s = qc_runtime::rt::process_cpu_seconds() - cpu0;
+    let (c1, t1) = (qc_runtime::rt::process_cpu_seconds(), Instant::now());
     let run = read_run(&path)?;
     let read_s = t1.elapsed().as_secs_f64();
-    let read_cpu_s = process_cpu_s() - c1;
-    let (c3, t3) = (process_cpu_s(), Instant::now());
+    let read_cpu_s = qc_runtime::rt::process_cpu_seconds() - c1;
+    let (c3, t3) = (qc_runtime::rt::process_cpu_seconds(), Instant::now());
     let physics = read_run_with(
         &path,
         &ReadOptions {
@@ -257,7 +243,7 @@ pub fn bench_log(ticks: u64, dir: &Path) -> Result<BenchFigures, LogError> {
         },
     )?;
     let read_physics_s = t3.elapsed().as_secs_f64();
-    let read_physics_cpu_s = process_cpu_s() - c3;
+    let read_physics_cpu_s = qc_runtime::rt::process_cpu_seconds() - c3;
     drop(physics);
     let t2 = Instant::now();
     let summary = summary_counts(&path)?;

@@ -80,20 +80,6 @@ pub struct Throughput {
     pub simulated: f64,
 }
 
-/// The CPU time of this process (every thread), s.
-pub fn process_cpu_seconds() -> f64 {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes the timespec it is given; the clock id is a constant.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
-}
-
 impl Throughput {
     /// Runs per CPU second.
     pub fn per_core(&self) -> f64 {
@@ -128,7 +114,10 @@ pub fn run_jobs(
     let plain: Vec<usize> = selected.iter().copied().filter(|&j| !is_fault(j)).collect();
     let faults: Vec<usize> = selected.iter().copied().filter(|&j| is_fault(j)).collect();
     progress.set_length(selected.len() as u64);
-    let (t0, c0) = (std::time::Instant::now(), process_cpu_seconds());
+    let (t0, c0) = (
+        std::time::Instant::now(),
+        qc_runtime::rt::process_cpu_seconds(),
+    );
     let out = parallel_map(&plain, |&j| {
         let (i, seed) = jobs[j];
         let r = timed(|| run(&cases[i], seed));
@@ -137,7 +126,7 @@ pub fn run_jobs(
     });
     let throughput = Throughput {
         runs: plain.len(),
-        cpu: process_cpu_seconds() - c0,
+        cpu: qc_runtime::rt::process_cpu_seconds() - c0,
         wall: t0.elapsed().as_secs_f64(),
         workers: crate::parallel::workers(plain.len()),
         simulated: out

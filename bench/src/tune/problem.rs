@@ -6,8 +6,9 @@ use super::spec::{metric_value, Constraint, Objective, Param, Stat};
 use crate::parallel::parallel_map;
 use crate::regress::{self, Case};
 use crate::scenario_file;
-use qc_scenario::{run_in_process, ControllerKind, Scenario};
-use qc_stages::score::{score, RunMetrics};
+pub use crate::seeds::run_one;
+use qc_scenario::{ControllerKind, Scenario};
+use qc_stages::score::RunMetrics;
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -330,13 +331,6 @@ impl Problem {
             .filter(|v| v.is_finite())
             .ok_or_else(|| format!("{} has no finite value on {at}", self.objective.describe()))
     }
-}
-
-/// One run in process, scored (or why it cannot be: the run diverged, a signal went
-/// non-finite).
-pub fn run_one(scn: &Scenario) -> Result<RunMetrics, String> {
-    let records = run_in_process(scn).map_err(|d| d.to_string())?;
-    score(&records, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
 }
 
 /// The mean or the median.
