@@ -39,7 +39,7 @@ mod scheduler;
 
 use crate::mcap_log::RecorderTx;
 use children::{describe, spawn_stages, Children};
-use collector::{Collector, Stream};
+use collector::{Collector, TickFeed};
 use ports::{connect, Transport};
 use qc_runtime::hygiene::{self, Cleanup};
 use qc_runtime::names::{iox_base, RunNames};
@@ -66,14 +66,25 @@ pub enum Pace {
     Realtime,
 }
 
-impl std::str::FromStr for Pace {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Pace, String> {
-        match s {
-            "max" => Ok(Pace::Max),
-            "realtime" => Ok(Pace::Realtime),
-            _ => Err(format!("pace {s:?}: expected max or realtime")),
+impl Pace {
+    /// Its name on the command line and in the run's mode: `max` or `realtime`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Pace::Max => "max",
+            Pace::Realtime => "realtime",
         }
+    }
+}
+
+/// `--pace max|realtime` (by hand rather than derived, so that the help lists the two names
+/// without the variants' documentation).
+impl clap::ValueEnum for Pace {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[Pace::Max, Pace::Realtime]
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.name()))
     }
 }
 
@@ -111,7 +122,7 @@ pub struct MpOptions {
     /// Keep the ring's CPUs from halting with a SCHED_IDLE spinner each (needs `cpus`; see
     /// `qc_runtime::rt::IdleSpinners`).
     pub idle_spin: bool,
-    /// Stream every completed tick (records and timing) to this recorder during the run, so a
+    /// TickFeed every completed tick (records and timing) to this recorder during the run, so a
     /// run that fails or is interrupted leaves every tick it completed in the log.
     pub sink: Option<RecorderTx>,
     /// Serve every completed tick live (`bench run --live`): handed over where the recorder's
@@ -416,7 +427,7 @@ fn run_inner(
     connect(&transport.svc, &mut children, opts.connect_timeout)?;
 
     let mut rec = Collector::new(scn.max_ticks() as usize);
-    let mut stream = Stream {
+    let mut stream = TickFeed {
         tx: opts.sink.as_ref(),
         live: opts.live.as_ref(),
         sent: 0,

@@ -4,10 +4,10 @@
 use super::helpers::{aw, q};
 use super::types::{Claim, Figure, PsdSeries, RatioGroup, Section};
 use super::why::side;
+use crate::fmt::{fmt_sig, fmt_summary, md_table};
 use crate::report::psd_bands;
 use crate::stats::{median_index, paired_ratio, paired_ratios, Summary};
 use crate::study::cases::{CaseRuns, StudyRuns, ISO_SUSPENSIONS, SUSPENSIONS, TRUE_STATES};
-use crate::study::markdown::{fmt_summary, md_table, num};
 use crate::study::verdict::Rule;
 use qc_stages::score::RunMetrics;
 
@@ -141,11 +141,11 @@ pub(super) fn section(
         fmt_summary_pct(&estimator_share(&c))
     ));
     sec.figures.push(Figure {
-        file: crate::study::figures::FIG_RATIOS,
+        file: super::types::FIG_RATIOS,
         caption: "Table 7.3 as paired ratios to the passive car: mean and 95 % CI over the seeds (bars and whiskers), the thesis's ratio as a black dot.".into(),
     });
     sec.figures.push(Figure {
-        file: crate::study::figures::FIG_PSD,
+        file: super::types::FIG_PSD,
         caption: "PSD of the sprung acceleration (solid) and its Wk-weighted form |Wk|² S (dashed) for passive, OSMC and IOSMC: one seed (the median seed of the OSMC/passive ratio) and the mean PSD over all seeds.".into(),
     });
     let (psd, mi) = psd_figure(&c);
@@ -199,7 +199,7 @@ fn force_claim(th: &ThesisRow, v: &Values) -> Claim {
     Claim::new(
         "7.3 force RMS OSMC/IOSMC",
         "OSMC's force RMS against IOSMC's",
-        num(th.to / th.ti, 4),
+        fmt_sig(th.to / th.ti, 4),
         th.to / th.ti,
         paired_ratio(&v.iv, &v.ov),
         Rule::Effect { reference: 1.0 },
@@ -207,8 +207,8 @@ fn force_claim(th: &ThesisRow, v: &Values) -> Claim {
             let r = paired_ratio(&v.iv, &v.ov);
             format!(
                 "OSMC {} N RMS, IOSMC {} N RMS (means); the paired ratio: {}.",
-                num(Summary::of(&v.ov).mean, 3),
-                num(Summary::of(&v.iv).mean, 3),
+                fmt_sig(Summary::of(&v.ov).mean, 3),
+                fmt_sig(Summary::of(&v.iv).mean, 3),
                 side(&r, 1.0)
             )
         },
@@ -245,7 +245,7 @@ fn comparison_claims(
             } else {
                 format!("OSMC against passive: {name}")
             },
-            num(to / tp, 4),
+            fmt_sig(to / tp, 4),
             to / tp,
             ro,
             Rule::Effect { reference: 1.0 },
@@ -256,7 +256,7 @@ fn comparison_claims(
     sec.claims.push(Claim::new(
         format!("7.3 {name}: IOSMC/passive"),
         format!("IOSMC against passive: {name}"),
-        num(ti / tp, 4),
+        fmt_sig(ti / tp, 4),
         ti / tp,
         ri,
         Rule::Effect { reference: 1.0 },
@@ -299,7 +299,7 @@ fn osmc_iosmc_claim(k: usize, th: &ThesisRow, v: &Values) -> Claim {
     Claim::new(
         format!("7.3 {}: OSMC/IOSMC", th.name),
         claim,
-        num(th.to / th.ti, 4),
+        fmt_sig(th.to / th.ti, 4),
         th.to / th.ti,
         r,
         Rule::Effect { reference: 1.0 },
@@ -380,9 +380,9 @@ fn psd_figure(c: &Cases) -> (Vec<PsdSeries>, usize) {
 fn fmt_summary_pct(s: &Summary) -> String {
     format!(
         "{} ± {} % [{}, {}] %",
-        num(100.0 * s.mean, 3),
-        num(100.0 * s.sd, 2),
-        num(100.0 * s.ci95_lo, 3),
-        num(100.0 * s.ci95_hi, 3)
+        fmt_sig(100.0 * s.mean, 3),
+        fmt_sig(100.0 * s.sd, 2),
+        fmt_sig(100.0 * s.ci95_lo, 3),
+        fmt_sig(100.0 * s.ci95_hi, 3)
     )
 }
