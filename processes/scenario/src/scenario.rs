@@ -4,6 +4,7 @@
 use crate::controller::ControllerCfg;
 use crate::error::ScenarioError;
 use crate::estimator::EstimatorCfg;
+use crate::faults::SignalFaultCfg;
 use crate::plant::PlantCfg;
 use crate::road::RoadCfg;
 use crate::sensor::SensorCfg;
@@ -37,6 +38,9 @@ pub struct Scenario {
     pub bands: Vec<Band>,
     /// A deliberate stage fault (multi-process runs): the bench must catch it.
     pub fault: Option<FaultCfg>,
+    /// Signal faults on the wire between stages (`[[faults]]`, docs/faults.md).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<SignalFaultCfg>,
 }
 
 impl Default for Scenario {
@@ -55,6 +59,7 @@ impl Default for Scenario {
             sweep: SweepCfg::default(),
             bands: Vec::new(),
             fault: None,
+            faults: Vec::new(),
         }
     }
 }

@@ -5,6 +5,7 @@
 use crate::controller::{validate_controller, ControllerKind};
 use crate::error::{Check, ScenarioError};
 use crate::estimator::validate_estimator;
+use crate::faults::validate_faults;
 use crate::integrable::validate_integrable;
 use crate::plant::validate_plant;
 use crate::road::validate_road;
@@ -30,7 +31,8 @@ impl Scenario {
         validate_stages(&self.stages, chk)?;
         validate_sweep(&self.sweep, chk)?;
         validate_bands(&self.bands, chk)?;
-        validate_fault(self, chk)
+        validate_fault(self, chk)?;
+        validate_faults(self, chk)
     }
 }
 
