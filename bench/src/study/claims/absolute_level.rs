@@ -8,9 +8,9 @@ use super::helpers::{aw, q, ALT, LOADS, PRINTED};
 use super::table_7_3::suspension;
 use super::table_7_4::cell;
 use super::types::Section;
+use crate::fmt::{fmt_sig, fmt_summary, md_table};
 use crate::stats::Summary;
-use crate::study::cases::{CaseRuns, Run, StudyRuns, SPRING};
-use crate::study::markdown::{fmt_summary, md_table, num};
+use crate::study::cases::{CaseRuns, Run, StudyRuns, ISO_SPRING, ISO_SUSPENSIONS, SPRING};
 use qc_stages::metrics::{one_sided_psd, wk_gain};
 use qc_stages::road::RoadClass;
 use qc_stages::score::FS_HZ;
@@ -211,6 +211,7 @@ pub(super) fn section(st: &StudyRuns) -> Result<Section, String> {
     sec.details.push(value_table(&targets, &scored));
     sec.details.push(score_table(&scored));
     sec.details.push(road_factor_text(&g));
+    sec.details.push(road_factor_check(st, &g)?);
     sec.details.push(verdict_text(st, &targets, &scored)?);
     Ok(sec)
 }
@@ -225,7 +226,7 @@ fn value_table(targets: &[Target], scored: &[[Vec<f64>; 2]]) -> String {
         .map(|(k, t)| {
             let mut row = vec![t.label.clone(), format!("{}", t.thesis)];
             for s in scored {
-                let (a, b) = (num(s[0][k], 3), num(s[1][k], 3));
+                let (a, b) = (fmt_sig(s[0][k], 3), fmt_sig(s[1][k], 3));
                 row.push(if std::ptr::eq(t.cases[0], t.cases[1]) {
                     a
                 } else {
@@ -253,10 +254,10 @@ fn score_table(scored: &[[Vec<f64>; 2]]) -> String {
                 let (lo, hi) = range(r);
                 row.push(format!(
                     "{} ± {} [{}, {}]",
-                    num(Summary::of(r).mean, 3),
-                    num(Summary::of(r).sd, 2),
-                    num(lo, 3),
-                    num(hi, 3)
+                    fmt_sig(Summary::of(r).mean, 3),
+                    fmt_sig(Summary::of(r).sd, 2),
+                    fmt_sig(lo, 3),
+                    fmt_sig(hi, 3)
                 ));
                 row.push(format!("{} of {}", within5(r), r.len()));
             }
@@ -284,10 +285,70 @@ fn road_factor_text(g: &[(f64, f64)]) -> String {
     let gw: Vec<f64> = g.iter().map(|x| x.0).collect();
     let gu: Vec<f64> = g.iter().map(|x| x.1).collect();
     format!(
-        "**The road factor.** g is how much a road at its ISO 8608 class level would raise the RMS, per seed from the passive car on road B (Table 7.1's runs): the car taken as linear, each band of f (5 per decade, 0.1-100 Hz) of the response's power is scaled by the class's PSD over the generated road's measured PSD in that band. g_w (Wk-weighted) = {}, g_u (unweighted) = {}. The controlled cars are given their seed's passive factor (their spectra differ; a run on a road generated at the class level would measure them).",
+        "**The road factor.** g is how much a road at its ISO 8608 class level would raise the RMS, per seed from the passive car on road B (Table 7.1's runs): the car taken as linear, each band of f (5 per decade, 0.1-100 Hz) of the response's power is scaled by the class's PSD over the generated road's measured PSD in that band. g_w (Wk-weighted) = {}, g_u (unweighted) = {}. The controlled cars are given their seed's passive factor (their spectra differ; the runs on the ISO road below measure how far that carries).",
         fmt_summary(&Summary::of(&gw)),
         fmt_summary(&Summary::of(&gu)),
     )
+}
+
+/// The road factor's estimate against the measurement: the same cases run on the ISO 8608 road
+/// (`iso_7_1_spring`, `iso_7_3_suspensions`), their a_w against g_w times the thesis road's a_w.
+fn road_factor_check(st: &StudyRuns, g: &[(f64, f64)]) -> Result<String, String> {
+    let mut pairs: Vec<(String, &CaseRuns, &CaseRuns)> = Vec::new();
+    for cls in ["B", "C", "D", "E"] {
+        let thesis = st.get(SPRING, &[("road.class", &q(cls)), ("plant.k2s", "32000.0")])?;
+        let iso = st.get(ISO_SPRING, &[("road.class", &q(cls))])?;
+        pairs.push((format!("7.1 road {cls}, passive"), thesis, iso));
+    }
+    for form in [PRINTED, ALT] {
+        for kind in ["passive", "osmc", "iosmc"] {
+            let iso = st.get(
+                ISO_SUSPENSIONS,
+                &[
+                    ("controller.kind", &q(kind)),
+                    ("estimator.noise_form", &q(form)),
+                ],
+            )?;
+            pairs.push((
+                format!("7.3 {kind}, {form}"),
+                suspension(st, kind, form)?,
+                iso,
+            ));
+        }
+    }
+    let mut ratios = Vec::new();
+    let rows: Vec<Vec<String>> = pairs
+        .iter()
+        .map(|(label, thesis, iso)| {
+            let est: Vec<f64> = thesis
+                .runs
+                .iter()
+                .zip(g)
+                .map(|(r, gs)| Hypothesis::IsoRoadWk.value(r, *gs))
+                .collect();
+            let (e, m) = (Summary::of(&est), Summary::of(&iso.metric(aw)));
+            ratios.push(m.mean / e.mean);
+            vec![
+                label.clone(),
+                fmt_summary(&Summary::of(&thesis.metric(aw))),
+                fmt_summary(&e),
+                fmt_summary(&m),
+                fmt_sig(m.mean / e.mean, 3),
+            ]
+        })
+        .collect();
+    let (lo, hi) = range(&ratios);
+    Ok(format!(
+        "**The road factor, measured.** The same cases run on the ISO 8608 road (`road.form = \"iso8608\"`: scenarios `{ISO_SPRING}` and `{ISO_SUSPENSIONS}`, the same seeds, another road realisation) against the estimate g_w a_w from the thesis's road:\n\n{}\n\nOver these {} cases the measured a_w is {} to {} of the estimate (mean {}).",
+        md_table(
+            &["case", "a_w, thesis's road (m/s²)", "estimate g_w a_w (m/s²)", "a_w, ISO road (m/s²)", "measured / estimate"],
+            &rows
+        ),
+        ratios.len(),
+        fmt_sig(lo, 3),
+        fmt_sig(hi, 3),
+        fmt_sig(Summary::of(&ratios).mean, 3),
+    ))
 }
 
 /// The best reading, how well it fits, the one nearest to it, and what none explains.
@@ -308,7 +369,7 @@ fn verdict_text(
         let k = (0..targets.len())
             .max_by(|&i, &j| (b[form][i].ln().abs()).total_cmp(&b[form][j].ln().abs()))
             .unwrap_or(0);
-        format!("{} ({})", targets[k].label, num(b[form][k], 3))
+        format!("{} ({})", targets[k].label, fmt_sig(b[form][k], 3))
     };
     let between: Vec<f64> = pooled[best]
         .iter()
@@ -325,23 +386,23 @@ fn verdict_text(
 **What no reading explains.** {none} None of these readings touches the deflections, which the weighting does not enter: Table 7.3's thesis / bench (`tau2`) for the RMS suspension deflection passive {dp}, OSMC {do_}, IOSMC {di}; for the maximum passive {mp}, OSMC {mo}, IOSMC {mi}. A road at the class level would multiply every bench deflection as well (by about g_u).",
         n = 2 * targets.len(),
         bn = HYPOTHESES[best].name(),
-        m0 = num(Summary::of(&b[0]).mean, 3),
-        s0 = num(Summary::of(&b[0]).sd, 2),
+        m0 = fmt_sig(Summary::of(&b[0]).mean, 3),
+        s0 = fmt_sig(Summary::of(&b[0]).sd, 2),
         w0 = within5(&b[0]),
         k = targets.len(),
         x0 = worst(0),
-        m1 = num(Summary::of(&b[1]).mean, 3),
-        s1 = num(Summary::of(&b[1]).sd, 2),
+        m1 = fmt_sig(Summary::of(&b[1]).mean, 3),
+        s1 = fmt_sig(Summary::of(&b[1]).sd, 2),
         w1 = within5(&b[1]),
         x1 = worst(1),
         nn = HYPOTHESES[next].name(),
-        l1 = num(log_rms(&pooled[next]), 3),
-        l0 = num(log_rms(&pooled[best]), 3),
-        fb = num(Summary::of(&between).mean, 3),
-        fs = num(Summary::of(&between).sd, 2),
-        c = num(b71[1].thesis / b71[0].thesis, 4),
-        d = num(b71[2].thesis / b71[0].thesis, 4),
-        e = num(b71[3].thesis / b71[0].thesis, 4),
+        l1 = fmt_sig(log_rms(&pooled[next]), 3),
+        l0 = fmt_sig(log_rms(&pooled[best]), 3),
+        fb = fmt_sig(Summary::of(&between).mean, 3),
+        fs = fmt_sig(Summary::of(&between).sd, 2),
+        c = fmt_sig(b71[1].thesis / b71[0].thesis, 4),
+        d = fmt_sig(b71[2].thesis / b71[0].thesis, 4),
+        e = fmt_sig(b71[3].thesis / b71[0].thesis, 4),
         none = if unexplained.is_empty() {
             "Every value is within ±5 % under at least one reading (not always the same one).".to_string()
         } else {
@@ -367,5 +428,5 @@ fn defl_ratio(
     f: fn(&qc_stages::score::RunMetrics) -> f64,
 ) -> Result<String, String> {
     let c = suspension(st, kind, PRINTED)?;
-    Ok(num(thesis / Summary::of(&c.metric(f)).mean, 3))
+    Ok(fmt_sig(thesis / Summary::of(&c.metric(f)).mean, 3))
 }

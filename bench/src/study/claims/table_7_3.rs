@@ -4,10 +4,10 @@
 use super::helpers::{aw, q};
 use super::types::{Claim, Figure, PsdSeries, RatioGroup, Section};
 use super::why::side;
+use crate::fmt::{fmt_sig, fmt_summary, md_table};
 use crate::report::psd_bands;
 use crate::stats::{median_index, paired_ratio, paired_ratios, Summary};
-use crate::study::cases::{CaseRuns, StudyRuns, SUSPENSIONS, TRUE_STATES};
-use crate::study::markdown::{fmt_summary, md_table, num};
+use crate::study::cases::{CaseRuns, StudyRuns, ISO_SUSPENSIONS, SUSPENSIONS, TRUE_STATES};
 use crate::study::verdict::Rule;
 use qc_stages::score::RunMetrics;
 
@@ -55,12 +55,14 @@ const T73: [(&str, MetricPick, f64, f64, f64); 6] = [
 /// The row of T73 of the force RMS (it has no passive value to compare with).
 const FORCE: usize = 5;
 
-/// The four cases of the table: passive, OSMC, IOSMC, OSMC fed the true states.
+/// The four cases of the table: passive, OSMC, IOSMC, OSMC fed the true states; and passive,
+/// OSMC and IOSMC on the ISO 8608 road (their absolute values, beside the thesis's road's).
 struct Cases<'a> {
     p: &'a CaseRuns,
     o: &'a CaseRuns,
     i: &'a CaseRuns,
     t: &'a CaseRuns,
+    iso: [&'a CaseRuns; 3],
 }
 
 /// One metric's values per seed in each case.
@@ -90,6 +92,11 @@ pub(super) fn section(
         o: suspension(st, "osmc", form)?,
         i: suspension(st, "iosmc", form)?,
         t: st.get(TRUE_STATES, &[])?,
+        iso: [
+            suspension_on(st, ISO_SUSPENSIONS, "passive", form)?,
+            suspension_on(st, ISO_SUSPENSIONS, "osmc", form)?,
+            suspension_on(st, ISO_SUSPENSIONS, "iosmc", form)?,
+        ],
     };
     let mut sec = Section {
         title: "Table 7.3: passive, OSMC and IOSMC on road B".into(),
@@ -112,7 +119,7 @@ pub(super) fn section(
             iv: c.i.metric(*pick),
             tv: c.t.metric(*pick),
         };
-        level_rows.push(level_row(&th, &v));
+        level_rows.push(level_row(&th, &v, &c.iso.map(|k| k.metric(*pick))));
         if k == FORCE {
             sec.claims.push(force_claim(&th, &v));
             truth_rows.push(vec![
@@ -134,11 +141,11 @@ pub(super) fn section(
         fmt_summary_pct(&estimator_share(&c))
     ));
     sec.figures.push(Figure {
-        file: crate::study::figures::FIG_RATIOS,
+        file: super::types::FIG_RATIOS,
         caption: "Table 7.3 as paired ratios to the passive car: mean and 95 % CI over the seeds (bars and whiskers), the thesis's ratio as a black dot.".into(),
     });
     sec.figures.push(Figure {
-        file: crate::study::figures::FIG_PSD,
+        file: super::types::FIG_PSD,
         caption: "PSD of the sprung acceleration (solid) and its Wk-weighted form |Wk|² S (dashed) for passive, OSMC and IOSMC: one seed (the median seed of the OSMC/passive ratio) and the mean PSD over all seeds.".into(),
     });
     let (psd, mi) = psd_figure(&c);
@@ -151,8 +158,19 @@ pub(super) fn suspension<'a>(
     kind: &str,
     form: &str,
 ) -> Result<&'a CaseRuns, String> {
+    suspension_on(st, SUSPENSIONS, kind, form)
+}
+
+/// The case of controller `kind` and noise form `form` of scenario `name` (the thesis's road or
+/// the ISO 8608 one).
+fn suspension_on<'a>(
+    st: &'a StudyRuns,
+    name: &str,
+    kind: &str,
+    form: &str,
+) -> Result<&'a CaseRuns, String> {
     st.get(
-        SUSPENSIONS,
+        name,
         &[
             ("controller.kind", &q(kind)),
             ("estimator.noise_form", &q(form)),
@@ -160,9 +178,10 @@ pub(super) fn suspension<'a>(
     )
 }
 
-/// The absolute values of one metric against the thesis's.
-fn level_row(th: &ThesisRow, v: &Values) -> Vec<String> {
-    vec![
+/// The absolute values of one metric against the thesis's, and on the ISO 8608 road (passive,
+/// OSMC, IOSMC).
+fn level_row(th: &ThesisRow, v: &Values, iso: &[Vec<f64>; 3]) -> Vec<String> {
+    let mut row = vec![
         th.name.to_string(),
         format!("{}", th.tp),
         fmt_summary(&Summary::of(&v.pv)),
@@ -170,7 +189,9 @@ fn level_row(th: &ThesisRow, v: &Values) -> Vec<String> {
         fmt_summary(&Summary::of(&v.ov)),
         format!("{}", th.ti),
         fmt_summary(&Summary::of(&v.iv)),
-    ]
+    ];
+    row.extend(iso.iter().map(|x| fmt_summary(&Summary::of(x))));
+    row
 }
 
 /// OSMC's force RMS against IOSMC's.
@@ -178,7 +199,7 @@ fn force_claim(th: &ThesisRow, v: &Values) -> Claim {
     Claim::new(
         "7.3 force RMS OSMC/IOSMC",
         "OSMC's force RMS against IOSMC's",
-        num(th.to / th.ti, 4),
+        fmt_sig(th.to / th.ti, 4),
         th.to / th.ti,
         paired_ratio(&v.iv, &v.ov),
         Rule::Effect { reference: 1.0 },
@@ -186,8 +207,8 @@ fn force_claim(th: &ThesisRow, v: &Values) -> Claim {
             let r = paired_ratio(&v.iv, &v.ov);
             format!(
                 "OSMC {} N RMS, IOSMC {} N RMS (means); the paired ratio: {}.",
-                num(Summary::of(&v.ov).mean, 3),
-                num(Summary::of(&v.iv).mean, 3),
+                fmt_sig(Summary::of(&v.ov).mean, 3),
+                fmt_sig(Summary::of(&v.iv).mean, 3),
                 side(&r, 1.0)
             )
         },
@@ -224,7 +245,7 @@ fn comparison_claims(
             } else {
                 format!("OSMC against passive: {name}")
             },
-            num(to / tp, 4),
+            fmt_sig(to / tp, 4),
             to / tp,
             ro,
             Rule::Effect { reference: 1.0 },
@@ -235,7 +256,7 @@ fn comparison_claims(
     sec.claims.push(Claim::new(
         format!("7.3 {name}: IOSMC/passive"),
         format!("IOSMC against passive: {name}"),
-        num(ti / tp, 4),
+        fmt_sig(ti / tp, 4),
         ti / tp,
         ri,
         Rule::Effect { reference: 1.0 },
@@ -278,7 +299,7 @@ fn osmc_iosmc_claim(k: usize, th: &ThesisRow, v: &Values) -> Claim {
     Claim::new(
         format!("7.3 {}: OSMC/IOSMC", th.name),
         claim,
-        num(th.to / th.ti, 4),
+        fmt_sig(th.to / th.ti, 4),
         th.to / th.ti,
         r,
         Rule::Effect { reference: 1.0 },
@@ -293,7 +314,7 @@ fn osmc_iosmc_claim(k: usize, th: &ThesisRow, v: &Values) -> Claim {
 /// The table of absolute values against the thesis's.
 fn level_details(level_rows: &[Vec<String>]) -> String {
     format!(
-        "**Absolute values** (mean ± sd [95 % CI] over the seeds) against the thesis's:\n\n{}",
+        "**Absolute values** (mean ± sd [95 % CI] over the seeds) against the thesis's, on the thesis's road (`road.form = \"thesis\"`, as every case of this section) and, in the last three columns, the same cases on the ISO 8608 class B road (`road.form = \"iso8608\"`, scenario `{ISO_SUSPENSIONS}`; different road realisations, so not paired with the thesis's road):\n\n{}",
         md_table(
             &[
                 "metric",
@@ -302,7 +323,10 @@ fn level_details(level_rows: &[Vec<String>]) -> String {
                 "thesis OSMC",
                 "bench OSMC",
                 "thesis IOSMC",
-                "bench IOSMC"
+                "bench IOSMC",
+                "bench passive, ISO road",
+                "bench OSMC, ISO road",
+                "bench IOSMC, ISO road"
             ],
             level_rows
         )
@@ -356,9 +380,9 @@ fn psd_figure(c: &Cases) -> (Vec<PsdSeries>, usize) {
 fn fmt_summary_pct(s: &Summary) -> String {
     format!(
         "{} ± {} % [{}, {}] %",
-        num(100.0 * s.mean, 3),
-        num(100.0 * s.sd, 2),
-        num(100.0 * s.ci95_lo, 3),
-        num(100.0 * s.ci95_hi, 3)
+        fmt_sig(100.0 * s.mean, 3),
+        fmt_sig(100.0 * s.sd, 2),
+        fmt_sig(100.0 * s.ci95_lo, 3),
+        fmt_sig(100.0 * s.ci95_hi, 3)
     )
 }
