@@ -52,9 +52,9 @@ fn noise_is_seeded_by_the_plan_and_stays_in_the_window() {
     for k in [0usize, 1, 2, 6, 7] {
         assert_eq!(a[k], (k + 1) as f64);
     }
-    for k in 3..6 {
-        assert_ne!(a[k], (k + 1) as f64);
-        assert!((a[k] - (k + 1) as f64).abs() < 1.0, "{}", a[k]);
+    for (k, v) in a.iter().enumerate().take(6).skip(3) {
+        assert_ne!(*v, (k + 1) as f64);
+        assert!((v - (k + 1) as f64).abs() < 1.0, "{v}");
     }
 }
 
