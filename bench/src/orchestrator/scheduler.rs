@@ -117,6 +117,14 @@ fn release(ports: &mut BenchPorts, k: Tick, deadline: u64, flags: u32) -> Result
 /// Waits for command `k`, looking at the children, the flags and the watchdog every slice.
 /// Returns the message and the receive time.
 #[inline]
+/// Whether a stage's exit fails the run. During the stop round a stage that has forwarded the
+/// stop exits with status 0 while the bench still waits for the stop to come round the ring
+/// (a slow controller on a loaded machine): that exit is the stage's normal end. A stage that
+/// exits 0 without forwarding the stop leaves a topic short, which the round's count names.
+fn ends_the_run(stopping: bool, status: &std::process::ExitStatus) -> bool {
+    !(stopping && status.success())
+}
+
 pub(super) fn wait_command(
     ports: &BenchPorts,
     rec: &mut Collector,
@@ -124,6 +132,7 @@ pub(super) fn wait_command(
     k: Tick,
     released_ns: u64,
     watchdog: Duration,
+    stopping: bool,
 ) -> Result<(CommandMsg, u64), MpError> {
     let slice = CHECK_SLICE.min(watchdog);
     loop {
@@ -136,11 +145,13 @@ pub(super) fn wait_command(
             Err(WaitEnd::Timeout) | Err(WaitEnd::Interrupted) => {}
         }
         if let Some((role, st)) = children.first_exited() {
-            return Err(MpError::StageDied {
-                stage: role,
-                status: describe(&st),
-                tick: k,
-            });
+            if ends_the_run(stopping, &st) {
+                return Err(MpError::StageDied {
+                    stage: role,
+                    status: describe(&st),
+                    tick: k,
+                });
+            }
         }
         let waited = rt::now_ns().saturating_sub(released_ns);
         if waited > watchdog.as_nanos() as u64 {
@@ -193,7 +204,7 @@ pub(super) fn schedule(
         ports.drain(rec)?;
         stream.push(rec, rec.complete())?;
         // The tick in flight is completed even after a SIGINT: the ring then stops cleanly.
-        let (c, recv_ns) = wait_command(ports, rec, children, k, release_ns, opts.watchdog)?;
+        let (c, recv_ns) = wait_command(ports, rec, children, k, release_ns, opts.watchdog, false)?;
         if c.hdr.tick != k || c.hdr.flags & FLAG_STOP != 0 {
             return Err(MpError::Protocol(format!(
                 "bench: topic command: expected tick {k}, got tick {}{}",
@@ -253,7 +264,7 @@ fn stop_round(
     n: Tick,
 ) -> Result<(), MpError> {
     let stop_ns = release(ports, n, 0, FLAG_STOP)?;
-    let (c, _) = wait_command(ports, rec, children, n, stop_ns, STOP_GRACE)?;
+    let (c, _) = wait_command(ports, rec, children, n, stop_ns, STOP_GRACE, true)?;
     if c.hdr.flags & FLAG_STOP == 0 {
         return Err(MpError::Protocol(format!(
             "bench: topic command: expected the stop message, got tick {}",
@@ -279,4 +290,27 @@ fn stop_round(
         )));
     }
     stream.push(rec, n)
+}
+
+#[cfg(test)]
+mod stop_round_tests {
+    use super::ends_the_run;
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::ExitStatus;
+
+    /// The race seen under load (tests/load.rs, 2026-12-17): the estimator forwarded the stop
+    /// and exited 0 before the controller's stop reached the bench, and the run failed with
+    /// "stage estimator exited at tick 500".
+    #[test]
+    fn a_clean_exit_after_the_stop_does_not_fail_the_run() {
+        let ok = ExitStatus::from_raw(0);
+        let failed = ExitStatus::from_raw(1 << 8);
+        let killed = ExitStatus::from_raw(9);
+        assert!(!ends_the_run(true, &ok));
+        assert!(ends_the_run(true, &failed));
+        assert!(ends_the_run(true, &killed));
+        // Before the stop any exit is a stage that died.
+        assert!(ends_the_run(false, &ok));
+        assert!(ends_the_run(false, &failed));
+    }
 }
