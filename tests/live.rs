@@ -59,6 +59,18 @@ fn served_addr(stderr: ChildStderr) -> (String, mpsc::Receiver<String>) {
     (addr, all_rx)
 }
 
+/// The short realtime run (`--json`, logged to `out`) served on a free loopback port, waiting
+/// for a viewer: the bench, the address it serves, its stderr to come.
+fn start_served_run(out: &Path, base: &Path) -> (Child, String, mpsc::Receiver<String>) {
+    let mut args = vec!["run", SCENARIO, "--pace", "realtime", "--json"];
+    args.extend_from_slice(&SHORT);
+    args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    args.extend_from_slice(&["--live", "127.0.0.1:0", "--live-wait"]);
+    let mut bench = start_bench(&args, base);
+    let (addr, stderr) = served_addr(bench.stderr.take().unwrap());
+    (bench, addr, stderr)
+}
+
 fn start_bench(args: &[&str], base: &Path) -> Child {
     common::bench()
         .args(args)
@@ -83,6 +95,45 @@ fn finish_bench(mut child: Child, stderr: mpsc::Receiver<String>) -> BenchRun {
     }
 }
 
+/// The independent client receives the whole run served on `addr` into `got`; the run and the
+/// client succeed and the run leaves nothing behind.
+fn receive_whole_run(
+    bench: Child,
+    addr: &str,
+    stderr: mpsc::Receiver<String>,
+    got: &Path,
+    base: &Path,
+) -> BenchRun {
+    let mut viewer = client()
+        .args(["receive", &format!("ws://{addr}"), got.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(&mut viewer, "subscribed");
+    let r = finish_bench(bench, stderr);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(viewer.wait().unwrap().success(), "the client failed");
+    assert_clean(&r, base);
+    r
+}
+
+/// The independent client's check of what a viewer received (`got`) against the log: it must
+/// pass; returns its report.
+fn check_received(got: &Path, log: &Path, extra: &[&str]) -> String {
+    let check = client()
+        .args(["check", got.to_str().unwrap(), log.to_str().unwrap()])
+        .args(extra)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&check.stdout).into_owned();
+    assert!(
+        check.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    text
+}
+
 fn wait_line(child: &mut Child, want: &str) {
     let mut line = String::new();
     BufReader::new(child.stdout.as_mut().unwrap())
@@ -97,42 +148,19 @@ fn a_viewer_receives_every_channel_of_a_realtime_run_equal_to_its_log() {
     let dir = tmpdir("live-recv");
     let base = iox_base("lv1");
     let out = dir.join("run");
-    let mut args = vec!["run", SCENARIO, "--pace", "realtime", "--json"];
-    args.extend_from_slice(&SHORT);
-    args.extend_from_slice(&["--out", out.to_str().unwrap()]);
-    args.extend_from_slice(&["--live", "127.0.0.1:0", "--live-wait"]);
-    let mut bench = start_bench(&args, &base);
-    let (addr, stderr) = served_addr(bench.stderr.take().unwrap());
+    let (bench, addr, stderr) = start_served_run(&out, &base);
     eprintln!("live server on {addr}");
     assert!(addr.starts_with("127.0.0.1:"), "{addr}");
     let got = dir.join("received.json");
-    let mut viewer = client()
-        .args(["receive", &format!("ws://{addr}"), got.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_line(&mut viewer, "subscribed");
-    let r = finish_bench(bench, stderr);
-    assert_eq!(r.code, 0, "{}", r.stderr);
-    assert!(viewer.wait().unwrap().success(), "the client failed");
-    assert_clean(&r, &base);
+    let r = receive_whole_run(bench, &addr, stderr, &got, &base);
     let j: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
     assert_eq!(j["ticks"], 3000);
     let v = &j["live"]["viewers"][0];
     eprintln!("bench's count for the viewer: {v}");
     assert_eq!(j["live"]["handover_dropped"], 0);
     let log = out.join("run.mcap");
-    let check = client()
-        .args(["check", got.to_str().unwrap(), log.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&check.stdout);
+    let text = check_received(&got, &log, &[]);
     eprintln!("{text}");
-    assert!(
-        check.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
     for t in [
         "/plant",
         "/meas",
@@ -152,12 +180,7 @@ fn a_viewer_that_never_reads_changes_nothing_but_its_own_count() {
     let dir = tmpdir("live-stall");
     let base = iox_base("lv2");
     let out = dir.join("run");
-    let mut args = vec!["run", SCENARIO, "--pace", "realtime", "--json"];
-    args.extend_from_slice(&SHORT);
-    args.extend_from_slice(&["--out", out.to_str().unwrap()]);
-    args.extend_from_slice(&["--live", "127.0.0.1:0", "--live-wait"]);
-    let mut bench = start_bench(&args, &base);
-    let (addr, stderr) = served_addr(bench.stderr.take().unwrap());
+    let (bench, addr, stderr) = start_served_run(&out, &base);
     let (host, port) = addr.rsplit_once(':').unwrap();
     let mut stall = client()
         .args(["stall", host, port])
@@ -223,6 +246,77 @@ fn a_viewer_that_never_reads_changes_nothing_but_its_own_count() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A short run with two signal faults whose windows overlap (two `/fault` messages a tick):
+/// no d_s0 phase, 0.3 s of control, 300 ticks.
+const FAULTED: &str = r#"name = "live_faults"
+duration = 0.3
+[controller]
+kind = "osmc"
+[[faults]]
+channel = "meas.y2"
+kind = "stuck"
+from_tick = 150
+to_tick = 250
+[[faults]]
+channel = "cmd.fa"
+kind = "scale"
+gain = 0.5
+from_tick = 200
+to_tick = 300
+"#;
+
+#[test]
+fn a_faulted_runs_viewer_gets_the_fault_channel_equal_to_its_log() {
+    let _g = serial();
+    let dir = tmpdir("live-fault");
+    let base = iox_base("lvf");
+    let scn = dir.join("faulted.toml");
+    std::fs::write(&scn, FAULTED).unwrap();
+    let out = dir.join("run");
+    let args = [
+        "run",
+        scn.to_str().unwrap(),
+        "--pace",
+        "realtime",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+        "--live",
+        "127.0.0.1:0",
+        "--live-wait",
+    ];
+    let mut bench = start_bench(&args, &base);
+    let (addr, stderr) = served_addr(bench.stderr.take().unwrap());
+    let got = dir.join("received.json");
+    let r = receive_whole_run(bench, &addr, stderr, &got, &base);
+    let j: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+    assert_eq!(j["ticks"], 300);
+    assert_eq!(j["live"]["handover_dropped"], 0);
+    // The advertised channels are the log's, /fault (id 7) among them, and every message of
+    // every channel came, with the log's bytes at the log's times.
+    let received: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&got).unwrap()).unwrap();
+    let fault = received["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["topic"] == "/fault")
+        .expect("/fault advertised");
+    assert_eq!(fault["id"], 7);
+    let log = out.join("run.mcap");
+    let text = check_received(&got, &log, &["--min-fraction", "1.0"]);
+    // y2 stuck for 100 ticks (the first sample of the window may equal the held one) and the
+    // command halved for 100 ticks (where it is not 0).
+    let n: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("/fault: received "))
+        .and_then(|l| l.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no /fault line: {text}"));
+    assert!((100..=200).contains(&n), "{n} /fault messages: {text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn play_serves_a_log_at_its_log_times_to_a_real_client() {
     let dir = tmpdir("live-play");
@@ -264,22 +358,7 @@ fn play_serves_a_log_at_its_log_times_to_a_real_client() {
     assert!(err.contains("play: 3000 ticks"), "{err}");
     // Paced by the log times: 3 s of log at 4x is not played in much less than 0.75 s.
     assert!(took.as_secs_f64() > 0.7, "played in {took:?}");
-    let check = client()
-        .args([
-            "check",
-            got.to_str().unwrap(),
-            log.to_str().unwrap(),
-            "--min-fraction",
-            "1.0",
-        ])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&check.stdout);
-    assert!(
-        check.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
+    check_received(&got, &log, &["--min-fraction", "1.0"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

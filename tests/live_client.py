@@ -89,7 +89,8 @@ def check(out_path, log_path, min_fraction, first_pass):
             chans[channel.topic] = (channel, summary.schemas[channel.schema_id])
             log[channel.topic] = {}
         for schema, channel, message in reader.iter_messages():
-            log[channel.topic][message.log_time] = message.data.decode()
+            # A tick may hold several messages of one topic (/fault: one per faulted sample).
+            log[channel.topic].setdefault(message.log_time, []).append(message.data.decode())
     adv = {c["topic"]: c for c in got["channels"]}
     if sorted(adv) != sorted(chans):
         fail(f"advertised topics {sorted(adv)} != the log's {sorted(chans)}")
@@ -113,22 +114,26 @@ def check(out_path, log_path, min_fraction, first_pass):
         recv = got["messages"].get(topic, [])
         if first_pass:
             recv = [m for m in recv if m[0] in want]
-        seen = set()
+        # Messages received per log time; the i-th of a log time is the log's i-th.
+        seen = {}
         for log_time, text in recv:
             if log_time not in want:
                 fail(f"{topic}: received a message at log time {log_time} that the log does not have")
-            if text != want[log_time]:
-                fail(f"{topic}: the message at log time {log_time} differs from the log's:\n{text}\n{want[log_time]}")
-            if log_time in seen:
+            i = seen.get(log_time, 0)
+            if i >= len(want[log_time]):
                 fail(f"{topic}: log time {log_time} received twice")
-            seen.add(log_time)
+            if text != want[log_time][i]:
+                fail(f"{topic}: the message at log time {log_time} differs from the log's:\n{text}\n{want[log_time][i]}")
+            seen[log_time] = i + 1
             json.loads(text)
         if not want and recv:
             fail(f"{topic}: received {len(recv)} messages; the log has none")
-        frac = len(seen) / len(want) if want else 1.0
-        print(f"{topic}: received {len(seen)} of {len(want)} messages ({100 * frac:.1f} %), equal to the log")
+        n_seen = sum(seen.values())
+        n_want = sum(len(v) for v in want.values())
+        frac = n_seen / n_want if n_want else 1.0
+        print(f"{topic}: received {n_seen} of {n_want} messages ({100 * frac:.1f} %), equal to the log")
         if frac < min_fraction:
-            fail(f"{topic}: received {len(seen)} of {len(want)} messages, under {100 * min_fraction:.0f} %")
+            fail(f"{topic}: received {n_seen} of {n_want} messages, under {100 * min_fraction:.0f} %")
 
 
 def stall(host, port):

@@ -254,7 +254,7 @@ fn replacement_stage_executables_run_bit_identical() {
 /// A recorder for a test run's log.
 fn recorder(tag: &str, scn: &Scenario) -> qc_bench::mcap_log::Recorder {
     let dir = common::shared_dir("mp");
-    let meta = qc_bench::logcmd::run_meta(scn, "", &scn.to_toml_string(), "multi-process test");
+    let meta = qc_bench::session::run_meta(scn, "", &scn.to_toml_string(), "multi-process test");
     qc_bench::mcap_log::Recorder::start(&dir.join(format!("{tag}.mcap")), &meta, 4096).unwrap()
 }
 

@@ -40,17 +40,6 @@ fn without_times(xml: &str) -> String {
     out
 }
 
-fn no_shm_left_by(pid: u32) {
-    let prefix = format!("qcb_{pid}-");
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
-    assert!(left.is_empty(), "files left in /dev/shm: {left:?}");
-}
-
 #[test]
 fn three_parts_merge_to_the_bytes_of_the_whole_run_and_bad_parts_are_refused() {
     let whole = tmpdir("part-whole");
@@ -83,7 +72,7 @@ fn three_parts_merge_to_the_bytes_of_the_whole_run_and_bad_parts_are_refused() {
         let pid = child.id();
         let o = child.wait_with_output().unwrap();
         assert!(o.status.success(), "part {k}");
-        no_shm_left_by(pid);
+        common::assert_no_shm_of(pid);
         let p = parts_dir.join(format!("regress.part-{k}-of-3.json"));
         let part: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();

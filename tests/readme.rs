@@ -494,3 +494,27 @@ fn the_bench_binary_copied_alone_runs_the_multiprocess_bench() {
         .collect();
     assert_eq!(files.len(), 2, "{files:?}");
 }
+
+/// The root package lists its test suites by hand (`autotests = false`): a file in tests/ that
+/// is not listed is never compiled or run. tests/temp_paths.rs was such a file.
+#[test]
+fn every_suite_in_tests_is_a_test_target_of_the_root_package() {
+    let manifest = std::fs::read_to_string("Cargo.toml").unwrap();
+    let mut unlisted = Vec::new();
+    for e in std::fs::read_dir("tests").unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_some_and(|x| x == "rs") {
+            let rel = format!(
+                "path = \"tests/{}\"",
+                path.file_name().unwrap().to_str().unwrap()
+            );
+            if !manifest.contains(&rel) {
+                unlisted.push(path);
+            }
+        }
+    }
+    assert!(
+        unlisted.is_empty(),
+        "not [[test]] targets of Cargo.toml: {unlisted:?}"
+    );
+}

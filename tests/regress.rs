@@ -123,18 +123,6 @@ fn rows_of<'a>(json: &'a serde_json::Value, scenario: &str) -> Vec<&'a serde_jso
         .unwrap_or_default()
 }
 
-/// No file of the runs of bench process `pid` left in /dev/shm (run ids start with its pid).
-fn assert_no_shm_of(pid: u32) {
-    let prefix = format!("qcb_{pid}-");
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
-    assert!(left.is_empty(), "files left in /dev/shm: {left:?}");
-}
-
 /// A fault case whose run fails otherwise than its `[fault]` says FAILS: the scenario expects
 /// the plant to exit at tick 500, but its estimator (replaced by /bin/false) dies at start-up.
 #[test]
@@ -179,7 +167,7 @@ fn a_fault_case_with_the_wrong_expectation_fails() {
         "{rows:?}"
     );
     assert!(text.contains("FAIL"), "{text}");
-    assert_no_shm_of(pid);
+    common::assert_no_shm_of(pid);
     let mut left = Vec::new();
     if let Ok(rd) = std::fs::read_dir(&base) {
         left.extend(rd.flatten().map(|e| e.path()));

@@ -236,6 +236,7 @@ pub fn write_timeline(
     path: &std::path::Path,
     rings: &[(String, &[TickTiming], &Attribution)],
 ) -> Result<(), String> {
+    use crate::report::style::draw_legend;
     use plotters::prelude::*;
     let h = 260 * rings.len().max(1) as u32 + 40;
     let root = SVGBackend::new(path, (1000, h)).into_drawing_area();
@@ -326,13 +327,7 @@ pub fn write_timeline(
                 .label(cause)
                 .legend(move |(x, y)| Circle::new((x, y), 3, c.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .draw()
-            .map_err(|e| err(&e))?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(|e| err(&e))?;
     }
     root.present().map_err(|e| err(&e))?;
     Ok(())

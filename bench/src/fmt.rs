@@ -42,16 +42,43 @@ pub fn fmt_summary(s: &Summary) -> String {
     )
 }
 
-/// A Markdown table.
+/// How a Markdown table's column is aligned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Align {
+    /// Text: `---`.
+    Left,
+    /// Numbers: `--:`.
+    Right,
+}
+
+/// A Markdown table, every column left-aligned.
 pub fn md_table(header: &[&str], rows: &[Vec<String>]) -> String {
-    let mut s = format!("| {} |\n|", header.join(" | "));
-    for _ in header {
-        s.push_str("---|");
-    }
-    s.push('\n');
+    let cols: Vec<(&str, Align)> = header.iter().map(|h| (*h, Align::Left)).collect();
+    md_table_aligned(&cols, rows)
+}
+
+/// A Markdown table with each column's alignment; the cells are escaped ([`md_escape`]), the
+/// header is written as given.
+pub fn md_table_aligned(header: &[(&str, Align)], rows: &[Vec<String>]) -> String {
+    let mut s = md_table_head(header);
     for r in rows {
         let cells: Vec<String> = r.iter().map(|c| md_escape(c)).collect();
         s.push_str(&format!("| {} |\n", cells.join(" | ")));
     }
+    s
+}
+
+/// A Markdown table's header and separator rows (for tables whose rows are written as they
+/// are computed).
+pub fn md_table_head(header: &[(&str, Align)]) -> String {
+    let names: Vec<&str> = header.iter().map(|(h, _)| *h).collect();
+    let mut s = format!("| {} |\n|", names.join(" | "));
+    for (_, a) in header {
+        s.push_str(match a {
+            Align::Left => "---|",
+            Align::Right => "--:|",
+        });
+    }
+    s.push('\n');
     s
 }

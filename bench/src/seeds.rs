@@ -4,6 +4,7 @@
 //! a report shows as an illustration, chosen by a stated rule (the median of the paired a_w
 //! ratio). This is `bench report SCENARIO --seeds N` and the README's results block.
 
+use crate::fmt::{fmt_sig, md_table_head, Align};
 use crate::parallel::parallel_map;
 use crate::stats::{median_index, paired_ratios, Summary};
 use qc_scenario::run_in_process;
@@ -122,17 +123,9 @@ pub fn run(scn: &Scenario, n: u64) -> Result<SeedStudy, String> {
     })
 }
 
-/// Four significant digits (a mean and its sd side by side read alike).
-fn fmt(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let decimals = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
-    format!("{x:.decimals$}")
-}
-
+/// A mean and its sd, four significant digits each (side by side they read alike).
 fn mean_sd(s: &Summary) -> String {
-    format!("{} ± {}", fmt(s.mean), fmt(s.sd))
+    format!("{} ± {}", fmt_sig(s.mean, 4), fmt_sig(s.sd, 4))
 }
 
 impl SeedStudy {
@@ -161,11 +154,18 @@ impl SeedStudy {
         let n = self.seeds();
         let l = &self.label;
         let mut md = String::new();
-        let _ = writeln!(
-            md,
-            "| metric | unit | passive (mean ± sd) | {l} (mean ± sd) | {l} / passive, paired (mean ± sd) | 95 % CI of the ratio |"
+        let (own, ratio) = (
+            format!("{l} (mean ± sd)"),
+            format!("{l} / passive, paired (mean ± sd)"),
         );
-        md.push_str("|---|---|--:|--:|--:|--:|\n");
+        md.push_str(&md_table_head(&[
+            ("metric", Align::Left),
+            ("unit", Align::Left),
+            ("passive (mean ± sd)", Align::Right),
+            (&own, Align::Right),
+            (&ratio, Align::Right),
+            ("95 % CI of the ratio", Align::Right),
+        ]));
         for row in &ROWS {
             let p: Vec<f64> = self.passive.iter().map(row.get).collect();
             let c: Vec<f64> = self.controlled.iter().map(row.get).collect();

@@ -19,16 +19,17 @@
 //!   ([`crate::attribution`]).
 
 use crate::attribution::Attribution;
-use crate::mcap_log::Recorder;
-use crate::orchestrator::{cpus_off_ring, run_multiprocess, MpOptions, Pace};
-use crate::platform::{PlatformProbe, PlatformRecord};
+use crate::fmt::{md_table_head, Align};
+use crate::orchestrator::{MpOptions, Pace};
+use crate::platform::PlatformRecord;
+pub use crate::resources::{sample_resources, ResourceSample};
+use crate::session::{PlatformSpec, Ran, RunDir, Session};
 use crate::timing::Percentiles;
 use qc_scenario::Scenario;
 use qc_wire::TickTiming;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc;
 use std::time::Duration;
 
 /// Settings of a soak.
@@ -47,21 +48,6 @@ pub struct SoakOptions {
     pub stall_us: u64,
     /// The log and the report go here.
     pub out: PathBuf,
-}
-
-/// One resource sample: seconds since the start, and the sums over the bench's processes.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ResourceSample {
-    pub t_s: f64,
-    pub processes: u32,
-    pub rss_kib: u64,
-    pub fds: u64,
-    pub shm_bytes: u64,
-    /// The bench process alone: its resident memory, and the heap bytes its code holds
-    /// ([`qc_alloc_count::live_bytes`]), which tells what the program keeps from what the
-    /// allocator keeps.
-    pub bench_rss_kib: u64,
-    pub bench_heap_kib: u64,
 }
 
 /// A resource's trend after the warm-up.
@@ -132,92 +118,6 @@ impl SoakResult {
         }
         f
     }
-}
-
-/// The direct children of `pid` (from /proc/*/stat).
-fn children_of(pid: u32) -> Vec<u32> {
-    let Ok(rd) = std::fs::read_dir("/proc") else {
-        return Vec::new();
-    };
-    rd.flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
-        .filter(|p| {
-            std::fs::read_to_string(format!("/proc/{p}/stat"))
-                .ok()
-                .and_then(|s| {
-                    // pid (comm) state ppid ...: comm may hold spaces, so split after ')'.
-                    let rest = &s[s.rfind(')')? + 1..];
-                    rest.split_whitespace().nth(1)?.parse::<u32>().ok()
-                })
-                == Some(pid)
-        })
-        .collect()
-}
-
-fn rss_kib(pid: u32) -> Option<u64> {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    s.lines()
-        .find(|l| l.starts_with("VmRSS:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()
-}
-
-fn fds(pid: u32) -> Option<u64> {
-    Some(std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?.count() as u64)
-}
-
-/// Bytes (allocated blocks) of the entries directly in `dir` whose name starts with `prefix`,
-/// and of everything under `root` (the run's own iceoryx2 directory).
-fn run_bytes(prefix: &str, root: &Path) -> u64 {
-    use std::os::unix::fs::MetadataExt;
-    let mut total = 0;
-    if let Ok(rd) = std::fs::read_dir("/dev/shm") {
-        for e in rd.flatten() {
-            if e.file_name().to_string_lossy().starts_with(prefix) {
-                total += e.metadata().map(|m| m.blocks() * 512).unwrap_or(0);
-            }
-        }
-    }
-    fn walk(p: &Path, total: &mut u64) {
-        let Ok(rd) = std::fs::read_dir(p) else {
-            return;
-        };
-        for e in rd.flatten() {
-            match e.metadata() {
-                Ok(m) if m.is_dir() => walk(&e.path(), total),
-                Ok(m) => *total += m.blocks() * 512,
-                Err(_) => {}
-            }
-        }
-    }
-    walk(root, &mut total);
-    total
-}
-
-/// One sample of the bench (this process) and its children.
-pub fn sample_resources(t_s: f64, prefix: &str, root: &Path) -> ResourceSample {
-    let me = std::process::id();
-    let mut pids = vec![me];
-    pids.extend(children_of(me));
-    let mut s = ResourceSample {
-        t_s,
-        ..ResourceSample::default()
-    };
-    for p in pids {
-        if let (Some(r), Some(f)) = (rss_kib(p), fds(p)) {
-            s.processes += 1;
-            s.rss_kib += r;
-            s.fds += f;
-            if p == me {
-                s.bench_rss_kib = r;
-            }
-        }
-    }
-    s.bench_heap_kib = qc_runtime::alloc_count::live_bytes().unwrap_or(0) / 1024;
-    s.shm_bytes = run_bytes(prefix, root);
-    s
 }
 
 /// A resource: (name, unit, accessor, bound on growth).
@@ -365,76 +265,23 @@ fn heap_per_chunk(opts: &SoakOptions, r: &SoakResult) -> Option<f64> {
     (chunks >= 500.0).then(|| (heap.last - heap.first) * 1024.0 / chunks)
 }
 
-/// Runs the soak.
-pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
-    let ticks = (opts.duration_s * 1000.0).round().max(1.0) as u64;
-    if let Some(avail) = mem_available() {
-        check_memory(ticks, avail)?;
-    }
-    std::fs::create_dir_all(&opts.out)
-        .map_err(|e| format!("{}: cannot create: {e}", opts.out.display()))?;
-    let scn_path = opts.out.join("scenario.resolved.toml");
-    std::fs::write(&scn_path, &opts.resolved)
-        .map_err(|e| format!("{}: cannot write: {e}", scn_path.display()))?;
-    let log = opts.out.join("soak.mcap");
-    let meta =
-        crate::logcmd::run_meta(&opts.scenario, &opts.resolved, &opts.resolved, "bench soak");
-    let off = cpus_off_ring(&opts.cpus);
-    let recorder = Recorder::start_on(&log, &meta, crate::logcmd::RECORDER_CAPACITY, &off)
-        .map_err(|e| e.to_string())?;
-    let run_id = qc_runtime::names::RunNames::fresh_id();
-    let names = qc_runtime::names::RunNames::new(&run_id)?;
-    let platform = PlatformProbe::start(
-        opts.cpus.first().copied(),
-        opts.fifo.then_some(qc_runtime::rt::DEFAULT_FIFO_PRIORITY),
-        qc_stages::params::TAU_NS,
-        (ticks + 10_000) as usize,
-    )?;
-    // The sampler: one sample per period until told to stop (the channel's timeout is its
-    // clock; the stop message ends it at once).
-    let (stop_tx, stop_rx) = mpsc::channel::<()>();
-    let period = opts.sample;
-    let (prefix, root) = (names.prefix.clone(), names.root.clone());
-    let sampler = std::thread::Builder::new()
-        .name("qc-soak-sampler".into())
-        .spawn(move || {
-            if !off.is_empty() {
-                let _ = qc_runtime::rt::pin_to_cpus(&off);
-            }
-            let t0 = qc_runtime::rt::now_ns();
-            let mut v = Vec::new();
-            loop {
-                let t = (qc_runtime::rt::now_ns() - t0) as f64 / 1e9;
-                v.push(sample_resources(t, &prefix, &root));
-                match stop_rx.recv_timeout(period) {
-                    Err(mpsc::RecvTimeoutError::Timeout) => continue,
-                    _ => break,
-                }
-            }
-            v
-        })
-        .map_err(|e| format!("soak sampler: cannot start: {e}"))?;
-    let mp = MpOptions {
-        pace: Pace::Realtime,
-        cpus: opts.cpus.clone(),
-        fifo: opts.fifo,
-        spin_us: opts.spin_us,
-        ticks: Some(ticks),
-        sink: Some(recorder.sender()),
-        run_id: Some(run_id),
-        ..MpOptions::default()
-    };
-    let out = run_multiprocess(&opts.scenario, &scn_path, &mp);
-    drop(mp);
-    let _ = stop_tx.send(());
-    let samples = sampler.join().unwrap_or_default();
-    let platform = platform.stop();
-    let out = out.map_err(|e| e.to_string())?;
+/// The soak's summary (its timing, the attribution of its misses, the platform's stalls) and
+/// the attribution.
+fn summarise(opts: &SoakOptions, ran: &Ran) -> Result<(Value, Attribution), String> {
+    let out = ran
+        .outcome
+        .ring()
+        .ok_or("internal: the soak ran in process")?;
+    let platform = ran
+        .watched
+        .platform
+        .as_ref()
+        .ok_or("internal: the soak ran without its platform thread")?;
     let missed: Vec<usize> = out.missed_ticks.iter().map(|&k| k as usize).collect();
     let attribution = crate::attribution::attribute(
         &out.timing,
         &missed,
-        Some(&platform),
+        Some(platform),
         opts.threshold_us * 1000,
         opts.stall_us * 1000,
     );
@@ -444,16 +291,56 @@ pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
         out.wall_ns,
         qc_stages::params::TAU_NS,
     );
-    let rs = recorder
-        .finish(
-            &json!({"mode": "bench soak", "timing": stats, "attribution": attribution.to_json(),
-                "platform": crate::platform::LoggedStalls::to_json(
-                    &platform, opts.stall_us * 1000, opts.threshold_us * 1000)}),
-        )
+    let summary = json!({"mode": "bench soak", "timing": stats, "attribution": attribution.to_json(),
+        "platform": crate::platform::LoggedStalls::to_json(
+            platform, opts.stall_us * 1000, opts.threshold_us * 1000)});
+    Ok((summary, attribution))
+}
+
+/// Runs the soak.
+pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
+    let ticks = (opts.duration_s * 1000.0).round().max(1.0) as u64;
+    if let Some(avail) = mem_available() {
+        check_memory(ticks, avail)?;
+    }
+    let dir = RunDir::kept(&opts.out)?;
+    let mp = MpOptions {
+        pace: Pace::Realtime,
+        cpus: opts.cpus.clone(),
+        fifo: opts.fifo,
+        spin_us: opts.spin_us,
+        ticks: Some(ticks),
+        ..MpOptions::default()
+    };
+    let report = Session::ring(&opts.scenario, &opts.resolved, mp)
+        .mode("bench soak")
+        .in_dir(&dir)
+        .record("soak.mcap")
+        .platform(PlatformSpec {
+            cpu: opts.cpus.first().copied(),
+            fifo: opts.fifo.then_some(qc_runtime::rt::DEFAULT_FIFO_PRIORITY),
+            capacity: (ticks + 10_000) as usize,
+        })
+        .sample_resources(opts.sample)
+        .run(|ran| summarise(opts, ran))
         .map_err(|e| e.to_string())?;
-    rs.check_complete()
-        .map_err(|e| format!("{}: {e}", log.display()))?;
-    let back = crate::logcmd::read_log(&log, true)?;
+    let (log, rs) = report
+        .closed
+        .log
+        .ok_or("internal: the soak's log is missing")?;
+    let attribution = report.value;
+    let samples = report.ran.watched.samples.unwrap_or_default();
+    let platform = report
+        .ran
+        .watched
+        .platform
+        .ok_or("internal: the soak ran without its platform thread")?;
+    let out = report
+        .ran
+        .outcome
+        .into_ring()
+        .ok_or("internal: the soak ran in process")?;
+    let back = crate::log_analysis::read_log(&log, true)?;
     let warmup = (opts.duration_s * 0.1).max(opts.sample.as_secs_f64() * 0.5);
     let expected_samples = (opts.duration_s / opts.sample.as_secs_f64()).floor() as usize;
     Ok(SoakResult {
@@ -569,10 +456,10 @@ pub fn markdown(command: &str, opts: &SoakOptions, r: &SoakResult, fig: Option<&
         "- log: {} physics and {} timing records read back for {} ticks\n",
         r.log_ticks, r.log_timing, r.ticks
     );
-    let _ = writeln!(
-        md,
-        "| from (s) | loop p50 | p99 | p99.9 | max | tick p50 | p99.9 | max |\n|--:|--:|--:|--:|--:|--:|--:|--:|"
-    );
+    let cols = [
+        "from (s)", "loop p50", "p99", "p99.9", "max", "tick p50", "p99.9", "max",
+    ];
+    md.push_str(&md_table_head(&cols.map(|c| (c, Align::Right))));
     for (t, l, tt) in per_bucket(&r.timing, opts.bucket_s) {
         let _ = writeln!(
             md,
@@ -595,7 +482,15 @@ pub fn markdown(command: &str, opts: &SoakOptions, r: &SoakResult, fig: Option<&
         opts.sample.as_secs_f64(),
         r.samples.len()
     );
-    md.push_str("| resource | first | last | max | slope per hour | bound on growth | flat |\n|---|--:|--:|--:|--:|--:|---|\n");
+    md.push_str(&md_table_head(&[
+        ("resource", Align::Left),
+        ("first", Align::Right),
+        ("last", Align::Right),
+        ("max", Align::Right),
+        ("slope per hour", Align::Right),
+        ("bound on growth", Align::Right),
+        ("flat", Align::Left),
+    ]));
     for g in &r.growth {
         let _ = writeln!(
             md,
@@ -638,6 +533,7 @@ pub fn markdown(command: &str, opts: &SoakOptions, r: &SoakResult, fig: Option<&
 
 /// The figure: per bucket, loop p50 / p99 / p99.9 / max (µs, log scale).
 pub fn write_figure(path: &Path, opts: &SoakOptions, r: &SoakResult) -> Result<(), String> {
+    use crate::report::style::{draw_legend, legend_line};
     use plotters::prelude::*;
     let b = per_bucket(&r.timing, opts.bucket_s);
     let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
@@ -684,17 +580,12 @@ pub fn write_figure(path: &Path, opts: &SoakOptions, r: &SoakResult) -> Result<(
             .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
             .map_err(|e| err(&e))?
             .label(name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+            .legend(legend_line(c, 2));
         chart
             .draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())))
             .map_err(|e| err(&e))?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }

@@ -156,13 +156,7 @@ pub fn stage_processes_of(pid: u32) -> Vec<String> {
 /// process left (PR_SET_PDEATHSIG would end them with the bench: allow it a moment), and the
 /// bench did not have to sweep files that a stage left.
 pub fn assert_clean(r: &BenchRun, base: &Path) {
-    let prefix = format!("qcb_{}-", r.pid);
-    let shm: Vec<String> = std::fs::read_dir("/dev/shm")
-        .unwrap()
-        .flatten()
-        .filter_map(|e| e.file_name().to_str().map(str::to_string))
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
+    let shm = shm_files_of(r.pid);
     let mut left = Vec::new();
     files_under(base, &mut left);
     let _ = std::fs::remove_dir_all(base);
@@ -186,6 +180,23 @@ pub fn assert_clean(r: &BenchRun, base: &Path) {
         assert!(Instant::now() < until, "stage processes left: {procs:?}");
         std::thread::sleep(Duration::from_millis(10));
     }
+}
+
+/// The files in /dev/shm of the runs of bench process `pid` (run ids start with its pid).
+pub fn shm_files_of(pid: u32) -> Vec<String> {
+    let prefix = format!("qcb_{pid}-");
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        .filter(|n| n.starts_with(&prefix))
+        .collect()
+}
+
+/// No file of the runs of bench process `pid` left in /dev/shm.
+pub fn assert_no_shm_of(pid: u32) {
+    let left = shm_files_of(pid);
+    assert!(left.is_empty(), "files left in /dev/shm: {left:?}");
 }
 
 /// The metrics of `bench run --json`: the object without the run-level keys (the log's path, the

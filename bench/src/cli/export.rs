@@ -32,7 +32,7 @@ fn default_dir(a: &ExportArgs) -> PathBuf {
 }
 
 pub fn execute(a: &ExportArgs) -> Result<(), CliError> {
-    let run = crate::logcmd::read_log(&a.log, true).map_err(CliError::input)?;
+    let run = crate::log_analysis::read_log(&a.log, true).map_err(CliError::input)?;
     let dir = a.out.clone().unwrap_or_else(|| default_dir(a));
     let done = export(&run, &dir, a.format).map_err(CliError::run)?;
     for (path, rows) in &done.files {

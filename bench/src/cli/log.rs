@@ -89,7 +89,7 @@ pub fn print_metrics(title: &str, m: &RunMetrics, json_out: bool, extra: &[(&str
 }
 
 pub fn execute_score(a: &ScoreArgs) -> Result<(), CliError> {
-    let s = crate::logcmd::score_log(&a.log)?;
+    let s = crate::log_analysis::score_log(&a.log)?;
     let (run, scn) = (&s.run, &s.scn);
     let mut extra = vec![
         ("scenario", json!(scn.name)),
@@ -137,12 +137,12 @@ pub fn incomplete_verdict(
 }
 
 pub fn execute_compare(a: &CompareArgs) -> Result<(), CliError> {
-    let la = crate::logcmd::score_log(&a.a)?;
-    let lb = crate::logcmd::score_log(&a.b)?;
+    let la = crate::log_analysis::score_log(&a.a)?;
+    let lb = crate::log_analysis::score_log(&a.b)?;
     let (ra, sa, ma) = (&la.run, &la.scn, &la.metrics);
     let (rb, sb, mb) = (&lb.run, &lb.scn, &lb.metrics);
     let (ja, jb) = (metrics_json(ma), metrics_json(mb));
-    let first = crate::logcmd::first_difference(&ra.records, &rb.records);
+    let first = crate::log_analysis::first_difference(&ra.records, &rb.records);
     let mut rows = Vec::new();
     let mut diffs = Map::new();
     for (k, va) in &ja {
@@ -203,7 +203,7 @@ pub fn execute_compare(a: &CompareArgs) -> Result<(), CliError> {
 }
 
 pub fn execute_replay(a: &ReplayArgs) -> Result<(), CliError> {
-    use crate::logcmd::{
+    use crate::log_analysis::{
         first_difference, logged_scenario, output_comparison, read_physics, replay, StageSet,
     };
     let stages = StageSet::parse(&a.stages).map_err(CliError::input)?;
@@ -254,13 +254,13 @@ pub fn execute_replay(a: &ReplayArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::run(format!("{}: cannot create: {e}", dir.display())))?;
     let path = dir.join("run.mcap");
     let resolved = scn.to_toml_string();
-    let meta = crate::logcmd::run_meta(
+    let meta = crate::session::run_meta(
         &scn,
         &run.meta.scenario_given,
         &resolved,
         &format!("replay of {} ({}), open loop", a.log.display(), a.stages),
     );
-    let rec = crate::mcap_log::Recorder::start(&path, &meta, crate::logcmd::RECORDER_CAPACITY)
+    let rec = crate::mcap_log::Recorder::start(&path, &meta, crate::session::RECORDER_CAPACITY)
         .map_err(|e| CliError::run(e.to_string()))?;
     let tx = rec.sender();
     for r in &new {

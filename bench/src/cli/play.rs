@@ -53,9 +53,10 @@ fn due_ns(start: u64, dk: u64, tick_ns: u64, rate: f64) -> u64 {
 
 pub fn execute(a: &PlayArgs) -> Result<(), CliError> {
     check_rate(a.rate)?;
-    let run = crate::logcmd::read_log(&a.log, true).map_err(CliError::input)?;
+    let run = crate::log_analysis::read_log(&a.log, true).map_err(CliError::input)?;
     let term = rt::scoped_termination_flags().map_err(CliError::run)?;
-    let srv = super::run::start_live(&a.live, &run.meta, &[], false)?;
+    crate::session::check_live_addr(&a.live).map_err(CliError::input)?;
+    let srv = crate::session::live::serve(&a.live, &run.meta, &[]).map_err(CliError::run)?;
     if !a.no_wait {
         eprintln!("bench: live: waiting for a viewer to subscribe (Ctrl-C to stop)");
         if !srv.wait_for_viewer(|| rt::termination_signal().is_some()) {

@@ -46,6 +46,12 @@ pub struct RegressArgs {
     /// the Markdown table is appended there in any case.
     #[arg(long, value_name = "FILE", conflicts_with = "partition")]
     pub junit: Option<PathBuf>,
+    /// Also write the robustness page of the cases with signal faults (`[[faults]]`) to this
+    /// Markdown file: per fault case and controller, whether every band held on every seed,
+    /// the faulted and paired (same seed, no fault) metrics, their per-seed differences, the
+    /// recovery and the phase each fault's window fell in (e.g. reports/faults/robustness.md).
+    #[arg(long, value_name = "FILE", conflicts_with = "partition")]
+    pub robustness: Option<PathBuf>,
 }
 
 pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
@@ -62,6 +68,19 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
     if let Some(n) = a.seeds {
         for c in &mut cases {
             c.seeds = (1..=n).collect();
+        }
+    }
+    if let Some(file) = &a.robustness {
+        if !cases.iter().any(|c| !c.scenario.faults.is_empty()) {
+            return Err(CliError::input(format!(
+                "--robustness {}: no scenario of {} has signal faults ([[faults]])",
+                file.display(),
+                paths
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
         }
     }
     let jobs = regress::jobs_of(&cases);
@@ -116,6 +135,9 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
     )?;
     write_file(&js, &format!("{:#}\n", summary))?;
     publish_for_ci(a, &outcome, mode, &md)?;
+    if let Some(file) = &a.robustness {
+        write_robustness(a, &paths, &outcome, file)?;
+    }
     if a.update_baseline {
         let b = regress::baseline_of(&outcome.results);
         write_file(
@@ -166,6 +188,34 @@ fn publish_for_ci(
         append_file(std::path::Path::new(&summary), &text)?;
     }
     Ok(())
+}
+
+/// `--robustness FILE`: the page of the cases with signal faults.
+fn write_robustness(
+    a: &RegressArgs,
+    paths: &[PathBuf],
+    outcome: &regress::Outcome,
+    file: &std::path::Path,
+) -> Result<(), CliError> {
+    let mut command = String::from("bench regress");
+    for p in paths {
+        command.push_str(&format!(" {}", p.display()));
+    }
+    for s in &a.sets {
+        command.push_str(&format!(" --set {s}"));
+    }
+    if let Some(n) = a.seeds {
+        command.push_str(&format!(" --seeds {n}"));
+    }
+    command.push_str(&format!(" --robustness {}", file.display()));
+    let page =
+        regress::robustness::robustness_page(&outcome.results, &command).ok_or_else(|| {
+            CliError::input(format!(
+                "--robustness {}: no case of this run has signal faults ([[faults]])",
+                file.display()
+            ))
+        })?;
+    write_file_and_folder(file, &page)
 }
 
 /// The committed baseline (none yet: an empty one, every case "new").

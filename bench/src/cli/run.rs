@@ -2,10 +2,10 @@
 
 use super::common::*;
 use crate::error::CliError;
-use crate::orchestrator::Pace;
-use crate::output::*;
+use crate::orchestrator::{MpOptions, Pace};
 use crate::scenario_file;
 pub use crate::seeds::run_one;
+use crate::session::{check_live_addr, default_out_dir, LiveSpec, Ran, RunDir, RunReport, Session};
 use clap::Args;
 use qc_scenario::Scenario;
 use qc_stages::score::{score, RunMetrics};
@@ -106,6 +106,9 @@ pub fn execute(a: &RunArgs) -> Result<(), CliError> {
     } else {
         check_cpus(a.ring_cpus())?;
     }
+    if let Some(addr) = &a.live {
+        check_live_addr(addr).map_err(CliError::input)?;
+    }
     if let Some(n) = a.seeds {
         if !a.in_process {
             return Err(CliError::input("--seeds runs in process: add --in-process"));
@@ -113,58 +116,145 @@ pub fn execute(a: &RunArgs) -> Result<(), CliError> {
         if n == 0 {
             return Err(CliError::input("--seeds: must be at least 1"));
         }
-        return run_seeds(a, &loaded.scenario, n);
+        return run_seeds(&loaded.scenario, n, a.json);
     }
-    let mode = if a.in_process {
-        "in-process".to_string()
-    } else {
-        format!(
-            "multi-process, pace {}, cpus {:?}{}",
-            a.pace.name(),
-            a.ring_cpus(),
-            if a.fifo { ", fifo" } else { "" }
-        )
-    };
+    let mode = run_mode(a);
     let dir = if a.no_record {
         None
     } else {
-        let d = a
+        let out = a
             .out
             .clone()
-            .unwrap_or_else(|| crate::logcmd::default_out_dir(&loaded.scenario));
-        std::fs::create_dir_all(&d)
-            .map_err(|e| CliError::run(format!("{}: cannot create: {e}", d.display())))?;
-        Some(d)
+            .unwrap_or_else(|| default_out_dir(&loaded.scenario));
+        Some(RunDir::kept(&out).map_err(CliError::run)?)
     };
-    let meta = crate::logcmd::run_meta(&loaded.scenario, &loaded.given, &loaded.resolved, &mode);
-    let done = if a.in_process {
-        run_in_process_logged(&loaded.scenario, &meta, dir.as_deref())?
-    } else {
-        run_multiprocess_logged(a, &loaded, &meta, dir.as_deref())?
-    };
-    print_run(a, &loaded.scenario, &mode, done);
+    let report = session(a, &loaded, loads, &mode, dir.as_ref())
+        .run(|ran| summarise(ran, &loaded.scenario, &mode, a.threshold_us, a.ring_cpus()))
+        .map_err(|e| CliError::run(e.to_string()))?;
+    print_run(&report, &loaded.scenario, &mode, a.json);
     Ok(())
 }
 
-/// What a run gives the printout: its metrics, its timing (multi-process), its log.
-struct Done {
+/// The run's mode, as the log and the printout state it.
+fn run_mode(a: &RunArgs) -> String {
+    if a.in_process {
+        return "in-process".to_string();
+    }
+    format!(
+        "multi-process, pace {}, cpus {:?}{}",
+        a.pace.name(),
+        a.ring_cpus(),
+        if a.fifo { ", fifo" } else { "" }
+    )
+}
+
+/// The session of one run: in process or across the stage processes, recorded in `dir`
+/// (none: not recorded), served live and loaded as the flags say.
+fn session<'a>(
+    a: &RunArgs,
+    loaded: &'a scenario_file::Loaded,
+    loads: Vec<crate::load::LoadSpec>,
+    mode: &str,
+    dir: Option<&'a RunDir>,
+) -> Session<'a> {
+    let mut s = if a.in_process {
+        Session::in_process(&loaded.scenario, &loaded.resolved)
+    } else {
+        let ring = MpOptions {
+            pace: a.pace,
+            cpus: a.ring_cpus().to_vec(),
+            fifo: a.fifo,
+            spin_us: a.spin_us,
+            idle_spin: a.idle_spin,
+            watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
+            ..MpOptions::default()
+        };
+        Session::ring(&loaded.scenario, &loaded.resolved, ring).load(loads)
+    };
+    s = s.given(&loaded.given).mode(mode);
+    if let Some(addr) = &a.live {
+        s = s.live(LiveSpec::Serve {
+            addr: addr.clone(),
+            wait: a.live_wait,
+        });
+    }
+    match dir {
+        Some(d) => s.in_dir(d).record("run.mcap"),
+        None => s,
+    }
+}
+
+/// What a run gives the printout beside its log: its metrics, and across the stage processes
+/// its timing, the attribution of its misses and the load's intensity (`--load`).
+struct RunResult {
     metrics: RunMetrics,
     timing: Option<crate::timing::TimingStats>,
-    log: Option<PathBuf>,
-    live: Option<crate::live::LiveStats>,
-    /// The misses and over-threshold ticks per cause (multi-process).
     attribution: Option<crate::attribution::Attribution>,
-    /// The load's intensity and placement (`--load`).
     load: Option<Value>,
 }
 
+/// The run's summary (the same for the log and the live viewers) and its result. Records
+/// that cannot be scored (a non-finite value that a stage of one's own in `[stages]` let
+/// through) are the run's error.
+fn summarise(
+    ran: &Ran,
+    scn: &Scenario,
+    mode: &str,
+    threshold_us: u64,
+    ring_cpus: &[usize],
+) -> Result<(Value, RunResult), String> {
+    let metrics = score(ran.outcome.records(), scn.plant.ds0(), &scn.plant.car())
+        .map_err(|e| e.to_string())?;
+    let Some(out) = ran.outcome.ring() else {
+        let summary =
+            json!({"metrics": metrics, "ticks": ran.outcome.records().len(), "mode": mode});
+        let result = RunResult {
+            metrics,
+            timing: None,
+            attribution: None,
+            load: None,
+        };
+        return Ok((summary, result));
+    };
+    for w in &out.warnings {
+        eprintln!("bench: warning: {w}");
+    }
+    let stats = crate::timing::TimingStats::from_ticks(
+        &out.timing,
+        out.missed_deadlines,
+        out.wall_ns,
+        scn.tau_ns(),
+    );
+    let load = ran.watched.load.as_ref().map(|intensity| {
+        json!({
+            "workers": crate::load::intensity_json(intensity),
+            "placement": crate::load::placement(ring_cpus),
+            "text": crate::load::intensity_text(intensity),
+        })
+    });
+    let missed: Vec<usize> = out.missed_ticks.iter().map(|&k| k as usize).collect();
+    let attribution =
+        crate::attribution::attribute(&out.timing, &missed, None, threshold_us * 1000, 0);
+    let summary = json!({
+        "metrics": metrics, "timing": stats,
+        "attribution": attribution.to_json(), "load": load,
+    });
+    let result = RunResult {
+        metrics,
+        timing: Some(stats),
+        attribution: Some(attribution),
+        load,
+    };
+    Ok((summary, result))
+}
+
 /// `--seeds N` (in process): seeds 1..=N on all cores, each metric's mean and sd.
-fn run_seeds(a: &RunArgs, scn: &Scenario, n: u64) -> Result<(), CliError> {
+fn run_seeds(scn: &Scenario, n: u64, json: bool) -> Result<(), CliError> {
     let jobs: Vec<(Scenario, u64)> = (1..=n).map(|seed| (scn.clone(), seed)).collect();
     let metrics = crate::seeds::metrics_over_seeds(&jobs).map_err(CliError::run)?;
     let runs: Vec<Map<String, Value>> = metrics.iter().map(metrics_json).collect();
     let (mean, std) = aggregate(&runs);
-    if a.json {
+    if json {
         let runs: Vec<Value> = runs
             .into_iter()
             .zip(1..)
@@ -205,225 +295,12 @@ fn run_seeds(a: &RunArgs, scn: &Scenario, n: u64) -> Result<(), CliError> {
     Ok(())
 }
 
-/// One run in process, recorded to DIR/run.mcap unless `dir` is None.
-fn run_in_process_logged(
-    scn: &Scenario,
-    meta: &crate::mcap_log::RunMeta,
-    dir: Option<&std::path::Path>,
-) -> Result<Done, CliError> {
-    let Some(d) = dir else {
-        return Ok(Done {
-            metrics: run_one(scn).map_err(CliError::run)?,
-            timing: None,
-            log: None,
-            live: None,
-            attribution: None,
-            load: None,
-        });
-    };
-    let path = d.join("run.mcap");
-    let (_, metrics, _) =
-        crate::logcmd::run_in_process_recorded(scn, meta, &path).map_err(CliError::run)?;
-    Ok(Done {
-        metrics,
-        timing: None,
-        log: Some(path),
-        live: None,
-        attribution: None,
-        load: None,
-    })
-}
-
-/// One run across the stage processes. The recorder streams every completed tick to the log
-/// during the run, on its own thread, kept off the ring's CPUs when there is a CPU left; a run
-/// that fails closes the log with what it completed and says so.
-fn run_multiprocess_logged(
-    a: &RunArgs,
-    loaded: &scenario_file::Loaded,
-    meta: &crate::mcap_log::RunMeta,
-    dir: Option<&std::path::Path>,
-) -> Result<Done, CliError> {
-    let scn = &loaded.scenario;
-    let recorder = match dir {
-        None => None,
-        Some(d) => Some(
-            crate::mcap_log::Recorder::start_on(
-                &d.join("run.mcap"),
-                meta,
-                crate::logcmd::RECORDER_CAPACITY,
-                &crate::orchestrator::cpus_off_ring(a.ring_cpus()),
-            )
-            .map_err(|e| CliError::run(e.to_string()))?,
-        ),
-    };
-    let sink = recorder.as_ref().map(|r| r.sender());
-    let live = match &a.live {
-        None => None,
-        Some(addr) => match start_live(
-            addr,
-            meta,
-            &crate::orchestrator::cpus_off_ring(a.ring_cpus()),
-            a.live_wait,
-        ) {
-            Ok(l) => Some(l),
-            Err(e) => {
-                // Nothing ran: the log is closed with the reason rather than left as a header.
-                if let Some(r) = recorder {
-                    let _ = r.finish(&json!({"error": e.msg}));
-                }
-                return Err(e);
-            }
-        },
-    };
-    let live_tx = live.as_ref().map(|l| l.sender());
-    let load = crate::load::Load::start(&parse_loads(&a.load)?).map_err(CliError::run)?;
-    let out = run_multiprocess_cli(a, scn, &loaded.resolved, dir, sink, live_tx);
-    let intensity = load.stop();
-    let out = match out {
-        Ok(out) => out,
-        Err(e) => {
-            if let Some(l) = live {
-                for line in l.finish(&json!({"error": e.to_string()})).lines() {
-                    eprintln!("bench: {line}");
-                }
-            }
-            if let Some(r) = recorder {
-                let path = r.path().to_path_buf();
-                match r.finish(&json!({"error": e.to_string()})) {
-                    Ok(st) => eprintln!(
-                        "bench: the log {} holds the {} ticks completed before the failure",
-                        path.display(),
-                        st.ticks
-                    ),
-                    Err(le) => eprintln!("bench: the log could not be closed: {le}"),
-                }
-            }
-            return Err(CliError::run(e.to_string()));
-        }
-    };
-    let stats = crate::timing::TimingStats::from_ticks(
-        &out.timing,
-        out.missed_deadlines,
-        out.wall_ns,
-        scn.tau_ns(),
-    );
-    for w in &out.warnings {
-        eprintln!("bench: warning: {w}");
-    }
-    let intensity = intensity.map_err(CliError::run)?;
-    let load = (!a.load.is_empty()).then(|| {
-        json!({
-            "workers": crate::load::intensity_json(&intensity),
-            "placement": crate::load::placement(a.ring_cpus()),
-            "text": crate::load::intensity_text(&intensity),
-        })
-    });
-    let missed: Vec<usize> = out.missed_ticks.iter().map(|&k| k as usize).collect();
-    let attribution =
-        crate::attribution::attribute(&out.timing, &missed, None, a.threshold_us * 1000, 0);
-    let metrics = match score(&out.records, scn.plant.ds0(), &scn.plant.car()) {
-        Ok(m) => m,
-        Err(e) => {
-            // Records that the stages' checks let through (possible only with stages of one's
-            // own in `[stages]`): no metrics; the log is closed with the error.
-            let failed = json!({"error": e.to_string()});
-            if let Some(l) = live {
-                let _ = l.finish(&failed);
-            }
-            if let Some(r) = recorder {
-                let _ = r.finish(&failed);
-            }
-            return Err(CliError::run(e.to_string()));
-        }
-    };
-    // The run's summary, the same for the log and the live viewers.
-    let summary = json!({
-        "metrics": metrics, "timing": stats,
-        "attribution": attribution.to_json(), "load": load,
-    });
-    let live = live.map(|l| {
-        let st = l.finish(&summary);
-        for line in st.lines() {
-            eprintln!("bench: {line}");
-        }
-        st
-    });
-    let log = match recorder {
-        None => None,
-        Some(r) => {
-            let path = r.path().to_path_buf();
-            let st = r
-                .finish(&summary)
-                .map_err(|e| CliError::run(e.to_string()))?;
-            st.check_complete()
-                .map_err(|e| CliError::run(format!("{}: {e}", path.display())))?;
-            if st.ticks != out.records.len() as u64 {
-                return Err(CliError::run(format!(
-                    "{}: the log holds {} ticks, the run {}",
-                    path.display(),
-                    st.ticks,
-                    out.records.len()
-                )));
-            }
-            Some(path)
-        }
-    };
-    Ok(Done {
-        metrics,
-        timing: Some(stats),
-        log,
-        live,
-        attribution: Some(attribution),
-        load,
-    })
-}
-
-/// Starts the live server of a run on `addr` (its thread on `cpus`), says where on stderr, and
-/// with `wait` returns once a viewer has subscribed.
-pub fn start_live(
-    addr: &str,
-    meta: &crate::mcap_log::RunMeta,
-    cpus: &[usize],
-    wait: bool,
-) -> Result<crate::live::LiveServer, CliError> {
-    use std::net::ToSocketAddrs;
-    if addr
-        .to_socket_addrs()
-        .map(|mut a| a.next().is_none())
-        .unwrap_or(true)
-    {
-        return Err(CliError::input(format!(
-            "--live {addr}: expected an address HOST:PORT such as 127.0.0.1:8765"
-        )));
-    }
-    let srv = crate::live::LiveServer::start(addr, meta, cpus).map_err(CliError::run)?;
-    eprintln!(
-        "bench: live: serving ws://{} ({}; in Foxglove: Open connection > Foxglove WebSocket)",
-        srv.local_addr(),
-        crate::live::SUBPROTOCOL
-    );
-    if wait {
-        // The flags first: Ctrl-C from the moment the bench says it waits ends the wait.
-        let term = qc_runtime::rt::scoped_termination_flags().map_err(CliError::run)?;
-        eprintln!("bench: live: waiting for a viewer to subscribe");
-        let viewer = srv.wait_for_viewer(|| qc_runtime::rt::termination_signal().is_some());
-        drop(term);
-        if !viewer {
-            srv.finish(&json!({"error": LIVE_WAIT_INTERRUPTED}));
-            return Err(CliError::run(LIVE_WAIT_INTERRUPTED.to_string()));
-        }
-    }
-    Ok(srv)
-}
-
-/// Why a run with `--live-wait` ended before its first tick.
-const LIVE_WAIT_INTERRUPTED: &str =
-    "interrupted while waiting for a live viewer (--live-wait): no tick ran";
-
 /// Prints a run's metrics (and timing, and log), as a table or as one JSON object.
-fn print_run(a: &RunArgs, scn: &Scenario, mode: &str, done: Done) {
+fn print_run(report: &RunReport<RunResult>, scn: &Scenario, mode: &str, json: bool) {
+    let done = &report.value;
+    let log = report.closed.log.as_ref().map(|(p, _)| p);
     let mut obj = metrics_json(&done.metrics);
-    if a.json {
+    if json {
         obj.insert("scenario".into(), json!(scn.name));
         obj.insert("seed".into(), json!(scn.seed));
         obj.insert("mode".into(), json!(mode));
@@ -440,10 +317,11 @@ fn print_run(a: &RunArgs, scn: &Scenario, mode: &str, done: Done) {
         if let Some(l) = &done.load {
             obj.insert("load".into(), l.clone());
         }
-        if let Some(p) = &done.log {
+        if let Some(p) = log {
             obj.insert("log".into(), json!(p.display().to_string()));
         }
-        if let Some(l) = done
+        if let Some(l) = report
+            .closed
             .live
             .as_ref()
             .and_then(|l| serde_json::to_value(l).ok())
@@ -473,50 +351,9 @@ fn print_run(a: &RunArgs, scn: &Scenario, mode: &str, done: Done) {
             l["placement"].as_str().unwrap_or("")
         );
     }
-    if let Some(p) = &done.log {
+    if let Some(p) = log {
         println!("log: {}", p.display());
     }
-}
-
-/// Runs the scenario across the four stage processes.
-pub fn run_multiprocess_cli(
-    a: &RunArgs,
-    scn: &Scenario,
-    resolved: &str,
-    dir: Option<&std::path::Path>,
-    sink: Option<crate::mcap_log::RecorderTx>,
-    live: Option<crate::live::LiveTx>,
-) -> Result<crate::orchestrator::MpOutcome, crate::orchestrator::MpError> {
-    use crate::orchestrator::{run_multiprocess, MpOptions};
-    // The stages read the resolved scenario from a file of the run: in its folder, else in a
-    // private temporary folder (0700, an unpredictable name) removed when this returns.
-    let setup = |e: String| crate::orchestrator::MpError::Setup(e);
-    let temporary;
-    let scn_dir = match dir {
-        Some(d) => {
-            std::fs::create_dir_all(d)
-                .map_err(|e| setup(format!("{}: cannot create: {e}", d.display())))?;
-            d
-        }
-        None => {
-            temporary = crate::private_tmp::dir("qcbench-run-").map_err(setup)?;
-            temporary.path()
-        }
-    };
-    let path = scn_dir.join("scenario.resolved.toml");
-    write_file(&path, resolved).map_err(|e| setup(e.msg))?;
-    let opts = MpOptions {
-        pace: a.pace,
-        cpus: a.ring_cpus().to_vec(),
-        fifo: a.fifo,
-        spin_us: a.spin_us,
-        idle_spin: a.idle_spin,
-        watchdog: std::time::Duration::from_millis(a.watchdog_ms.max(1)),
-        sink,
-        live,
-        ..MpOptions::default()
-    };
-    run_multiprocess(scn, &path, &opts)
 }
 
 /// Mean and sample standard deviation of every numeric key over the runs.

@@ -137,6 +137,9 @@ pub fn to_json(opts: &LatencyOptions, run: &LatencyRun) -> Value {
             ratio_json(&live.stats(), &unwatched.stats()),
         );
     }
+    if let Some(v) = remote_json(run) {
+        o.insert("remote".into(), v);
+    }
     if let Some(p) = &run.platform {
         let wake = p.percentiles();
         o.insert(

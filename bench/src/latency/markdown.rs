@@ -1,14 +1,17 @@
 //! The Markdown report (`reports/latency.md`), its histogram, and the README's latency block.
 
 use super::*;
+use crate::fmt::{md_table, md_table_head, Align};
 
 /// The Markdown table (for reports/latency.md and the README).
 pub fn markdown_table(run: &LatencyRun) -> String {
     let stats = ring_stats(run);
     let mut s = String::new();
-    s.push_str(
-        "| quantity (µs) | ring | p50 | p90 | p99 | p99.9 | max |\n|---|---|--:|--:|--:|--:|--:|\n",
-    );
+    let mut cols = vec![("quantity (µs)", Align::Left), ("ring", Align::Left)];
+    for q in ["p50", "p90", "p99", "p99.9", "max"] {
+        cols.push((q, Align::Right));
+    }
+    s.push_str(&md_table_head(&cols));
     for row in pct_rows(&stats) {
         let italic = row.what.starts_with("ratio");
         let cell = |c: &str| {
@@ -24,19 +27,56 @@ pub fn markdown_table(run: &LatencyRun) -> String {
         }
         s.push('\n');
     }
-    s.push_str("\n| | ");
-    s.push_str(
-        &stats
-            .iter()
-            .map(|(r, _)| r.label())
-            .collect::<Vec<_>>()
-            .join(" | "),
-    );
-    s.push_str(" |\n|---|");
-    s.push_str(&"--:|".repeat(stats.len()));
     s.push('\n');
+    let mut cols = vec![("", Align::Left)];
+    cols.extend(stats.iter().map(|(r, _)| (r.label(), Align::Right)));
+    s.push_str(&md_table_head(&cols));
     for (name, cells) in total_rows(&stats, "not paced") {
         let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+    }
+    s
+}
+
+/// A bridged `--vs` stage: the round-trip table (bare Zenoh, bridged, local, empty, ratios)
+/// and the segments of the bridged round trip; empty without one.
+pub fn markdown_remote(run: &LatencyRun) -> String {
+    let rows = round_trip_rows(run);
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut s = String::new();
+    let head = |s: &mut String, title: &str| {
+        let _ = writeln!(
+            s,
+            "| {title} | p50 | p90 | p99 | p99.9 | max |\n|---|--:|--:|--:|--:|--:|"
+        );
+    };
+    let row = |s: &mut String, label: &str, cells: &[String]| {
+        let italic = label.starts_with("ratio");
+        let c = |x: &str| {
+            if italic {
+                format!("*{x}*")
+            } else {
+                x.to_string()
+            }
+        };
+        let _ = write!(s, "| {} |", c(label));
+        for x in cells {
+            let _ = write!(s, " {} |", c(x));
+        }
+        s.push('\n');
+    };
+    head(&mut s, "remote stage round trip (µs)");
+    for (l, cells) in &rows {
+        row(&mut s, l, cells);
+    }
+    let seg = segment_rows(run);
+    if !seg.is_empty() {
+        s.push('\n');
+        head(&mut s, "where the bridged round trip goes (µs)");
+        for (l, cells) in &seg {
+            row(&mut s, l, cells);
+        }
     }
     s
 }
@@ -44,9 +84,11 @@ pub fn markdown_table(run: &LatencyRun) -> String {
 /// The Markdown layers table (platform / baseline / bench) and the per-cause counts.
 pub fn markdown_layers(opts: &LatencyOptions, run: &LatencyRun) -> String {
     let mut s = String::new();
-    s.push_str(
-        "| layer (µs) | quantity | p50 | p90 | p99 | p99.9 | max | misses |\n|---|---|--:|--:|--:|--:|--:|--:|\n",
-    );
+    let mut cols = vec![("layer (µs)", Align::Left), ("quantity", Align::Left)];
+    for q in ["p50", "p90", "p99", "p99.9", "max", "misses"] {
+        cols.push((q, Align::Right));
+    }
+    s.push_str(&md_table_head(&cols));
     for row in layer_rows(run) {
         let italic = row.layer.starts_with("ratio");
         let cell = |c: &str| {
@@ -62,11 +104,12 @@ pub fn markdown_layers(opts: &LatencyOptions, run: &LatencyRun) -> String {
         }
         let _ = writeln!(s, " {} |", row.misses);
     }
-    let _ = writeln!(
-        s,
-        "\n| ring | missed deadlines, per cause | ticks over {} µs, per cause |\n|---|---|---|",
-        opts.threshold_us
-    );
+    let over = format!("ticks over {} µs, per cause", opts.threshold_us);
+    s.push('\n');
+    s.push_str(&md_table(
+        &["ring", "missed deadlines, per cause", &over],
+        &[],
+    ));
     for (label, m, o) in cause_rows(opts, run) {
         let _ = writeln!(s, "| {label} | {m} | {o} |");
     }
@@ -156,6 +199,11 @@ pub fn write_report(
     }
     md.push_str(&markdown_table(run));
     md.push('\n');
+    let remote = markdown_remote(run);
+    if !remote.is_empty() {
+        md.push_str(&remote);
+        md.push('\n');
+    }
     md.push_str(&layers_intro(opts));
     md.push_str(&markdown_layers(opts, run));
     md.push('\n');

@@ -22,11 +22,11 @@
 //! ring, so that one invocation compares the two and the bare transport.
 
 use crate::attribution::Attribution;
-use crate::load::{Load, LoadIntensity, LoadSpec};
-use crate::mcap_log::{RecordStats, Recorder};
-use crate::orchestrator::{cpus_off_ring, run_multiprocess, MpOptions, Pace};
-use crate::platform::{PlatformProbe, PlatformRecord};
+use crate::load::{LoadIntensity, LoadSpec};
+use crate::orchestrator::{MpOptions, Pace};
+use crate::platform::PlatformRecord;
 use crate::report::LatencyData;
+use crate::session::{Attachments, LiveSpec, Plan, PlatformSpec, RunDir, Session};
 use crate::timing::{Percentiles, TimingStats};
 use qc_scenario::Scenario;
 use qc_wire::TickTiming;
@@ -70,6 +70,10 @@ pub enum Ring {
     /// `--live`: the bench ring (recorded unless `--recorder off`) served live to one
     /// connected viewer.
     Live,
+    /// The bare Zenoh ring beside a `--vs` workload that bridges a stage (`qc-bridge ping`
+    /// against the same host: [`remote`]). Its round trips are kept in [`LatencyRun::remote`],
+    /// not as a ring of ticks.
+    Zenoh,
 }
 
 impl Ring {
@@ -81,6 +85,7 @@ impl Ring {
             Ring::Bench { recorder: false } => "bench_no_recorder",
             Ring::Vs => "vs",
             Ring::Live => "bench_live",
+            Ring::Zenoh => "zenoh",
         }
     }
     /// The label in tables and figures.
@@ -91,6 +96,7 @@ impl Ring {
             Ring::Bench { recorder: false } => "bench (recorder off)",
             Ring::Vs => "vs (--vs workload)",
             Ring::Live => "bench (live viewer)",
+            Ring::Zenoh => "bare Zenoh (qc-bridge ping)",
         }
     }
 }
@@ -153,17 +159,27 @@ impl LatencyOptions {
         if self.vs.is_some() {
             rings.push(Ring::Vs);
         }
+        if self.bridged().is_some() {
+            rings.push(Ring::Zenoh);
+        }
         if r % 2 == 1 {
             rings.reverse();
         }
         rings
     }
 
-    /// The rings in display order: bench first, baseline last.
+    /// The rings of ticks in display order: bench first, baseline last (the bare Zenoh ring
+    /// has none: [`LatencyRun::remote`]).
     pub fn rings(&self) -> Vec<Ring> {
         let mut r = self.order(0);
+        r.retain(|&x| x != Ring::Zenoh);
         r.reverse();
         r
+    }
+
+    /// The stage the `--vs` workload runs through qc-bridge, if any.
+    pub fn bridged(&self) -> Option<BridgedStage> {
+        self.vs.as_ref().and_then(|(s, _)| bridged_stage(s))
     }
 }
 
@@ -207,6 +223,9 @@ pub struct LatencyRun {
     pub platform: Option<PlatformRecord>,
     /// The load's measured intensity (empty: no load).
     pub load: Vec<LoadIntensity>,
+    /// A bridged `--vs` stage: the bare Zenoh ring and the bridged round trips (None: no
+    /// bridged stage).
+    pub remote: Option<RemoteResult>,
 }
 
 impl LatencyRun {
@@ -226,43 +245,11 @@ impl LatencyRun {
     }
 }
 
-/// The folder of the run's files: `--out`, else a private temporary folder (0700, an
-/// unpredictable name) removed when the returned guard drops.
-fn run_dir(opts: &LatencyOptions) -> Result<(PathBuf, Option<tempfile::TempDir>), String> {
-    match &opts.out {
-        Some(d) => {
-            std::fs::create_dir_all(d)
-                .map_err(|e| format!("{}: cannot create: {e}", d.display()))?;
-            Ok((d.clone(), None))
-        }
-        None => {
-            let t = crate::private_tmp::dir("qcbench-latency-")?;
-            Ok((t.path().to_path_buf(), Some(t)))
-        }
-    }
-}
-
 /// Runs the benchmark: `rounds` rounds of every ring. A ring that fails ends the benchmark with
-/// an error naming the ring, the round and the cause.
+/// an error naming the ring, the round and the cause; its log is closed with the reason.
 pub fn run(opts: &LatencyOptions) -> Result<LatencyRun, String> {
-    let (dir, _temporary) = run_dir(opts)?;
-    let scn_path = dir.join("scenario.resolved.toml");
-    std::fs::write(&scn_path, &opts.resolved)
-        .map_err(|e| format!("{}: cannot write: {e}", scn_path.display()))?;
-    let vs_path = dir.join("scenario.vs.resolved.toml");
-    if let Some((_, resolved)) = &opts.vs {
-        std::fs::write(&vs_path, resolved)
-            .map_err(|e| format!("{}: cannot write: {e}", vs_path.display()))?;
-    }
-    run_rounds(opts, &dir, &[scn_path.as_path(), vs_path.as_path()])
-}
-
-/// `scn_paths`: the bench ring's resolved scenario, then the `--vs` ring's.
-fn run_rounds(
-    opts: &LatencyOptions,
-    dir: &Path,
-    scn_paths: &[&Path; 2],
-) -> Result<LatencyRun, String> {
+    // `--out`, else a private temporary folder removed when this returns.
+    let dir = RunDir::out_or_temporary(opts.out.as_deref(), "qcbench-latency-")?;
     let ticks = opts.ticks_per_round();
     let rounds = opts.rounds.max(1);
     let mut results: Vec<RingResult> = opts
@@ -283,8 +270,51 @@ fn run_rounds(
         })
         .collect();
     let total = results.len() as u64 * rounds as u64;
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(total * ticks)
+    let bar = progress_bar(opts.progress, total * ticks);
+    let mut done_ticks = 0u64;
+    let mut remote = opts.bridged().map(|b| RemoteResult {
+        stage: Some(b),
+        ..RemoteResult::default()
+    });
+    // The load and the platform thread run through every round of every ring.
+    let mut watchers = Attachments::watchers(&Plan {
+        load: opts.load.clone(),
+        // Room for every ring's ticks plus 3 s of set-up per ring and round.
+        platform: opts.platform.then(|| PlatformSpec {
+            cpu: opts.cpus.first().copied(),
+            fifo: opts.fifo.then_some(qc_runtime::rt::DEFAULT_FIFO_PRIORITY),
+            capacity: (total * (ticks + 3000)) as usize,
+        }),
+        ..Plan::default()
+    })?;
+    let res = rings_loop(
+        opts,
+        &dir,
+        &bar,
+        &mut results,
+        &mut remote,
+        ticks,
+        rounds,
+        &mut done_ticks,
+    );
+    if let Err(e) = res {
+        watchers.abort(&e);
+        return Err(e);
+    }
+    let watched = watchers.stop_watchers()?;
+    bar.finish_and_clear();
+    Ok(LatencyRun {
+        results,
+        platform: watched.platform,
+        load: watched.load.unwrap_or_default(),
+        remote,
+    })
+}
+
+/// The benchmark's progress bar on stderr (hidden unless `show`).
+fn progress_bar(show: bool, len: u64) -> indicatif::ProgressBar {
+    let bar = if show {
+        indicatif::ProgressBar::new(len)
     } else {
         indicatif::ProgressBar::hidden()
     };
@@ -295,51 +325,17 @@ fn run_rounds(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
-    let mut done_ticks = 0u64;
-    // The load, then the platform thread: both run through every round of every ring.
-    let load = Load::start(&opts.load)?;
-    let platform = if opts.platform {
-        // Room for every ring's ticks plus 3 s of set-up per ring and round.
-        let cap = (total * (ticks + 3000)) as usize;
-        Some(PlatformProbe::start(
-            opts.cpus.first().copied(),
-            opts.fifo.then_some(qc_runtime::rt::DEFAULT_FIFO_PRIORITY),
-            qc_stages::params::TAU_NS,
-            cap,
-        )?)
-    } else {
-        None
-    };
-    let res = rings_loop(
-        opts,
-        dir,
-        scn_paths,
-        &bar,
-        &mut results,
-        ticks,
-        rounds,
-        &mut done_ticks,
-    );
-    let platform = platform.map(PlatformProbe::stop);
-    let load = load.stop();
-    res?;
-    let load = load?;
-    bar.finish_and_clear();
-    Ok(LatencyRun {
-        results,
-        platform,
-        load,
-    })
+    bar
 }
 
 /// Every round of every ring, pooled into `results`.
 #[allow(clippy::too_many_arguments)]
 fn rings_loop(
     opts: &LatencyOptions,
-    dir: &Path,
-    scn_paths: &[&Path; 2],
+    dir: &RunDir,
     bar: &indicatif::ProgressBar,
     results: &mut [RingResult],
+    remote: &mut Option<RemoteResult>,
     ticks: u64,
     rounds: u32,
     done_ticks: &mut u64,
@@ -362,7 +358,26 @@ fn rings_loop(
                 });
                 (stop, h)
             });
-            let out = run_ring(opts, ring, r, ticks, dir, scn_paths, progress);
+            let out = match (ring, remote.as_mut()) {
+                (Ring::Zenoh, Some(rem)) => {
+                    let b = rem.stage.clone().ok_or("internal: no bridged stage")?;
+                    run_zenoh_ring(opts, &b, r, ticks, dir.path()).map(|rtt| {
+                        rem.zenoh_rtt_ns.extend(rtt);
+                        None
+                    })
+                }
+                (Ring::Vs, Some(rem)) => {
+                    let b = rem.stage.clone().ok_or("internal: no bridged stage")?;
+                    let (path, env) = segments_env(dir.path(), r);
+                    run_ring(opts, ring, r, ticks, dir, progress, vec![env]).and_then(|out| {
+                        let (rtt, rows) = read_segments(&path, b.role, &out.timing)?;
+                        rem.bridged_rtt_ns.extend(rtt);
+                        rem.segments.extend(rows);
+                        Ok(Some(out))
+                    })
+                }
+                _ => run_ring(opts, ring, r, ticks, dir, progress, Vec::new()).map(Some),
+            };
             if let Some((stop, h)) = watcher {
                 stop.store(true, std::sync::atomic::Ordering::Relaxed);
                 let _ = h.join();
@@ -373,6 +388,9 @@ fn rings_loop(
             })?;
             *done_ticks += ticks;
             bar.set_position(*done_ticks);
+            let Some(out) = out else {
+                continue;
+            };
             let slot = results
                 .iter_mut()
                 .find(|x| x.ring == ring)
@@ -394,54 +412,19 @@ fn rings_loop(
     Ok(())
 }
 
+/// One ring of one round, as a session: recorded and served live as the ring says.
 fn run_ring(
     opts: &LatencyOptions,
     ring: Ring,
     round: u32,
     ticks: u64,
-    dir: &Path,
-    scn_paths: &[&Path; 2],
+    dir: &RunDir,
     progress: Arc<AtomicU64>,
+    stage_env: Vec<(String, String)>,
 ) -> Result<RingResult, String> {
-    let (scenario, resolved, scn_path) = match (&opts.vs, ring) {
-        (Some((s, text)), Ring::Vs) => (s, text, scn_paths[1]),
-        _ => (&opts.scenario, &opts.resolved, scn_paths[0]),
-    };
-    let record = ring_records(opts, ring);
-    let recorder = if record {
-        let path = dir.join(format!("round{}-{}.mcap", round + 1, ring.key()));
-        let meta = crate::logcmd::run_meta(
-            scenario,
-            resolved,
-            resolved,
-            &format!("bench latency, {} round {}", ring.key(), round + 1),
-        );
-        Some(
-            Recorder::start_on(
-                &path,
-                &meta,
-                crate::logcmd::RECORDER_CAPACITY,
-                &cpus_off_ring(&opts.cpus),
-            )
-            .map_err(|e| e.to_string())?,
-        )
-    } else {
-        None
-    };
-    let live = if ring == Ring::Live {
-        let meta = crate::logcmd::run_meta(
-            scenario,
-            resolved,
-            resolved,
-            &format!("bench latency, {} round {}", ring.key(), round + 1),
-        );
-        let off = cpus_off_ring(&opts.cpus);
-        let srv = crate::live::LiveServer::start("127.0.0.1:0", &meta, &off)?;
-        let viewer = crate::live::client::spawn_viewer(srv.local_addr(), &off, 0)?;
-        srv.wait_for_viewer(|| false);
-        Some((srv, viewer))
-    } else {
-        None
+    let (scenario, resolved, file) = match (&opts.vs, ring) {
+        (Some((s, text)), Ring::Vs) => (s, text, "scenario.vs.resolved.toml"),
+        _ => (&opts.scenario, &opts.resolved, "scenario.resolved.toml"),
     };
     let mp = MpOptions {
         pace: opts.pace,
@@ -453,35 +436,44 @@ fn run_ring(
         progress: Some(progress),
         empty_stages: ring == Ring::Baseline,
         ticks: Some(ticks),
-        sink: recorder.as_ref().map(|r| r.sender()),
-        live: live.as_ref().map(|(srv, _)| srv.sender()),
+        stage_env,
         ..MpOptions::default()
     };
-    let out = run_multiprocess(scenario, scn_path, &mp).map_err(|e| e.to_string())?;
-    drop(mp);
-    let (mut live_received, mut live_sent, mut live_dropped) = (0, 0, 0);
-    if let Some((srv, viewer)) = live {
-        let st = srv.finish(&json!({"mode": "bench latency", "ticks": out.records.len()}));
-        let got = viewer
-            .join()
-            .map_err(|_| "the live viewer panicked".to_string())??;
-        live_received = got.counts.values().sum();
-        live_sent = st.viewers.iter().map(|v| v.sent).sum();
-        live_dropped = st.viewers.iter().map(|v| v.dropped).sum::<u64>() + st.handover_dropped;
+    let mut session = Session::ring(scenario, resolved, mp)
+        .mode(format!("bench latency, {} round {}", ring.key(), round + 1))
+        .in_dir(dir)
+        .scenario_file(file);
+    if ring_records(opts, ring) {
+        session = session.record(&format!("round{}-{}.mcap", round + 1, ring.key()));
     }
-    let mut blocked = 0;
-    let mut bytes = 0;
-    if let Some(rec) = recorder {
-        let path = rec.path().to_path_buf();
-        let stats: RecordStats = rec
-            .finish(&json!({"mode": "bench latency", "ticks": out.records.len()}))
-            .map_err(|e| e.to_string())?;
-        stats
-            .check_complete()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        blocked = stats.sender_blocked;
-        bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    if ring == Ring::Live {
+        session = session.live(LiveSpec::LoopbackViewer);
     }
+    let report = session
+        .run(|ran| {
+            let ticks = ran.outcome.records().len();
+            Ok((json!({"mode": "bench latency", "ticks": ticks}), ()))
+        })
+        .map_err(|e| e.to_string())?;
+    let closed = report.closed;
+    let out = report
+        .ran
+        .outcome
+        .into_ring()
+        .ok_or("internal: a latency ring ran in process")?;
+    let (blocked, bytes) = match &closed.log {
+        Some((path, stats)) => (
+            stats.sender_blocked,
+            std::fs::metadata(path).map(|m| m.len()).unwrap_or(0),
+        ),
+        None => (0, 0),
+    };
+    let (live_sent, live_dropped) = closed.live.as_ref().map_or((0, 0), |st| {
+        (
+            st.viewers.iter().map(|v| v.sent).sum(),
+            st.viewers.iter().map(|v| v.dropped).sum::<u64>() + st.handover_dropped,
+        )
+    });
     Ok(RingResult {
         ring,
         timing: out.timing,
@@ -490,7 +482,7 @@ fn run_ring(
         wall_ns: out.wall_ns,
         recorder_blocked: blocked,
         log_bytes: bytes,
-        live_received,
+        live_received: closed.viewer_received.unwrap_or(0),
         live_sent,
         live_dropped,
         warnings: out.warnings,
@@ -502,12 +494,13 @@ fn ring_records(opts: &LatencyOptions, ring: Ring) -> bool {
     match ring {
         Ring::Bench { recorder } => recorder,
         Ring::Vs | Ring::Live => opts.recorder != RecorderMode::Off,
-        Ring::Baseline => false,
+        Ring::Baseline | Ring::Zenoh => false,
     }
 }
 
 mod json;
 mod markdown;
+mod remote;
 mod rows;
 #[cfg(test)]
 mod tests;
@@ -515,5 +508,6 @@ mod text;
 
 pub use json::*;
 pub use markdown::*;
+pub use remote::*;
 use rows::*;
 pub use text::*;

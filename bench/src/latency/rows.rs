@@ -136,6 +136,7 @@ pub(super) fn short(r: Ring) -> &'static str {
         Ring::Bench { recorder: false } => "rec off / baseline",
         Ring::Vs => "vs / baseline",
         Ring::Live => "live / baseline",
+        Ring::Zenoh => "zenoh / baseline",
     }
 }
 

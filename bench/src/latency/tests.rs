@@ -64,6 +64,7 @@ fn run_of(results: Vec<RingResult>) -> LatencyRun {
         results,
         platform: None,
         load: vec![],
+        remote: None,
     }
 }
 
@@ -217,4 +218,106 @@ fn unrecorded_bench_is_reported_as_bench_and_max_pace_checks_throughput() {
     let c = checks(&o, &run);
     assert_eq!(c.len(), 1);
     assert!(!c[0].1, "0.5x throughput fails the 0.8x target: {c:?}");
+}
+
+fn bridged_vs() -> Scenario {
+    Scenario::from_toml_str(
+        r#"
+name = "remote_controller"
+[stages]
+controller = ["target/release/qc-bridge", "stage", "controller", "--connect", "tls/127.0.0.1:7447", "--certs", "examples/remote/certs"]
+"#,
+        "test",
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_bridged_vs_stage_brings_the_bare_zenoh_ring_and_its_ratios() {
+    let mut o = opts(RecorderMode::On, Pace::Realtime);
+    // A --vs workload without qc-bridge has no Zenoh ring.
+    o.vs = Some((Scenario::default(), String::new()));
+    assert!(o.bridged().is_none());
+    assert!(!o.order(0).contains(&Ring::Zenoh));
+    o.vs = Some((bridged_vs(), String::new()));
+    let b = o.bridged().unwrap();
+    assert_eq!(
+        (b.role, b.connect.as_str(), b.certs.as_str()),
+        (
+            qc_stages::StageName::Controller,
+            "tls/127.0.0.1:7447",
+            "examples/remote/certs"
+        )
+    );
+    // The Zenoh ring runs in the ABBA rounds but holds no ticks of its own.
+    assert_eq!(o.order(0).len(), 4);
+    assert_eq!(o.order(0).last(), Some(&Ring::Zenoh));
+    assert_eq!(o.order(1).first(), Some(&Ring::Zenoh));
+    assert!(!o.rings().contains(&Ring::Zenoh));
+    assert!(!ring_records(&o, Ring::Zenoh));
+    let mut run = run_of(vec![
+        ring(Ring::Bench { recorder: true }, 60_000, 1000),
+        ring(Ring::Vs, 80_000, 1000),
+        ring(Ring::Baseline, 40_000, 1000),
+    ]);
+    let mut rem = RemoteResult {
+        stage: Some(b),
+        zenoh_rtt_ns: vec![100_000; 1000],
+        bridged_rtt_ns: vec![150_000; 1000],
+        ..RemoteResult::default()
+    };
+    rem.zenoh_rtt_ns[999] = 400_000;
+    rem.bridged_rtt_ns[999] = 700_000;
+    rem.segments = vec![[1_000, 90_000, 500, 20_000, 1_000, 20_000, 0, 500]; 1000];
+    run.remote = Some(rem);
+    let t = table(&o, &run);
+    assert!(t.contains("bare Zenoh ring (qc-bridge ping)"), "{t}");
+    assert!(t.contains("ratio round trip / bare Zenoh"), "{t}");
+    assert!(t.contains("host iceoryx2 hop -> stage"), "{t}");
+    // No hold was emulated: its row is left out.
+    assert!(!t.contains("emulated link delay"), "{t}");
+    assert!(
+        t.contains("[NOT met] bridged round trip p50 within 1.3x of bare Zenoh's: 150.0 / 100.0 us = 1.50x"),
+        "{t}"
+    );
+    assert!(
+        t.contains("[met] bridged round trip p99.9 within 2x of bare Zenoh's"),
+        "{t}"
+    );
+    let j = to_json(&o, &run);
+    let r = j["remote"]["ratio_bridged_zenoh"]["p50"].as_f64().unwrap();
+    assert!((r - 1.5).abs() < 0.01, "{r}");
+    assert_eq!(j["remote"]["stage"], "controller");
+    assert!(j["remote"]["segments"]["zenoh"]["p50"].as_f64().unwrap() > 89.0);
+    let md = markdown_remote(&run);
+    assert!(
+        md.contains("| *ratio round trip / bare Zenoh* | *1.50* |"),
+        "{md}"
+    );
+}
+
+#[test]
+fn the_bridged_segments_join_the_rings_ticks() {
+    let dir = crate::private_tmp::dir("qcbench-seg-").unwrap();
+    let path = dir.path().join("s");
+    // Ticks 0 and 1, and tick 5000 that the ring does not have (left out of the segments).
+    let rows: [[u32; 8]; 3] = [
+        [0, 800, 10, 100, 200, 100, 0, 10],
+        [1, 900, 10, 100, 200, 100, 50, 10],
+        [5000, 900, 10, 100, 200, 100, 0, 10],
+    ];
+    let bytes: Vec<u8> = rows
+        .iter()
+        .flat_map(|r| r.iter().flat_map(|x| x.to_le_bytes()))
+        .collect();
+    std::fs::write(&path, &bytes).unwrap();
+    let timing = ring(Ring::Vs, 80_000, 10).timing; // the controller's in -> pub: 1000 ns
+    let (rtt, seg) = read_segments(&path, qc_stages::StageName::Controller, &timing).unwrap();
+    assert_eq!(rtt, vec![800, 900, 900]);
+    assert_eq!(seg.len(), 2);
+    assert_eq!(seg[0], [200, 380, 10, 100, 200, 100, 0, 10]);
+    assert_eq!(seg[1], [100, 430, 10, 100, 200, 100, 50, 10]);
+    std::fs::write(&path, &bytes[..31]).unwrap();
+    let e = read_segments(&path, qc_stages::StageName::Controller, &timing).unwrap_err();
+    assert!(e.contains("not rows of 32"), "{e}");
 }

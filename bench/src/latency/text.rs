@@ -81,6 +81,7 @@ pub fn checks(opts: &LatencyOptions, run: &LatencyRun) -> Vec<(String, bool)> {
             ));
         }
     }
+    out.extend(remote_checks(run));
     if let (Some(live), Some(unwatched)) = (run.get(Ring::Live), unwatched_bench(opts, run)) {
         if let Some(r) = ratio(
             live.stats().loop_latency.p50,
@@ -101,6 +102,7 @@ pub fn table(opts: &LatencyOptions, run: &LatencyRun) -> String {
     table_header(&mut s, opts, run);
     table_percentiles(&mut s, run);
     s.push('\n');
+    table_remote(&mut s, run);
     table_layers(&mut s, opts, run);
     table_targets(&mut s, opts, run);
     s
@@ -201,6 +203,47 @@ fn table_percentiles(s: &mut String, run: &LatencyRun) {
             );
         }
     }
+}
+
+/// A bridged `--vs` stage: its round trip beside the bare Zenoh ring's, and its segments.
+fn table_remote(s: &mut String, run: &LatencyRun) {
+    let (lw, rw) = (LW, RW);
+    let rows = round_trip_rows(run);
+    if rows.is_empty() {
+        return;
+    }
+    let header = |s: &mut String, title: &str| {
+        let _ = write!(*s, "{:<w$}", title, w = lw + rw + 1);
+        for (c, _) in COLS {
+            let _ = write!(*s, " {c:>9}");
+        }
+        s.push('\n');
+    };
+    header(s, "remote stage round trip, us");
+    for (label, cells) in rows {
+        let _ = write!(*s, "{:<w$}", label, w = lw + rw + 1);
+        for c in &cells {
+            let _ = write!(*s, " {c:>9}");
+        }
+        s.push('\n');
+    }
+    let seg = segment_rows(run);
+    if !seg.is_empty() {
+        s.push('\n');
+        header(s, "where the bridged round trip goes, us");
+        for (label, cells) in seg {
+            let _ = write!(*s, "{:<w$}", label, w = lw + rw + 1);
+            for c in &cells {
+                let _ = write!(*s, " {c:>9}");
+            }
+            s.push('\n');
+        }
+        s.push_str(
+            "(each segment's own percentiles; Zenoh both ways = the round trip less the host's \
+             parts, on two clocks)\n",
+        );
+    }
+    s.push('\n');
 }
 
 /// The layers (platform, baseline, bench) and the misses per cause.

@@ -22,7 +22,10 @@
 //! On connect: `serverInfo` (name `qcbench`, the run's metadata as in the log's `qcbench`
 //! record), then one `advertise` with the six channels `/plant`, `/meas`, `/estimate`,
 //! `/command`, `/timing`, `/summary` (ids 1..=6, encoding `json`, their `jsonschema` schemas, the
-//! log's schema names). A client's `subscribe` / `unsubscribe` ops choose what it gets; every
+//! log's schema names), and `/fault` (id 7) when the run has signal faults (`[[faults]]`): its
+//! events are recomputed on the live thread from the handed-over samples by the injector the
+//! consumers ran, as the recorder does for the log (a tick the hand-over dropped is missing from
+//! the injector's history too). A client's `subscribe` / `unsubscribe` ops choose what it gets; every
 //! message is a binary `messageData` frame (opcode 1, subscription id u32 LE, log time u64 LE =
 //! t_k in ns, the same JSON bytes as the log's message). At the end of a run the `/summary`
 //! message goes out, then each viewer's queue is sent (for at most [`CLOSE_GRACE`]) and the
@@ -43,6 +46,7 @@ use crossbeam::channel::{self, Receiver, Sender, TrySendError};
 use qc_stages::TickRecord;
 use qc_wire::TickTiming;
 
+use crate::mcap_log::fault_log::{self, FaultLog};
 use crate::mcap_log::{
     CommandCodec, EstimateCodec, MeasCodec, PlantCodec, RunMeta, TimingCodec, TICK_NS,
 };
@@ -213,7 +217,11 @@ impl LiveServer {
             ready_cv: Condvar::new(),
             stop: AtomicBool::new(false),
         });
-        let hello = Arc::new(protocol::Hello::new(meta));
+        // A run with signal faults also serves `/fault`: its events are recomputed here, on the
+        // live thread, by the injector the consumers ran (as the recorder does on its own).
+        let plan = fault_log::plan_of(meta);
+        let faults = (!plan.is_empty()).then(|| FaultLog::new(&plan));
+        let hello = Arc::new(protocol::Hello::new(meta, faults.is_some()));
         let sh = shared.clone();
         let cpus = cpus.to_vec();
         let thread = std::thread::Builder::new()
@@ -223,7 +231,7 @@ impl LiveServer {
                     // Best effort, as the recorder's; the viewer threads inherit it.
                     let _ = qc_runtime::rt::pin_to_cpus(&cpus);
                 }
-                live_thread(listener, rx, sh, hello)
+                live_thread(listener, rx, sh, hello, faults)
             })
             .map_err(|e| format!("--live {addr}: cannot start the live thread: {e}"))?;
         Ok(LiveServer {
@@ -337,6 +345,7 @@ fn live_thread(
     rx: Receiver<Msg>,
     shared: Arc<Shared>,
     hello: Arc<protocol::Hello>,
+    mut faults: Option<FaultLog>,
 ) -> LiveStats {
     let mut viewers: Vec<ViewerSlot> = Vec::new();
     let mut done: Vec<ViewerStats> = Vec::new();
@@ -358,7 +367,14 @@ fn live_thread(
         }
         let mut busy = false;
         busy |= accept_viewers(&listener, &mut viewers, &hello, &on_subscribe);
-        let (drained, finish) = drain_samples(&rx, &viewers, &mut buf, &mut offset, &mut end_time);
+        let mut out = Out {
+            viewers: &viewers,
+            buf: &mut buf,
+            offset: &mut offset,
+            end_time: &mut end_time,
+            faults: faults.as_mut(),
+        };
+        let (drained, finish) = drain_samples(&rx, &mut out);
         busy |= drained;
         if let Some(s) = finish {
             break Some(s);
@@ -424,23 +440,30 @@ fn accept_viewers(
     busy
 }
 
+/// Where the live thread's messages go, and its state between them.
+struct Out<'a> {
+    viewers: &'a [ViewerSlot],
+    buf: &'a mut Vec<u8>,
+    /// Log time offset (ns) added to every message.
+    offset: &'a mut u64,
+    /// Log time just after the last tick (for `/summary`).
+    end_time: &'a mut u64,
+    /// The mirrored injector of a run with signal faults (`/fault`).
+    faults: Option<&'a mut FaultLog>,
+}
+
 /// Encodes and fans out up to 256 handed-over messages; (any came, the run's summary if it
 /// ended).
-fn drain_samples(
-    rx: &Receiver<Msg>,
-    viewers: &[ViewerSlot],
-    buf: &mut Vec<u8>,
-    offset: &mut u64,
-    end_time: &mut u64,
-) -> (bool, Option<serde_json::Value>) {
+fn drain_samples(rx: &Receiver<Msg>, out: &mut Out) -> (bool, Option<serde_json::Value>) {
     let mut busy = false;
     for _ in 0..256 {
         let Ok(msg) = rx.try_recv() else { break };
         busy = true;
         match msg {
             Msg::Tick(rec) => {
-                let t = rec.k.saturating_mul(TICK_NS) + *offset;
-                *end_time = t + TICK_NS;
+                let t = rec.k.saturating_mul(TICK_NS) + *out.offset;
+                *out.end_time = t + TICK_NS;
+                let buf = &mut *out.buf;
                 for ch in 0..4 {
                     buf.clear();
                     match ch {
@@ -449,15 +472,31 @@ fn drain_samples(
                         2 => EstimateCodec::encode(rec.k, &rec.est, buf),
                         _ => CommandCodec::encode(rec.k, &rec.cmd, buf),
                     }
-                    fan_out(viewers, ch, t, buf);
+                    fan_out(out.viewers, ch, t, buf);
+                }
+                // Every tick goes through the injector (its held values and delay lines follow
+                // the samples), whether a viewer subscribed to `/fault` or not.
+                if let Some(f) = out.faults.as_deref_mut() {
+                    for e in f.events_of(&rec) {
+                        buf.clear();
+                        fault_log::encode(e, buf);
+                        fan_out(out.viewers, protocol::FAULT_CHANNEL, t, buf);
+                    }
                 }
             }
             Msg::Timing(tt) => {
-                buf.clear();
-                TimingCodec::encode(tt.tick, &tt, buf);
-                fan_out(viewers, 4, tt.tick.saturating_mul(TICK_NS) + *offset, buf);
+                out.buf.clear();
+                TimingCodec::encode(tt.tick, &tt, out.buf);
+                let t = tt.tick.saturating_mul(TICK_NS) + *out.offset;
+                fan_out(out.viewers, 4, t, out.buf);
             }
-            Msg::Offset(ns) => *offset = ns,
+            Msg::Offset(ns) => {
+                // A replay's next pass: its ticks start again at 0, and so do the faults.
+                *out.offset = ns;
+                if let Some(f) = out.faults.as_deref_mut() {
+                    f.restart();
+                }
+            }
             Msg::Finish(s) => return (true, Some(s)),
         }
     }

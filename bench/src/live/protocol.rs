@@ -4,6 +4,7 @@
 
 use serde_json::{json, Value};
 
+use crate::mcap_log::fault_log::{FAULT_SCHEMA, FAULT_SCHEMA_NAME, FAULT_TOPIC};
 use crate::mcap_log::{
     summary_schema, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, RunMeta, TimingCodec,
     LOG_FORMAT, SUMMARY_NAME, TICK_NS, TOPICS,
@@ -16,7 +17,15 @@ pub(super) const OP_MESSAGE_DATA: u8 = 1;
 pub(crate) struct Hello {
     pub server_info: String,
     pub advertise: String,
+    /// How many channels it advertises (ids 1..=channels): the six of [`schemas`], and
+    /// `/fault` as the seventh when the run has signal faults.
+    pub channels: usize,
 }
+
+/// The most channels a server advertises: the six, and `/fault`.
+pub(crate) const MAX_CHANNELS: usize = 7;
+/// The index of `/fault` (channel id 7), when advertised.
+pub(crate) const FAULT_CHANNEL: usize = 6;
 
 /// The schema name and schema text of each of the six channels, in channel-id order.
 pub(crate) fn schemas() -> [(&'static str, String); 6] {
@@ -31,7 +40,8 @@ pub(crate) fn schemas() -> [(&'static str, String); 6] {
 }
 
 impl Hello {
-    pub(crate) fn new(meta: &RunMeta) -> Hello {
+    /// The hello of a run; `faults`: whether it has signal faults (then `/fault` is advertised).
+    pub(crate) fn new(meta: &RunMeta, faults: bool) -> Hello {
         // The metadata of the log's `qcbench` record, plus the resolved scenario.
         let metadata = json!({
             "bench_version": meta.bench_version,
@@ -55,13 +65,21 @@ impl Hello {
             "sessionId": format!("{session}-{}", std::process::id()),
         })
         .to_string();
-        let channels: Vec<Value> = schemas()
+        let mut list: Vec<(&str, &str, String)> = schemas()
             .into_iter()
             .enumerate()
-            .map(|(i, (name, schema))| {
+            .map(|(i, (name, schema))| (TOPICS[i], name, schema))
+            .collect();
+        if faults {
+            list.push((FAULT_TOPIC, FAULT_SCHEMA_NAME, FAULT_SCHEMA.to_string()));
+        }
+        let channels: Vec<Value> = list
+            .iter()
+            .enumerate()
+            .map(|(i, (topic, name, schema))| {
                 json!({
                     "id": i + 1,
-                    "topic": TOPICS[i],
+                    "topic": topic,
                     "encoding": "json",
                     "schemaName": name,
                     "schema": schema,
@@ -73,6 +91,7 @@ impl Hello {
         Hello {
             server_info,
             advertise,
+            channels: list.len(),
         }
     }
 }

@@ -16,10 +16,10 @@ use tungstenite::protocol::frame::coding::CloseCode;
 use tungstenite::protocol::{CloseFrame, WebSocketConfig};
 use tungstenite::{Error as WsError, Message, WebSocket};
 
-use super::protocol::{message_data, parse_client, status, ClientOp, Hello};
+use super::protocol::{message_data, parse_client, status, ClientOp, Hello, MAX_CHANNELS};
 use super::{ViewerStats, CLOSE_GRACE, SUBPROTOCOL};
 
-/// One message queued for a viewer: channel index (0..6), log time, the JSON payload (shared by
+/// One message queued for a viewer: channel index (0..7), log time, the JSON payload (shared by
 /// every viewer).
 pub(super) struct Frame {
     pub ch: u8,
@@ -213,7 +213,7 @@ fn serve(
     let mut ws = handshake(stream, hello)?;
 
     // Channel index -> subscription id.
-    let mut subs: [Option<u32>; 6] = [None; 6];
+    let mut subs: [Option<u32>; MAX_CHANNELS] = [None; MAX_CHANNELS];
     // Written but not yet flushed into the socket.
     let mut pending = false;
     let mut close_by: Option<Instant> = None;
@@ -225,7 +225,14 @@ fn serve(
                 Ok(Message::Text(t)) => {
                     busy = true;
                     // A reply goes out at once (flushed below), not with the next data.
-                    if handle_op(&mut ws, t.as_str(), &mut subs, shared, on_subscribe) {
+                    if handle_op(
+                        &mut ws,
+                        t.as_str(),
+                        &mut subs,
+                        hello.channels,
+                        shared,
+                        on_subscribe,
+                    ) {
                         pending = true;
                     }
                 }
@@ -319,7 +326,8 @@ fn serve(
 fn handle_op(
     ws: &mut WebSocket<TcpStream>,
     text: &str,
-    subs: &mut [Option<u32>; 6],
+    subs: &mut [Option<u32>; MAX_CHANNELS],
+    channels: usize,
     shared: &ViewerShared,
     on_subscribe: &(dyn Fn() + Send + Sync),
 ) -> bool {
@@ -327,7 +335,10 @@ fn handle_op(
         Ok(ClientOp::Subscribe(list)) => {
             let mut bad = Vec::new();
             for (id, ch) in list {
-                match usize::try_from(ch).ok().filter(|c| (1..=6).contains(c)) {
+                match usize::try_from(ch)
+                    .ok()
+                    .filter(|c| (1..=channels).contains(c))
+                {
                     Some(c) => subs[c - 1] = Some(id),
                     None => bad.push(ch.to_string()),
                 }
@@ -365,7 +376,7 @@ fn handle_op(
     }
 }
 
-fn publish_mask(subs: &[Option<u32>; 6], shared: &ViewerShared) {
+fn publish_mask(subs: &[Option<u32>; MAX_CHANNELS], shared: &ViewerShared) {
     let mask = subs
         .iter()
         .enumerate()

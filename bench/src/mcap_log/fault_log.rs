@@ -15,9 +15,9 @@ use super::format::RunMeta;
 /// The topic.
 pub const FAULT_TOPIC: &str = "/fault";
 /// The schema's name.
-pub(super) const FAULT_SCHEMA_NAME: &str = "qcbench.FaultEvent";
+pub(crate) const FAULT_SCHEMA_NAME: &str = "qcbench.FaultEvent";
 /// The schema (jsonschema).
-pub(super) const FAULT_SCHEMA: &str = r#"{"$schema":"http://json-schema.org/draft-07/schema#","title":"qcbench.FaultEvent","description":"A sample that a signal fault changed: at tick, fault number `fault` of the scenario's [[faults]] (kind on channel) turned before (the producer's value) into after (what the consumer saw)","type":"object","properties":{"tick":{"type":"integer"},"fault":{"type":"integer"},"channel":{"type":"string"},"kind":{"type":"string"},"before":{"type":"number"},"after":{"type":"number"}},"required":["tick","fault","channel","kind"]}"#;
+pub(crate) const FAULT_SCHEMA: &str = r#"{"$schema":"http://json-schema.org/draft-07/schema#","title":"qcbench.FaultEvent","description":"A sample that a signal fault changed: at tick, fault number `fault` of the scenario's [[faults]] (kind on channel) turned before (the producer's value) into after (what the consumer saw)","type":"object","properties":{"tick":{"type":"integer"},"fault":{"type":"integer"},"channel":{"type":"string"},"kind":{"type":"string"},"before":{"type":"number"},"after":{"type":"number"}},"required":["tick","fault","channel","kind"]}"#;
 
 /// One `/fault` message.
 #[derive(Serialize)]
@@ -32,28 +32,35 @@ struct FaultMessage {
 
 /// The signal faults of the run whose log this is: those of its resolved scenario (already
 /// validated by the bench that wrote it; a text that does not parse has none).
-pub(super) fn plan_of(meta: &RunMeta) -> FaultPlan {
+pub(crate) fn plan_of(meta: &RunMeta) -> FaultPlan {
     Scenario::from_toml_str(&meta.scenario_resolved, "scenario.resolved.toml")
         .map(|s| s.fault_plan())
         .unwrap_or_default()
 }
 
-/// The injector mirrored on the writer's thread, and the tick's events.
-pub(super) struct FaultLog {
+/// The injector mirrored on the writer's thread (and the live server's), and the tick's events.
+pub(crate) struct FaultLog {
+    plan: FaultPlan,
     injector: Injector,
     events: Vec<FaultEvent>,
 }
 
 impl FaultLog {
-    pub(super) fn new(plan: &FaultPlan) -> Self {
+    pub(crate) fn new(plan: &FaultPlan) -> Self {
         FaultLog {
+            plan: plan.clone(),
             injector: Injector::new(plan),
             events: Vec::with_capacity(16),
         }
     }
 
+    /// Starts over from tick 0 (a replay's next pass, `bench play --loop`).
+    pub(crate) fn restart(&mut self) {
+        self.injector = Injector::new(&self.plan);
+    }
+
     /// The events of tick `rec.k`, in the order the consumers met them.
-    pub(super) fn events_of(&mut self, rec: &TickRecord) -> &[FaultEvent] {
+    pub(crate) fn events_of(&mut self, rec: &TickRecord) -> &[FaultEvent] {
         self.events.clear();
         let events = &mut self.events;
         self.injector.record_events(rec, &mut |e| events.push(*e));
@@ -62,7 +69,7 @@ impl FaultLog {
 }
 
 /// Appends the JSON of `e` to `out`.
-pub(super) fn encode(e: &FaultEvent, out: &mut Vec<u8>) {
+pub(crate) fn encode(e: &FaultEvent, out: &mut Vec<u8>) {
     let m = FaultMessage {
         tick: e.tick,
         fault: e.fault,
@@ -125,7 +132,7 @@ mod tests {
         let records = qc_scenario::run_in_process(&scn).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run.mcap");
-        let meta = crate::logcmd::run_meta(&scn, text, &scn.to_toml_string(), "in-process");
+        let meta = crate::session::run_meta(&scn, text, &scn.to_toml_string(), "in-process");
         let rec = Recorder::start(&path, &meta, 64).unwrap();
         for r in &records {
             rec.sender().send_tick(r, [0; 4]).unwrap();
@@ -155,7 +162,7 @@ mod tests {
 
         let plain = Scenario::from_toml_str("duration = 0.1\n", "p.toml").unwrap();
         let path = dir.path().join("plain.mcap");
-        let meta = crate::logcmd::run_meta(&plain, "", &plain.to_toml_string(), "in-process");
+        let meta = crate::session::run_meta(&plain, "", &plain.to_toml_string(), "in-process");
         let rec = Recorder::start(&path, &meta, 64).unwrap();
         for r in &qc_scenario::run_in_process(&plain).unwrap() {
             rec.sender().send_tick(r, [0; 4]).unwrap();

@@ -66,7 +66,7 @@
 
 mod codec;
 mod error;
-mod fault_log;
+pub(crate) mod fault_log;
 mod format;
 mod open;
 mod read;

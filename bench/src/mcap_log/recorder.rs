@@ -63,7 +63,7 @@ impl fmt::Debug for RecorderTx {
 }
 
 /// How long the writer thread sleeps when the channel is empty. At 1 kHz that is a batch of
-/// about 5 ticks per wake-up; the channel (`RECORDER_CAPACITY` in logcmd) holds seconds.
+/// about 5 ticks per wake-up; the channel (`session::RECORDER_CAPACITY`) holds seconds.
 const POLL_INTERVAL: Duration = Duration::from_millis(5);
 
 impl Recorder {

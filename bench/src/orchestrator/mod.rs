@@ -133,7 +133,7 @@ pub struct MpOptions {
 impl MpOptions {
     /// The CPU of process `i` in ring order (0 the bench, then plant, sensor, estimator,
     /// controller), round robin over `cpus`; `None` when unpinned.
-    fn cpu_of(&self, i: usize) -> Option<usize> {
+    pub(crate) fn cpu_of(&self, i: usize) -> Option<usize> {
         (!self.cpus.is_empty()).then(|| self.cpus[i % self.cpus.len()])
     }
 }

@@ -20,11 +20,7 @@ pub(super) fn fmt_band(lo: Option<f64>, hi: Option<f64>, rel: Option<&str>) -> S
 /// Checks the bands of every case and the baseline; returns the table rows.
 pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
     let mut rows = Vec::new();
-    // Cases by (scenario name, label), for relative bands.
-    let by_name: BTreeMap<(String, String), &CaseResult> = results
-        .iter()
-        .map(|r| ((r.case.name.clone(), r.case.label.clone()), r))
-        .collect();
+    let by_name = cases_by_name(results);
     for r in results {
         if let Some(f) = &r.case.scenario.fault {
             fault_rows(r, f, &mut rows);
@@ -37,6 +33,14 @@ pub fn evaluate(results: &[CaseResult], baseline: &Baseline) -> Vec<Row> {
         baseline_rows(r, baseline, &mut rows);
     }
     rows
+}
+
+/// The cases by (scenario name, label), for relative bands.
+pub(super) fn cases_by_name(results: &[CaseResult]) -> BTreeMap<(String, String), &CaseResult> {
+    results
+        .iter()
+        .map(|r| ((r.case.name.clone(), r.case.label.clone()), r))
+        .collect()
 }
 
 /// The wall time of seed `i`'s run of a case, s (0 when unknown).
@@ -93,6 +97,18 @@ pub(super) fn error_rows(r: &CaseResult, rows: &mut Vec<Row>) {
     }
 }
 
+/// Whether a value lies in a band's limits (a value that is not finite never does).
+pub fn band_holds(b: &Band, v: f64) -> bool {
+    v.is_finite() && b.min.is_none_or(|l| v >= l) && b.max.is_none_or(|h| v <= h)
+}
+
+/// Whether a band applies to a case (its `case` filter, if any, is in the case's label).
+pub fn band_applies(b: &Band, case: &Case) -> bool {
+    b.case
+        .as_ref()
+        .is_none_or(|c| case.label.contains(c.as_str()))
+}
+
 /// The rows of one band of a case (none when the band names another case).
 pub(super) fn band_rows(
     r: &CaseResult,
@@ -101,15 +117,11 @@ pub(super) fn band_rows(
     rows: &mut Vec<Row>,
 ) {
     let id = r.case.id();
-    if b.case
-        .as_ref()
-        .is_some_and(|c| !r.case.label.contains(c.as_str()))
-    {
+    if !band_applies(b, &r.case) {
         return;
     }
     let band = fmt_band(b.min, b.max, b.relative_to.as_deref());
-    let inside =
-        |v: f64| v.is_finite() && b.min.is_none_or(|l| v >= l) && b.max.is_none_or(|h| v <= h);
+    let inside = |v: f64| band_holds(b, v);
     let mut push_timed = |value: f64, label: String, note: String, seconds: f64| {
         rows.push(Row {
             observed: None,

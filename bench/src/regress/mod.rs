@@ -352,6 +352,7 @@ mod evaluate;
 mod jobs;
 pub mod junit;
 mod output;
+pub mod robustness;
 #[cfg(test)]
 mod tests;
 

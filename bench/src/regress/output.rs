@@ -1,6 +1,7 @@
 //! The outputs of `bench regress`: the text table, `reports/regress.md` and the JSON summary.
 
 use super::*;
+use crate::fmt::{md_table_head, Align};
 
 pub(super) fn fmt_value(v: f64) -> String {
     if v.is_nan() {
@@ -71,8 +72,16 @@ fn markdown_headline(rows: &[Row], results: &[CaseResult], mode: &str) -> String
 }
 
 /// The header of the Markdown verdict table.
-const MARKDOWN_TABLE_HEADER: &str =
-    "| scenario | metric | value | band | verdict | note |\n|---|---|---:|---|---|---|\n";
+fn markdown_table_header() -> String {
+    md_table_head(&[
+        ("scenario", Align::Left),
+        ("metric", Align::Left),
+        ("value", Align::Right),
+        ("band", Align::Left),
+        ("verdict", Align::Left),
+        ("note", Align::Left),
+    ])
+}
 
 /// One row of the Markdown verdict table.
 fn markdown_row(r: &Row) -> String {
@@ -93,11 +102,23 @@ fn markdown_row(r: &Row) -> String {
 /// The Markdown report of a regression run.
 pub fn markdown(rows: &[Row], results: &[CaseResult], mode: &str) -> String {
     let mut s = markdown_headline(rows, results, mode);
-    s.push_str(MARKDOWN_TABLE_HEADER);
+    s.push_str(&markdown_table_header());
     for r in rows {
         s.push_str(&markdown_row(r));
     }
-    s.push_str("\n## Mean metrics per case\n\n| case | seeds | Wk RMS psd (m/s^2) | Wk RMS time | susp. defl. RMS (mm) | tyre defl. RMS (mm) | force RMS (N) | saturation |\n|---|---|---:|---:|---:|---:|---:|---:|\n");
+    s.push_str("\n## Mean metrics per case\n\n");
+    let mut cols = vec![("case", Align::Left), ("seeds", Align::Left)];
+    for m in [
+        "Wk RMS psd (m/s^2)",
+        "Wk RMS time",
+        "susp. defl. RMS (mm)",
+        "tyre defl. RMS (mm)",
+        "force RMS (N)",
+        "saturation",
+    ] {
+        cols.push((m, Align::Right));
+    }
+    s.push_str(&md_table_head(&cols));
     for r in results.iter().filter(|r| r.case.scenario.fault.is_none()) {
         let m = |k: &str| r.mean(k).map(fmt_value).unwrap_or_else(|| "-".into());
         s.push_str(&format!(
@@ -171,7 +192,7 @@ pub fn step_summary(
         limit / 1024,
         full_report.display()
     ));
-    s.push_str(MARKDOWN_TABLE_HEADER);
+    s.push_str(&markdown_table_header());
     let mut shown = 0;
     for r in &failed {
         let line = markdown_row(r);

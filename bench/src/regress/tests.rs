@@ -178,3 +178,143 @@ fn the_junit_rows_fail_with_value_band_and_note_and_error_without_a_value() {
         "{x}"
     );
 }
+
+/// A synthetic fault case: `y2 stuck` over ticks 300..800 with a 60 mm `each` band, OSMC, seeds
+/// 1..=3, the faulted deflection of seed `k` in `defl[k]`, the paired one 20 mm, the control
+/// phase beginning at tick `switch_on[k]`.
+fn fault_case(defl: [f64; 3], switch_on: [u64; 3]) -> CaseResult {
+    let text = r#"
+name = "synthetic_stuck"
+description = "y2 stuck in the d_s0 phase"
+duration = 3.0
+[controller]
+kind = "osmc"
+[[faults]]
+channel = "meas.y2"
+kind = "stuck"
+from_tick = 300
+to_tick = 800
+[[bands]]
+metric = "fault_susp_defl_max_mm"
+stat = "each"
+max = 60.0
+"#;
+    let scenario = Scenario::from_toml_str(text, "synthetic.toml").expect("a valid scenario");
+    let runs = (0..3)
+        .map(|k| {
+            let v = json!({
+                "active_start_tick": switch_on[k],
+                "fault_susp_defl_max_mm": defl[k], "nofault_susp_defl_max_mm": 20.0,
+                "fault_saturation_fraction": 0.0, "nofault_saturation_fraction": 0.0,
+                "fault_accel_w_rms": 0.5, "nofault_accel_w_rms": 0.4,
+                "fault_est_err_x2_rms_mm": 1.0, "nofault_est_err_x2_rms_mm": 1.0,
+                "after_accel_w_rms": 0.3, "nofault_after_accel_w_rms": 0.3,
+                "fault_recovery_s": 0.25 * (k + 1) as f64, "fault_recovered": if k == 2 { 0.0 } else { 1.0 },
+            });
+            match v {
+                Value::Object(o) => Ok(o),
+                _ => unreachable!(),
+            }
+        })
+        .collect();
+    CaseResult {
+        case: Case {
+            file: PathBuf::from("synthetic.toml"),
+            name: scenario.name.clone(),
+            label: "controller.kind=osmc".into(),
+            sets: Vec::new(),
+            scenario,
+            seeds: vec![1, 2, 3],
+        },
+        runs,
+        faults: Vec::new(),
+        seconds: vec![0.0; 3],
+    }
+}
+
+#[test]
+fn the_robustness_page_verdicts_follow_from_the_numbers() {
+    use super::robustness::*;
+    // Every seed under the band, the window (300..800) before every switch-on: it survives.
+    let good = fault_case([30.0, 40.0, 50.0], [1300, 1400, 1500]);
+    let page = robustness_page(
+        std::slice::from_ref(&good),
+        "bench regress x --robustness y",
+    )
+    .expect("a page");
+    assert!(
+        page.contains("| synthetic_stuck | meas.y2 stuck | in the d_s0 phase | survives: 1 band held, 3 seeds |"),
+        "{page}"
+    );
+    assert!(
+        page.contains("**OSMC** survives 1 of 1 fault cases with bands (all of them)."),
+        "{page}"
+    );
+    assert!(
+        page.contains("held on every seed (3 of 3; values 30.00 to 50.00)"),
+        "{page}"
+    );
+    assert!(page.contains("in the d_s0 phase on every seed (3 of 3) (the control phase began at 1.300 s to 1.500 s)"), "{page}");
+    // The paired differences per seed (faulted - no fault) and their mean: +10, +20, +30 -> 20.
+    assert!(
+        page.contains("1: 10.0, 2: 20.0, 3: 30.0 | 20.00 ± 10 ["),
+        "{page}"
+    );
+    assert!(
+        page.contains("higher with the fault (interval above 0)"),
+        "{page}"
+    );
+    // Seed 3 did not recover; seeds 1 and 2 did, after 0.25 s and 0.5 s.
+    assert!(page.contains("recovered on 2 of 3 seeds"), "{page}");
+    assert!(
+        page.contains("not recovered by the run's end on seed 3"),
+        "{page}"
+    );
+
+    // The band fails on seed 2 only, and the window crosses seed 3's switch-on (tick 700).
+    let bad = fault_case([30.0, 61.0, 50.0], [1300, 1400, 700]);
+    let page = robustness_page(std::slice::from_ref(&bad), "cmd").expect("a page");
+    assert!(
+        page.contains("**fails**: `fault_susp_defl_max_mm` <= 60 (every seed) failed on seed 2"),
+        "{page}"
+    );
+    assert!(
+        page.contains("failed on 1 of 3 seeds: seed 2 (61.00)"),
+        "{page}"
+    );
+    assert!(
+        page.contains(
+            "**OSMC** survives 0 of 1 fault cases with bands; it fails `synthetic_stuck`."
+        ),
+        "{page}"
+    );
+    assert!(
+        page.contains("in the d_s0 phase on seed 1 and 2, across the switch-on on seed 3"),
+        "{page}"
+    );
+    // The page and bench regress's own verdict agree: a FAIL row for seed 2, none for the others.
+    let rows = evaluate(std::slice::from_ref(&bad), &Baseline::default());
+    let failed: Vec<&str> = rows
+        .iter()
+        .filter(|r| r.failed())
+        .map(|r| r.metric.as_str())
+        .collect();
+    assert_eq!(failed, ["fault_susp_defl_max_mm (seed 2)"]);
+
+    // A value that is not a number fails its seed, never passes.
+    let mut nan = fault_case([30.0, 40.0, 50.0], [1300, 1400, 1500]);
+    if let Ok(m) = &mut nan.runs[0] {
+        m.insert("fault_susp_defl_max_mm".into(), Value::Null);
+    }
+    let page = robustness_page(std::slice::from_ref(&nan), "cmd").expect("a page");
+    assert!(
+        page.contains("seed 1 (no finite `fault_susp_defl_max_mm`)"),
+        "{page}"
+    );
+    assert!(page.contains("no finite value on seed 1"), "{page}");
+
+    // No case with signal faults: no page.
+    let mut plain = good.clone();
+    plain.case.scenario.faults.clear();
+    assert!(robustness_page(&[plain], "cmd").is_none());
+}

@@ -5,7 +5,7 @@
 //! runs; [`scenario_document`] and [`log_document`] write the text around them.
 
 use super::road_psd::RoadPsd;
-use super::{LatencyData, ReportInput, ReportRun, ScenarioText, TimingSection};
+use super::{FaultWindow, LatencyData, ReportInput, ReportRun, ScenarioText, TimingSection};
 use crate::mcap_log::LoggedRun;
 use crate::scenario_file::Loaded;
 use crate::timing::TimingStats;
@@ -39,6 +39,8 @@ pub struct Report {
     pub preface: String,
     /// The road's measured PSD, both forms (a random road of a class only).
     pub road_psd: Option<RoadPsd>,
+    /// The scenario's signal faults' windows (shaded in the time series).
+    pub faults: Vec<FaultWindow>,
 }
 
 impl Report {
@@ -74,6 +76,7 @@ impl Report {
             notes: self.notes.clone(),
             preface: self.preface.clone(),
             road_psd: self.road_psd.as_ref(),
+            faults: self.faults.clone(),
         }
     }
 }
@@ -129,11 +132,11 @@ pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Result<
 /// when present, timing; a truncated log gives its readable prefix, with its warnings printed)
 /// and, when the logged scenario has a controller, its passive twin run in process now on the
 /// same seed. Errors name the file. The second value says why the log is not a complete run
-/// (`logcmd::incomplete_reason`: its run ended in an error, or the file is truncated), if so.
+/// (`log_analysis::incomplete_reason`: its run ended in an error, or the file is truncated), if so.
 pub fn log_report(path: &Path) -> Result<(Report, Option<String>), String> {
-    let run = crate::logcmd::read_log(path, true)?;
-    let scn = crate::logcmd::logged_scenario(&run, path, &[])?;
-    let incomplete = crate::logcmd::incomplete_reason(&run);
+    let run = crate::log_analysis::read_log(path, true)?;
+    let scn = crate::log_analysis::logged_scenario(&run, path, &[])?;
+    let incomplete = crate::log_analysis::incomplete_reason(&run);
     let report = build(
         &scn,
         Subject::Log {
@@ -279,7 +282,7 @@ fn main_run<'a>(
                 .map(run_in_process)
                 .transpose()
                 .map_err(|d| format!("the passive twin: {d}"))?;
-            let incomplete = crate::logcmd::incomplete_reason(&run);
+            let incomplete = crate::log_analysis::incomplete_reason(&run);
             if incomplete.is_some() {
                 // Compare like with like: the twin over the logged prefix only.
                 if let Some(r) = twin_recs.as_mut() {
@@ -384,6 +387,7 @@ fn build(scn: &Scenario, subject: Subject) -> Result<Report, String> {
         Facts::Log(facts) => log_document(doc, facts, main_ticks),
     };
     report.road_psd = RoadPsd::of(scn, ROAD_PSD_SEEDS, ROAD_PSD_LENGTH_M);
+    report.faults = FaultWindow::of(scn);
     Ok(report)
 }
 
@@ -455,6 +459,7 @@ fn scenario_document(doc: Document, path: &Path, given: &str, sets_text: &str) -
         )],
         preface: String::new(),
         road_psd: None,
+        faults: Vec::new(),
     }
 }
 
@@ -508,6 +513,7 @@ fn log_document(doc: Document, f: LogFacts, main_ticks: usize) -> Report {
         notes,
         preface: String::new(),
         road_psd: None,
+        faults: Vec::new(),
     }
 }
 

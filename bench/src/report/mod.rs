@@ -69,6 +69,30 @@ pub struct ReportRun<'a> {
     pub true_ds0: Option<f64>,
 }
 
+/// A signal fault's window (`[[faults]]`), shaded in the time-series figure: ticks `from..to`
+/// (to exclusive) and its label in the legend (channel and kind, e.g. "meas.y2 stuck").
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultWindow {
+    pub label: String,
+    pub from: u64,
+    pub to: u64,
+}
+
+impl FaultWindow {
+    /// The windows of a scenario's signal faults, in `[[faults]]` order.
+    pub fn of(scn: &qc_scenario::Scenario) -> Vec<FaultWindow> {
+        scn.fault_plan()
+            .faults
+            .iter()
+            .map(|f| FaultWindow {
+                label: format!("{} {}", f.channel.name(), f.kind.name()),
+                from: f.from,
+                to: f.to,
+            })
+            .collect()
+    }
+}
+
 /// The loop latency of one run (multi-process runs).
 pub struct LatencyData<'a> {
     pub label: String,
@@ -114,6 +138,8 @@ pub struct ReportInput<'a> {
     pub preface: String,
     /// The road's measured PSD against ISO 8608, both forms (figure `road_psd.svg`).
     pub road_psd: Option<&'a road_psd::RoadPsd>,
+    /// The signal faults' windows, shaded in the time series (none: no shading).
+    pub faults: Vec<FaultWindow>,
 }
 
 /// File names of the figures inside the report's folder.

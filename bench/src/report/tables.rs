@@ -3,7 +3,7 @@
 
 use super::latency::LatencyStats;
 use super::ReportRun;
-use crate::fmt::{fmt_sig, md_escape};
+use crate::fmt::{fmt_sig, md_escape, md_table_head, Align};
 use crate::timing::TimingStats;
 use qc_stages::score::{RunMetrics, FS_HZ};
 use std::fmt::Write as _;
@@ -13,8 +13,11 @@ use std::fmt::Write as _;
 /// run's totals.
 pub fn timing_table_md(s: &TimingStats) -> String {
     let mut out = String::new();
-    out.push_str("| quantity | ticks | p50 (µs) | p90 (µs) | p99 (µs) | p99.9 (µs) | max (µs) |\n");
-    out.push_str("|---|--:|--:|--:|--:|--:|--:|\n");
+    let mut cols = vec![("quantity", Align::Left), ("ticks", Align::Right)];
+    for q in ["p50 (µs)", "p90 (µs)", "p99 (µs)", "p99.9 (µs)", "max (µs)"] {
+        cols.push((q, Align::Right));
+    }
+    out.push_str(&md_table_head(&cols));
     for (label, p) in s.rows() {
         let label = md_escape(&label.replace("->", "→"));
         if p.count == 0 {
@@ -55,24 +58,17 @@ pub fn metrics_table_md(runs: &[ReportRun]) -> String {
     if runs.is_empty() {
         return "_No runs._\n".to_string();
     }
-    let mut out = String::new();
-    out.push_str("| metric | unit |");
-    for r in runs {
-        let _ = write!(out, " {} |", md_escape(&r.label));
-    }
+    let mut names: Vec<String> = runs.iter().map(|r| md_escape(&r.label)).collect();
     for r in &runs[1..] {
-        let _ = write!(
-            out,
-            " {} / {} |",
+        names.push(format!(
+            "{} / {}",
             md_escape(&r.label),
             md_escape(&runs[0].label)
-        );
+        ));
     }
-    out.push_str("\n|---|---|");
-    for _ in 0..(2 * runs.len() - 1) {
-        out.push_str("--:|");
-    }
-    out.push('\n');
+    let mut cols = vec![("metric", Align::Left), ("unit", Align::Left)];
+    cols.extend(names.iter().map(|n| (n.as_str(), Align::Right)));
+    let mut out = md_table_head(&cols);
 
     for row in metric_rows() {
         let cells: Vec<Cell> = runs.iter().map(|r| (row.get)(r.metrics)).collect();
@@ -102,8 +98,11 @@ pub fn metrics_table_md(runs: &[ReportRun]) -> String {
 /// The Markdown loop-latency table: count, p50 / p99 / p99.9 / max in µs, one row per series.
 pub(super) fn latency_table_md(lat: &[LatencyStats]) -> String {
     let mut md = String::new();
-    md.push_str("| run | ticks | p50 (µs) | p99 (µs) | p99.9 (µs) | max (µs) |\n");
-    md.push_str("|---|--:|--:|--:|--:|--:|\n");
+    let mut cols = vec![("run", Align::Left), ("ticks", Align::Right)];
+    for q in ["p50 (µs)", "p99 (µs)", "p99.9 (µs)", "max (µs)"] {
+        cols.push((q, Align::Right));
+    }
+    md.push_str(&md_table_head(&cols));
     for l in lat {
         let _ = writeln!(
             md,

@@ -153,6 +153,7 @@ fn report_writes_figures_and_table() {
         notes: vec!["synthetic records".into()],
         preface: String::new(),
         road_psd: None,
+        faults: Vec::new(),
     };
     let md_path = write_report(&dir, &input).expect("report");
     assert_eq!(md_path, dir.join("report.md"));
@@ -203,25 +204,20 @@ fn report_long_run_stays_small_and_keeps_peaks() {
     let dir = tmp_dir("long");
     let lat = latency(122_000);
     let input = ReportInput {
-        title: "long".into(),
-        figure_title: "long".into(),
-        summary: String::new(),
-        scenario: None,
-        runs: vec![ReportRun {
-            label: "osmc".into(),
-            origin: "synthetic".into(),
-            records: &long,
-            metrics: &m,
-            true_ds0: Some(TRUE_DS0),
-        }],
         latency: vec![LatencyData {
             label: "osmc".into(),
             loop_latency_us: &lat,
         }],
-        timing: TimingSection::Absent("synthetic".into()),
-        notes: vec![],
-        preface: String::new(),
-        road_psd: None,
+        ..bare_input(
+            "long",
+            vec![ReportRun {
+                label: "osmc".into(),
+                origin: "synthetic".into(),
+                records: &long,
+                metrics: &m,
+                true_ds0: Some(TRUE_DS0),
+            }],
+        )
     };
     let md = write_report(&dir, &input).expect("report");
     for fig in [FIG_TIMESERIES, FIG_PSD, FIG_DS0, FIG_LATENCY] {
@@ -320,42 +316,23 @@ fn downsample_keeps_extremes_in_order() {
 #[test]
 fn report_errors_are_clear() {
     let dir = tmp_dir("empty");
-    let input = ReportInput {
-        title: "empty".into(),
-        figure_title: "empty".into(),
-        summary: String::new(),
-        scenario: None,
-        runs: vec![],
-        latency: vec![],
-        timing: TimingSection::Absent("synthetic".into()),
-        notes: vec![],
-        preface: String::new(),
-        road_psd: None,
-    };
+    let input = bare_input("empty", vec![]);
     let err = write_report(&dir, &input).expect_err("no runs must fail");
     assert!(err.contains("no runs"), "{err}");
     assert!(err.contains(&dir.display().to_string()), "{err}");
     assert_eq!(metrics_table_md(&[]), "_No runs._\n");
 
     let m = score(&[], TRUE_DS0, &CarParams::default()).unwrap();
-    let input = ReportInput {
-        title: "empty".into(),
-        figure_title: "empty".into(),
-        summary: String::new(),
-        scenario: None,
-        runs: vec![ReportRun {
+    let input = bare_input(
+        "empty",
+        vec![ReportRun {
             label: "passive".into(),
             origin: "synthetic".into(),
             records: &[],
             metrics: &m,
             true_ds0: None,
         }],
-        latency: vec![],
-        timing: TimingSection::Absent("synthetic".into()),
-        notes: vec![],
-        preface: String::new(),
-        road_psd: None,
-    };
+    );
     let err = write_report(&dir, &input).expect_err("no records must fail");
     assert!(err.contains("no records"), "{err}");
 
@@ -363,25 +340,20 @@ fn report_errors_are_clear() {
     let only_phase = synth(4, 800, 0, 1.0, 0.0);
     let m = score(&only_phase, TRUE_DS0, &CarParams::default()).unwrap();
     let input = ReportInput {
-        title: "phase only".into(),
-        figure_title: "phase only".into(),
-        summary: String::new(),
-        scenario: None,
-        runs: vec![ReportRun {
-            label: "osmc".into(),
-            origin: "synthetic".into(),
-            records: &only_phase,
-            metrics: &m,
-            true_ds0: Some(TRUE_DS0),
-        }],
         latency: vec![LatencyData {
             label: "none".into(),
             loop_latency_us: &[],
         }],
-        timing: TimingSection::Absent("synthetic".into()),
-        notes: vec![],
-        preface: String::new(),
-        road_psd: None,
+        ..bare_input(
+            "phase only",
+            vec![ReportRun {
+                label: "osmc".into(),
+                origin: "synthetic".into(),
+                records: &only_phase,
+                metrics: &m,
+                true_ds0: Some(TRUE_DS0),
+            }],
+        )
     };
     let md = write_report(&dir, &input).expect("report");
     let md = std::fs::read_to_string(md).expect("md");
@@ -391,24 +363,16 @@ fn report_errors_are_clear() {
     // An unwritable folder: the error names it.
     let file = tmp_dir("file");
     std::fs::write(&file, "x").expect("file");
-    let input = ReportInput {
-        title: "x".into(),
-        figure_title: "x".into(),
-        summary: String::new(),
-        scenario: None,
-        runs: vec![ReportRun {
+    let input = bare_input(
+        "x",
+        vec![ReportRun {
             label: "osmc".into(),
             origin: "synthetic".into(),
             records: &only_phase,
             metrics: &m,
             true_ds0: None,
         }],
-        latency: vec![],
-        timing: TimingSection::Absent("synthetic".into()),
-        notes: vec![],
-        preface: String::new(),
-        road_psd: None,
-    };
+    );
     let err = write_report(&file.join("sub"), &input).expect_err("not a folder");
     assert!(err.contains(&file.display().to_string()), "{err}");
     let _ = std::fs::remove_file(&file);
@@ -427,4 +391,121 @@ fn number_formats() {
     assert_eq!(fmt_log_tick(1e-5), "1e-5");
     assert_eq!(code_fence("a ``` b"), "````");
     assert_eq!(md_escape("a|b"), "a\\|b");
+}
+
+/// The `<rect>` elements of an SVG filled with `fill` (e.g. "#D55E00"): (x, width) each.
+fn rects_filled(svg: &str, fill: &str) -> Vec<(f64, f64)> {
+    let attr = |el: &str, name: &str| -> Option<f64> {
+        let key = format!(" {name}=\"");
+        let i = el.find(&key)? + key.len();
+        el[i..].split('"').next()?.parse().ok()
+    };
+    svg.split("<rect")
+        .skip(1)
+        .filter_map(|el| el.split('>').next())
+        .filter(|el| {
+            el.to_ascii_uppercase()
+                .contains(&format!("FILL=\"{fill}\""))
+        })
+        .filter_map(|el| Some((attr(el, "x")?, attr(el, "width")?)))
+        .collect()
+}
+
+#[test]
+fn a_faulted_runs_time_series_shades_its_fault_windows_and_an_unfaulted_one_does_not() {
+    let car = CarParams::default();
+    // 1.5 s of d_s0 phase, then 4 s of control: the plot's t = 0 is tick 1500.
+    let recs = synth(2, 1500, 4000, 0.5, 800.0);
+    let m = score(&recs, TRUE_DS0, &car).unwrap();
+    let input = |faults: Vec<FaultWindow>| ReportInput {
+        title: "faults".into(),
+        figure_title: "faults".into(),
+        summary: String::new(),
+        scenario: None,
+        runs: vec![ReportRun {
+            label: "osmc".into(),
+            origin: "synthetic".into(),
+            records: &recs,
+            metrics: &m,
+            true_ds0: Some(TRUE_DS0),
+        }],
+        latency: Vec::new(),
+        timing: TimingSection::Absent("synthetic".into()),
+        notes: Vec::new(),
+        preface: String::new(),
+        road_psd: None,
+        faults,
+    };
+    let window = |label: &str, from: u64, to: u64| FaultWindow {
+        label: label.into(),
+        from,
+        to,
+    };
+    // 1.0-1.5 s and 2.0-3.0 s after the switch-on, and one in the d_s0 phase (not shown).
+    let faults = vec![
+        window("meas.y2 stuck", 2500, 3000),
+        window("cmd.fa delay", 3500, 4500),
+        window("meas.y2 dropout", 300, 400),
+    ];
+    let dir = tmp_dir("faulted");
+    let md = write_report(&dir, &input(faults)).expect("report");
+    let svg = std::fs::read_to_string(dir.join(FIG_TIMESERIES)).expect("svg");
+    let a = rects_filled(&svg, "#D55E00");
+    let b = rects_filled(&svg, "#7570B3");
+    // One band per panel (4) and the legend's swatch.
+    assert_eq!(a.len(), 5, "{a:?}");
+    assert_eq!(b.len(), 5, "{b:?}");
+    assert!(
+        rects_filled(&svg, "#666666").len() <= 1,
+        "the d_s0-phase window is not drawn"
+    );
+    // The extent: window b is twice as long as a and starts 2 x a's length after a's start.
+    let (xa, wa) = a[0];
+    let (xb, wb) = b[0];
+    assert!((wb - 2.0 * wa).abs() <= 2.0, "widths {wa} and {wb}");
+    assert!(
+        (xb - xa - 2.0 * wa).abs() <= 2.0,
+        "starts {xa} and {xb}, width {wa}"
+    );
+    assert!(
+        svg.contains("fault: meas.y2 stuck, ticks 2500..3000"),
+        "legend"
+    );
+    assert!(
+        svg.contains("fault: meas.y2 dropout, ticks 300..400, before the switch-on (not shown)"),
+        "legend"
+    );
+    let text = std::fs::read_to_string(md).expect("report.md");
+    assert!(
+        text.contains("Shaded: the signal faults' windows (`[[faults]]`), clipped to the plot: meas.y2 stuck (ticks 2500..3000)"),
+        "{text}"
+    );
+
+    // Without faults: no band, no legend entry, the caption as before.
+    let dir = tmp_dir("unfaulted");
+    let md = write_report(&dir, &input(Vec::new())).expect("report");
+    let svg = std::fs::read_to_string(dir.join(FIG_TIMESERIES)).expect("svg");
+    for fill in ["#D55E00", "#7570B3", "#666666"] {
+        assert!(rects_filled(&svg, fill).is_empty(), "{fill}");
+    }
+    assert!(!svg.contains("fault:"));
+    assert!(!std::fs::read_to_string(md).unwrap().contains("Shaded"));
+}
+
+/// A report titled `title` of `runs`, with nothing else (no scenario, latency, timing, notes,
+/// road PSD or faults).
+fn bare_input<'a>(title: &str, runs: Vec<ReportRun<'a>>) -> ReportInput<'a> {
+    ReportInput {
+        title: title.into(),
+        figure_title: title.into(),
+        summary: String::new(),
+        scenario: None,
+        runs,
+        latency: Vec::new(),
+        timing: TimingSection::Absent("synthetic".into()),
+        notes: Vec::new(),
+        preface: String::new(),
+        road_psd: None,
+        faults: Vec::new(),
+    }
 }

@@ -5,12 +5,14 @@ use super::style::{
     color, draw_axes, draw_legend, fmt_lin_tick, legend_line, lin_range, minmax_downsample, panel,
     titled, Area, DrawResult, PanelLayout,
 };
-use super::ReportRun;
+use super::{FaultWindow, ReportRun};
 use plotters::prelude::*;
 use qc_stages::score::FS_HZ;
 
 /// A run's active phase as columns (time from switch-on in s; accelerations, mm and N).
 pub(super) struct RunSeries {
+    /// The first active tick (t = 0).
+    pub k0: u64,
     pub t: Vec<f64>,
     pub acc_s: Vec<f64>,
     x2_mm: Vec<f64>,
@@ -28,6 +30,7 @@ impl RunSeries {
         let active = &recs[start..];
         let k0 = active.first().map(|r| r.k).unwrap_or(0);
         RunSeries {
+            k0,
             t: active
                 .iter()
                 .map(|r| (r.k as f64 - k0 as f64) / FS_HZ)
@@ -40,11 +43,42 @@ impl RunSeries {
     }
 }
 
+/// The fill of fault window `i` (drawn at [`FAULT_OPACITY`]): colours apart from the runs'.
+const FAULT_SHADES: [RGBColor; 3] = [
+    RGBColor(213, 94, 0),    // vermilion
+    RGBColor(117, 112, 179), // violet
+    RGBColor(102, 102, 102), // grey
+];
+pub(super) const FAULT_OPACITY: f64 = 0.18;
+
+pub(super) fn fault_shade(i: usize) -> RGBColor {
+    FAULT_SHADES[i % FAULT_SHADES.len()]
+}
+
+/// A fault window on the figure's time axis (s since the switch-on at tick `k0`), clipped to
+/// `[0, t_end]`; `None` when it lies wholly outside (e.g. in the d_s0 phase, before the plot).
+pub(super) fn fault_span(w: &FaultWindow, k0: u64, t_end: f64) -> Option<(f64, f64)> {
+    let a = ((w.from as f64 - k0 as f64) / FS_HZ).max(0.0);
+    let b = ((w.to as f64 - k0 as f64) / FS_HZ).min(t_end);
+    (a < b).then_some((a, b))
+}
+
+/// A fault window's legend text: its label and its ticks (and where it lies when not shown).
+fn fault_legend(w: &FaultWindow, span: Option<(f64, f64)>, k0: u64) -> String {
+    let shown = match span {
+        Some(_) => String::new(),
+        None if w.to <= k0 => ", before the switch-on (not shown)".into(),
+        None => ", after the plot (not shown)".into(),
+    };
+    format!("fault: {}, ticks {}..{}{shown}", w.label, w.from, w.to)
+}
+
 pub(super) fn draw_timeseries(
     root: &Area,
     title: &str,
     runs: &[ReportRun],
     series: &[RunSeries],
+    faults: &[FaultWindow],
 ) -> DrawResult {
     let root = titled(root, &format!("{title}: active phase"))?;
     let panels = root.split_evenly((4, 1));
@@ -86,6 +120,25 @@ pub(super) fn draw_timeseries(
             ""
         };
         draw_axes(&mut chart, xdesc, ydesc, fmt_lin_tick, fmt_lin_tick)?;
+        // The fault windows first, behind the runs; on the time axis of the first run that
+        // has an active phase (a report's runs share the seed and the switch-on).
+        let k0 = series
+            .iter()
+            .find(|s| !s.t.is_empty())
+            .map(|s| s.k0)
+            .unwrap_or(0);
+        for (i, w) in faults.iter().enumerate() {
+            let span = fault_span(w, k0, t_end);
+            let c = fault_shade(i);
+            let style = c.mix(FAULT_OPACITY).filled();
+            let anno =
+                chart.draw_series(span.map(|(a, b)| Rectangle::new([(a, y0), (b, y1)], style)))?;
+            if p == 0 {
+                anno.label(fault_legend(w, span, k0)).legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 6), (x + 24, y + 6)], c.mix(FAULT_OPACITY).filled())
+                });
+            }
+        }
         for (i, (s, run)) in series.iter().zip(runs).enumerate() {
             if s.t.is_empty() {
                 continue;

@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 struct Figure {
     file: &'static str,
     what: &'static str,
-    caption: &'static str,
+    caption: String,
 }
 
 /// What [`draw_figures`] drew, for the text.
@@ -53,6 +53,21 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
     Ok(path)
 }
 
+/// The time series' caption's sentence on the shaded fault windows ("" without faults).
+fn fault_caption(faults: &[super::FaultWindow]) -> String {
+    if faults.is_empty() {
+        return String::new();
+    }
+    let list: Vec<String> = faults
+        .iter()
+        .map(|w| format!("{} (ticks {}..{})", w.label, w.from, w.to))
+        .collect();
+    format!(
+        " Shaded: the signal faults' windows (`[[faults]]`), clipped to the plot: {}.",
+        list.join(", ")
+    )
+}
+
 /// The latency statistics of every series that has a value.
 fn latency_stats(data: &[LatencyData]) -> Vec<LatencyStats> {
     data.iter()
@@ -72,16 +87,25 @@ fn draw_figures(dir: &Path, input: &ReportInput) -> Result<Drawn, String> {
     let any_active = series.iter().any(|s| !s.t.is_empty());
     if any_active {
         write_svg(dir, FIG_TIMESERIES, (1200, 1400), |root| {
-            draw_timeseries(root, &input.figure_title, &input.runs, &series)
+            draw_timeseries(
+                root,
+                &input.figure_title,
+                &input.runs,
+                &series,
+                &input.faults,
+            )
         })?;
         figures.push(Figure {
             file: FIG_TIMESERIES,
             what:
                 "sprung acceleration, suspension and tyre deflection and actuator force over time",
-            caption: "Sprung acceleration, suspension deflection, tyre deflection and actuator \
-                      force over the active phase (t = 0 at the controller's switch-on), runs \
-                      overlaid. Each pixel column shows the min and max of its samples, so peaks \
-                      are kept.",
+            caption: format!(
+                "Sprung acceleration, suspension deflection, tyre deflection and actuator \
+                 force over the active phase (t = 0 at the controller's switch-on), runs \
+                 overlaid. Each pixel column shows the min and max of its samples, so peaks \
+                 are kept.{}",
+                fault_caption(&input.faults)
+            ),
         });
         write_svg(dir, FIG_PSD, (1200, 1000), |root| {
             draw_psd(root, &input.runs, &series)
@@ -92,7 +116,8 @@ fn draw_figures(dir: &Path, input: &ReportInput) -> Result<Drawn, String> {
             caption: "One-sided PSD S(f) of the true sprung acceleration over the active phase \
                       (solid) and the Wk-weighted PSD |Wk|² S (dashed), averaged in log-spaced \
                       bands (20 per decade); below, the ISO 2631-1 weighting |Wk|². a_w is the \
-                      metrics table's PSD value.",
+                      metrics table's PSD value."
+                .into(),
         });
     }
 
@@ -111,7 +136,8 @@ fn draw_figures(dir: &Path, input: &ReportInput) -> Result<Drawn, String> {
             what: "the d_s0 estimate with P55 and the stop",
             caption: "The d_s0 phase: the EKF's estimate d_s0(t) against the true value \
                       (dashed), its covariance P55 (log axis), and where the phase stopped \
-                      (dotted line and ring).",
+                      (dotted line and ring)."
+                .into(),
         });
     }
 
@@ -127,7 +153,8 @@ fn draw_figures(dir: &Path, input: &ReportInput) -> Result<Drawn, String> {
                       scenario's class: road.form = \"iso8608\" (the default) and \"thesis\" \
                       (eq 6.7-6.13, 0.44-0.57 of the class level: docs/model.md section 3). Solid: \
                       the mean over seeds; shaded: 10-90 % of seeds; black: the ISO 8608 class \
-                      lines over the standard's band.",
+                      lines over the standard's band."
+                .into(),
         });
     }
 
@@ -142,7 +169,8 @@ fn draw_figures(dir: &Path, input: &ReportInput) -> Result<Drawn, String> {
             what: "the loop-latency histogram",
             caption: "Loop latency per tick (plant sample published -> command received by the \
                       plant): histogram with log-scaled counts, p50, p99 and p99.9 marked (the \
-                      µs axis is logarithmic when the tail is long).",
+                      µs axis is logarithmic when the tail is long)."
+                .into(),
         });
     }
     Ok(Drawn {

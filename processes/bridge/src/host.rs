@@ -11,8 +11,10 @@
 //! the session ends when the stage has forwarded it and exited, and the host then cleans the
 //! session's ring like the bench cleans a run.
 
-use crate::link::{self, Side, Tls, OPEN_TIMEOUT};
+use crate::emulate::{EmulatedDelay, HoldStats};
+use crate::link::{self, NoSample, Side, Tls, OPEN_TIMEOUT, WAIT_SLICE};
 use crate::protocol::{self, OpenRequest, Received, BUSY, MAX_INPUT_TIMEOUT_MS};
+use crate::protocol::{span_ns, HostTimes};
 use crate::wire_bytes::WireBytes;
 use qc_runtime::fmu::ENV_STAGE_TMP;
 use qc_runtime::hygiene;
@@ -25,6 +27,7 @@ use qc_stages::StageName;
 use qc_wire::{CommandMsg, EstimateMsg, MeasMsg, PlantMsg, FLAG_STOP};
 use std::path::PathBuf;
 use std::process::{Child, Command};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::handlers::FifoChannelHandler;
@@ -32,9 +35,6 @@ use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::query::Query;
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
-
-/// A blocked wait wakes this often to look at the termination flags and the stage process.
-const WAIT_SLICE: Duration = Duration::from_millis(100);
 
 /// The host's settings.
 #[derive(Debug, Clone)]
@@ -57,6 +57,9 @@ pub struct HostOptions {
     pub iox_base: PathBuf,
     /// End after this many sessions (None: serve until SIGINT/SIGTERM).
     pub sessions: Option<u64>,
+    /// `--emulate-delay-us`: hold each reply (a session's outputs, the echoes) for a seeded
+    /// delay, a test option standing in for a slower link ([`crate::emulate`]).
+    pub delay: Option<Arc<EmulatedDelay>>,
 }
 
 /// Serves sessions until SIGINT/SIGTERM (or `sessions` of them), one at a time: a request that
@@ -85,11 +88,16 @@ pub fn serve(opts: &HostOptions) -> Result<(), String> {
         .declare_queryable(protocol::OPEN_KEY)
         .wait()
         .map_err(|e| format!("Zenoh: cannot declare {}: {e}", protocol::OPEN_KEY))?;
+    let echo = crate::echo::serve(&session, opts.delay.clone())?;
     eprintln!(
-        "qc-bridge: host of the {} listening on {} (TLS, client certificates of {})",
+        "qc-bridge: host of the {} listening on {} (TLS, client certificates of {}){}",
         opts.role.name(),
         opts.listen,
-        opts.tls.ca.display()
+        opts.tls.ca.display(),
+        opts.delay
+            .as_ref()
+            .map(|d| format!("; TEST OPTION: each reply held {}", d.describe()))
+            .unwrap_or_default()
     );
     let mut served = 0u64;
     let mut current: Option<JoinHandle<()>> = None;
@@ -125,6 +133,7 @@ pub fn serve(opts: &HostOptions) -> Result<(), String> {
     if let Some(h) = current {
         let _ = h.join();
     }
+    echo.stop();
     Ok(())
 }
 
@@ -204,7 +213,11 @@ fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<St
             return Err(refuse(&query, format!("session {label}: {e}")));
         }
     };
-    let out = forward_role(session, query, &req, &names, &mut ring);
+    let holds = HoldStats::default();
+    let out = forward_role(session, query, &req, &names, &mut ring, opts, &holds);
+    if opts.delay.is_some() {
+        eprintln!("qc-bridge: session {label}: {}", holds.summary());
+    }
     ring.end();
     let _ = hygiene::finish_run(&names);
     out.map(|()| label.clone())
@@ -307,17 +320,31 @@ impl Ring {
     }
 }
 
+/// Where a session's forwarding loop holds its replies (`--emulate-delay-us`) and counts them.
+struct Holds<'a> {
+    delay: Option<&'a EmulatedDelay>,
+    stats: &'a HoldStats,
+}
+
 fn forward_role(
     session: &Session,
     query: Query,
     req: &OpenRequest,
     names: &RunNames,
     ring: &mut Ring,
+    opts: &HostOptions,
+    stats: &HoldStats,
 ) -> Result<(), String> {
+    let holds = Holds {
+        delay: opts.delay.as_deref(),
+        stats,
+    };
     match req.role {
-        StageName::Sensor => forward::<PlantMsg, MeasMsg>(session, query, req, names, ring),
-        StageName::Estimator => forward::<MeasMsg, EstimateMsg>(session, query, req, names, ring),
-        _ => forward::<EstimateMsg, CommandMsg>(session, query, req, names, ring),
+        StageName::Sensor => forward::<PlantMsg, MeasMsg>(session, query, req, names, ring, &holds),
+        StageName::Estimator => {
+            forward::<MeasMsg, EstimateMsg>(session, query, req, names, ring, &holds)
+        }
+        _ => forward::<EstimateMsg, CommandMsg>(session, query, req, names, ring, &holds),
     }
 }
 
@@ -328,6 +355,7 @@ fn forward<I: WireBytes, O: WireBytes>(
     req: &OpenRequest,
     names: &RunNames,
     ring: &mut Ring,
+    holds: &Holds<'_>,
 ) -> Result<(), String> {
     let node = create_node(names, "qc-bridge-host")?;
     let (in_svc, out_svc) = (
@@ -349,12 +377,32 @@ fn forward<I: WireBytes, O: WireBytes>(
         .map_err(|e| format!("Zenoh: cannot answer the request: {e}"))?;
     // Dropping the query finalises the answer.
     drop(query);
+    // Per tick, on this host's clock: the input's sample received, published into the ring,
+    // the output back, held (the test option), handed to Zenoh: sent after the output
+    // (HostTimes) for the local half's account of the round trip.
     let mut step = || -> Result<bool, String> {
-        let m: I = link.next_input(ring)?;
+        let (m, t_rx): (I, u64) = link.next_input(ring)?;
+        let t_pub = rt::now_ns();
         to_stage.publish(m)?;
         let o = wait_output(&from_stage, ring)?;
-        link.send(&protocol::encode(&o))?;
-        Ok(o.header().flags & FLAG_STOP != 0)
+        let t_out = rt::now_ns();
+        let mut hold = 0;
+        if let Some(d) = holds.delay {
+            d.hold(Instant::now(), holds.stats);
+            hold = span_ns(rt::now_ns(), t_out);
+        }
+        let h = *o.header();
+        let t_send = rt::now_ns();
+        let times = HostTimes {
+            rx_to_ring: span_ns(t_pub, t_rx),
+            ring_to_stage: span_ns(h.input_recv_ns, t_pub),
+            stage: span_ns(h.publish_ns, h.input_recv_ns),
+            stage_to_host: span_ns(t_out, h.publish_ns),
+            hold,
+            to_send: span_ns(t_send, t_out).saturating_sub(hold),
+        };
+        link.send(protocol::encode_reply(&o, &times))?;
+        Ok(h.flags & FLAG_STOP != 0)
     };
     let result = loop {
         match step() {
@@ -364,7 +412,7 @@ fn forward<I: WireBytes, O: WireBytes>(
         }
     };
     if let Err(e) = &result {
-        let _ = link.send(&protocol::error_payload(e));
+        let _ = link.send(protocol::error_payload(e));
     }
     result
 }
@@ -387,41 +435,34 @@ impl HostLink {
         Ok(HostLink { inputs, outputs })
     }
 
-    fn send(&self, bytes: &[u8]) -> Result<(), String> {
+    fn send(&self, bytes: Vec<u8>) -> Result<(), String> {
         self.outputs
-            .put(bytes.to_vec())
+            .put(bytes)
             .wait()
             .map_err(|e| format!("Zenoh: cannot send an output: {e}"))
     }
 
-    /// The next input; an error when the stage died, on SIGINT/SIGTERM, or after the input
-    /// timeout (the local half is gone).
-    fn next_input<I: WireBytes>(&self, ring: &mut Ring) -> Result<I, String> {
-        let until = Instant::now() + ring.input_timeout;
-        loop {
-            match self
-                .inputs
-                .recv_deadline((Instant::now() + WAIT_SLICE).min(until))
-            {
-                Ok(Some(s)) => {
-                    return match protocol::decode::<I>(&s.payload().to_bytes())? {
-                        Received::Message(m) => Ok(m),
-                        Received::Error(e) => Err(format!("the local half: {e}")),
-                    }
-                }
-                Ok(None) => {}
-                Err(e) => return Err(format!("Zenoh: the input channel closed: {e}")),
-            }
+    /// The next input and when its sample was received (ns); an error when the stage died, on
+    /// SIGINT/SIGTERM, or after the input timeout (the local half is gone).
+    fn next_input<I: WireBytes>(&self, ring: &mut Ring) -> Result<(I, u64), String> {
+        let sample = link::next_sample(&self.inputs, ring.input_timeout, || {
             ring.check_alive()?;
-            if let Some(sig) = rt::termination_signal() {
-                return Err(format!("terminated by {}", rt::signal_name(sig)));
-            }
-            if Instant::now() >= until {
-                return Err(format!(
-                    "no input from the local half within {} ms",
-                    ring.input_timeout.as_millis()
-                ));
-            }
+            rt::termination_signal().map_or(Ok(()), |sig| {
+                Err(format!("terminated by {}", rt::signal_name(sig)))
+            })
+        })
+        .map_err(|e| match e {
+            NoSample::Stopped(e) => e,
+            NoSample::Closed(e) => format!("Zenoh: the input channel closed: {e}"),
+            NoSample::Timeout => format!(
+                "no input from the local half within {} ms",
+                ring.input_timeout.as_millis()
+            ),
+        })?;
+        let t_rx = rt::now_ns();
+        match protocol::decode::<I>(&sample.payload().to_bytes())? {
+            Received::Message(m) => Ok((m, t_rx)),
+            Received::Error(e) => Err(format!("the local half: {e}")),
         }
     }
 }

@@ -19,6 +19,8 @@
 //! to the local run (tests/remote.rs).
 
 pub mod certs;
+pub mod echo;
+pub mod emulate;
 pub mod host;
 pub mod link;
 pub mod local;

@@ -3,12 +3,19 @@
 //! and the publisher settings of the samples.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, Instant};
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Subscriber;
 use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::Sample;
 use zenoh::{Config, Session, Wait};
 
 /// How long a half waits for the other at start-up (the session, the first match).
 pub const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// A blocked wait wakes this often to look at the termination flags (and, on the host, the
+/// stage process).
+pub const WAIT_SLICE: Duration = Duration::from_millis(100);
 
 /// Which way the session meets the other half.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -180,6 +187,39 @@ pub fn publisher(
         .priority(Priority::RealTime)
         .wait()
         .map_err(|e| format!("Zenoh: cannot declare the publisher {key}: {e}"))
+}
+
+/// How a wait for a sample ended without one.
+#[derive(Debug)]
+pub enum NoSample<E> {
+    /// Nothing came within the timeout.
+    Timeout,
+    /// The channel closed: Zenoh's error text.
+    Closed(String),
+    /// `check` said stop (the termination flags, the stage process died, ...).
+    Stopped(E),
+}
+
+/// The one Zenoh wait loop of both halves: the next sample of `sub`, waking every
+/// [`WAIT_SLICE`] to run `check` (an error there ends the wait), at most `timeout`. The hot path
+/// is one blocking receive: a sample that is there, or arrives, is returned at once.
+pub fn next_sample<E>(
+    sub: &Subscriber<FifoChannelHandler<Sample>>,
+    timeout: Duration,
+    mut check: impl FnMut() -> Result<(), E>,
+) -> Result<Sample, NoSample<E>> {
+    let until = Instant::now() + timeout;
+    loop {
+        match sub.recv_deadline((Instant::now() + WAIT_SLICE).min(until)) {
+            Ok(Some(s)) => return Ok(s),
+            Ok(None) => {}
+            Err(e) => return Err(NoSample::Closed(e.to_string())),
+        }
+        check().map_err(NoSample::Stopped)?;
+        if Instant::now() >= until {
+            return Err(NoSample::Timeout);
+        }
+    }
 }
 
 /// Waits until `publisher` has a matching subscriber (the other half's), at most

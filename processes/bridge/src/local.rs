@@ -3,9 +3,10 @@
 //! any other for the local ring: the runtime's own loop ([`run_chain`]) with a [`RemoteStage`],
 //! whose step is one exchange with the host: input k out, output k back.
 
-use crate::link::{self, Side, Tls, OPEN_TIMEOUT};
+use crate::link::{self, NoSample, Side, Tls, OPEN_TIMEOUT};
 use crate::protocol::{self, OpenRequest, Received};
 use crate::wire_bytes::WireBytes;
+use qc_runtime::names::{BRIDGE_SEGMENT_FIELDS, ENV_BRIDGE_SEGMENTS};
 use qc_runtime::rt;
 use qc_runtime::stage::{run_chain, set_up_stage, StageEnv, StageError, TryStage};
 use qc_runtime::StageArgs;
@@ -18,8 +19,6 @@ use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
 
-/// A blocked wait for an output wakes this often to look at the termination flags.
-const WAIT_SLICE: Duration = Duration::from_millis(100);
 /// How long the host may take to answer a session request (it starts the remote stage).
 const ASK_TIMEOUT: Duration = Duration::from_secs(15);
 
@@ -32,6 +31,8 @@ pub struct RemoteLink {
     inputs: Publisher<'static>,
     outputs: Subscriber<FifoChannelHandler<Sample>>,
     timeout: Duration,
+    /// `bench latency`'s account of every round trip ([`Segments`]), when it asked for one.
+    segments: Option<Segments>,
     // Last: the publisher and subscriber above are undeclared before the session closes.
     _session: Session,
 }
@@ -72,40 +73,40 @@ impl RemoteLink {
             inputs,
             outputs,
             timeout: args.input_timeout(),
+            segments: Segments::from_env(),
             _session: session,
         })
     }
 
     /// Sends `m` and waits for the host's answer of the same tick.
-    fn exchange<I: WireBytes, O: WireBytes>(&self, m: &I) -> Result<O, StageError> {
+    fn exchange<I: WireBytes, O: WireBytes>(&mut self, m: &I) -> Result<O, StageError> {
         let tick = m.header().tick;
+        let t0 = rt::now_ns();
         self.inputs
             .put(protocol::encode(m))
             .wait()
             .map_err(|e| self.fail(format!("tick {tick}: cannot send the input: {e}")))?;
-        let until = Instant::now() + self.timeout;
-        loop {
-            let slice = (Instant::now() + WAIT_SLICE).min(until);
-            match self.outputs.recv_deadline(slice) {
-                Ok(Some(sample)) => {
-                    let bytes = sample.payload().to_bytes();
-                    return match protocol::decode::<O>(&bytes).map_err(|e| self.fail(e))? {
-                        Received::Message(o) => Ok(o),
-                        Received::Error(text) => Err(self.fail(text)),
-                    };
+        let sample = link::next_sample(&self.outputs, self.timeout, || {
+            rt::termination_signal().map_or(Ok(()), |sig| Err(StageError::Terminated(sig)))
+        })
+        .map_err(|e| match e {
+            NoSample::Stopped(e) => e,
+            NoSample::Closed(e) => self.fail(format!("the output channel closed: {e}")),
+            NoSample::Timeout => self.fail(format!(
+                "no output for tick {tick} within {} ms",
+                self.timeout.as_millis()
+            )),
+        })?;
+        let t1 = rt::now_ns();
+        let bytes = sample.payload().to_bytes();
+        match protocol::decode_reply::<O>(&bytes).map_err(|e| self.fail(e))? {
+            Received::Message((o, times)) => {
+                if let Some(s) = &mut self.segments {
+                    s.record(tick, t1.saturating_sub(t0), &times);
                 }
-                Ok(None) => {}
-                Err(e) => return Err(self.fail(format!("the output channel closed: {e}"))),
+                Ok(o)
             }
-            if let Some(sig) = rt::termination_signal() {
-                return Err(StageError::Terminated(sig));
-            }
-            if Instant::now() >= until {
-                return Err(self.fail(format!(
-                    "no output for tick {tick} within {} ms",
-                    self.timeout.as_millis()
-                )));
-            }
+            Received::Error(text) => Err(self.fail(text)),
         }
     }
 
@@ -117,6 +118,52 @@ impl RemoteLink {
             self.endpoint,
             self.host_run
         ))
+    }
+}
+
+/// Every round trip's account ([`qc_runtime::names::ENV_BRIDGE_SEGMENTS`]): the round trip on
+/// this side's clock and the host's segments on its own, kept in memory (allocated before the
+/// run, at most [`Segments::CAP`] ticks) and written when the stage ends.
+struct Segments {
+    path: std::path::PathBuf,
+    rows: Vec<[u32; BRIDGE_SEGMENT_FIELDS]>,
+}
+
+impl Segments {
+    /// Two minutes at 1 kHz; later ticks are not kept.
+    const CAP: usize = 1 << 17;
+
+    fn from_env() -> Option<Segments> {
+        let path = std::env::var_os(ENV_BRIDGE_SEGMENTS)?;
+        Some(Segments {
+            path: path.into(),
+            rows: Vec::with_capacity(Self::CAP),
+        })
+    }
+
+    fn record(&mut self, tick: Tick, rtt_ns: u64, t: &protocol::HostTimes) {
+        if self.rows.len() < Self::CAP {
+            self.rows.push([
+                tick.min(u32::MAX as u64) as u32,
+                rtt_ns.min(u32::MAX as u64) as u32,
+                t.rx_to_ring,
+                t.ring_to_stage,
+                t.stage,
+                t.stage_to_host,
+                t.hold,
+                t.to_send,
+            ]);
+        }
+    }
+
+    fn write(&self) -> Result<(), String> {
+        let bytes: Vec<u8> = self
+            .rows
+            .iter()
+            .flat_map(|r| r.iter().flat_map(|x| x.to_le_bytes()))
+            .collect();
+        std::fs::write(&self.path, bytes)
+            .map_err(|e| format!("{ENV_BRIDGE_SEGMENTS} {}: {e}", self.path.display()))
     }
 }
 
@@ -206,6 +253,11 @@ impl<I: WireBytes, O: WireBytes> TryStage for RemoteStage<I, O> {
                 "sent the stop after {ticks} ticks, got tick {} (flags {:#x})",
                 h.tick, h.flags
             )));
+        }
+        if let Some(s) = &mut self.link.segments {
+            // The stop's own exchange is not a tick.
+            s.rows.pop();
+            s.write().map_err(StageError::Other)?;
         }
         Ok(())
     }

@@ -8,14 +8,18 @@
 //!   [`MAX_REQUEST_BYTES`]. The answer is `ready <host run id>` or `refused <reason>`
 //!   (`refused busy: ...` at once while the host serves another session).
 //! - `qcbench/bridge/<run id>/in`: the local half publishes input k (tick k, or the stop);
-//! - `qcbench/bridge/<run id>/out`: the host publishes output k, or `error <text>` when its side
-//!   failed (the local half ends with that text).
+//! - `qcbench/bridge/<run id>/out`: the host publishes output k followed by its own timing of
+//!   the tick ([`HostTimes`], 24 bytes), or `error <text>` when its side failed (the local half
+//!   ends with that text).
+//! - `qcbench/bridge/echo` (a query, `<echo id>`) and `qcbench/bridge/echo/<echo id>/ping`,
+//!   `.../pong`: the bare ring of `qc-bridge ping` ([`crate::echo`]): every host answers each
+//!   ping with its bytes, from Zenoh's own callback, and nothing else.
 
 use crate::wire_bytes::WireBytes;
 use qc_stages::StageName;
 
 /// The version of this protocol; both halves must speak the same.
-pub const PROTOCOL: u32 = 1;
+pub const PROTOCOL: u32 = 2;
 /// The bridge's version (a host refuses another one: the wire layouts could differ).
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// The key of the session requests.
@@ -92,6 +96,114 @@ pub fn in_key(run_id: &str) -> String {
 /// The outputs of a session.
 pub fn out_key(run_id: &str) -> String {
     format!("qcbench/bridge/{run_id}/out")
+}
+
+/// The key of the echo requests (`qc-bridge ping`).
+pub const ECHO_KEY: &str = "qcbench/bridge/echo";
+
+/// The pings of an echo.
+pub fn ping_key(echo_id: &str) -> String {
+    format!("qcbench/bridge/echo/{echo_id}/ping")
+}
+
+/// The answers of an echo.
+pub fn pong_key(echo_id: &str) -> String {
+    format!("qcbench/bridge/echo/{echo_id}/pong")
+}
+
+/// The host's timing of one tick, on its own clock (ns, saturated at u32::MAX), sent after the
+/// output: where the host's part of the round trip went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct HostTimes {
+    /// The input's sample received (the forwarding thread woke) -> published into the host's
+    /// iceoryx2 ring.
+    pub rx_to_ring: u32,
+    /// Published -> the stage had it (the stage's input-complete time): the iceoryx2 hop.
+    pub ring_to_stage: u32,
+    /// The stage's step (input complete -> output published).
+    pub stage: u32,
+    /// The stage published -> the host had the output: the iceoryx2 hop back.
+    pub stage_to_host: u32,
+    /// The emulated link delay the reply was held for (0 without `--emulate-delay-us`).
+    pub hold: u32,
+    /// The rest of the host's time until it hands the output to Zenoh.
+    pub to_send: u32,
+}
+
+impl HostTimes {
+    pub const BYTES: usize = 24;
+
+    pub fn total_ns(&self) -> u64 {
+        self.fields().iter().map(|&x| x as u64).sum()
+    }
+
+    fn fields(&self) -> [u32; 6] {
+        [
+            self.rx_to_ring,
+            self.ring_to_stage,
+            self.stage,
+            self.stage_to_host,
+            self.hold,
+            self.to_send,
+        ]
+    }
+
+    pub fn to_bytes(&self) -> [u8; Self::BYTES] {
+        let mut out = [0u8; Self::BYTES];
+        for (i, f) in self.fields().iter().enumerate() {
+            out[4 * i..4 * i + 4].copy_from_slice(&f.to_le_bytes());
+        }
+        out
+    }
+
+    pub fn from_bytes(b: &[u8; Self::BYTES]) -> HostTimes {
+        let f = |i: usize| u32::from_le_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]]);
+        HostTimes {
+            rx_to_ring: f(0),
+            ring_to_stage: f(1),
+            stage: f(2),
+            stage_to_host: f(3),
+            hold: f(4),
+            to_send: f(5),
+        }
+    }
+}
+
+/// A duration in ns as a [`HostTimes`] field (saturated; 0 when `later` < `earlier`).
+pub fn span_ns(later: u64, earlier: u64) -> u32 {
+    later.saturating_sub(earlier).min(u32::MAX as u64) as u32
+}
+
+/// An output and the host's timing of its tick: the reply's bytes.
+pub fn encode_reply<M: WireBytes>(m: &M, t: &HostTimes) -> Vec<u8> {
+    let mut out = Vec::with_capacity(std::mem::size_of::<M>() + HostTimes::BYTES);
+    out.extend_from_slice(&encode(m));
+    out.extend_from_slice(&t.to_bytes());
+    out
+}
+
+/// An output and the host's timing from a reply's bytes, or the host's error text.
+pub fn decode_reply<M: WireBytes>(bytes: &[u8]) -> Result<Received<(M, HostTimes)>, String> {
+    let n = std::mem::size_of::<M>();
+    if bytes.len() == n + HostTimes::BYTES {
+        let times: &[u8; HostTimes::BYTES] = bytes[n..].try_into().map_err(|_| "internal")?;
+        return Ok(match decode::<M>(&bytes[..n])? {
+            Received::Message(m) => Received::Message((m, HostTimes::from_bytes(times))),
+            Received::Error(e) => Received::Error(e),
+        });
+    }
+    Ok(match decode::<M>(bytes)? {
+        // A bare message without the host's timing: another protocol.
+        Received::Message(_) => {
+            return Err(format!(
+            "a {} reply of {} bytes (expected {}): the two halves do not speak the same contract",
+            M::TOPIC.name(),
+            bytes.len(),
+            n + HostTimes::BYTES
+        ))
+        }
+        Received::Error(e) => Received::Error(e),
+    })
 }
 
 /// The bytes of a wire message (its `#[repr(C)]` layout: header, then body).
@@ -228,6 +340,40 @@ mod tests {
             decode::<EstimateMsg>(&error_payload("the stage died")).unwrap(),
             Received::Error("the stage died".into())
         );
+    }
+
+    #[test]
+    fn a_reply_carries_the_output_and_the_hosts_timing() {
+        let m = EstimateMsg {
+            hdr: Header {
+                tick: 7,
+                ..Header::default()
+            },
+            ..EstimateMsg::default()
+        };
+        let t = HostTimes {
+            rx_to_ring: 1,
+            ring_to_stage: 20_000,
+            stage: 3,
+            stage_to_host: u32::MAX,
+            hold: 5,
+            to_send: 6,
+        };
+        let b = encode_reply(&m, &t);
+        let Received::Message((back, times)) = decode_reply::<EstimateMsg>(&b).unwrap() else {
+            panic!("not a message")
+        };
+        assert_eq!((encode(&back), times), (encode(&m), t));
+        assert_eq!(t.total_ns(), 20_015 + u32::MAX as u64);
+        // A bare message (the old protocol) is refused, naming the length; errors pass.
+        let e = decode_reply::<EstimateMsg>(&encode(&m)).unwrap_err();
+        assert!(e.contains("reply of"), "{e}");
+        assert_eq!(
+            decode_reply::<EstimateMsg>(&error_payload("x")).unwrap(),
+            Received::Error("x".into())
+        );
+        assert_eq!(span_ns(5, 9), 0);
+        assert_eq!(span_ns(u64::MAX, 0), u32::MAX);
     }
 
     #[test]

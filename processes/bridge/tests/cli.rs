@@ -48,3 +48,45 @@ fn an_unknown_stage_is_a_usage_error() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("unknown stage \"damper\""), "{err}");
 }
+
+#[test]
+fn bad_values_of_the_emulated_delay_exit_2_naming_the_option() {
+    for (args, says) in [
+        (
+            &["--emulate-delay-us", "50", "--emulate-jitter-us", "60"][..],
+            "--emulate-jitter-us 60",
+        ),
+        (&["--emulate-delay-us", "0"][..], "--emulate-delay-us 0"),
+        (&["--emulate-delay-us", "1000000"][..], "--emulate-delay-us"),
+        (&["--emulate-delay-us", "fifty"][..], "--emulate-delay-us"),
+        (&["--emulate-jitter-us", "10"][..], "--emulate-delay-us"),
+        (&["--seed", "3"][..], "--emulate-delay-us"),
+    ] {
+        let out = qc_bridge()
+            .args(["host", "--stage", "controller", "--certs", "none"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn bad_ping_values_exit_2() {
+    for args in [
+        &["--count", "0"][..],
+        &["--period-us", "-1"][..],
+        &["--role", "plant"][..],
+    ] {
+        let out = qc_bridge()
+            .args(["ping", "--connect", "tls/127.0.0.1:1", "--certs", "none"])
+            .args(["--out", "/nonexistent/x"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    }
+}

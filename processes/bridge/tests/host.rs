@@ -1,7 +1,9 @@
 //! What a `qc-bridge host` lets in, tried from this process with the bridge's own library:
 //! a peer with no certificate gets no answer, a peer with the CA's client pair gets one; a
 //! request for another stage or with the caller's `[stages]` is refused; a second request while
-//! a session runs is refused as busy at once. (The end-to-end runs are tests/remote.rs.)
+//! a session runs is refused as busy at once; every host answers `qc-bridge ping` (the bare
+//! Zenoh ring), and holds each reply for its seeded delay under the test option
+//! `--emulate-delay-us`. (The end-to-end runs are tests/remote.rs.)
 
 use qc_bridge::link::{self, Side, Tls};
 use qc_bridge::local::ask;
@@ -52,6 +54,10 @@ struct Host {
 
 impl Host {
     fn start(certs: &Path, bench: &Path, sessions: Option<u64>) -> Host {
+        Host::start_with(certs, bench, sessions, &[])
+    }
+
+    fn start_with(certs: &Path, bench: &Path, sessions: Option<u64>, extra: &[&str]) -> Host {
         let endpoint = format!("tls/127.0.0.1:{}", free_port());
         let iox = tempfile::Builder::new()
             .prefix("qcbh-")
@@ -71,6 +77,7 @@ impl Host {
         .arg(bench)
         .arg("--iox-base")
         .arg(iox.path())
+        .args(extra)
         .stderr(Stdio::piped());
         if let Some(n) = sessions {
             cmd.args(["--sessions", &n.to_string()]);
@@ -110,6 +117,16 @@ impl Host {
             }
         }
         panic!("the host never said {pat:?}: {:?}", self.seen);
+    }
+
+    /// The last line seen that contains `pat`.
+    fn line_with(&self, pat: &str) -> String {
+        self.seen
+            .iter()
+            .rev()
+            .find(|l| l.contains(pat))
+            .cloned()
+            .unwrap_or_default()
     }
 
     /// The host's stderr once it has ended (SIGKILL when `kill`, else by itself).
@@ -257,4 +274,106 @@ fn a_second_request_while_a_session_runs_is_refused_as_busy_at_once() {
     );
     let err = host.end(false);
     assert!(err.contains("refused a request: busy"), "{err}");
+}
+
+/// `qc-bridge ping` against `host`: its exit, stdout and round trips (ns).
+fn ping(dir: &Path, host: &Host, out: &Path, count: u64, warmup: u64) -> (i32, String, Vec<u64>) {
+    let o = qc_bridge()
+        .args(["ping", "--connect", &host.endpoint, "--certs"])
+        .arg(dir)
+        .args([
+            "--count",
+            &count.to_string(),
+            "--warmup",
+            &warmup.to_string(),
+        ])
+        .args(["--period-us", "0", "--out"])
+        .arg(out)
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let rtts = std::fs::read(out)
+        .unwrap_or_default()
+        .chunks_exact(8)
+        .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    (o.status.code().unwrap_or(-1), text, rtts)
+}
+
+#[test]
+fn the_bare_zenoh_ring_echoes_and_gives_every_round_trip() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = certs(&t.path().join("certs"));
+    let mut host = Host::start(&dir, Path::new("/bin/false"), None);
+    let out = t.path().join("rtt");
+    let (code, text, rtts) = ping(&dir, &host, &out, 50, 5);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(rtts.len(), 50, "{text}");
+    // A round trip over TLS and loopback takes time, and less than the echo's timeout.
+    assert!(
+        rtts.iter().all(|&r| r > 1_000 && r < 10_000_000_000),
+        "{rtts:?}"
+    );
+    assert!(
+        text.contains("50 round trips of") && text.contains("p99.9"),
+        "{text}"
+    );
+    // The host answered every ping, warm-up included, and saw the goodbye.
+    host.wait_for("pings answered");
+    let l = host.line_with("pings answered");
+    assert!(l.contains("55 pings answered"), "{l}");
+    host.end(true);
+}
+
+#[test]
+fn the_emulated_delay_holds_each_reply_for_a_seeded_time_within_its_bounds() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = certs(&t.path().join("certs"));
+    let mut host = Host::start_with(
+        &dir,
+        Path::new("/bin/false"),
+        None,
+        &[
+            "--emulate-delay-us",
+            "300",
+            "--emulate-jitter-us",
+            "100",
+            "--seed",
+            "7",
+        ],
+    );
+    assert!(
+        host.line_with("listening on")
+            .contains("TEST OPTION: each reply held 300 ± 100 µs (seed 7)"),
+        "{:?}",
+        host.seen
+    );
+    let out = t.path().join("rtt");
+    let (code, text, rtts) = ping(&dir, &host, &out, 40, 0);
+    assert_eq!(code, 0, "{text}");
+    // On the pinging side's clock: no round trip is shorter than the shortest hold.
+    assert!(rtts.iter().all(|&r| r >= 200_000), "{rtts:?}");
+    // On the host's clock: 40 draws within 300 ± 100 µs, each held at least its draw.
+    host.wait_for("emulated delay: ");
+    let l = host.line_with("emulated delay: ");
+    let nums: Vec<f64> = l
+        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .filter(|s| !s.is_empty() && s.contains('.'))
+        .map(|s| s.parse().unwrap())
+        .collect();
+    assert!(l.contains("40 replies"), "{l}");
+    let [drawn_lo, drawn_hi, held_lo, held_hi, _mean] = nums[..] else {
+        panic!("{l}")
+    };
+    assert!(
+        (200.0..=400.0).contains(&drawn_lo) && (200.0..=400.0).contains(&drawn_hi),
+        "{l}"
+    );
+    assert!(drawn_hi > drawn_lo, "the draws vary: {l}");
+    assert!(held_lo >= drawn_lo && held_hi >= drawn_hi, "{l}");
+    host.end(true);
 }

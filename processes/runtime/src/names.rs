@@ -19,6 +19,14 @@ use std::path::PathBuf;
 pub const DEFAULT_IOX_BASE: &str = "/tmp/iceoryx2/qcb";
 /// Environment variable that overrides [`DEFAULT_IOX_BASE`] (inherited by the stages).
 pub const ENV_IOX_BASE: &str = "QCB_IOX_BASE";
+/// Set by `bench latency` for a bridged stage (qc-bridge's local half): the file it writes its
+/// account of every round trip to when it ends, [`BRIDGE_SEGMENT_FIELDS`] little-endian u32 per
+/// tick: the tick, the round trip (input sent -> output received, ns), then the host's
+/// segments (its sample received -> published into its ring, -> the stage had it, the stage's
+/// step, -> the host had the output, the emulated hold, -> handed to Zenoh; ns).
+pub const ENV_BRIDGE_SEGMENTS: &str = "QCB_BRIDGE_SEGMENTS";
+/// The u32 fields of one tick in the [`ENV_BRIDGE_SEGMENTS`] file.
+pub const BRIDGE_SEGMENT_FIELDS: usize = 8;
 /// Longest run id: keeps the event socket paths (`<root>/<prefix><up to 39 digits>.event`) under
 /// the 108-byte `sun_path` limit with the default base.
 pub const MAX_RUN_ID_LEN: usize = 18;

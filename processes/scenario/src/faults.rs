@@ -4,7 +4,7 @@
 //! validation, and the plan the injector is built from.
 
 use crate::error::{Check, ScenarioError};
-use crate::scenario::Scenario;
+use crate::stages::StageOverrides;
 use qc_stages::fault::{Channel, FaultKind, FaultPlan, SignalFault};
 use serde::{Deserialize, Serialize};
 
@@ -125,22 +125,25 @@ fn seconds_to_ticks(s: f64) -> u64 {
     (s * 1000.0).round() as u64
 }
 
-impl Scenario {
-    /// The signal faults of `[[faults]]`, with the seed of their noise streams.
-    pub fn fault_plan(&self) -> FaultPlan {
-        FaultPlan {
-            faults: self.faults.iter().map(SignalFaultCfg::fault).collect(),
-            seed: self.seed,
-        }
+/// The signal faults of `[[faults]]`, with the seed of their noise streams.
+pub fn fault_plan(faults: &[SignalFaultCfg], seed: u64) -> FaultPlan {
+    FaultPlan {
+        faults: faults.iter().map(SignalFaultCfg::fault).collect(),
+        seed,
     }
 }
 
 /// Every entry: a known channel whose consumer injects it, one window inside the run, the
 /// kind's parameter (and no other), a delay shorter than the run, no two windows of one channel
 /// overlapping.
-pub(crate) fn validate_faults(scn: &Scenario, chk: Check) -> Result<(), ScenarioError> {
-    let max = scn.max_ticks();
-    for (i, f) in scn.faults.iter().enumerate() {
+/// `max`: the run's ticks; `stages`: the scenario's `[stages]`.
+pub(crate) fn validate_faults(
+    faults: &[SignalFaultCfg],
+    max: u64,
+    stages: &StageOverrides,
+    chk: Check,
+) -> Result<(), ScenarioError> {
+    for (i, f) in faults.iter().enumerate() {
         let key = |k: &str| format!("faults[{i}].{k}");
         let Some(channel) = Channel::from_name(&f.channel) else {
             let known: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
@@ -154,7 +157,7 @@ pub(crate) fn validate_faults(scn: &Scenario, chk: Check) -> Result<(), Scenario
             );
         };
         let consumer = channel.consumer();
-        if scn.stages.get(consumer).is_some_and(|c| c.fmu().is_none()) {
+        if stages.get(consumer).is_some_and(|c| c.fmu().is_none()) {
             return chk.bad(
                 &key("channel"),
                 format!(
@@ -168,7 +171,7 @@ pub(crate) fn validate_faults(scn: &Scenario, chk: Check) -> Result<(), Scenario
         validate_window(f, max, i, chk)?;
         validate_parameter(f, max, i, chk)?;
     }
-    validate_no_overlap(scn, chk)
+    validate_no_overlap(faults, chk)
 }
 
 fn validate_window(
@@ -277,10 +280,10 @@ fn kind_name(k: SignalFaultKind) -> &'static str {
     }
 }
 
-fn validate_no_overlap(scn: &Scenario, chk: Check) -> Result<(), ScenarioError> {
-    for (j, b) in scn.faults.iter().enumerate() {
+fn validate_no_overlap(faults: &[SignalFaultCfg], chk: Check) -> Result<(), ScenarioError> {
+    for (j, b) in faults.iter().enumerate() {
         let (b_from, b_to) = b.window();
-        for (i, a) in scn.faults[..j].iter().enumerate() {
+        for (i, a) in faults[..j].iter().enumerate() {
             let (a_from, a_to) = a.window();
             if a.channel == b.channel && a_from < b_to && b_from < a_to {
                 return chk.bad(
@@ -299,6 +302,7 @@ fn validate_no_overlap(scn: &Scenario, chk: Check) -> Result<(), ScenarioError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::Scenario;
     use crate::test_util::err;
 
     const BASE: &str = "duration = 2.0\n";

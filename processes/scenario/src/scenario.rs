@@ -65,6 +65,11 @@ impl Default for Scenario {
 }
 
 impl Scenario {
+    /// The signal faults of `[[faults]]`, with the seed of their noise streams.
+    pub fn fault_plan(&self) -> qc_stages::fault::FaultPlan {
+        crate::faults::fault_plan(&self.faults, self.seed)
+    }
+
     /// Reads `road.file` when the model is "profile" ([`RoadCfg::load_file`], for this
     /// scenario's longest run).
     pub fn load_road_file(&mut self, dir: &Path) -> Result<(), ScenarioError> {

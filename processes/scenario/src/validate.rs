@@ -32,7 +32,7 @@ impl Scenario {
         validate_sweep(&self.sweep, chk)?;
         validate_bands(&self.bands, chk)?;
         validate_fault(self, chk)?;
-        validate_faults(self, chk)
+        validate_faults(&self.faults, self.max_ticks(), &self.stages, chk)
     }
 }
 

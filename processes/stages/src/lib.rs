@@ -10,6 +10,7 @@ pub mod params;
 pub mod plant;
 pub mod rng;
 pub mod road;
+pub mod road_class;
 pub mod road_profile;
 pub mod road_psd;
 pub mod sensor;

@@ -4,7 +4,7 @@
 //! interpolation in the distance; everything is allocated when the road is made, nothing in a tick.
 
 use crate::params::{PLANT_SUBSTEPS, TAU};
-use crate::road::RoadClass;
+use crate::road_class::RoadClass;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardUniform};
 use rustfft::num_complex::Complex64;

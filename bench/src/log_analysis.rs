@@ -1,111 +1,13 @@
-//! Recording a run to MCAP, and the commands that work on logs: score, replay, compare.
+//! Working on a recorded run: reading its log for analysis, scoring it, re-running stages on
+//! its inputs (replay) and comparing runs. (Recording is the session's: `crate::session`.)
 
 use crate::error::CliError;
-use crate::mcap_log::{
-    read_run_with, LogError, LoggedRun, ReadOptions, RecordStats, Recorder, RunMeta,
-};
+use crate::mcap_log::{read_run_with, LoggedRun, ReadOptions};
 use qc_scenario::Scenario;
 use qc_stages::score::{score, RunMetrics};
 use qc_stages::{Stage, StageName, TickRecord};
 use serde_json::{json, Value};
-use std::path::{Path, PathBuf};
-
-/// The recorder's channel capacity, in messages: a tick is two (its samples and its timing,
-/// `TickFeed::push`), so 2048 ticks, about 2 s at 1 kHz. A full channel blocks the sender
-/// (back-pressure).
-pub const RECORDER_CAPACITY: usize = 4096;
-
-/// A default output folder for a run: runs/NAME-seedS-YYYYmmdd-HHMMSS (UTC).
-pub fn default_out_dir(scn: &Scenario) -> PathBuf {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    let (d, s) = (secs / 86_400, secs % 86_400);
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = d as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    PathBuf::from("runs").join(format!(
-        "{}-seed{}-{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
-        scn.name,
-        scn.seed,
-        s / 3600,
-        (s / 60) % 60,
-        s % 60
-    ))
-}
-
-/// Metadata of a run's log.
-pub fn run_meta(scn: &Scenario, given: &str, resolved: &str, mode: &str) -> RunMeta {
-    RunMeta {
-        bench_version: env!("CARGO_PKG_VERSION").to_string(),
-        scenario_name: scn.name.clone(),
-        scenario_given: given.to_string(),
-        scenario_resolved: resolved.to_string(),
-        seed: scn.seed,
-        mode: mode.to_string(),
-    }
-}
-
-/// Runs a scenario in process, recording every tick to `path` on the recorder's thread.
-/// Returns the records, the metrics and the recorder's statistics (checked complete).
-pub fn run_in_process_recorded(
-    scn: &Scenario,
-    meta: &RunMeta,
-    path: &Path,
-) -> Result<(Vec<TickRecord>, RunMetrics, RecordStats), String> {
-    let rec = Recorder::start(path, meta, RECORDER_CAPACITY).map_err(|e| e.to_string())?;
-    let tx = rec.sender();
-    let mut out = Vec::with_capacity(scn.max_ticks() as usize);
-    let mut err: Option<LogError> = None;
-    let ran = qc_scenario::run_with(scn, |r| {
-        out.push(*r);
-        if err.is_none() {
-            let t = r.k * scn.tau_ns();
-            if let Err(e) = tx.send_tick(r, [t; 4]) {
-                err = Some(e);
-            }
-        }
-    });
-    drop(tx);
-    // A run that went non-finite or diverged has no metrics: its log is closed with the error
-    // and the ticks before it, as a failed multi-process run's is.
-    let scored = ran
-        .map_err(|d| d.to_string())
-        .and_then(|_| score(&out, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string()));
-    let metrics = match scored {
-        Ok(m) => m,
-        Err(msg) => {
-            match rec.finish(&json!({"error": msg})) {
-                Ok(st) => eprintln!(
-                    "bench: the log {} holds the {} ticks completed before the failure",
-                    path.display(),
-                    st.ticks
-                ),
-                Err(le) => eprintln!("bench: the log could not be closed: {le}"),
-            }
-            return Err(msg);
-        }
-    };
-    let summary = json!({"metrics": metrics, "ticks": out.len(), "mode": meta.mode});
-    if let Some(e) = err {
-        // What was written stays readable; the error says where it stopped.
-        let _ = rec.finish(&summary);
-        return Err(e.to_string());
-    }
-    let stats = rec.finish(&summary).map_err(|e| e.to_string())?;
-    stats
-        .check_complete()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok((out, metrics, stats))
-}
+use std::path::Path;
 
 /// Reads a log for analysis (physics only), with its warnings printed to stderr.
 pub fn read_physics(path: &Path) -> Result<LoggedRun, String> {
