@@ -171,7 +171,9 @@ pub(super) fn band_rows(
         );
         return;
     }
-    let reference: Option<Vec<f64>> = match &b.relative_to {
+    // The reference case's value of each seed, paired with this case's by seed (a failed run on
+    // either side leaves its seed out of the pair, never shifts the others).
+    let reference: Option<Vec<Option<f64>>> = match &b.relative_to {
         None => None,
         Some(other) => {
             // `name` (the same case of another scenario, or its only case) or a
@@ -181,7 +183,7 @@ pub(super) fn band_rows(
                 .or_else(|| by_name.get(&(other.clone(), String::new())))
                 .or_else(|| by_name.values().find(|c| c.case.id() == *other));
             match o {
-                Some(o) if o.case.seeds == r.case.seeds => Some(o.values(&b.metric)),
+                Some(o) if o.case.seeds == r.case.seeds => Some(o.per_seed(&b.metric)),
                 Some(_) => {
                     push(
                         f64::NAN,
@@ -201,47 +203,96 @@ pub(super) fn band_rows(
             }
         }
     };
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let median = |v: &[f64]| {
-        let mut w = v.to_vec();
-        w.sort_by(|a, b| a.total_cmp(b));
-        let n = w.len();
-        if n % 2 == 1 {
-            w[n / 2]
-        } else {
-            0.5 * (w[n / 2 - 1] + w[n / 2])
+    let own_per_seed = r.per_seed(&b.metric);
+    if let BandStat::Each = b.stat {
+        for (i, v) in own_per_seed.iter().enumerate() {
+            let Some(v) = *v else { continue };
+            let seed = r.case.seeds[i];
+            let (val, lab, note) = match &reference {
+                None => (v, format!("{} (seed {seed})", b.metric), b.note.clone()),
+                Some(rv) => {
+                    let lab = format!("{} (ratio, seed {seed})", b.metric);
+                    match rv[i] {
+                        Some(x) => (v / x, lab, b.note.clone()),
+                        None => (f64::NAN, lab, no_reference_note(b, seed)),
+                    }
+                }
+            };
+            push_timed(val, lab, note, seed_seconds(r, i));
+        }
+        return;
+    }
+    let (own, refv, note) = match &reference {
+        None => (own, None, b.note.clone()),
+        Some(rv) => {
+            let pairs: Vec<(f64, f64)> = own_per_seed
+                .iter()
+                .zip(rv)
+                .filter_map(|(a, x)| Some(((*a)?, (*x)?)))
+                .collect();
+            if pairs.is_empty() {
+                push(
+                    f64::NAN,
+                    b.metric.clone(),
+                    format!(
+                        "no seed gave `{}` in both this case and `{}`",
+                        b.metric,
+                        b.relative_to.as_deref().unwrap_or_default()
+                    ),
+                );
+                return;
+            }
+            let note = paired_note(&b.note, pairs.len(), r.case.seeds.len());
+            let (a, x): (Vec<f64>, Vec<f64>) = pairs.into_iter().unzip();
+            (a, Some(x), note)
         }
     };
-    match (b.stat, reference) {
-        (BandStat::Median, None) => push(
-            median(&own),
-            format!("{} (median)", b.metric),
-            b.note.clone(),
-        ),
-        (BandStat::Median, Some(refv)) => push(
-            median(&own) / median(&refv),
+    let (value, label) = match (b.stat, refv) {
+        (BandStat::Median, None) => (median(&own), format!("{} (median)", b.metric)),
+        (BandStat::Median, Some(x)) => (
+            median(&own) / median(&x),
             format!("{} (median ratio)", b.metric),
-            b.note.clone(),
         ),
-        (BandStat::Mean, None) => push(mean(&own), format!("{} (mean)", b.metric), b.note.clone()),
-        (BandStat::Mean, Some(refv)) => push(
-            mean(&own) / mean(&refv),
-            format!("{} (mean ratio)", b.metric),
-            b.note.clone(),
-        ),
-        (BandStat::Each, refv) => {
-            for (i, v) in own.iter().enumerate() {
-                let (val, lab) = match &refv {
-                    Some(rv) => (
-                        v / rv[i],
-                        format!("{} (ratio, seed {})", b.metric, r.case.seeds[i]),
-                    ),
-                    None => (*v, format!("{} (seed {})", b.metric, r.case.seeds[i])),
-                };
-                push_timed(val, lab, b.note.clone(), seed_seconds(r, i));
-            }
-        }
+        (_, None) => (mean(&own), format!("{} (mean)", b.metric)),
+        (_, Some(x)) => (mean(&own) / mean(&x), format!("{} (mean ratio)", b.metric)),
+    };
+    push(value, label, note);
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut w = v.to_vec();
+    w.sort_by(|a, b| a.total_cmp(b));
+    let n = w.len();
+    if n % 2 == 1 {
+        w[n / 2]
+    } else {
+        0.5 * (w[n / 2 - 1] + w[n / 2])
     }
+}
+
+/// The note of a ratio row over the seeds both cases gave a value for (the rest failed).
+fn paired_note(note: &str, paired: usize, seeds: usize) -> String {
+    if paired == seeds {
+        return note.to_string();
+    }
+    let over = format!("paired over {paired} of {seeds} seeds (the others failed)");
+    if note.is_empty() {
+        over
+    } else {
+        format!("{note}; {over}")
+    }
+}
+
+fn no_reference_note(b: &Band, seed: u64) -> String {
+    format!(
+        "seed {seed}: `{}` gave no `{}` to compare with",
+        b.relative_to.as_deref().unwrap_or_default(),
+        b.metric
+    )
 }
 
 /// The baseline rows of a case: a DRIFT row per metric that moved, then one summary row.

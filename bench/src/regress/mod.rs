@@ -170,10 +170,15 @@ pub struct CaseResult {
 impl CaseResult {
     /// Values of a metric over the seeds that ran.
     pub fn values(&self, metric: &str) -> Vec<f64> {
+        self.per_seed(metric).into_iter().flatten().collect()
+    }
+
+    /// The metric of each seed's run, in seed order (`case.seeds`): None where the run failed
+    /// or gave no number. Pairs two cases of the same seeds by seed, whatever failed.
+    pub fn per_seed(&self, metric: &str) -> Vec<Option<f64>> {
         self.runs
             .iter()
-            .filter_map(|r| r.as_ref().ok())
-            .filter_map(|m| m.get(metric).and_then(Value::as_f64))
+            .map(|r| r.as_ref().ok()?.get(metric)?.as_f64())
             .collect()
     }
     pub fn mean(&self, metric: &str) -> Option<f64> {

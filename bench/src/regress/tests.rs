@@ -318,3 +318,74 @@ fn the_robustness_page_verdicts_follow_from_the_numbers() {
     plain.case.scenario.faults.clear();
     assert!(robustness_page(&[plain], "cmd").is_none());
 }
+
+/// A case `name` of seeds 1..=3 whose run of seed k gives `accel_w_rms` = `values[k]` (None:
+/// the run failed), with the bands of `bands` (TOML).
+fn seeded_case(name: &str, values: [Option<f64>; 3], bands: &str) -> CaseResult {
+    let text = format!("name = \"{name}\"\nduration = 1.0\n{bands}");
+    let scenario = Scenario::from_toml_str(&text, "seeded.toml").expect("a valid scenario");
+    let runs = values
+        .iter()
+        .map(|v| match v {
+            Some(x) => match json!({ "accel_w_rms": x }) {
+                Value::Object(o) => Ok(o),
+                _ => unreachable!(),
+            },
+            None => Err("the run failed".to_string()),
+        })
+        .collect();
+    CaseResult {
+        case: Case {
+            file: PathBuf::from(format!("{name}.toml")),
+            name: name.into(),
+            label: String::new(),
+            sets: Vec::new(),
+            scenario,
+            seeds: vec![1, 2, 3],
+        },
+        runs,
+        faults: Vec::new(),
+        seconds: vec![0.0; 3],
+    }
+}
+
+#[test]
+fn a_failed_seed_never_shifts_the_labels_or_the_pairs_of_the_others() {
+    let each = "[[bands]]\nmetric = \"accel_w_rms\"\nmax = 10.0\nstat = \"each\"\n";
+    let ratio_each = "[[bands]]\nmetric = \"accel_w_rms\"\nmax = 10.0\nstat = \"each\"\n\
+                      relative_to = \"reference\"\n";
+    let ratio_mean =
+        "[[bands]]\nmetric = \"accel_w_rms\"\nmax = 10.0\nrelative_to = \"reference\"\n";
+    // Seed 1 of the case failed; seed 2 of the reference failed.
+    let own = [None, Some(4.0), Some(9.0)];
+    let reference = seeded_case("reference", [Some(1.0), None, Some(3.0)], "");
+    let results = [
+        seeded_case("plain", own, each),
+        seeded_case("paired", own, ratio_each),
+        seeded_case("mean", own, ratio_mean),
+        reference,
+    ];
+    let rows = evaluate(&results, &Baseline::default());
+    let row = |scenario: &str, metric: &str| {
+        rows.iter()
+            .find(|r| r.scenario == scenario && r.metric == metric)
+            .unwrap_or_else(|| panic!("no row {scenario} / {metric}: {rows:#?}"))
+    };
+    // Each seed's row carries its own seed: 4.0 is seed 2's value, 9.0 seed 3's.
+    assert_eq!(row("plain", "accel_w_rms (seed 2)").value, 4.0);
+    assert_eq!(row("plain", "accel_w_rms (seed 3)").value, 9.0);
+    assert!(!rows.iter().any(|r| r.metric == "accel_w_rms (seed 1)"));
+    // Ratios pair by seed: seed 3 is 9 / 3; seed 2 has no reference value and fails the band.
+    assert_eq!(row("paired", "accel_w_rms (ratio, seed 3)").value, 3.0);
+    let s2 = row("paired", "accel_w_rms (ratio, seed 2)");
+    assert!(s2.value.is_nan() && s2.failed(), "{s2:?}");
+    assert!(
+        s2.note.contains("seed 2: `reference` gave no"),
+        "{}",
+        s2.note
+    );
+    // The mean ratio is over the seeds both gave (seed 3 only): 9 / 3, and says so.
+    let m = row("mean", "accel_w_rms (mean ratio)");
+    assert_eq!(m.value, 3.0);
+    assert!(m.note.contains("paired over 1 of 3 seeds"), "{}", m.note);
+}
