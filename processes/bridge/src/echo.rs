@@ -1,7 +1,7 @@
 //! The bare Zenoh ring: `qc-bridge ping` on the bench's side and an echo on every host, over the
 //! same session configuration and transport as the bridge ([`crate::link`]: mutual TLS over
 //! TCP, the same publisher settings), with messages of the bridged stage's size and nothing
-//! else: no iceoryx2, no stage, no forwarding thread. It is Zenoh's own floor for the bridge's
+//! else: no iceoryx2, no stage. It is Zenoh's own floor for the bridge's
 //! round trip, as the ring of empty stages is iceoryx2's for the bench (`bench latency --vs`
 //! runs it in the rounds of the other rings).
 //!

@@ -12,26 +12,26 @@
 //! session's ring like the bench cleans a run.
 
 use crate::emulate::{EmulatedDelay, HoldStats};
-use crate::link::{self, NoSample, Side, Tls, OPEN_TIMEOUT, WAIT_SLICE};
+use crate::link::{self, Side, Tls, OPEN_TIMEOUT, WAIT_SLICE};
 use crate::protocol::{self, OpenRequest, Received, BUSY, MAX_INPUT_TIMEOUT_MS};
 use crate::protocol::{span_ns, HostTimes};
 use crate::wire_bytes::WireBytes;
 use qc_runtime::fmu::ENV_STAGE_TMP;
 use qc_runtime::hygiene;
 use qc_runtime::names::{RunNames, ENV_IOX_BASE};
-use qc_runtime::ports::{open_topic, Inbox, Outbox, TopicMsg, TopicServices, WaitEnd};
+use qc_runtime::ports::{open_topic_in, Inbox, Outbox, TopicMsg, TopicServices};
 use qc_runtime::rt;
-use qc_runtime::stage::{create_node, ENV_PARENT_PID};
+use qc_runtime::stage::{create_node_in, ENV_PARENT_PID};
 use qc_scenario::Scenario;
 use qc_stages::StageName;
 use qc_wire::{CommandMsg, EstimateMsg, MeasMsg, PlantMsg, FLAG_STOP};
 use std::path::PathBuf;
 use std::process::{Child, Command};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-use zenoh::handlers::FifoChannelHandler;
-use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::pubsub::Publisher;
 use zenoh::query::Query;
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
@@ -53,6 +53,9 @@ pub struct HostOptions {
     /// The stage's CPU and SCHED_FIFO, on this host.
     pub cpu: Option<usize>,
     pub fifo: bool,
+    /// How long a step polls for the stage's output before it sleeps on its notifier
+    /// (`--poll-us`; zero: it sleeps at once).
+    pub poll: Duration,
     /// The base directory of this host's iceoryx2 roots.
     pub iox_base: PathBuf,
     /// End after this many sessions (None: serve until SIGINT/SIGTERM).
@@ -90,10 +93,18 @@ pub fn serve(opts: &HostOptions) -> Result<(), String> {
         .map_err(|e| format!("Zenoh: cannot declare {}: {e}", protocol::OPEN_KEY))?;
     let echo = crate::echo::serve(&session, opts.delay.clone())?;
     eprintln!(
-        "qc-bridge: host of the {} listening on {} (TLS, client certificates of {}){}",
+        "qc-bridge: host of the {} listening on {} (TLS, client certificates of {}){}{}",
         opts.role.name(),
         opts.listen,
         opts.tls.ca.display(),
+        if opts.poll.is_zero() {
+            String::new()
+        } else {
+            format!(
+                "; each step polls {} µs for its output",
+                opts.poll.as_micros()
+            )
+        },
         opts.delay
             .as_ref()
             .map(|d| format!("; TEST OPTION: each reply held {}", d.describe()))
@@ -213,8 +224,8 @@ fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<St
             return Err(refuse(&query, format!("session {label}: {e}")));
         }
     };
-    let holds = HoldStats::default();
-    let out = forward_role(session, query, &req, &names, &mut ring, opts, &holds);
+    let holds = Arc::new(HoldStats::default());
+    let out = forward_role(session, query, &req, &names, &mut ring, opts, holds.clone());
     if opts.delay.is_some() {
         eprintln!("qc-bridge: session {label}: {}", holds.summary());
     }
@@ -320,10 +331,14 @@ impl Ring {
     }
 }
 
-/// Where a session's forwarding loop holds its replies (`--emulate-delay-us`) and counts them.
-struct Holds<'a> {
-    delay: Option<&'a EmulatedDelay>,
-    stats: &'a HoldStats,
+/// What a session's step needs beside its ports: the emulated hold of its replies
+/// (`--emulate-delay-us`) and its counts, and how long it polls for the stage's output.
+#[derive(Clone)]
+struct StepOptions {
+    delay: Option<Arc<EmulatedDelay>>,
+    stats: Arc<HoldStats>,
+    poll: Duration,
+    input_timeout: Duration,
 }
 
 fn forward_role(
@@ -333,41 +348,75 @@ fn forward_role(
     names: &RunNames,
     ring: &mut Ring,
     opts: &HostOptions,
-    stats: &HoldStats,
+    stats: Arc<HoldStats>,
 ) -> Result<(), String> {
-    let holds = Holds {
-        delay: opts.delay.as_deref(),
+    let step = StepOptions {
+        delay: opts.delay.clone(),
         stats,
+        poll: opts.poll,
+        input_timeout: ring.input_timeout,
     };
     match req.role {
-        StageName::Sensor => forward::<PlantMsg, MeasMsg>(session, query, req, names, ring, &holds),
+        StageName::Sensor => forward::<PlantMsg, MeasMsg>(session, query, req, names, ring, step),
         StageName::Estimator => {
-            forward::<MeasMsg, EstimateMsg>(session, query, req, names, ring, &holds)
+            forward::<MeasMsg, EstimateMsg>(session, query, req, names, ring, step)
         }
-        _ => forward::<EstimateMsg, CommandMsg>(session, query, req, names, ring, &holds),
+        _ => forward::<EstimateMsg, CommandMsg>(session, query, req, names, ring, step),
     }
 }
 
-/// The session's forwarding loop, as the upstream (`I`) and downstream (`O`) of the stage.
+/// The iceoryx2 variant of the host's ports into its session ring: the ring's shared memory and
+/// sockets, with ports that may be used from Zenoh's receiving thread ([`Forwarder`]).
+type Shared = iceoryx2::service::ipc_threadsafe::Service;
+
+/// The session: the stage's ports, the Zenoh ports, then the forwarding. Each tick is one step
+/// of the [`Forwarder`] in Zenoh's receiving callback; this thread watches the stage, the
+/// termination flags and the local half's silence until the stop has gone back or a step
+/// failed.
 fn forward<I: WireBytes, O: WireBytes>(
     session: &Session,
     query: Query,
     req: &OpenRequest,
     names: &RunNames,
     ring: &mut Ring,
-    holds: &Holds<'_>,
+    step: StepOptions,
 ) -> Result<(), String> {
-    let node = create_node(names, "qc-bridge-host")?;
+    let node = create_node_in::<Shared>(names, "qc-bridge-host")?;
     let (in_svc, out_svc) = (
-        open_topic::<I>(&node, names)?,
-        open_topic::<O>(&node, names)?,
+        open_topic_in::<I, Shared>(&node, names)?,
+        open_topic_in::<O, Shared>(&node, names)?,
     );
-    let mut to_stage = Outbox::<I>::new(&in_svc)?;
-    let from_stage = Inbox::<O>::new(&out_svc, true)?;
-    let link = match HostLink::declare(session, &req.run_id) {
-        Ok(l) => l,
+    let ports = StagePorts {
+        to_stage: Outbox::new(&in_svc)?,
+        from_stage: Inbox::new(&out_svc, true)?,
+    };
+    let outputs = match link::publisher(session, protocol::out_key(&req.run_id)) {
+        Ok(p) => p,
         Err(e) => return Err(refuse(&query, e)),
     };
+    let (events, ended) = std::sync::mpsc::channel();
+    let fwd = Arc::new(Forwarder {
+        ports: Mutex::new(ports),
+        outputs,
+        step,
+        watch: Watch::default(),
+        events,
+    });
+    let fwd2 = fwd.clone();
+    let inputs = session
+        .declare_subscriber(protocol::in_key(&req.run_id))
+        .callback(move |sample| fwd2.on_sample(&sample))
+        .wait()
+        .map_err(|e| {
+            refuse(
+                &query,
+                format!("Zenoh: cannot subscribe to the inputs: {e}"),
+            )
+        })?;
+    // The local half declared its subscriber before it asked.
+    if let Err(e) = link::wait_matched(&fwd.outputs) {
+        return Err(refuse(&query, e));
+    }
     if let Err(e) = wait_connected(&in_svc, &out_svc, ring) {
         return Err(refuse(&query, e));
     }
@@ -377,18 +426,123 @@ fn forward<I: WireBytes, O: WireBytes>(
         .map_err(|e| format!("Zenoh: cannot answer the request: {e}"))?;
     // Dropping the query finalises the answer.
     drop(query);
-    // Per tick, on this host's clock: the input's sample received, published into the ring,
-    // the output back, held (the test option), handed to Zenoh: sent after the output
-    // (HostTimes) for the local half's account of the round trip.
-    let mut step = || -> Result<bool, String> {
-        let (m, t_rx): (I, u64) = link.next_input(ring)?;
+    let result = supervise(&fwd, &ended, ring);
+    // No step starts after this, and a step that waits sees the flag at its next slice.
+    fwd.watch.abort.store(true, Ordering::Release);
+    drop(inputs);
+    if let Err(e) = &result {
+        let _ = fwd.send(protocol::error_payload(e));
+    }
+    result
+}
+
+/// How a session's steps ended (sent once by the callback).
+enum StepsEnd {
+    /// The stop went back.
+    Stopped,
+    Failed(String),
+}
+
+/// Until the steps end: the stage process, the termination flags and the local half's silence
+/// (no input within the input timeout while no step runs), every [`WAIT_SLICE`].
+fn supervise<I: WireBytes, O: WireBytes>(
+    fwd: &Forwarder<I, O>,
+    ended: &std::sync::mpsc::Receiver<StepsEnd>,
+    ring: &mut Ring,
+) -> Result<(), String> {
+    let timeout_ns = ring.input_timeout.as_nanos() as u64;
+    fwd.watch.last_ns.store(rt::now_ns(), Ordering::Release);
+    loop {
+        match ended.recv_timeout(WAIT_SLICE) {
+            Ok(StepsEnd::Stopped) => return Ok(()),
+            Ok(StepsEnd::Failed(e)) => return Err(e),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                return Err("the forwarding ended without a reason".into())
+            }
+        }
+        ring.check_alive()?;
+        if let Some(sig) = rt::termination_signal() {
+            return Err(format!("terminated by {}", rt::signal_name(sig)));
+        }
+        let idle = rt::now_ns().saturating_sub(fwd.watch.last_ns.load(Ordering::Acquire));
+        if !fwd.watch.busy.load(Ordering::Acquire) && idle >= timeout_ns {
+            return Err(format!(
+                "no input from the local half within {} ms",
+                ring.input_timeout.as_millis()
+            ));
+        }
+    }
+}
+
+/// The host's two ports into its session ring.
+struct StagePorts<I: WireBytes, O: WireBytes> {
+    to_stage: Outbox<I, Shared>,
+    from_stage: Inbox<O, Shared>,
+}
+
+/// What the session's thread and the steps tell each other.
+#[derive(Default)]
+struct Watch {
+    /// A step is under way (its own wait bounds the stage's silence).
+    busy: AtomicBool,
+    /// The end of the latest step (ns), for the local half's silence.
+    last_ns: AtomicU64,
+    /// The session ends: no further step, and a waiting one gives up.
+    abort: AtomicBool,
+}
+
+/// One tick's forwarding, run by Zenoh's receiving callback where the input arrives: decode,
+/// publish into the ring, wait for the stage's output (polling it for `--poll-us`, then
+/// sleeping on its notifier), hold it (the test option), send it back with the host's timing.
+/// No thread hand-over on the host: that, and the wake-up of a forwarding thread, were the
+/// bridge's largest costs over a bare Zenoh echo, which answers from the same callback. Only
+/// the callback steps (one input at a time: the ring is lockstep), so the ports' mutex is never
+/// contended; it is there because Zenoh's callbacks must be `Sync`.
+struct Forwarder<I: WireBytes, O: WireBytes> {
+    ports: Mutex<StagePorts<I, O>>,
+    outputs: Publisher<'static>,
+    step: StepOptions,
+    watch: Watch,
+    events: std::sync::mpsc::Sender<StepsEnd>,
+}
+
+impl<I: WireBytes, O: WireBytes> Forwarder<I, O> {
+    fn on_sample(&self, sample: &Sample) {
+        if self.watch.abort.load(Ordering::Acquire) {
+            return;
+        }
+        self.watch.busy.store(true, Ordering::Release);
+        let t_rx = rt::now_ns();
+        let stepped = match protocol::decode::<I>(&sample.payload().to_bytes()) {
+            Ok(Received::Message(m)) => self.step(m, t_rx),
+            Ok(Received::Error(e)) => Err(format!("the local half: {e}")),
+            Err(e) => Err(e),
+        };
+        self.watch.last_ns.store(rt::now_ns(), Ordering::Release);
+        self.watch.busy.store(false, Ordering::Release);
+        let end = match stepped {
+            Ok(false) => return,
+            Ok(true) => StepsEnd::Stopped,
+            Err(e) => StepsEnd::Failed(e),
+        };
+        self.watch.abort.store(true, Ordering::Release);
+        let _ = self.events.send(end);
+    }
+
+    /// Input `m` into the ring and its output back; true when it was the stop.
+    fn step(&self, m: I, t_rx: u64) -> Result<bool, String> {
+        let mut ports = self
+            .ports
+            .lock()
+            .map_err(|_| "a step panicked".to_string())?;
         let t_pub = rt::now_ns();
-        to_stage.publish(m)?;
-        let o = wait_output(&from_stage, ring)?;
+        ports.to_stage.publish(m)?;
+        let o = self.wait_output(&ports.from_stage, t_pub)?;
         let t_out = rt::now_ns();
         let mut hold = 0;
-        if let Some(d) = holds.delay {
-            d.hold(Instant::now(), holds.stats);
+        if let Some(d) = &self.step.delay {
+            d.hold(Instant::now(), &self.step.stats);
             hold = span_ns(rt::now_ns(), t_out);
         }
         let h = *o.header();
@@ -401,38 +555,36 @@ fn forward<I: WireBytes, O: WireBytes>(
             hold,
             to_send: span_ns(t_send, t_out).saturating_sub(hold),
         };
-        link.send(protocol::encode_reply(&o, &times))?;
+        self.send(protocol::encode_reply(&o, &times))?;
         Ok(h.flags & FLAG_STOP != 0)
-    };
-    let result = loop {
-        match step() {
-            Ok(false) => {}
-            Ok(true) => break Ok(()),
-            Err(e) => break Err(e),
-        }
-    };
-    if let Err(e) = &result {
-        let _ = link.send(protocol::error_payload(e));
     }
-    result
-}
 
-/// The session's Zenoh ports.
-struct HostLink {
-    inputs: Subscriber<FifoChannelHandler<Sample>>,
-    outputs: Publisher<'static>,
-}
-
-impl HostLink {
-    fn declare(session: &Session, run_id: &str) -> Result<HostLink, String> {
-        let inputs = session
-            .declare_subscriber(protocol::in_key(run_id))
-            .wait()
-            .map_err(|e| format!("Zenoh: cannot subscribe to the inputs: {e}"))?;
-        let outputs = link::publisher(session, protocol::out_key(run_id))?;
-        // The local half declared its subscriber before it asked.
-        link::wait_matched(&outputs)?;
-        Ok(HostLink { inputs, outputs })
+    /// The stage's output of the input published at `t_pub`: polled until `--poll-us` has
+    /// passed, then waited for on its notifier, at most the input timeout; an error when the
+    /// session ends meanwhile (the stage died, a signal).
+    fn wait_output(&self, inbox: &Inbox<O, Shared>, t_pub: u64) -> Result<O, String> {
+        let poll_until = t_pub + self.step.poll.as_nanos() as u64;
+        while rt::now_ns() < poll_until {
+            if let Some(o) = inbox.try_recv()? {
+                return Ok(o);
+            }
+            std::hint::spin_loop();
+        }
+        let until = t_pub + self.step.input_timeout.as_nanos() as u64;
+        loop {
+            if let Ok(o) = inbox.wait(WAIT_SLICE)? {
+                return Ok(o);
+            }
+            if self.watch.abort.load(Ordering::Acquire) {
+                return Err("the session ended while the stage stepped".into());
+            }
+            if rt::now_ns() >= until {
+                return Err(format!(
+                    "the stage gave no output within {} ms",
+                    self.step.input_timeout.as_millis()
+                ));
+            }
+        }
     }
 
     fn send(&self, bytes: Vec<u8>) -> Result<(), String> {
@@ -441,37 +593,13 @@ impl HostLink {
             .wait()
             .map_err(|e| format!("Zenoh: cannot send an output: {e}"))
     }
-
-    /// The next input and when its sample was received (ns); an error when the stage died, on
-    /// SIGINT/SIGTERM, or after the input timeout (the local half is gone).
-    fn next_input<I: WireBytes>(&self, ring: &mut Ring) -> Result<(I, u64), String> {
-        let sample = link::next_sample(&self.inputs, ring.input_timeout, || {
-            ring.check_alive()?;
-            rt::termination_signal().map_or(Ok(()), |sig| {
-                Err(format!("terminated by {}", rt::signal_name(sig)))
-            })
-        })
-        .map_err(|e| match e {
-            NoSample::Stopped(e) => e,
-            NoSample::Closed(e) => format!("Zenoh: the input channel closed: {e}"),
-            NoSample::Timeout => format!(
-                "no input from the local half within {} ms",
-                ring.input_timeout.as_millis()
-            ),
-        })?;
-        let t_rx = rt::now_ns();
-        match protocol::decode::<I>(&sample.payload().to_bytes())? {
-            Received::Message(m) => Ok((m, t_rx)),
-            Received::Error(e) => Err(format!("the local half: {e}")),
-        }
-    }
 }
 
 /// Waits until the stage has connected its ports (its subscriber and listener on `I`, its
 /// publisher and notifier on `O`), so that no sample is published before it can be received.
 fn wait_connected<I: TopicMsg, O: TopicMsg>(
-    in_svc: &TopicServices<I>,
-    out_svc: &TopicServices<O>,
+    in_svc: &TopicServices<I, Shared>,
+    out_svc: &TopicServices<O, Shared>,
     ring: &mut Ring,
 ) -> Result<(), String> {
     let until = Instant::now() + OPEN_TIMEOUT;
@@ -490,23 +618,5 @@ fn wait_connected<I: TopicMsg, O: TopicMsg>(
         // iceoryx2 has no event for a port's arrival: poll the counts, as the bench's own
         // start-up handshake does.
         std::thread::sleep(Duration::from_millis(1));
-    }
-}
-
-/// The stage's output, waking on its notifier; an error when the stage died or stalled.
-fn wait_output<O: TopicMsg>(inbox: &Inbox<O>, ring: &mut Ring) -> Result<O, String> {
-    let until = Instant::now() + ring.input_timeout;
-    loop {
-        match inbox.wait(WAIT_SLICE)? {
-            Ok(o) => return Ok(o),
-            Err(WaitEnd::Timeout) | Err(WaitEnd::Interrupted) => {}
-        }
-        ring.check_alive()?;
-        if Instant::now() >= until {
-            return Err(format!(
-                "the stage gave no output within {} ms",
-                ring.input_timeout.as_millis()
-            ));
-        }
     }
 }

@@ -102,6 +102,7 @@ fn host_files(
         bench: h.bench.unwrap_or_else(default_bench),
         cpu: h.cpu,
         fifo: h.fifo,
+        poll: std::time::Duration::from_micros(h.poll_us),
         iox_base: h.iox_base.unwrap_or_else(qc_runtime::names::iox_base),
         sessions: h.sessions,
         delay,
@@ -215,6 +216,12 @@ struct HostArgs {
     /// SCHED_FIFO for the stage where permitted.
     #[arg(long)]
     fifo: bool,
+    /// Poll for the stage's output this many µs after each input before sleeping on its
+    /// notifier: the output's return is then seen at once, not after a thread's wake-up, at
+    /// the cost of a CPU spinning for up to this long per tick (give the host a CPU of its
+    /// own beside the stage's). 0: sleep at once.
+    #[arg(long, value_name = "US", default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    poll_us: u64,
     /// The base directory of this host's iceoryx2 roots (default: `$QCB_IOX_BASE` or the
     /// bench's default).
     #[arg(long, value_name = "DIR")]

@@ -115,7 +115,7 @@ pub fn pong_key(echo_id: &str) -> String {
 /// output: where the host's part of the round trip went.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct HostTimes {
-    /// The input's sample received (the forwarding thread woke) -> published into the host's
+    /// The input's sample received (in Zenoh's receiving callback) -> published into the host's
     /// iceoryx2 ring.
     pub rx_to_ring: u32,
     /// Published -> the stage had it (the stage's input-complete time): the iceoryx2 hop.

@@ -50,7 +50,7 @@ fn an_unknown_stage_is_a_usage_error() {
 }
 
 #[test]
-fn bad_values_of_the_emulated_delay_exit_2_naming_the_option() {
+fn bad_values_of_the_emulated_delay_and_the_poll_exit_2_naming_the_option() {
     for (args, says) in [
         (
             &["--emulate-delay-us", "50", "--emulate-jitter-us", "60"][..],
@@ -61,6 +61,8 @@ fn bad_values_of_the_emulated_delay_exit_2_naming_the_option() {
         (&["--emulate-delay-us", "fifty"][..], "--emulate-delay-us"),
         (&["--emulate-jitter-us", "10"][..], "--emulate-delay-us"),
         (&["--seed", "3"][..], "--emulate-delay-us"),
+        (&["--poll-us", "1001"][..], "--poll-us"),
+        (&["--poll-us", "-1"][..], "--poll-us"),
     ] {
         let out = qc_bridge()
             .args(["host", "--stage", "controller", "--certs", "none"])

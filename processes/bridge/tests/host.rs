@@ -377,3 +377,133 @@ fn the_emulated_delay_holds_each_reply_for_a_seeded_time_within_its_bounds() {
     assert!(held_lo >= drawn_lo && held_hi >= drawn_hi, "{l}");
     host.end(true);
 }
+
+/// The bench beside this qc-bridge (`cargo test --workspace` builds both): the host's stages.
+fn real_bench() -> PathBuf {
+    let b = Path::new(env!("CARGO_BIN_EXE_qc-bridge")).with_file_name("bench");
+    assert!(
+        b.is_file(),
+        "{} is missing: run the workspace's tests (cargo test --workspace), which build it",
+        b.display()
+    );
+    b
+}
+
+/// A session with the host's real controller, driven from here as the local half would: the
+/// subscriber of the outputs, the session's request, the publisher of the inputs.
+struct Caller {
+    outputs: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    inputs: zenoh::pubsub::Publisher<'static>,
+    _session: zenoh::Session,
+}
+
+impl Caller {
+    fn open(dir: &Path, host: &Host, run_id: &str, input_timeout_ms: u64) -> Caller {
+        let tls = Tls::in_dir(dir, Side::Connect).unwrap();
+        let session = link::open(Side::Connect, &host.endpoint, &tls).unwrap();
+        let outputs = session
+            .declare_subscriber(protocol::out_key(run_id))
+            .wait()
+            .unwrap();
+        let mut req = request(
+            StageName::Controller,
+            run_id,
+            "[controller]\nkind = \"osmc\"\n",
+        );
+        req.input_timeout_ms = input_timeout_ms;
+        ask(&session, &req, &host.endpoint).unwrap();
+        let inputs = link::publisher(&session, protocol::in_key(run_id)).unwrap();
+        link::wait_matched(&inputs).unwrap();
+        Caller {
+            outputs,
+            inputs,
+            _session: session,
+        }
+    }
+
+    fn send(&self, bytes: Vec<u8>) {
+        self.inputs.put(bytes).wait().unwrap();
+    }
+
+    /// The next reply's bytes (at most 10 s).
+    fn reply(&self) -> Vec<u8> {
+        let s = self
+            .outputs
+            .recv_timeout(Duration::from_secs(10))
+            .unwrap()
+            .expect("a reply within 10 s");
+        s.payload().to_bytes().into_owned()
+    }
+}
+
+/// Estimate k of the estimation phase (the controller does not act yet: a zero command).
+fn estimate(k: u64) -> qc_wire::EstimateMsg {
+    let mut m = qc_wire::EstimateMsg::default();
+    m.hdr.tick = k;
+    m.body.window_std = -1.0;
+    m
+}
+
+#[test]
+fn a_session_forwards_each_input_to_the_stage_and_ends_naming_a_silent_local_half() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = certs(&t.path().join("certs"));
+    let host = Host::start(&dir, &real_bench(), Some(1));
+    let caller = Caller::open(&dir, &host, "1-silent", 300);
+    for k in 0..5 {
+        caller.send(protocol::encode(&estimate(k)));
+        let r = protocol::decode_reply::<qc_wire::CommandMsg>(&caller.reply()).unwrap();
+        let protocol::Received::Message((cmd, times)) = r else {
+            panic!("tick {k}: an error instead of the command")
+        };
+        assert_eq!(cmd.hdr.tick, k);
+        assert_eq!(cmd.body.fa, 0.0, "tick {k}: the estimation phase");
+        // The host's account: its receive, the ring's hops and the stage's step took time.
+        assert!(
+            times.ring_to_stage > 0 && times.stage_to_host > 0,
+            "{times:?}"
+        );
+    }
+    // Then nothing: the session ends at the input timeout, with the reason sent back.
+    let t0 = Instant::now();
+    let r = protocol::decode_reply::<qc_wire::CommandMsg>(&caller.reply()).unwrap();
+    let protocol::Received::Error(e) = r else {
+        panic!("a command after the inputs stopped")
+    };
+    assert!(
+        e.contains("no input from the local half within 300 ms"),
+        "{e}"
+    );
+    assert!(
+        t0.elapsed() >= Duration::from_millis(250),
+        "{:?}",
+        t0.elapsed()
+    );
+    let err = host.end(false);
+    assert!(
+        err.contains("session controller (run 1-silent")
+            && err.contains("no input from the local half"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_malformed_input_ends_the_session_with_its_reason() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = certs(&t.path().join("certs"));
+    let host = Host::start(&dir, &real_bench(), Some(1));
+    let caller = Caller::open(&dir, &host, "1-short", 5_000);
+    caller.send(protocol::encode(&estimate(0)));
+    assert!(matches!(
+        protocol::decode_reply::<qc_wire::CommandMsg>(&caller.reply()).unwrap(),
+        protocol::Received::Message(_)
+    ));
+    caller.send(vec![1, 2, 3]);
+    let r = protocol::decode_reply::<qc_wire::CommandMsg>(&caller.reply()).unwrap();
+    let protocol::Received::Error(e) = r else {
+        panic!("a command for 3 bytes")
+    };
+    assert!(e.contains("of 3 bytes"), "{e}");
+    let err = host.end(false);
+    assert!(err.contains("of 3 bytes"), "{err}");
+}

@@ -9,7 +9,10 @@
 //! send into an error after [`BACKPRESSURE_TIMEOUT`] (a stalled receiver), so nothing hangs for
 //! ever. On top of that every receiver checks the tick numbers: a gap or a repeat is an error.
 //!
-//! Ports of `ipc::Service` are neither Send nor Sync: create them in the thread that uses them.
+//! Every type here is generic over the iceoryx2 service variant `S`, `ipc::Service` by default:
+//! its ports are neither Send nor Sync, so they are created in the thread that uses them. The
+//! bridge's host uses `ipc_threadsafe::Service` (the same shared memory and sockets, ports
+//! behind a mutex) to publish from Zenoh's receiving callback ([`open_topic_in`]).
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -20,6 +23,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::service::Service;
 use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, Topic};
 use std::fmt::Debug;
 use std::mem::MaybeUninit;
@@ -92,9 +96,9 @@ impl TopicMsg for TickMsg {
 }
 
 /// The two services of a topic, opened (or created) with the run's QoS.
-pub struct TopicServices<M: TopicMsg> {
-    pub pubsub: PubSubFactory<ipc::Service, M, ()>,
-    pub event: EventFactory<ipc::Service>,
+pub struct TopicServices<M: TopicMsg, S: Service = ipc::Service> {
+    pub pubsub: PubSubFactory<S, M, ()>,
+    pub event: EventFactory<S>,
 }
 
 /// Opens or creates the services of topic `M::TOPIC` of the run.
@@ -102,6 +106,14 @@ pub fn open_topic<M: TopicMsg>(
     node: &Node<ipc::Service>,
     names: &RunNames,
 ) -> Result<TopicServices<M>, String> {
+    open_topic_in::<M, ipc::Service>(node, names)
+}
+
+/// [`open_topic`] on a node of any service variant `S`.
+pub fn open_topic_in<M: TopicMsg, S: Service>(
+    node: &Node<S>,
+    names: &RunNames,
+) -> Result<TopicServices<M, S>, String> {
     let name = names.service_name(M::TOPIC)?;
     let pubsub = node
         .service_builder(&name)
@@ -141,15 +153,15 @@ pub fn open_topic<M: TopicMsg>(
 /// outbox therefore loans the sample for the next message right after a publish, off the
 /// latency-critical path (input -> step -> publish), and counts these loans so that the
 /// allocation check can tell them from anything else.
-pub struct Outbox<M: TopicMsg> {
-    spare: Option<SampleMutUninit<ipc::Service, MaybeUninit<M>, ()>>,
-    publisher: Publisher<ipc::Service, M, ()>,
-    notifier: Notifier<ipc::Service>,
+pub struct Outbox<M: TopicMsg, S: Service = ipc::Service> {
+    spare: Option<SampleMutUninit<S, MaybeUninit<M>, ()>>,
+    publisher: Publisher<S, M, ()>,
+    notifier: Notifier<S>,
     loans: u64,
 }
 
-impl<M: TopicMsg> Outbox<M> {
-    pub fn new(svc: &TopicServices<M>) -> Result<Self, String> {
+impl<M: TopicMsg, S: Service> Outbox<M, S> {
+    pub fn new(svc: &TopicServices<M, S>) -> Result<Self, String> {
         let topic = M::TOPIC.name();
         let publisher = svc
             .pubsub
@@ -236,15 +248,15 @@ pub enum WaitEnd {
 }
 
 /// Subscriber + listener of a topic.
-pub struct Inbox<M: TopicMsg> {
-    subscriber: Subscriber<ipc::Service, M, ()>,
-    listener: Option<Listener<ipc::Service>>,
+pub struct Inbox<M: TopicMsg, S: Service = ipc::Service> {
+    subscriber: Subscriber<S, M, ()>,
+    listener: Option<Listener<S>>,
 }
 
-impl<M: TopicMsg> Inbox<M> {
+impl<M: TopicMsg, S: Service> Inbox<M, S> {
     /// A subscriber that is woken by the topic's notifier (`with_listener`), or one that is only
     /// drained (the bench's recorder subscribers).
-    pub fn new(svc: &TopicServices<M>, with_listener: bool) -> Result<Self, String> {
+    pub fn new(svc: &TopicServices<M, S>, with_listener: bool) -> Result<Self, String> {
         let topic = M::TOPIC.name();
         let subscriber = svc
             .pubsub
@@ -323,7 +335,7 @@ pub struct PortCounts {
     pub listeners: usize,
 }
 
-impl<M: TopicMsg> TopicServices<M> {
+impl<M: TopicMsg, S: Service> TopicServices<M, S> {
     pub fn counts(&self) -> PortCounts {
         let ps = self.pubsub.dynamic_config();
         let ev = self.event.dynamic_config();

@@ -407,13 +407,21 @@ struct AliasCli {
 /// Creates the node of a process of the run (own prefix and root, iceoryx2's signal handling off:
 /// the runtime has its own flags).
 pub fn create_node(names: &RunNames, node_name: &str) -> Result<Node<ipc::Service>, String> {
+    create_node_in::<ipc::Service>(names, node_name)
+}
+
+/// [`create_node`] for any service variant `S` (the bridge's host: `ipc_threadsafe`).
+pub fn create_node_in<S: iceoryx2::service::Service>(
+    names: &RunNames,
+    node_name: &str,
+) -> Result<Node<S>, String> {
     let cfg = names.iox_config()?;
     let nn = NodeName::new(node_name).map_err(|e| format!("node name {node_name:?}: {e:?}"))?;
     NodeBuilder::new()
         .name(&nn)
         .config(&cfg)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<S>()
         .map_err(|e| format!("cannot create the iceoryx2 node: {e:?}"))
 }
 
