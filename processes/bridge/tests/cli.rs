@@ -62,7 +62,7 @@ fn bad_values_of_the_emulated_delay_and_the_poll_exit_2_naming_the_option() {
         (&["--emulate-jitter-us", "10"][..], "--emulate-delay-us"),
         (&["--seed", "3"][..], "--emulate-delay-us"),
         (&["--poll-us", "1001"][..], "--poll-us"),
-        (&["--poll-us", "-1"][..], "--poll-us"),
+        (&["--poll-us", "1.5"][..], "--poll-us"),
     ] {
         let out = qc_bridge()
             .args(["host", "--stage", "controller", "--certs", "none"])
