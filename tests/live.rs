@@ -61,7 +61,7 @@ fn served_addr(stderr: ChildStderr) -> (String, mpsc::Receiver<String>) {
 
 /// The short realtime run (`--json`, logged to `out`) served on a free loopback port, waiting
 /// for a viewer: the bench, the address it serves, its stderr to come.
-fn start_served_run(out: &Path, base: &Path) -> (Child, String, mpsc::Receiver<String>) {
+fn start_served_run(out: &Path, base: &Path) -> (Bench, String, mpsc::Receiver<String>) {
     let mut args = vec!["run", SCENARIO, "--pace", "realtime", "--json"];
     args.extend_from_slice(&SHORT);
     args.extend_from_slice(&["--out", out.to_str().unwrap()]);
@@ -71,17 +71,46 @@ fn start_served_run(out: &Path, base: &Path) -> (Child, String, mpsc::Receiver<S
     (bench, addr, stderr)
 }
 
-fn start_bench(args: &[&str], base: &Path) -> Child {
-    common::bench()
-        .args(args)
-        .env("QCB_IOX_BASE", base)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+/// A bench process of a test, killed and reaped when the test ends before it was waited for (a
+/// failed assertion), so that a run waiting for a viewer that never came is not left behind.
+struct Bench(Child);
+
+impl std::ops::Deref for Bench {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
 }
 
-fn finish_bench(mut child: Child, stderr: mpsc::Receiver<String>) -> BenchRun {
+impl std::ops::DerefMut for Bench {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Bench {
+    fn drop(&mut self) {
+        // Nothing happens to a child that has been waited for (std keeps its status).
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+fn start_bench(args: &[&str], base: &Path) -> Bench {
+    Bench(
+        common::bench()
+            .args(args)
+            .env("QCB_IOX_BASE", base)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+fn finish_bench(mut child: Bench, stderr: mpsc::Receiver<String>) -> BenchRun {
     let pid = child.id();
     let mut stdout = String::new();
     std::io::Read::read_to_string(child.stdout.as_mut().unwrap(), &mut stdout).unwrap();
@@ -98,7 +127,7 @@ fn finish_bench(mut child: Child, stderr: mpsc::Receiver<String>) -> BenchRun {
 /// The independent client receives the whole run served on `addr` into `got`; the run and the
 /// client succeed and the run leaves nothing behind.
 fn receive_whole_run(
-    bench: Child,
+    bench: Bench,
     addr: &str,
     stderr: mpsc::Receiver<String>,
     got: &Path,
