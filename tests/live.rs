@@ -357,19 +357,21 @@ fn play_serves_a_log_at_its_log_times_to_a_real_client() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let log = out.join("run.mcap");
     // 3000 ticks at 4x: 0.75 s of playback.
-    let mut play = common::bench()
-        .args([
-            "play",
-            log.to_str().unwrap(),
-            "--rate",
-            "4",
-            "--live",
-            "127.0.0.1:0",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut play = Bench(
+        common::bench()
+            .args([
+                "play",
+                log.to_str().unwrap(),
+                "--rate",
+                "4",
+                "--live",
+                "127.0.0.1:0",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
     let (addr, stderr) = served_addr(play.stderr.take().unwrap());
     let got = dir.join("received.json");
     let mut viewer = client()
