@@ -124,6 +124,18 @@ fn finish_bench(mut child: Bench, stderr: mpsc::Receiver<String>) -> BenchRun {
     }
 }
 
+/// The independent client receiving what is served on `addr` into `got`, once it has
+/// subscribed.
+fn start_viewer(addr: &str, got: &Path) -> Child {
+    let mut viewer = client()
+        .args(["receive", &format!("ws://{addr}"), got.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_line(&mut viewer, "subscribed");
+    viewer
+}
+
 /// The independent client receives the whole run served on `addr` into `got`; the run and the
 /// client succeed and the run leaves nothing behind.
 fn receive_whole_run(
@@ -133,12 +145,7 @@ fn receive_whole_run(
     got: &Path,
     base: &Path,
 ) -> BenchRun {
-    let mut viewer = client()
-        .args(["receive", &format!("ws://{addr}"), got.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_line(&mut viewer, "subscribed");
+    let mut viewer = start_viewer(addr, got);
     let r = finish_bench(bench, stderr);
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert!(viewer.wait().unwrap().success(), "the client failed");
@@ -374,12 +381,7 @@ fn play_serves_a_log_at_its_log_times_to_a_real_client() {
     );
     let (addr, stderr) = served_addr(play.stderr.take().unwrap());
     let got = dir.join("received.json");
-    let mut viewer = client()
-        .args(["receive", &format!("ws://{addr}"), got.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    wait_line(&mut viewer, "subscribed");
+    let mut viewer = start_viewer(&addr, &got);
     let t0 = std::time::Instant::now();
     let st = play.wait().unwrap();
     let took = t0.elapsed();

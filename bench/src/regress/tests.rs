@@ -217,11 +217,21 @@ max = 60.0
             }
         })
         .collect();
+    three_seed_case("synthetic.toml", "controller.kind=osmc", scenario, runs)
+}
+
+/// A case of `scenario` (from `file`, labelled `label`) on seeds 1..=3 whose runs gave `runs`.
+fn three_seed_case(
+    file: &str,
+    label: &str,
+    scenario: Scenario,
+    runs: Vec<Result<Map<String, Value>, String>>,
+) -> CaseResult {
     CaseResult {
         case: Case {
-            file: PathBuf::from("synthetic.toml"),
+            file: PathBuf::from(file),
             name: scenario.name.clone(),
-            label: "controller.kind=osmc".into(),
+            label: label.into(),
             sets: Vec::new(),
             scenario,
             seeds: vec![1, 2, 3],
@@ -334,19 +344,7 @@ fn seeded_case(name: &str, values: [Option<f64>; 3], bands: &str) -> CaseResult 
             None => Err("the run failed".to_string()),
         })
         .collect();
-    CaseResult {
-        case: Case {
-            file: PathBuf::from(format!("{name}.toml")),
-            name: name.into(),
-            label: String::new(),
-            sets: Vec::new(),
-            scenario,
-            seeds: vec![1, 2, 3],
-        },
-        runs,
-        faults: Vec::new(),
-        seconds: vec![0.0; 3],
-    }
+    three_seed_case(&format!("{name}.toml"), "", scenario, runs)
 }
 
 #[test]
