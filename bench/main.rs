@@ -1,4 +1,4 @@
-//! `bench`: the qcbench command line (`bench/src/cli.rs`). The same executable runs the built-in
+//! `bench`: the qcbench command line (the crate `qc-cli`, `bench/cli/`). The same executable runs the built-in
 //! stage processes of a run (`bench stage ROLE ...`, started by the bench itself), so it counts
 //! allocations like the stage aliases do (`QCB_ALLOC_CHECK=1` makes a stage fail when its hot
 //! loop allocates).
@@ -7,5 +7,5 @@
 static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;
 
 fn main() -> std::process::ExitCode {
-    qc_bench::cli::main()
+    qc_cli::main()
 }

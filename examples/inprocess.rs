@@ -1,7 +1,7 @@
 //! The library without the CLI: load a scenario file, build its four stages (plant, sensor,
 //! estimator, controller) and run them tick by tick in this process, then score the run and
 //! print its metrics. The same numbers as `bench run SCENARIO --in-process --json`
-//! (`tests/example.rs` checks it).
+//! (`tests/it/example.rs` checks it).
 //!
 //! ```sh
 //! cargo run --release --example inprocess -- scenarios/osmc_road_b.toml
@@ -56,7 +56,7 @@ pub fn report(m: &RunMetrics) -> String {
     lines.iter().map(|(k, v)| format!("{k} {v}\n")).collect()
 }
 
-#[allow(dead_code)] // tests/example.rs includes this file for `run` and `report`
+#[allow(dead_code)] // tests/it/example.rs includes this file for `run` and `report`
 fn main() {
     let Some(path) = std::env::args().nth(1) else {
         eprintln!("usage: inprocess SCENARIO.toml");

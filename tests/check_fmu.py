@@ -1,4 +1,4 @@
-"""Checks an FMU with FMPy, an FMI importer independent of the bench (tests/fmu.rs runs it on the
+"""Checks an FMU with FMPy, an FMI importer independent of the bench (tests/it/fmu.rs runs it on the
 example FMU, examples/fmu/linear):
 
 1. `fmpy.validation.validate_fmu`: the modelDescription.xml against the FMI 2.0 schema and rules;

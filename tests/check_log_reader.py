@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""qcbench.log against the bench's own reading of one log (run by tests/analysis.rs).
+"""qcbench.log against the bench's own reading of one log (run by tests/it/analysis.rs).
 
     python3 tests/check_log_reader.py RUN.mcap --score SCORE.json --bench-csv DIR \
         --bench-parquet DIR --expect complete|truncated|failed [--timing]

@@ -1,7 +1,7 @@
 """Reads a JUnit XML file with junitparser (PyPI, independent of the bench) and prints what it
 found as JSON: the document's counts and time, and per suite its name, counts, time and cases
-(class name, name, time, and each result's tag, type, message and text). tests/junit.rs,
-tests/partition.rs and tests/study.rs compare it with the bench's own reports."""
+(class name, name, time, and each result's tag, type, message and text). tests/it/junit.rs,
+tests/it/partition.rs and tests/it/study.rs compare it with the bench's own reports."""
 
 import json
 import sys

@@ -8,7 +8,7 @@
 # Copy to .github/workflows/ and start it from the Actions tab (workflow_dispatch). Keep the
 # matrix's `part` list equal to 1..PARTS, and the part and merge commands' scenario paths,
 # --set and --seeds identical (the merge refuses parts of another run).
-# tests/deploy.rs checks this file: it parses, its bench command lines parse, and it passes
+# tests/it/deploy.rs checks this file: it parses, its bench command lines parse, and it passes
 # actionlint (with shellcheck on its run: scripts).
 name: qcbench regress sweep
 

@@ -17,7 +17,7 @@
 #   TIMEOUT_S  how long the jobs may take, s (default 900)
 # The system's own Slurm and munge (/etc/slurm, /etc/munge, their services) are not used or
 # changed; two runs at once do not meet (own state folder, socket, ports and cluster name).
-# tests/slurm.rs runs this script (the README's test command runs it in CI).
+# tests/it/slurm.rs runs this script (the README's test command runs it in CI).
 set -euo pipefail
 
 repo="$(cd "$(dirname "$0")/../.." && pwd)"

@@ -11,7 +11,7 @@ trap 'rm -rf "$stage"' EXIT
 mkdir -p "$stage/binaries/linux64" "$stage/sources"
 # -ffp-contract=off: no fused multiply-add, so the law rounds as the Rust one does.
 cc -shared -fPIC -O2 -ffp-contract=off -fvisibility=hidden -Wall -Wextra \
-   -I "$here/../../processes/runtime/fmi2/headers" "$@" \
+   -I "$here/../../processes/fmu/fmi2/headers" "$@" \
    -o "$stage/binaries/linux64/linear.so" "$here/linear/linear.c" -lm
 cp "$here/linear/modelDescription.xml" "$stage/"
 cp "$here/linear/linear.c" "$stage/sources/"

@@ -9,5 +9,10 @@
 static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;
 
 fn main() {
-    std::process::exit(qc_runtime::stage_main(qc_runtime::StageName::Plant));
+    // With the `fmu` feature the stage can also be an FMU in the built-in one's place.
+    #[cfg(feature = "fmu")]
+    let code = qc_runtime::stage::stage_main_with(qc_runtime::StageName::Plant, qc_fmu::run_stage);
+    #[cfg(not(feature = "fmu"))]
+    let code = qc_runtime::stage_main(qc_runtime::StageName::Plant);
+    std::process::exit(code);
 }

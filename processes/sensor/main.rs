@@ -8,5 +8,10 @@
 static ALLOC: qc_runtime::alloc_count::Counting = qc_runtime::alloc_count::Counting;
 
 fn main() {
-    std::process::exit(qc_runtime::stage_main(qc_runtime::StageName::Sensor));
+    // With the `fmu` feature the stage can also be an FMU in the built-in one's place.
+    #[cfg(feature = "fmu")]
+    let code = qc_runtime::stage::stage_main_with(qc_runtime::StageName::Sensor, qc_fmu::run_stage);
+    #[cfg(not(feature = "fmu"))]
+    let code = qc_runtime::stage_main(qc_runtime::StageName::Sensor);
+    std::process::exit(code);
 }

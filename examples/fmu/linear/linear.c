@@ -12,7 +12,7 @@
  * outputs from the inputs set before it (direct feedthrough, no state).
  *
  * Built by tests/fmu.rs (and examples/fmu/build.sh) with the system C compiler against the
- * vendored FMI 2.0 headers (processes/runtime/fmi2/headers). Three test-only switches, off by
+ * vendored FMI 2.0 headers (processes/fmu/fmi2/headers). Three test-only switches, off by
  * default:
  *   -DQCB_FAIL_AT=N -DQCB_FAIL_STATUS=fmi2Error|fmi2Discard   the Nth fmi2DoStep (from 0) logs a
  *                                                           message and returns that status;

@@ -16,7 +16,7 @@
 //! The link is Zenoh over TLS with a certificate on each side, from one CA (`qc-bridge certs`;
 //! docs/security.md): a peer without one gets no link. The samples cross Zenoh as the bytes of their `#[repr(C)]` messages ([`protocol`]), so the
 //! remote stage computes on exactly the bits the local one would: the physics is bit-identical
-//! to the local run (tests/remote.rs).
+//! to the local run (tests/it/remote.rs).
 
 pub mod certs;
 pub mod echo;

@@ -1,5 +1,5 @@
 //! The qc-bridge command line: what it refuses before it touches the network. (The bridge's
-//! end-to-end tests, with the bench, are in the root package's tests/remote.rs; this suite also
+//! end-to-end tests, with the bench, are in the root package's tests/it/remote.rs; this suite also
 //! makes `cargo test --workspace` build the qc-bridge executable they run.)
 
 use std::process::Command;

@@ -3,7 +3,7 @@
 //! request for another stage or with the caller's `[stages]` is refused; a second request while
 //! a session runs is refused as busy at once; every host answers `qc-bridge ping` (the bare
 //! Zenoh ring), and holds each reply for its seeded delay under the test option
-//! `--emulate-delay-us`. (The end-to-end runs are tests/remote.rs.)
+//! `--emulate-delay-us`. (The end-to-end runs are tests/it/remote.rs.)
 
 use qc_bridge::link::{self, Side, Tls};
 use qc_bridge::local::ask;

@@ -7,18 +7,17 @@
 //! - [`try_stage`]: [`try_stage::TryStage`] (a stage whose step can fail) and
 //!   [`try_stage::StageError`] (how a stage loop ends), which the loop and the FMU share;
 //! - [`rt`]: CLOCK_MONOTONIC, absolute sleeps, pinning, SCHED_FIFO, timer slack, mlockall,
-//!   parent-death signal, termination flags;
-//! - [`fmu`]: an FMI 2.0 co-simulation FMU as the controller stage;
+//!   parent-death signal, termination flags (the `qc-rt` crate, re-exported);
 //! - [`alloc_count`]: a counting allocator to prove the hot loop allocation-free.
 
 pub mod alloc_count;
-pub mod fmu;
 pub mod hygiene;
 pub mod names;
 pub mod ports;
-pub mod rt;
 pub mod stage;
 pub mod try_stage;
+
+pub use qc_rt as rt;
 
 pub use names::RunNames;
 pub use qc_stages::StageName;

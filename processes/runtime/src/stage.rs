@@ -22,7 +22,6 @@
 //! terminates it.
 
 use crate::alloc_count;
-use crate::fmu::FmuController;
 use crate::hygiene;
 use crate::names::RunNames;
 use crate::ports::{open_topic, Inbox, Outbox, TopicMsg, WaitEnd};
@@ -40,6 +39,11 @@ use std::time::Duration;
 /// Environment variable through which the bench tells a stage its pid (the stage exits when its
 /// parent is no longer that process).
 pub const ENV_PARENT_PID: &str = "QCB_PARENT_PID";
+/// The environment variable that names the folder a stage makes its temporary folders in (an
+/// FMU stage unpacks its FMU there): the bench (and the bridge's host) create it private for the
+/// run and remove it once every stage process has been reaped, so what a stage that was killed
+/// left goes with it.
+pub const ENV_STAGE_TMP: &str = "QCB_STAGE_TMP";
 /// How long a stage waits for an input before it gives up (the bench's watchdog is much
 /// shorter; this is the stage's own last resort).
 pub const DEFAULT_INPUT_TIMEOUT: Duration = Duration::from_secs(30);
@@ -478,25 +482,33 @@ pub fn set_up_stage<T>(
     Ok((env, prepared))
 }
 
+/// The built-in stages' body of a stage process. A scenario that puts an FMU in the stage's
+/// place needs an executable built with the FMU stage (`qc_fmu::run_stage`): this one refuses
+/// it at start-up, naming the feature.
 fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
-    // An FMU in the stage's place is loaded before anything connects: a bad FMU fails at
-    // start-up, naming itself.
-    let (env, fmu) = set_up_stage(role, args, |scn| {
+    let (env, ()) = set_up_stage(role, args, |scn| {
         match scn.stages.get(role).and_then(|c| c.fmu()) {
-            Some(f) if !args.empty => Ok(Some(FmuController::load(f, role.binary())?)),
-            _ => Ok(None),
+            Some(f) if !args.empty => Err(StageError::Other(format!(
+                "the scenario puts the FMU {} in the {role} stage's place, and this executable \
+                 was built without the FMU stage: rebuild with the `fmu` feature \
+                 (cargo build --release --features fmu)",
+                f.fmu
+            ))),
+            _ => Ok(()),
         }
     })?;
+    run_builtin(role, args.empty, env)
+}
+
+/// Runs the built-in stage of `role` (or, with `empty`, the baseline ring's empty stage) in the
+/// environment a stage process has set up.
+pub fn run_builtin(role: StageName, empty: bool, env: StageEnv) -> Result<u64, StageError> {
     let StageEnv {
         names,
         scenario: scn,
         node,
         ctx,
     } = env;
-    if let Some(mut fmu) = fmu {
-        // Only the controller can be an FMU (the scenario's validation).
-        return run_chain::<_, EstimateMsg, CommandMsg>(&mut fmu, &node, &names, &ctx);
-    }
     // One dispatch for both kinds of ring: each arm builds only its own stage.
     macro_rules! run_as {
         ($plant:expr, $sensor:expr, $estimator:expr, $controller:expr) => {
@@ -514,7 +526,7 @@ fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
             }
         };
     }
-    if args.empty {
+    if empty {
         run_as!(
             EmptyStage::default(),
             EmptyStage::default(),
@@ -534,9 +546,15 @@ fn run_role(role: StageName, args: &StageArgs) -> Result<u64, StageError> {
 /// The whole `main` of a stage alias executable (`qc-plant`, ...): parse its options and run
 /// [`run_stage`]. A usage error exits with 2.
 pub fn stage_main(role: StageName) -> i32 {
+    stage_main_with(role, run_stage)
+}
+
+/// [`stage_main`] with another runner of the parsed options (`qc_fmu::run_stage`: the
+/// built-in stages and an FMU in their place).
+pub fn stage_main_with(role: StageName, run: impl FnOnce(StageName, &StageArgs) -> i32) -> i32 {
     use clap::Parser;
     match AliasCli::try_parse() {
-        Ok(cli) => run_stage(role, &cli.args),
+        Ok(cli) => run(role, &cli.args),
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
             let _ = e.print();

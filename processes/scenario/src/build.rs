@@ -173,7 +173,7 @@ mod tests {
 
     /// A force that is not a number ends the in-process run at the tick it reaches the plant,
     /// naming the controller, with the ticks before it handed out (the multi-process plant
-    /// rejects it with the same error at the same tick: tests/python.rs). Before issue #25 the
+    /// rejects it with the same error at the same tick: tests/it/python.rs). Before issue #25 the
     /// run went on to its end and scored NaN as a perfect ride.
     #[test]
     fn a_non_finite_force_ends_the_run_naming_the_controller() {

@@ -91,27 +91,3 @@ impl Topic {
         format!("{run_prefix}/{}", self.name())
     }
 }
-
-/// The timing of one tick as seen by the bench, assembled from the headers of the five
-/// messages of tick k (CLOCK_MONOTONIC ns; 0 where not applicable, e.g. in-process runs).
-/// Timing is kept apart from the physics: it is not deterministic, the physics is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct TickTiming {
-    pub tick: u64,
-    /// Paced runs: the deadline of tick k; 0 for `--pace max`.
-    pub deadline_ns: u64,
-    /// When the scheduler published tick k's release.
-    pub release_ns: u64,
-    /// Plant: inputs of tick k complete / sample k published.
-    pub plant_in_ns: u64,
-    pub plant_pub_ns: u64,
-    pub sensor_in_ns: u64,
-    pub sensor_pub_ns: u64,
-    pub estimator_in_ns: u64,
-    pub estimator_pub_ns: u64,
-    pub controller_in_ns: u64,
-    pub controller_pub_ns: u64,
-    /// When the plant received command k (known from the plant's header of tick k+1; for the
-    /// last tick, when the scheduler received it).
-    pub cmd_recv_ns: u64,
-}

@@ -1,0 +1,84 @@
+//! Reading scenario files from disk: the only place where a scenario touches the file system.
+
+use qc_scenario::{Scenario, ScenarioError};
+use std::path::Path;
+
+/// A scenario as loaded: the parsed value, the text as given, and the resolved TOML.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    pub scenario: Scenario,
+    pub given: String,
+    pub resolved: String,
+    pub origin: String,
+}
+
+/// The largest scenario file the bench reads (the longest shipped one is a few KiB): a file
+/// beyond it (`bench run /dev/zero`) is refused after reading one byte more, not read into
+/// memory until the machine runs out.
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
+/// The text of a scenario file, at most [`MAX_SCENARIO_BYTES`] of UTF-8.
+pub fn read_text(path: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let file =
+        std::fs::File::open(path).map_err(|e| format!("cannot read the scenario file: {e}"))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_SCENARIO_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read the scenario file: {e}"))?;
+    if bytes.len() as u64 > MAX_SCENARIO_BYTES {
+        return Err(format!(
+            "the scenario file is larger than {} MiB: not a scenario",
+            MAX_SCENARIO_BYTES >> 20
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| format!("the scenario file is not UTF-8 text: {e}"))
+}
+
+/// Reads, parses, applies `--set` overrides and validates. Every error is one line that names
+/// the file (and the key).
+pub fn load(path: &Path, sets: &[String]) -> Result<Loaded, ScenarioError> {
+    let origin = path.display().to_string();
+    let given = read_text(path).map_err(|msg| ScenarioError {
+        origin: origin.clone(),
+        key: String::new(),
+        msg,
+    })?;
+    let mut scenario = Scenario::from_toml_with_sets(&given, sets, &origin)?;
+    // A measured road's file resolves against the scenario's folder.
+    scenario.load_road_file(path.parent().unwrap_or(Path::new("")))?;
+    if scenario.name.is_empty() {
+        scenario.name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+    }
+    let resolved = scenario.to_toml_string();
+    Ok(Loaded {
+        scenario,
+        given,
+        resolved,
+        origin,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue #25: `bench run /dev/zero` read without a limit (860 MB in 4 s). A file beyond
+    /// the cap is an error naming it, after reading one byte more than the cap; a shipped
+    /// scenario is read as before.
+    #[test]
+    fn a_scenario_file_beyond_the_cap_is_refused_naming_it() {
+        let e = load(Path::new("/dev/zero"), &[]).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("/dev/zero: the scenario file is larger than 1 MiB"),
+            "{e}"
+        );
+        let shipped =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/osmc_road_b.toml");
+        load(&shipped, &[]).unwrap();
+    }
+}

@@ -1,0 +1,67 @@
+//! The error a verb reports to the user: one line and the exit code. The library crates return
+//! typed errors; how each becomes an exit code is decided here, and only here.
+
+use qc_analysis::log_analysis::AnalysisError;
+use qc_analysis::output::OutputError;
+
+/// An error for the user: one line, and the exit code (2: bad input; 1: a run that failed).
+#[derive(Debug)]
+pub struct CliError {
+    pub code: u8,
+    pub msg: String,
+}
+
+impl CliError {
+    /// Bad input: a file, a key or a flag the user gave (exit 2).
+    pub fn input(msg: impl Into<String>) -> Self {
+        CliError {
+            code: 2,
+            msg: msg.into(),
+        }
+    }
+
+    /// A run (or its writing) that failed (exit 1).
+    pub fn run(msg: impl Into<String>) -> Self {
+        CliError {
+            code: 1,
+            msg: msg.into(),
+        }
+    }
+
+    /// `what` needs a feature this bench was built without (exit 2, naming the feature).
+    pub fn not_built(what: &str, feature: &str) -> Self {
+        CliError::input(format!(
+            "{what} needs the `{feature}` feature, and this bench was built without it: \
+             rebuild it with `cargo build --release --features {feature}` (or \
+             `cargo install --path . --features {feature}`)"
+        ))
+    }
+}
+
+impl From<qc_scenario::ScenarioError> for CliError {
+    fn from(e: qc_scenario::ScenarioError) -> Self {
+        CliError::input(e.to_string())
+    }
+}
+
+/// A log that cannot be read is bad input; records that do not score are a failed run.
+impl From<AnalysisError> for CliError {
+    fn from(e: AnalysisError) -> Self {
+        match e {
+            AnalysisError::Unreadable(_) => CliError::input(e.to_string()),
+            AnalysisError::NotScorable { .. } => CliError::run(e.to_string()),
+        }
+    }
+}
+
+/// A file the user named that cannot be read or has no block is bad input; a file that cannot
+/// be written is a failure.
+impl From<OutputError> for CliError {
+    fn from(e: OutputError) -> Self {
+        if e.is_input() {
+            CliError::input(e.to_string())
+        } else {
+            CliError::run(e.to_string())
+        }
+    }
+}

@@ -1,0 +1,125 @@
+//! `bench replay RUN.mcap`: stages re-run on a log's recorded inputs (open loop), checked bit
+//! for bit against the log, or with `--set` recorded into a new log and compared.
+
+use crate::common::*;
+use crate::error::CliError;
+use clap::Args;
+use qc_analysis::summary::RunSummary;
+use qc_session::{RunDir, Session};
+use qc_stages::score::score;
+use serde_json::json;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// A run's log.
+    pub log: PathBuf,
+    /// The stages to re-run, comma-separated: plant, sensor, estimator, controller.
+    #[arg(long, default_value = "estimator,controller")]
+    pub stages: String,
+    /// Change the re-run stages (another controller, other gains, other estimator noise), by
+    /// the dotted scenario path, repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Where to write the new log (with --set; default: a folder beside the log).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn execute(a: &ReplayArgs) -> Result<(), CliError> {
+    use qc_analysis::log_analysis::{logged_scenario, read_physics};
+    use qc_analysis::replay::{first_difference, output_comparison, replay, StageSet};
+    let stages = StageSet::parse(&a.stages).map_err(CliError::input)?;
+    let run = read_physics(&a.log)?;
+    let scn = logged_scenario(&run, &a.log, &a.sets)?;
+    let new = replay(&run.records, &scn, stages);
+    if a.sets.is_empty() {
+        let first = first_difference(&run.records, &new);
+        let ok = first.is_none();
+        if a.json {
+            println!(
+                "{}",
+                json!({"log": a.log.display().to_string(), "stages": a.stages, "ticks": new.len(), "identical": ok,
+                       "first_difference": first.as_ref().map(|(k, f)| json!({"tick": k, "field": f}))})
+            );
+        } else if ok {
+            println!(
+                "replay of {} on {}: every output equals the logged one, bit for bit ({} ticks)",
+                a.stages,
+                a.log.display(),
+                new.len()
+            );
+        } else if let Some((k, f)) = &first {
+            println!(
+                "replay of {} on {}: first difference at tick {k}, {f}",
+                a.stages,
+                a.log.display()
+            );
+        }
+        return if ok {
+            Ok(())
+        } else {
+            Err(CliError::run("the replay differs from the log"))
+        };
+    }
+    // With changes: a new log and a side-by-side comparison of the outputs.
+    let dir = a.out.clone().unwrap_or_else(|| {
+        a.log.with_extension("").with_file_name(format!(
+            "{}-replay",
+            a.log
+                .parent()
+                .and_then(|p| p.file_name())
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into())
+        ))
+    });
+    let dir = RunDir::kept(&dir).map_err(CliError::run)?;
+    let resolved = scn.to_toml_string();
+    let mode = format!("replay of {} ({}), open loop", a.log.display(), a.stages);
+    let m_old = score(&run.records, scn.plant.ds0(), &scn.plant.car())
+        .map_err(|e| CliError::run(e.to_string()))?;
+    let cmp = output_comparison(&run.records, &new, stages);
+    let report = Session::replayed(&scn, &resolved, new)
+        .given(&run.meta.scenario_given)
+        .mode(mode)
+        .in_dir(&dir)
+        .record("run.mcap")
+        .run(|ran| {
+            let metrics = score(ran.outcome.records(), scn.plant.ds0(), &scn.plant.car())
+                .map_err(|e| e.to_string())?;
+            let summary = RunSummary {
+                metrics: Some(metrics.clone()),
+                replay_of: Some(a.log.display().to_string()),
+                outputs: Some(cmp.clone()),
+                ..RunSummary::default()
+            };
+            Ok((summary, metrics))
+        })
+        .map_err(|e| CliError::run(e.to_string()))?;
+    let m_new = report.value;
+    let path = dir.path().join("run.mcap");
+    if a.json {
+        println!(
+            "{}",
+            json!({"log": path.display().to_string(), "stages": a.stages, "sets": a.sets, "outputs": cmp,
+                   "metrics_logged": metrics_json(&m_old), "metrics_replayed": metrics_json(&m_new), "open_loop": true})
+        );
+    } else {
+        println!("open-loop replay of {} with {:?} on {} (the plant sees the logged forces, not the new ones)", a.stages, a.sets, a.log.display());
+        println!(
+            "{:<12}  {:>14}  {:>14}  {:>14}",
+            "output", "logged RMS", "replayed RMS", "max |diff|"
+        );
+        for (k, v) in &cmp {
+            println!(
+                "{k:<12}  {:>14.6}  {:>14.6}  {:>14.6}",
+                v.logged_rms, v.replayed_rms, v.max_abs_diff
+            );
+        }
+        println!("new log: {}", path.display());
+    }
+    Ok(())
+}

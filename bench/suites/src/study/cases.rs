@@ -1,0 +1,276 @@
+//! The study's runs: the scenario files of the study folder expanded into their cases (as
+//! `bench regress` does), every case run in process for the same seeds on all cores, and what
+//! each run keeps beyond its metrics (the sprung acceleration for the PSD figure, the road for
+//! its spatial PSD, the d_s0 phase for the estimate figure and the stop-rule search).
+
+use crate::regress::{discover, expand, Case};
+use qc_analysis::parallel::parallel_map;
+use qc_scenario::run_in_process;
+use qc_scenario::Scenario;
+use qc_stages::score::{score, RunMetrics};
+use qc_stages::types::{Ds0Stop, TickRecord};
+use std::path::Path;
+
+/// The scenario names the study needs (one family of cases each), and the thesis table each
+/// reproduces.
+pub const SPRING: &str = "thesis_7_1_spring";
+pub const DS0: &str = "thesis_7_2_ds0";
+pub const SUSPENSIONS: &str = "thesis_7_3_suspensions";
+pub const TRUE_STATES: &str = "thesis_7_3_true_states";
+pub const LOAD_GRID: &str = "thesis_7_4_load_grid";
+pub const COMBINED: &str = "thesis_combined";
+pub const COMBINED_FALLBACK: &str = "thesis_combined_fallback";
+/// Table 7.1's and 7.3's cases on the ISO 8608 road (their absolute values beside the thesis's).
+pub const ISO_SPRING: &str = "iso_7_1_spring";
+pub const ISO_SUSPENSIONS: &str = "iso_7_3_suspensions";
+pub const REQUIRED: [&str; 9] = [
+    SPRING,
+    DS0,
+    SUSPENSIONS,
+    TRUE_STATES,
+    LOAD_GRID,
+    COMBINED,
+    COMBINED_FALLBACK,
+    ISO_SPRING,
+    ISO_SUSPENSIONS,
+];
+
+/// One seed's run: its metrics and the series the figures and diagnostics need (what a part
+/// file of `bench study --partition` carries).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Run {
+    pub seed: u64,
+    pub m: RunMetrics,
+    /// Sprung acceleration over the active window (kept for Table 7.1's and 7.3's cases).
+    pub acc: Vec<f64>,
+    /// Road height zr over the whole run (kept for the passive road cases).
+    pub zr: Vec<f64>,
+    /// The d_s0 phase: the estimate and P55 of each phase tick (kept for the d_s0 cases).
+    pub ds0: Vec<f64>,
+    pub p55: Vec<f64>,
+    /// The run's wall time, s (the JUnit results' timing; the report does not show it).
+    #[serde(default)]
+    pub seconds: f64,
+}
+
+impl Run {
+    /// Whether the phase's estimate was rejected for the fallback.
+    pub fn rejected(&self) -> bool {
+        self.m.ds0_stop.as_deref() == Some(Ds0Stop::Rejected.as_str())
+    }
+    pub fn rule_fired(&self) -> bool {
+        self.m.ds0_stop.as_deref() == Some(Ds0Stop::Rule.as_str())
+    }
+}
+
+/// A case and its runs, one per seed in the study's seed order.
+#[derive(Debug, Clone)]
+pub struct CaseRuns {
+    pub case: Case,
+    pub runs: Vec<Run>,
+}
+
+impl CaseRuns {
+    /// One value per seed.
+    pub fn values(&self, f: impl Fn(&Run) -> f64) -> Vec<f64> {
+        self.runs.iter().map(f).collect()
+    }
+    pub fn metric(&self, f: impl Fn(&RunMetrics) -> f64) -> Vec<f64> {
+        self.runs.iter().map(|r| f(&r.m)).collect()
+    }
+}
+
+/// Every case of the study, run.
+pub struct StudyRuns {
+    pub seeds: Vec<u64>,
+    pub cases: Vec<CaseRuns>,
+}
+
+impl StudyRuns {
+    /// The wall time of every run, s.
+    pub fn seconds(&self) -> f64 {
+        self.cases
+            .iter()
+            .flat_map(|c| c.runs.iter().map(|r| r.seconds))
+            .sum()
+    }
+    /// The case of scenario `name` whose swept values are exactly `vals` (`key`, value as in
+    /// the TOML file, strings quoted), e.g. `("controller.kind", "\"osmc\"")`.
+    pub fn get(&self, name: &str, vals: &[(&str, &str)]) -> Result<&CaseRuns, String> {
+        let label = vals
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        self.cases
+            .iter()
+            .find(|c| c.case.name == name && c.case.label == label)
+            .ok_or_else(|| {
+                format!(
+                    "the study needs the case `{name} [{label}]`; its scenario file must sweep exactly these keys in this order"
+                )
+            })
+    }
+}
+
+/// What a run keeps besides its metrics.
+#[derive(Debug, Clone, Copy, Default)]
+struct Keep {
+    acc: bool,
+    zr: bool,
+    ds0: bool,
+}
+
+fn keep_for(case: &Case) -> Keep {
+    let scn = &case.scenario;
+    Keep {
+        acc: case.name == SUSPENSIONS || case.name == TRUE_STATES || case.name == SPRING,
+        zr: case.name == SPRING,
+        ds0: scn.estimator.ds0_phase && case.name == DS0,
+    }
+}
+
+fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, String> {
+    let t0 = std::time::Instant::now();
+    let scn = Scenario {
+        seed,
+        ..scn.clone()
+    };
+    let failed = |e: String| format!("{} seed {seed}: {e}", scn.name);
+    let recs: Vec<TickRecord> = run_in_process(&scn).map_err(|d| failed(d.to_string()))?;
+    let m = score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| failed(e.to_string()))?;
+    let start = m.active_start_tick as usize;
+    let mut run = Run {
+        seed,
+        acc: Vec::new(),
+        zr: Vec::new(),
+        ds0: Vec::new(),
+        p55: Vec::new(),
+        m,
+        seconds: 0.0,
+    };
+    if keep.acc {
+        run.acc = recs[start..].iter().map(|r| r.plant.acc_s).collect();
+    }
+    if keep.zr {
+        run.zr = recs.iter().map(|r| r.plant.zr).collect();
+    }
+    if keep.ds0 {
+        for r in recs[..start].iter() {
+            if Ds0Stop::from_u32(r.est.stop).is_some_and(|h| h != Ds0Stop::Fixed) {
+                run.ds0.push(r.est.ds0);
+                run.p55.push(r.est.p55);
+            }
+        }
+    }
+    run.seconds = t0.elapsed().as_secs_f64();
+    Ok(run)
+}
+
+/// The study's cases and seeds, loaded and checked, and its jobs (every (case index, seed), as
+/// `bench regress` orders them), before anything runs.
+pub struct StudyPlan {
+    pub cases: Vec<Case>,
+    pub seeds: Vec<u64>,
+    pub jobs: Vec<(usize, u64)>,
+}
+
+impl StudyPlan {
+    /// The description that the parts of a partitioned study must share.
+    pub fn describe(&self) -> String {
+        format!(
+            "study seeds {:?}\n{}",
+            self.seeds,
+            crate::regress::describe(&self.cases)
+        )
+    }
+}
+
+/// Loads the study folder (its `*.toml` files, not its subfolders), checks that every family
+/// the study needs is there, and settles the seeds: `seeds` (1..=N) or the files' own seeds,
+/// which must be the same in every file so that cases pair by seed.
+pub fn plan(dir: &Path, seeds: Option<u64>) -> Result<StudyPlan, String> {
+    if !dir.is_dir() {
+        return Err(format!("{}: not a folder of scenario files", dir.display()));
+    }
+    let files: Vec<_> = discover(&[dir.to_path_buf()])?
+        .into_iter()
+        .filter(|f| f.parent() == Some(dir))
+        .collect();
+    let mut cases = Vec::new();
+    for f in &files {
+        cases.extend(expand(f, &[]).map_err(|e| e.to_string())?);
+    }
+    for name in REQUIRED {
+        if !cases.iter().any(|c| c.name == name) {
+            return Err(format!(
+                "{}: no scenario named `{name}` (the study needs {})",
+                dir.display(),
+                REQUIRED.join(", ")
+            ));
+        }
+    }
+    let seed_list: Vec<u64> = match seeds {
+        Some(0) => return Err("--seeds: must be at least 1".into()),
+        Some(n) => (1..=n).collect(),
+        None => {
+            let first = cases[0].seeds.clone();
+            if let Some(c) = cases.iter().find(|c| c.seeds != first) {
+                return Err(format!(
+                    "{}: runs seeds {:?} but {} runs {:?}: the study pairs cases by seed, so every file needs the same [sweep] seeds",
+                    c.file.display(),
+                    c.seeds,
+                    cases[0].file.display(),
+                    first
+                ));
+            }
+            first
+        }
+    };
+    if let Some(c) = cases.iter().find(|c| c.scenario.fault.is_some()) {
+        return Err(format!(
+            "{}: a [fault] scenario has no metrics; it does not belong in the study",
+            c.file.display()
+        ));
+    }
+    for c in &mut cases {
+        c.seeds = seed_list.clone();
+    }
+    let jobs = crate::regress::jobs_of(&cases);
+    Ok(StudyPlan {
+        cases,
+        seeds: seed_list,
+        jobs,
+    })
+}
+
+/// Runs the jobs `selected` (indices into the plan's jobs) on all cores. A run that went
+/// non-finite or diverged has no metrics: the study fails naming it.
+pub fn run_jobs(plan: &StudyPlan, selected: &[usize]) -> Result<Vec<Run>, String> {
+    let keeps: Vec<Keep> = plan.cases.iter().map(keep_for).collect();
+    parallel_map(selected, |&j| {
+        let (i, seed) = plan.jobs[j];
+        run_one(&plan.cases[i].scenario, seed, keeps[i])
+    })
+    .into_iter()
+    .collect()
+}
+
+/// The study's runs from every job's result (`results[j]` is job j's).
+pub fn assemble(plan: StudyPlan, results: Vec<Run>) -> StudyRuns {
+    let mut by_case: Vec<CaseRuns> = plan
+        .cases
+        .into_iter()
+        .map(|case| CaseRuns {
+            case,
+            runs: Vec::new(),
+        })
+        .collect();
+    for ((i, _), r) in plan.jobs.iter().zip(results) {
+        by_case[*i].runs.push(r);
+    }
+    StudyRuns {
+        seeds: plan.seeds,
+        cases: by_case,
+    }
+}
