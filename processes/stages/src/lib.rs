@@ -4,6 +4,7 @@
 pub mod design;
 pub mod divergence;
 pub mod ekf;
+pub mod exact_model;
 pub mod fault;
 pub mod metrics;
 pub mod params;
@@ -13,6 +14,7 @@ pub mod road;
 pub mod road_class;
 pub mod road_profile;
 pub mod road_psd;
+pub mod road_stats;
 pub mod sensor;
 pub mod stage_name;
 pub mod stiffness;
