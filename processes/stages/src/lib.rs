@@ -7,6 +7,7 @@ pub mod ekf;
 pub mod exact_model;
 pub mod fault;
 pub mod metrics;
+pub mod ml;
 pub mod params;
 pub mod plant;
 pub mod rng;
