@@ -3,9 +3,13 @@
 
 use crate::error::{Check, ScenarioError};
 use crate::plant::{check_ds0, Load, PlantCfg};
-use qc_stages::ekf::{EkfStart, NoiseForm, MAX_STOP_WINDOW};
+use qc_stages::ekf::{EkfStart, NoiseForm, StopKind, MAX_STOP_WINDOW};
 use qc_stages::params::{CarParams, DS0_UNLOADED};
 use serde::{Deserialize, Serialize};
+
+/// The sd rule's defaults (docs/model.md section 5.3): a relative sd of 1 %, held 50 ms.
+pub const STOP_REL_SD: f64 = 0.01;
+pub const STOP_HOLD: u32 = 50;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -29,9 +33,16 @@ pub struct EstimatorCfg {
     /// Initial d_s0 guess and initial covariance P0 = p0 I.
     pub x5_0: f64,
     pub p0: f64,
+    /// The rule that ends the d_s0 phase: "window" (the thesis's, the default), "sd" or "none".
+    pub stop: Option<StopKind>,
+    /// The window rule: collect while P55 < stop_p55, fire when stop_window consecutive
+    /// estimates have a sample sd < stop_std (m).
     pub stop_p55: f64,
     pub stop_window: u32,
     pub stop_std: f64,
+    /// The sd rule: fire when sqrt(P55) < stop_rel_sd |x5| on stop_hold consecutive ticks.
+    pub stop_rel_sd: f64,
+    pub stop_hold: u32,
     /// Plausible sprung masses, kg.
     pub ms_range: [f64; 2],
     pub fallback_ds0: f64,
@@ -70,7 +81,10 @@ impl Default for EstimatorCfg {
             p0: 0.01,
             stop_p55: 1e-5,
             stop_window: 100,
+            stop: None,
             stop_std: 1e-6,
+            stop_rel_sd: STOP_REL_SD,
+            stop_hold: STOP_HOLD,
             ms_range: [600.0, 3000.0],
             fallback_ds0: DS0_UNLOADED,
             states: StateSource::Ekf,
@@ -79,6 +93,11 @@ impl Default for EstimatorCfg {
 }
 
 impl EstimatorCfg {
+    /// The phase's stop rule: `stop`, or the thesis's window rule.
+    pub fn stop_kind(&self) -> StopKind {
+        self.stop.unwrap_or(StopKind::Window)
+    }
+
     /// The d_s0 assumed without a d_s0 phase, if given: `assumed_ds0`, or `assumed_load`'s on
     /// `car`.
     pub(crate) fn assumed_ds0_for(&self, car: &CarParams) -> Option<f64> {
@@ -130,6 +149,13 @@ pub(crate) fn validate_estimator(
             format!("must be [min, max] with 0 < min < max (got [{lo}, {hi}])"),
         );
     }
+    chk.positive(&[("estimator.stop_rel_sd", e.stop_rel_sd)])?;
+    if e.stop_hold == 0 {
+        return chk.bad(
+            "estimator.stop_hold",
+            "must be at least 1 tick (got 0)".into(),
+        );
+    }
     let w = e.stop_window as usize;
     if !(2..=MAX_STOP_WINDOW).contains(&w) {
         return chk.bad(
@@ -138,4 +164,41 @@ pub(crate) fn validate_estimator(
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::test_util::err;
+
+    /// No `stop` is the thesis's window rule; every key survives the resolved TOML.
+    #[test]
+    fn the_stop_rule_is_parsed_with_its_default() {
+        let s = Scenario::from_toml_str("", "x.toml").unwrap();
+        assert_eq!(s.estimator.stop_kind(), StopKind::Window);
+        assert_eq!(s.estimator_config().stop, StopKind::Window);
+        let text = "[estimator]\nstop = \"sd\"\nstop_rel_sd = 0.02\nstop_hold = 7\n";
+        let s = Scenario::from_toml_str(text, "x.toml").unwrap();
+        let back = Scenario::from_toml_str(&s.to_toml_string(), "r").unwrap();
+        assert_eq!(back.estimator, s.estimator);
+        let c = back.estimator_config();
+        assert_eq!(
+            (c.stop, c.stop_rel_sd, c.stop_hold),
+            (StopKind::Sd, 0.02, 7)
+        );
+    }
+
+    #[test]
+    fn the_new_keys_are_validated() {
+        for (set, key) in [
+            ("estimator.stop=\"never\"", "estimator.stop"),
+            ("estimator.stop_rel_sd=0", "estimator.stop_rel_sd"),
+            ("estimator.stop_rel_sd=nan", "estimator.stop_rel_sd"),
+            ("estimator.stop_hold=0", "estimator.stop_hold"),
+        ] {
+            let e = err("", &[set]);
+            assert_eq!(e.key, key, "{set}: {e}");
+        }
+    }
 }

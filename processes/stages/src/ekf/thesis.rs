@@ -1,125 +1,12 @@
-//! The estimator stage: the 5-state EKF that estimates d_s0 in the passive phase (docs/model.md section 5)
-//! with its stop rule, then the 4-state EKF of the active phase (docs/model.md section 6).
+//! The thesis's two EKFs (docs/model.md sections 5-6): the 5-state EKF of d_s0 in the passive
+//! phase and the 4-state EKF of the active phase, both with the Euler prediction x + tau f(x).
+//! Bit for bit as the bench has always run them.
 
+use super::stop::Stopper;
+use super::{end_phase, EkfStart, EstimatorConfig};
 use crate::params::{CarParams, TAU};
-use crate::types::{Ds0Stop, Estimate, Measurement, Stage, Tick};
+use crate::types::{Ds0Stop, Estimate, Measurement, Tick};
 use nalgebra::{SMatrix, SVector, Vector2};
-
-/// How the road-velocity (and d_s0) process noise enters the discrete model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum NoiseForm {
-    /// W Q W^T = diag(tau^2 Q1, .., tau^2 Q5): the thesis's choice (default).
-    Tau2,
-    /// tau Q.
-    Tau,
-    /// Q as it is.
-    Unit,
-}
-
-impl NoiseForm {
-    pub fn scale(self) -> f64 {
-        match self {
-            NoiseForm::Tau2 => TAU * TAU,
-            NoiseForm::Tau => TAU,
-            NoiseForm::Unit => 1.0,
-        }
-    }
-}
-
-/// How the 4-state EKF starts after a d_s0 phase.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EkfStart {
-    /// From the 5-state EKF's last x1..x4 and the matching block of P.
-    Handover,
-    /// x0 = 0, P0 = p0 I (the thesis).
-    Reset,
-}
-
-/// The estimator's settings (all from the scenario).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EstimatorConfig {
-    pub car: CarParams,
-    pub r1: f64,
-    pub r2: f64,
-    pub q1: f64,
-    pub q5: f64,
-    pub noise_form: NoiseForm,
-    /// Run the d_s0 phase first; otherwise `assumed_ds0` is used from tick 0.
-    pub ds0_phase: bool,
-    pub assumed_ds0: f64,
-    /// Ticks after which the d_s0 phase ends if the rule has not fired.
-    pub max_ticks: u64,
-    pub start: EkfStart,
-    pub x5_0: f64,
-    pub p0: f64,
-    /// Stop rule: collect while P55 < stop_p55; fire when `stop_window` consecutive collected
-    /// estimates have a sample standard deviation < stop_std.
-    pub stop_p55: f64,
-    pub stop_window: usize,
-    pub stop_std: f64,
-    /// Plausibility of the estimate: ms(d_s0) within [ms_min, ms_max], else fallback.
-    pub ms_min: f64,
-    pub ms_max: f64,
-    pub fallback_ds0: f64,
-}
-
-/// The largest stop-rule window the estimator holds (fixed-size ring buffer).
-pub const MAX_STOP_WINDOW: usize = 1000;
-
-/// The stop rule of docs/model.md section 5, on its own so that it can be tested on synthetic sequences.
-#[derive(Debug, Clone)]
-pub struct StopRule {
-    p55_max: f64,
-    window: usize,
-    std_max: f64,
-    buf: [f64; MAX_STOP_WINDOW],
-    /// Consecutive collected estimates (capped at `window` for indexing, counted fully).
-    count: usize,
-    head: usize,
-    pub last_std: f64,
-}
-
-impl StopRule {
-    pub fn new(p55_max: f64, window: usize, std_max: f64) -> Self {
-        let window = window.clamp(2, MAX_STOP_WINDOW);
-        StopRule {
-            p55_max,
-            window,
-            std_max,
-            buf: [0.0; MAX_STOP_WINDOW],
-            count: 0,
-            head: 0,
-            last_std: -1.0,
-        }
-    }
-
-    /// Feeds one (estimate, P55). Returns true when the rule fires on this estimate.
-    pub fn push(&mut self, ds0: f64, p55: f64) -> bool {
-        let collected = p55 < self.p55_max; // false for NaN
-        if !collected {
-            // Not collected: the window of consecutive collected estimates starts again.
-            self.count = 0;
-            self.head = 0;
-            self.last_std = -1.0;
-            return false;
-        }
-        self.buf[self.head] = ds0;
-        self.head = (self.head + 1) % self.window;
-        self.count += 1;
-        if self.count < self.window {
-            self.last_std = -1.0;
-            return false;
-        }
-        let w = &self.buf[..self.window];
-        let n = self.window as f64;
-        let mean = w.iter().sum::<f64>() / n;
-        let ss: f64 = w.iter().map(|v| (v - mean) * (v - mean)).sum();
-        self.last_std = (ss / (n - 1.0)).sqrt();
-        self.last_std < self.std_max
-    }
-}
 
 /// The model shared by both EKFs: accelerations and their partial derivatives.
 #[derive(Debug, Clone, Copy)]
@@ -193,9 +80,9 @@ fn ekf_iteration<const N: usize>(
     *p -= k * hm * *p;
 }
 
-/// The estimator stage. Input of tick k: measurement k (with Fa_{k-1}); output: estimate k.
+/// The thesis's estimator. Input of tick k: measurement k (with Fa_{k-1}); output: estimate k.
 #[derive(Debug, Clone)]
-pub struct Estimator {
+pub(super) struct ThesisEstimator {
     cfg: EstimatorConfig,
     model: Model,
     r: SMatrix<f64, 2, 2>,
@@ -204,7 +91,7 @@ pub struct Estimator {
     x5: SVector<f64, 5>,
     p5: SMatrix<f64, 5, 5>,
     q5m: SMatrix<f64, 5, 5>,
-    stop: StopRule,
+    stop: Stopper,
     // active phase
     ds0_used: f64,
     ms_hat: f64,
@@ -216,8 +103,8 @@ pub struct Estimator {
     how: Ds0Stop,
 }
 
-impl Estimator {
-    pub fn new(cfg: EstimatorConfig) -> Self {
+impl ThesisEstimator {
+    pub(super) fn new(cfg: EstimatorConfig) -> Self {
         let sc = cfg.noise_form.scale();
         let mut q5m = SMatrix::<f64, 5, 5>::zeros();
         q5m[(0, 0)] = sc * cfg.q1;
@@ -227,14 +114,14 @@ impl Estimator {
         let mut x5 = SVector::<f64, 5>::zeros();
         x5[4] = cfg.x5_0;
         let ds0_used = cfg.assumed_ds0;
-        Estimator {
+        ThesisEstimator {
             model: Model { car: cfg.car },
             r: SMatrix::<f64, 2, 2>::new(cfg.r1, 0.0, 0.0, cfg.r2),
             in_phase: cfg.ds0_phase,
             x5,
             p5: SMatrix::<f64, 5, 5>::identity() * cfg.p0,
             q5m,
-            stop: StopRule::new(cfg.stop_p55, cfg.stop_window, cfg.stop_std),
+            stop: cfg.stopper(),
             ds0_used,
             ms_hat: cfg.car.ms(ds0_used),
             x4: SVector::zeros(),
@@ -247,6 +134,15 @@ impl Estimator {
                 Ds0Stop::Fixed
             },
             cfg,
+        }
+    }
+
+    /// Estimate k from measurement k: the d_s0 phase's EKF, then the active phase's.
+    pub(super) fn step(&mut self, k: Tick, m: &Measurement) -> Estimate {
+        if self.in_phase {
+            self.step_phase(k, m)
+        } else {
+            self.step_active(m)
         }
     }
 
@@ -305,18 +201,7 @@ impl Estimator {
         let fired = self.stop.push(ds0, p55);
         let mut stop = Ds0Stop::Running;
         if fired || k + 1 >= self.cfg.max_ticks {
-            stop = if fired {
-                Ds0Stop::Rule
-            } else {
-                Ds0Stop::MaxTime
-            };
-            let ms = self.cfg.car.ms(ds0);
-            if !(ds0.is_finite() && ms >= self.cfg.ms_min && ms <= self.cfg.ms_max) {
-                stop = Ds0Stop::Rejected;
-                self.ds0_used = self.cfg.fallback_ds0;
-            } else {
-                self.ds0_used = ds0;
-            }
+            (stop, self.ds0_used) = end_phase(&self.cfg, ds0, fired);
             self.ms_hat = self.cfg.car.ms(self.ds0_used);
             self.how = stop;
             self.in_phase = false;
@@ -342,7 +227,7 @@ impl Estimator {
             x4: x[3],
             ds0,
             p55,
-            window_std: self.stop.last_std,
+            window_std: self.stop.window_std(),
             active: 0,
             stop: stop as u32,
         }
@@ -399,67 +284,5 @@ impl Estimator {
             active: 1,
             stop: self.how as u32,
         }
-    }
-}
-
-impl Stage for Estimator {
-    type Input = Measurement;
-    type Output = Estimate;
-    fn step(&mut self, k: Tick, m: &Measurement) -> Estimate {
-        if self.in_phase {
-            self.step_phase(k, m)
-        } else {
-            self.step_active(m)
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn stop_rule_fires_exactly_when_the_window_is_steady() {
-        // A converging sequence: ds0_k = -0.15 + 1e-3 * 0.9^k. The window of 100 has sample sd
-        // below 1e-6 from a computable k on; the rule must fire there and not earlier.
-        let seq: Vec<f64> = (0..2000).map(|k| -0.15 + 1e-3 * 0.97f64.powi(k)).collect();
-        let sd = |w: &[f64]| {
-            let m = w.iter().sum::<f64>() / w.len() as f64;
-            (w.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (w.len() as f64 - 1.0)).sqrt()
-        };
-        let expected = (99..seq.len())
-            .find(|&i| sd(&seq[i - 99..=i]) < 1e-6)
-            .unwrap();
-        let mut rule = StopRule::new(1e-5, 100, 1e-6);
-        let fired = seq.iter().position(|&v| rule.push(v, 1e-6)).unwrap();
-        assert_eq!(fired, expected);
-        assert!(
-            expected > 200,
-            "the test sequence must converge slowly ({expected})"
-        );
-    }
-
-    #[test]
-    fn stop_rule_collects_only_while_p55_is_small_and_consecutively() {
-        let mut rule = StopRule::new(1e-5, 100, 1e-6);
-        // A constant estimate, but P55 too large for the first 50: nothing collected there.
-        for _ in 0..50 {
-            assert!(!rule.push(-0.15, 1e-4));
-        }
-        for i in 0..99 {
-            assert!(
-                !rule.push(-0.15, 1e-6),
-                "fired after {i} collected estimates"
-            );
-        }
-        // One uncollected estimate breaks the run of consecutive ones.
-        assert!(!rule.push(-0.15, 2e-5));
-        for i in 0..99 {
-            assert!(
-                !rule.push(-0.15, 1e-6),
-                "fired after {i} collected estimates"
-            );
-        }
-        assert!(rule.push(-0.15, 1e-6));
     }
 }
