@@ -53,7 +53,9 @@ impl Scenario {
     pub fn estimator_config(&self) -> EstimatorConfig {
         let e = &self.estimator;
         EstimatorConfig {
+            kind: e.kind,
             car: self.plant.car(),
+            road: self.road_params(),
             r1: e.r1.unwrap_or(self.sensor.r1),
             r2: e.r2.unwrap_or(self.sensor.r2),
             q1: e.q1,
@@ -65,12 +67,14 @@ impl Scenario {
             start: e.start,
             x5_0: e.x5_0,
             p0: e.p0,
+            p0_states: e.p0_states,
             stop_p55: e.stop_p55,
             stop_window: e.stop_window as usize,
             stop: e.stop_kind(),
             stop_std: e.stop_std,
             stop_rel_sd: e.stop_rel_sd,
             stop_hold: e.stop_hold,
+            substeps: e.substeps,
             ms_min: e.ms_range[0],
             ms_max: e.ms_range[1],
             fallback_ds0: e.fallback_ds0,

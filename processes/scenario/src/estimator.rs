@@ -1,19 +1,29 @@
-//! `[estimator]`: the d_s0 phase and its stop rule, the EKF's noise and start, the plausibility
-//! gate, and where the controller's states come from.
+//! `[estimator]`: which filters (the thesis's EKFs or the exact filter), the d_s0 phase and its
+//! stop rule, the thesis EKF's noise, the start, the plausibility gate, and where the
+//! controller's states come from.
 
 use crate::error::{Check, ScenarioError};
 use crate::plant::{check_ds0, Load, PlantCfg};
-use qc_stages::ekf::{EkfStart, NoiseForm, StopKind, MAX_STOP_WINDOW};
+use qc_stages::ekf::{EkfStart, EstimatorKind, NoiseForm, StopKind, MAX_STOP_WINDOW};
 use qc_stages::params::{CarParams, DS0_UNLOADED};
 use serde::{Deserialize, Serialize};
 
 /// The sd rule's defaults (docs/model.md section 5.3): a relative sd of 1 %, held 50 ms.
 pub const STOP_REL_SD: f64 = 0.01;
 pub const STOP_HOLD: u32 = 50;
+/// The exact filter's default RK4 sub-steps per tick (docs/model.md section 5.1).
+pub const SUBSTEPS: u32 = 1;
+/// The exact filter's default prior variance of x1..x4 at rest: sd 0.1 mm, 0.1 mm/s.
+pub const P0_STATES: f64 = 1e-8;
+/// The most sub-steps allowed (10 is the plant's own 0.1 ms step).
+pub const MAX_SUBSTEPS: u32 = 100;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorCfg {
+    /// The filters: "thesis" (the thesis's two EKFs, Euler prediction; the default) or "exact"
+    /// (RK4 prediction of the plant's equations with the road's states, docs/model.md 5.1).
+    pub kind: EstimatorKind,
     /// Run the d_s0 estimation phase (passive) before the active phase.
     pub ds0_phase: bool,
     /// The d_s0 the controller assumes when there is no d_s0 phase (default: the true one).
@@ -22,6 +32,7 @@ pub struct EstimatorCfg {
     pub assumed_load: Option<Load>,
     /// End of the d_s0 phase if the stop rule has not fired, s.
     pub max_time: f64,
+    /// The thesis filter's process noise (the exact filter has none but the road's).
     pub q1: f64,
     pub q5: f64,
     /// The measurement noise variances the EKF assumes for y1 and y2, (m/s^2)^2 (default: the
@@ -33,7 +44,11 @@ pub struct EstimatorCfg {
     /// Initial d_s0 guess and initial covariance P0 = p0 I.
     pub x5_0: f64,
     pub p0: f64,
-    /// The rule that ends the d_s0 phase: "window" (the thesis's, the default), "sd" or "none".
+    /// The exact filter's prior variance of x1..x4 at the start, the car at rest at equilibrium
+    /// (m^2, (m/s)^2; the thesis's filter starts them with p0).
+    pub p0_states: f64,
+    /// The rule that ends the d_s0 phase: "window" (the thesis's), "sd" or "none"; by default
+    /// the kind's own ("window" for "thesis", "sd" for "exact").
     pub stop: Option<StopKind>,
     /// The window rule: collect while P55 < stop_p55, fire when stop_window consecutive
     /// estimates have a sample sd < stop_std (m).
@@ -43,6 +58,8 @@ pub struct EstimatorCfg {
     /// The sd rule: fire when sqrt(P55) < stop_rel_sd |x5| on stop_hold consecutive ticks.
     pub stop_rel_sd: f64,
     pub stop_hold: u32,
+    /// The exact filter's RK4 sub-steps per 1 ms tick.
+    pub substeps: u32,
     /// Plausible sprung masses, kg.
     pub ms_range: [f64; 2],
     pub fallback_ds0: f64,
@@ -67,6 +84,7 @@ pub enum StateSource {
 impl Default for EstimatorCfg {
     fn default() -> Self {
         EstimatorCfg {
+            kind: EstimatorKind::Thesis,
             ds0_phase: false,
             assumed_ds0: None,
             assumed_load: None,
@@ -79,12 +97,14 @@ impl Default for EstimatorCfg {
             start: EkfStart::Handover,
             x5_0: -0.2,
             p0: 0.01,
+            p0_states: P0_STATES,
             stop_p55: 1e-5,
             stop_window: 100,
             stop: None,
             stop_std: 1e-6,
             stop_rel_sd: STOP_REL_SD,
             stop_hold: STOP_HOLD,
+            substeps: SUBSTEPS,
             ms_range: [600.0, 3000.0],
             fallback_ds0: DS0_UNLOADED,
             states: StateSource::Ekf,
@@ -93,9 +113,12 @@ impl Default for EstimatorCfg {
 }
 
 impl EstimatorCfg {
-    /// The phase's stop rule: `stop`, or the thesis's window rule.
+    /// The phase's stop rule: `stop`, or the kind's own.
     pub fn stop_kind(&self) -> StopKind {
-        self.stop.unwrap_or(StopKind::Window)
+        self.stop.unwrap_or(match self.kind {
+            EstimatorKind::Thesis => StopKind::Window,
+            EstimatorKind::Exact => StopKind::Sd,
+        })
     }
 
     /// The d_s0 assumed without a d_s0 phase, if given: `assumed_ds0`, or `assumed_load`'s on
@@ -117,6 +140,7 @@ pub(crate) fn validate_estimator(
     chk.positive(&[
         ("estimator.max_time", e.max_time),
         ("estimator.p0", e.p0),
+        ("estimator.p0_states", e.p0_states),
         ("estimator.stop_p55", e.stop_p55),
         ("estimator.stop_std", e.stop_std),
     ])?;
@@ -156,6 +180,12 @@ pub(crate) fn validate_estimator(
             "must be at least 1 tick (got 0)".into(),
         );
     }
+    if !(1..=MAX_SUBSTEPS).contains(&e.substeps) {
+        return chk.bad(
+            "estimator.substeps",
+            format!("must be between 1 and {MAX_SUBSTEPS} (got {})", e.substeps),
+        );
+    }
     let w = e.stop_window as usize;
     if !(2..=MAX_STOP_WINDOW).contains(&w) {
         return chk.bad(
@@ -172,30 +202,47 @@ mod tests {
     use crate::scenario::Scenario;
     use crate::test_util::err;
 
-    /// No `stop` is the thesis's window rule; every key survives the resolved TOML.
+    /// No `kind` is the thesis's filter with its window rule; `kind = "exact"` brings the sd rule
+    /// unless `stop` says otherwise; every key survives the resolved TOML.
     #[test]
-    fn the_stop_rule_is_parsed_with_its_default() {
+    fn the_kind_and_its_stop_rule_are_parsed_with_their_defaults() {
         let s = Scenario::from_toml_str("", "x.toml").unwrap();
+        assert_eq!(s.estimator.kind, EstimatorKind::Thesis);
         assert_eq!(s.estimator.stop_kind(), StopKind::Window);
         assert_eq!(s.estimator_config().stop, StopKind::Window);
-        let text = "[estimator]\nstop = \"sd\"\nstop_rel_sd = 0.02\nstop_hold = 7\n";
+        let s = Scenario::from_toml_str("[estimator]\nkind = \"exact\"\n", "x.toml").unwrap();
+        assert_eq!(s.estimator.stop_kind(), StopKind::Sd);
+        let text = "[estimator]\nkind = \"exact\"\nstop = \"none\"\nstop_rel_sd = 0.02\nstop_hold = 7\nsubsteps = 4\np0_states = 1e-6\n";
         let s = Scenario::from_toml_str(text, "x.toml").unwrap();
         let back = Scenario::from_toml_str(&s.to_toml_string(), "r").unwrap();
         assert_eq!(back.estimator, s.estimator);
         let c = back.estimator_config();
         assert_eq!(
-            (c.stop, c.stop_rel_sd, c.stop_hold),
-            (StopKind::Sd, 0.02, 7)
+            (
+                c.kind,
+                c.stop,
+                c.stop_rel_sd,
+                c.stop_hold,
+                c.substeps,
+                c.p0_states
+            ),
+            (EstimatorKind::Exact, StopKind::None, 0.02, 7, 4, 1e-6)
         );
+        let s = Scenario::from_toml_str("[estimator]\nstop = \"sd\"\n", "x.toml").unwrap();
+        assert_eq!(s.estimator.stop_kind(), StopKind::Sd);
     }
 
     #[test]
     fn the_new_keys_are_validated() {
         for (set, key) in [
+            ("estimator.kind=\"euler\"", "estimator.kind"),
             ("estimator.stop=\"never\"", "estimator.stop"),
             ("estimator.stop_rel_sd=0", "estimator.stop_rel_sd"),
             ("estimator.stop_rel_sd=nan", "estimator.stop_rel_sd"),
             ("estimator.stop_hold=0", "estimator.stop_hold"),
+            ("estimator.substeps=0", "estimator.substeps"),
+            ("estimator.substeps=101", "estimator.substeps"),
+            ("estimator.p0_states=-1e-8", "estimator.p0_states"),
         ] {
             let e = err("", &[set]);
             assert_eq!(e.key, key, "{set}: {e}");

@@ -1,6 +1,7 @@
 //! The step loop allocates nothing: a counting global allocator around a whole run of the four
 //! stages (OSMC with the d_s0 phase, and IOSMC), after start-up; with signal faults of every kind
-//! on the wires too (their state is allocated when the chain is built).
+//! on the wires too (their state is allocated when the chain is built); with the exact estimator
+//! (its d_s0 phase, its sd rule and its active phase) on both road forms.
 
 use qc_scenario::Scenario;
 
@@ -20,13 +21,17 @@ fn the_step_loop_does_not_allocate() {
 [[faults]]\nchannel = \"estimate.x2\"\nkind = \"delay\"\nticks = 5\nfrom = 0.4\nto = 1.4\n\
 [[faults]]\nchannel = \"estimate.x4\"\nkind = \"dropout\"\nfrom = 0.7\nto = 0.8\n\
 [[faults]]\nchannel = \"cmd.fa\"\nkind = \"scale\"\ngain = 0.5\nfrom = 0.2\nto = 1.5\n";
-    for (kind, faults) in [
-        ("osmc", ""),
-        ("iosmc", ""),
-        ("passive", ""),
-        ("osmc", FAULTS),
+    const EXACT: &str = "kind = \"exact\"\nstop_rel_sd = 1e-9\n";
+    const THESIS_ROAD: &str = "[road]\nform = \"thesis\"\n";
+    for (kind, estimator, more) in [
+        ("osmc", "", ""),
+        ("iosmc", "", ""),
+        ("passive", "", ""),
+        ("osmc", "", FAULTS),
+        ("osmc", EXACT, ""),
+        ("osmc", EXACT, THESIS_ROAD),
     ] {
-        let text = format!("duration = 1.0\n[estimator]\nds0_phase = true\nmax_time = 1.0\n[controller]\nkind = \"{kind}\"\n{faults}");
+        let text = format!("duration = 1.0\n[estimator]\nds0_phase = true\nmax_time = 1.0\n{estimator}[controller]\nkind = \"{kind}\"\n{more}");
         let scn = Scenario::from_toml_str(&text, "t").unwrap();
         let mut chain = scn.chain();
         let mut end = scn.run_end();

@@ -1,15 +1,30 @@
 //! The estimator stage (docs/model.md sections 5-6): in the passive phase a filter that estimates
-//! d_s0, ended by a stop rule (`stop.rs`), then a filter of x1..x4 for the controller: the
-//! thesis's two EKFs (`thesis.rs`).
+//! d_s0, ended by a stop rule (`stop.rs`), then a filter of x1..x4 for the controller. Two kinds
+//! (`estimator.kind`): the thesis's two EKFs with their Euler prediction (`thesis.rs`), and the
+//! exact filter (`exact.rs`): the plant's own equations integrated by RK4, the road's states in
+//! the filter, d_s0 a constant.
 
+pub mod exact;
 pub mod stop;
 mod thesis;
 
 pub use stop::{SdRule, StopKind, StopRule, Stopper, MAX_STOP_WINDOW};
 
 use crate::params::{CarParams, TAU};
+use crate::road::RoadParams;
 use crate::types::{Ds0Stop, Estimate, Measurement, Stage, Tick};
+use exact::ExactEstimator;
 use thesis::ThesisEstimator;
+
+/// Which filters the estimator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    /// The thesis's EKFs: Euler prediction, the road velocity as process noise (the default).
+    Thesis,
+    /// The exact filter: RK4 prediction of the plant's equations with the road's states.
+    Exact,
+}
 
 /// How the road-velocity (and d_s0) process noise enters the discrete model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -46,9 +61,13 @@ pub enum EkfStart {
 /// The estimator's settings (all from the scenario).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimatorConfig {
+    pub kind: EstimatorKind,
     pub car: CarParams,
+    /// The road whose statistics the exact filter knows (never its realisation).
+    pub road: RoadParams,
     pub r1: f64,
     pub r2: f64,
+    /// The thesis filter's process noise.
     pub q1: f64,
     pub q5: f64,
     pub noise_form: NoiseForm,
@@ -60,6 +79,9 @@ pub struct EstimatorConfig {
     pub start: EkfStart,
     pub x5_0: f64,
     pub p0: f64,
+    /// The exact filter's prior variance of x1..x4 at the run's start (the car at rest at
+    /// equilibrium); the thesis's filter starts every state with p0.
+    pub p0_states: f64,
     /// The rule that ends the phase.
     pub stop: StopKind,
     /// Window rule: collect while P55 < stop_p55; fire when `stop_window` consecutive collected
@@ -70,6 +92,8 @@ pub struct EstimatorConfig {
     /// Sd rule: fire when sqrt(P55) < stop_rel_sd |x5| on `stop_hold` consecutive ticks.
     pub stop_rel_sd: f64,
     pub stop_hold: u32,
+    /// The exact filter's RK4 sub-steps per tick.
+    pub substeps: u32,
     /// Plausibility of the estimate: ms(d_s0) within [ms_min, ms_max], else fallback.
     pub ms_min: f64,
     pub ms_max: f64,
@@ -109,11 +133,23 @@ fn end_phase(cfg: &EstimatorConfig, ds0: f64, fired: bool) -> (Ds0Stop, f64) {
 
 /// The estimator stage. Input of tick k: measurement k (with Fa_{k-1}); output: estimate k.
 #[derive(Debug, Clone)]
-pub struct Estimator(ThesisEstimator);
+pub struct Estimator(Filters);
+
+// Each kind carries its stop rule's ring inline; the estimator lives in its stage for the whole
+// run and is never moved on the hot path, so boxing a kind would only add an indirection.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+enum Filters {
+    Thesis(ThesisEstimator),
+    Exact(ExactEstimator),
+}
 
 impl Estimator {
     pub fn new(cfg: EstimatorConfig) -> Self {
-        Estimator(ThesisEstimator::new(cfg))
+        Estimator(match cfg.kind {
+            EstimatorKind::Thesis => Filters::Thesis(ThesisEstimator::new(cfg)),
+            EstimatorKind::Exact => Filters::Exact(ExactEstimator::new(cfg)),
+        })
     }
 }
 
@@ -121,6 +157,9 @@ impl Stage for Estimator {
     type Input = Measurement;
     type Output = Estimate;
     fn step(&mut self, k: Tick, m: &Measurement) -> Estimate {
-        self.0.step(k, m)
+        match &mut self.0 {
+            Filters::Thesis(f) => f.step(k, m),
+            Filters::Exact(f) => f.step(k, m),
+        }
     }
 }

@@ -1,6 +1,6 @@
 //! The rules that end the d_s0 phase (docs/model.md section 5): the thesis's window rule
-//! ([`StopRule`]), a covariance rule ([`SdRule`]), or none, behind one [`Stopper`] that the
-//! estimator feeds with each posterior (x5, P55).
+//! ([`StopRule`]), the covariance rule of the exact filter ([`SdRule`]), or none, behind one
+//! [`Stopper`] that the estimators feed with each posterior (x5, P55).
 
 use serde::{Deserialize, Serialize};
 
@@ -74,7 +74,7 @@ impl StopRule {
 
 /// The covariance rule (docs/model.md section 5.3): fires on the `hold`-th consecutive posterior
 /// whose standard deviation sqrt(P55) is below `rel_max` |x5|. It trusts the filter's P55, so it
-/// is meant for a filter whose covariance is honest.
+/// is meant for a filter whose covariance is honest (the exact filter's).
 #[derive(Debug, Clone, Copy)]
 pub struct SdRule {
     rel_max: f64,

@@ -1,6 +1,6 @@
 //! The thesis's two EKFs (docs/model.md sections 5-6): the 5-state EKF of d_s0 in the passive
 //! phase and the 4-state EKF of the active phase, both with the Euler prediction x + tau f(x).
-//! Bit for bit as the bench has always run them.
+//! `estimator.kind = "thesis"`, bit for bit as before the kinds existed.
 
 use super::stop::Stopper;
 use super::{end_phase, EkfStart, EstimatorConfig};
