@@ -6,7 +6,9 @@
 //! off, and the phase with its rule on, for the exact filter and the thesis's under tau and tau2.
 //!
 //! `cargo run --release -p qc-scenario --example ds0_table [-- --seeds N]` prints the tables
-//! (Markdown). Every figure is over the seeds: a mean with its 95 % t-interval, a spread, a count.
+//! (Markdown); `--stop-rel-sd X` sets the exact filter's sd rule, and `--set KEY=VALUE` (repeated)
+//! overrides a key of every run, e.g. `--set 'road.form="iso8608"'`. Every figure is over the
+//! seeds: a mean with its 95 % t-interval, a spread, a count.
 
 use qc_scenario::{run_in_process, Scenario};
 use qc_stages::ekf::EstimatorConfig;
@@ -70,7 +72,7 @@ struct Bound {
 }
 
 fn main() {
-    let (seeds, rel_sd) = args();
+    let (seeds, rel_sd, sets) = args();
     let seeds = seeds as usize;
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -84,7 +86,8 @@ fn main() {
     for (li, load) in LOADS.iter().enumerate() {
         let (mut per_seed, mut free_seed) = (Vec::new(), Vec::new());
         for seed in 1..=seeds {
-            let base = [format!("plant.load=\"{load}\""), format!("seed={seed}")];
+            let mut base = vec![format!("plant.load=\"{load}\""), format!("seed={seed}")];
+            base.extend(sets.iter().cloned());
             let window = Window::of(&text, &base);
             let bound = window.bound();
             for (ki, kind) in KINDS.iter().enumerate() {
@@ -102,10 +105,10 @@ fn main() {
     print_window_table(&bounds, &outcomes);
 }
 
-/// `--seeds N` (default 20) and `--stop-rel-sd X` (the exact filter's sd rule; default the
-/// scenario's).
-fn args() -> (u64, Option<f64>) {
-    let (mut seeds, mut rel_sd) = (20, None);
+/// `--seeds N` (default 20), `--stop-rel-sd X` (the sd rule; default the scenario's) and any
+/// number of `--set KEY=VALUE` (applied to every run).
+fn args() -> (u64, Option<f64>, Vec<String>) {
+    let (mut seeds, mut rel_sd, mut sets) = (20, None, Vec::new());
     let args: Vec<String> = std::env::args().skip(1).collect();
     for pair in args.chunks(2) {
         match pair {
@@ -113,10 +116,11 @@ fn args() -> (u64, Option<f64>) {
             [flag, x] if flag == "--stop-rel-sd" => {
                 rel_sd = Some(x.parse().expect("--stop-rel-sd X: a number"))
             }
-            _ => panic!("usage: ds0_table [--seeds N] [--stop-rel-sd X]"),
+            [flag, kv] if flag == "--set" => sets.push(kv.clone()),
+            _ => panic!("usage: ds0_table [--seeds N] [--stop-rel-sd X] [--set KEY=VALUE ...]"),
         }
     }
-    (seeds, rel_sd)
+    (seeds, rel_sd, sets)
 }
 
 fn scenario(text: &str, base: &[String], extra: &[&str]) -> Scenario {
@@ -150,22 +154,12 @@ impl Window {
         let n = scn.phase_max_ticks() as usize;
         let meas = run(&scn)[..n].iter().map(|r| r.meas).collect();
         let cfg = scn.estimator_config();
-        let model = ExactModel::new(
-            cfg.car,
-            RoadStats::of(&cfg.road),
-            cfg.r1,
-            cfg.r2,
-            FIT_SUBSTEPS,
-        );
         let [ms_lo, ms_hi] = scn.estimator.ms_range;
         Window {
             meas,
             truth: scn.plant.ds0(),
             cfg,
-            fit: FitModel {
-                model,
-                p0: cfg.p0_states,
-            },
+            fit: FitModel::of(&cfg, FIT_SUBSTEPS),
             bracket: [ds0_for_ms(&cfg.car, ms_hi), ds0_for_ms(&cfg.car, ms_lo)],
         }
     }

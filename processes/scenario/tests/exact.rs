@@ -4,9 +4,7 @@
 //! margins, on fixed seeds (no timing).
 
 use qc_scenario::{run_in_process, Scenario};
-use qc_stages::exact_model::ExactModel;
 use qc_stages::ml::{ds0_bound, FitModel};
-use qc_stages::road_stats::RoadStats;
 use qc_stages::types::{Ds0Stop, TickRecord};
 
 const T72: &str = "duration = 0.2\n[road]\nform = \"thesis\"\nclass = \"B\"\n\
@@ -87,12 +85,7 @@ fn the_exact_filter_tracks_the_maximum_likelihood_fit() {
         );
         let recs = run_in_process(&scn).unwrap();
         let meas: Vec<_> = recs[..2000].iter().map(|r| r.meas).collect();
-        let cfg = scn.estimator_config();
-        let model = ExactModel::new(cfg.car, RoadStats::of(&cfg.road), cfg.r1, cfg.r2, 1);
-        let fit = FitModel {
-            model,
-            p0: cfg.p0_states,
-        };
+        let fit = FitModel::of(&scn.estimator_config(), 1);
         let f = ds0_bound(&meas, &fit, [-0.33, -0.07], &[1000, 2000]).unwrap();
         let est = &recs[1999].est;
         assert!(

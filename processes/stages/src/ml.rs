@@ -8,7 +8,9 @@
 //! information, the negative second derivative of the log-likelihood at the maximum (a central
 //! difference).
 
+use crate::ekf::EstimatorConfig;
 use crate::exact_model::{Belief, ExactModel};
+use crate::road_stats::RoadStats;
 use crate::types::{Measurement, Tick};
 
 /// Grid points over the bracket before Brent's method.
@@ -60,6 +62,16 @@ pub struct FitModel {
 }
 
 impl FitModel {
+    /// What the estimator of `cfg` knows: its car, the statistics of its road, its R and its
+    /// prior on x1..x4 at rest (`p0_states`), with `substeps` RK4 steps per tick.
+    pub fn of(cfg: &EstimatorConfig, substeps: u32) -> FitModel {
+        let road = RoadStats::of(&cfg.road);
+        FitModel {
+            model: ExactModel::new(cfg.car, road, cfg.r1, cfg.r2, substeps),
+            p0: cfg.p0_states,
+        }
+    }
+
     /// The log-likelihood of the window `meas` (ticks 0, 1, ...) for a fixed d_s0; `marks[i]`
     /// receives the log-likelihood of the first `prefix[i]` ticks.
     pub fn loglik(
