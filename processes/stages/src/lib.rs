@@ -4,8 +4,10 @@
 pub mod design;
 pub mod divergence;
 pub mod ekf;
+pub mod exact_model;
 pub mod fault;
 pub mod metrics;
+pub mod ml;
 pub mod params;
 pub mod plant;
 pub mod rng;
@@ -13,6 +15,7 @@ pub mod road;
 pub mod road_class;
 pub mod road_profile;
 pub mod road_psd;
+pub mod road_stats;
 pub mod sensor;
 pub mod stage_name;
 pub mod stiffness;
