@@ -195,6 +195,9 @@ impl Values {
                 "D" => "2s".into(),
                 "KIND:N" => "cpu:1".into(),
                 "K/N" => "1/1".into(),
+                "SEEDS" | "\"$SEEDS\"" => "2".into(),
+                "K/8" => "1/8".into(),
+                "SCENARIOS" => "scenarios/passive_road_b.toml".into(),
                 "key=value" if verb == "regress" => "road.speed=20.0".into(),
                 "key=value" => "duration=0.5".into(),
                 "N" => match prev {
@@ -427,24 +430,34 @@ fn every_synopsis_line_of_the_cli_page_runs() {
     }
 }
 
+/// Every inline bench invocation of the pages parses: clap accepts it, with its placeholders
+/// replaced by real values. It is parsed in this process by the bench's own command-line
+/// definition (what the binary parses its arguments with), not run: running each one (a study,
+/// a soak, ...) took four minutes and checked nothing more than that it parsed.
 #[test]
 fn every_inline_invocation_of_the_documentation_parses() {
+    use clap::Parser;
     let sb = sandbox("readme-inline");
     let vals = values(&sb);
     let spans = inline_invocations();
     assert!(spans.len() >= 5, "{spans:?}");
+    let mut refused = Vec::new();
     for span in spans {
         let tokens = expand(&span);
         let verb = tokens[1].clone();
         let args = shorten(&sandboxed(&sb, vals.substitute(&verb, &tokens[1..])));
-        let out = run_in(&sb, &args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(
-            !err.contains("Usage:") && !err.contains("panicked"),
-            "`{span}` does not parse:\n{}",
-            describe(&args, &out)
-        );
+        let argv = std::iter::once("bench".to_string()).chain(args.clone());
+        if let Err(e) = qc_cli::Cli::try_parse_from(argv) {
+            let shown = matches!(
+                e.kind(),
+                clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion
+            );
+            if !shown {
+                refused.push(format!("`{span}` (as `bench {}`): {e}", args.join(" ")));
+            }
+        }
     }
+    assert!(refused.is_empty(), "do not parse:\n{}", refused.join("\n"));
 }
 
 #[test]
@@ -497,14 +510,18 @@ fn the_bench_binary_copied_alone_runs_the_multiprocess_bench() {
 /// tests/, is never compiled or run. tests/temp_paths.rs was such a file once.
 #[test]
 fn every_suite_is_a_module_of_the_one_test_binary() {
-    let main = std::fs::read_to_string("tests/it/main.rs").unwrap();
+    let main = std::fs::read_to_string("tests/it/main.rs").unwrap()
+        + &std::fs::read_to_string("tests/it/slow.rs").unwrap();
     let mut stray = Vec::new();
     for e in std::fs::read_dir("tests/it").unwrap() {
         let path = e.unwrap().path();
         let stem = path.file_stem().unwrap().to_str().unwrap().to_string();
-        let declared = main.lines().any(|l| l.trim() == format!("mod {stem};"));
+        let declared = main.lines().any(|l| {
+            let l = l.trim();
+            l == format!("mod {stem};") || l == format!("#[path = \"{stem}.rs\"]")
+        });
         let module = path.is_dir() || path.extension().is_some_and(|x| x == "rs");
-        if module && stem != "main" && !declared {
+        if module && stem != "main" && stem != "slow" && !declared {
             stray.push(path);
         }
     }

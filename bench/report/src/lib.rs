@@ -139,6 +139,13 @@ pub struct ReportInput<'a> {
     pub faults: Vec<FaultWindow>,
 }
 
+/// A figure that was drawn: its file, what it shows (the list under the title) and its caption.
+pub struct Figure {
+    pub file: &'static str,
+    pub what: &'static str,
+    pub caption: String,
+}
+
 /// File names of the figures inside the report's folder.
 pub const FIG_TIMESERIES: &str = "timeseries.svg";
 pub const FIG_PSD: &str = "psd.svg";

@@ -2,7 +2,7 @@
 //! phase as columns, its d_s0 phase, the band-averaged PSD of its sprung acceleration, and the
 //! sorted loop latency of a ring. (Drawing them is [`crate::figures`]'s.)
 
-use crate::ReportRun;
+use crate::{LatencyData, ReportRun};
 use qc_stages::metrics::{one_sided_psd, wk_gain};
 use qc_stages::score::FS_HZ;
 use qc_stages::types::{Ds0Stop, TickRecord};
@@ -178,4 +178,11 @@ impl LatencyStats {
         }
         counts
     }
+}
+
+/// The latency statistics of every series that has a value.
+pub fn latency_stats(data: &[LatencyData]) -> Vec<LatencyStats> {
+    data.iter()
+        .filter_map(|l| LatencyStats::of(&l.label, l.loop_latency_us))
+        .collect()
 }

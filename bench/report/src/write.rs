@@ -2,19 +2,12 @@
 //! `figures` feature: `crate::figures::report`), then composes `report.md` around the ones that
 //! were drawn.
 
-use crate::series::{LatencyStats, RunSeries};
+use crate::series::{latency_stats, LatencyStats, RunSeries};
 use crate::tables::{code_fence, latency_table_md, metrics_table_md, timing_table_md};
-use crate::{LatencyData, ReportInput, TimingSection};
+use crate::{Figure, ReportInput, TimingSection};
 use qc_analysis::fmt::md_escape;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-/// A figure that was drawn: its file, what it shows (the list under the title) and its caption.
-pub struct Figure {
-    pub file: &'static str,
-    pub what: &'static str,
-    pub caption: String,
-}
 
 /// What was drawn, for the text.
 struct Drawn {
@@ -58,13 +51,6 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
     let path = dir.join("report.md");
     std::fs::write(&path, md).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     Ok(path)
-}
-
-/// The latency statistics of every series that has a value.
-pub(crate) fn latency_stats(data: &[LatencyData]) -> Vec<LatencyStats> {
-    data.iter()
-        .filter_map(|l| LatencyStats::of(&l.label, l.loop_latency_us))
-        .collect()
 }
 
 /// The text of report.md: title, summary, runs, the figure list, the scenario, the metrics,

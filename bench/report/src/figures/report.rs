@@ -8,9 +8,10 @@ use super::road_psd::draw_road_psd;
 use super::style::write_svg;
 use super::timeseries::draw_timeseries;
 use crate::road_psd::FIG_ROAD_PSD;
-use crate::series::{Ds0Phase, LatencyStats, RunSeries};
-use crate::write::{latency_stats, Figure};
-use crate::{FaultWindow, LatencyData, ReportInput, FIG_DS0, FIG_LATENCY, FIG_PSD, FIG_TIMESERIES};
+use crate::series::{latency_stats, Ds0Phase, LatencyStats, RunSeries};
+use crate::{
+    FaultWindow, Figure, LatencyData, ReportInput, FIG_DS0, FIG_LATENCY, FIG_PSD, FIG_TIMESERIES,
+};
 use std::path::{Path, PathBuf};
 
 /// The time series' caption's sentence on the shaded fault windows ("" without faults).
