@@ -12,10 +12,7 @@ use serde_json::{json, Map, Value};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
-#[command(
-    mut_arg("fifo", |a| a.conflicts_with("in_process")),
-    mut_arg("cpus", |a| a.conflicts_with("in_process")),
-)]
+#[command(mut_arg("fifo", |a| a.conflicts_with("in_process")))]
 pub struct RunArgs {
     /// The scenario file (TOML).
     pub scenario: PathBuf,
