@@ -2,6 +2,7 @@
 //! `fmi2/headers/fmi2FunctionTypes.h` (only the functions a co-simulation stage needs), and the
 //! FMU's shared library opened with libloading.
 
+use crate::error::LibraryError;
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::path::Path;
 
@@ -136,20 +137,23 @@ pub struct Fmi2 {
 
 impl Fmi2 {
     /// Opens the shared library and looks up every function; a missing one is named.
-    pub fn open(path: &Path) -> Result<Fmi2, String> {
+    pub fn open(path: &Path) -> Result<Fmi2, LibraryError> {
         // SAFETY: loading the FMU's library runs its initialisers: that is what importing an FMU
         // means; the bench trusts the FMU the scenario names as it trusts an executable.
-        let lib = unsafe { libloading::Library::new(path) }
-            .map_err(|e| format!("cannot load its binary {}: {e}", path.display()))?;
+        let lib =
+            unsafe { libloading::Library::new(path) }.map_err(|error| LibraryError::Load {
+                path: path.to_path_buf(),
+                error,
+            })?;
         macro_rules! sym {
             ($name:literal) => {{
                 // SAFETY: the symbol has the type fmi2FunctionTypes.h gives it.
-                let s = unsafe { lib.get(concat!($name, "\0").as_bytes()) }.map_err(|e| {
-                    format!(
-                        "its binary {} has no function {} ({e})",
-                        path.display(),
-                        $name
-                    )
+                let s = unsafe { lib.get(concat!($name, "\0").as_bytes()) }.map_err(|error| {
+                    LibraryError::Missing {
+                        path: path.to_path_buf(),
+                        function: $name,
+                        error,
+                    }
                 })?;
                 *s
             }};

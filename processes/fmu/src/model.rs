@@ -1,6 +1,8 @@
 //! The parts of an FMU's `modelDescription.xml` (FMI 2.0, section 2.2) that the FMU stage uses:
 //! the version, the GUID, the co-simulation interface, and the scalar variables.
 
+use crate::error::ModelError;
+
 /// The type of a scalar variable (its child element).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum VarType {
@@ -47,23 +49,18 @@ pub struct ModelDescription {
 
 impl ModelDescription {
     /// Parses the XML text; errors name what is missing or malformed.
-    pub fn parse(xml: &str) -> Result<ModelDescription, String> {
-        let doc = roxmltree::Document::parse(xml).map_err(|e| format!("not valid XML: {e}"))?;
+    pub fn parse(xml: &str) -> Result<ModelDescription, ModelError> {
+        let doc = roxmltree::Document::parse(xml)?;
         let root = doc.root_element();
         if root.tag_name().name() != "fmiModelDescription" {
-            return Err(format!(
-                "the root element is <{}>, not <fmiModelDescription>",
-                root.tag_name().name()
-            ));
+            return Err(ModelError::Root(root.tag_name().name().to_string()));
         }
         let attr = |n: roxmltree::Node, a: &str| n.attribute(a).map(str::to_string);
-        let fmi_version =
-            attr(root, "fmiVersion").ok_or("<fmiModelDescription> has no fmiVersion attribute")?;
+        let fmi_version = attr(root, "fmiVersion").ok_or(ModelError::NoFmiVersion)?;
         let child = |name: &str| root.children().find(|c| c.has_tag_name(name));
         let co_simulation = match child("CoSimulation") {
             Some(cs) => {
-                let id =
-                    attr(cs, "modelIdentifier").ok_or("<CoSimulation> has no modelIdentifier")?;
+                let id = attr(cs, "modelIdentifier").ok_or(ModelError::NoModelIdentifier)?;
                 Some(plain_file_name(&id)?)
             }
             None => None,
@@ -72,18 +69,17 @@ impl ModelDescription {
         let mut seen = std::collections::HashSet::new();
         if let Some(mv) = child("ModelVariables") {
             for sv in mv.children().filter(|c| c.has_tag_name("ScalarVariable")) {
-                let name = attr(sv, "name").ok_or("a <ScalarVariable> has no name")?;
+                let name = attr(sv, "name").ok_or(ModelError::NoName)?;
                 if !seen.insert(name.clone()) {
-                    return Err(format!(
-                        "two variables are named {name:?} (a variable's name is unique, FMI 2.0 \
-                         section 2.2.7)"
-                    ));
+                    return Err(ModelError::DuplicateName(name));
                 }
                 let vr = attr(sv, "valueReference")
-                    .ok_or_else(|| format!("variable {name} has no valueReference"))?;
-                let value_reference = vr
-                    .parse::<u32>()
-                    .map_err(|_| format!("variable {name}: valueReference {vr:?} is not a u32"))?;
+                    .ok_or_else(|| ModelError::NoValueReference(name.clone()))?;
+                let value_reference =
+                    vr.parse::<u32>().map_err(|_| ModelError::ValueReference {
+                        name: name.clone(),
+                        value: vr.clone(),
+                    })?;
                 let ty = sv
                     .children()
                     .filter(|c| c.is_element())
@@ -95,7 +91,7 @@ impl ModelDescription {
                         "Enumeration" => Some(VarType::Enumeration),
                         _ => None,
                     })
-                    .ok_or_else(|| format!("variable {name} has no type element"))?;
+                    .ok_or_else(|| ModelError::NoType(name.clone()))?;
                 variables.push(Variable {
                     causality: attr(sv, "causality").unwrap_or_else(|| "local".into()),
                     name,
@@ -122,13 +118,10 @@ impl ModelDescription {
 /// `modelIdentifier` as the plain file name it must be (FMI 2.0: the binary's name without its
 /// suffix): not empty, not `.`, no `..`, no `/`, no `\`, no NUL. Anything else could name a
 /// library outside the archive's `binaries/<platform>/` folder.
-fn plain_file_name(id: &str) -> Result<String, String> {
+fn plain_file_name(id: &str) -> Result<String, ModelError> {
     let bad = id.is_empty() || id == "." || id.contains(['/', '\\', '\0']) || id.contains("..");
     if bad {
-        return Err(format!(
-            "<CoSimulation> modelIdentifier {id:?} is not a plain file name (no `/`, `\\`, `..` \
-             or NUL): it names the library binaries/<platform>/<modelIdentifier> of the archive"
-        ));
+        return Err(ModelError::ModelIdentifier(id.to_string()));
     }
     Ok(id.to_string())
 }
@@ -164,9 +157,9 @@ mod tests {
         );
         assert_eq!(md.variable("loc").unwrap().causality, "local");
         assert_eq!(md.variable("sat").unwrap().ty, VarType::Integer);
-        let e = ModelDescription::parse("<a/>").unwrap_err();
+        let e = ModelDescription::parse("<a/>").unwrap_err().to_string();
         assert!(e.contains("<a>"), "{e}");
-        let e = ModelDescription::parse("<fmiModelDescription fmiVersion='2.0'><ModelVariables><ScalarVariable name='v'><Real/></ScalarVariable></ModelVariables></fmiModelDescription>").unwrap_err();
+        let e = ModelDescription::parse("<fmiModelDescription fmiVersion='2.0'><ModelVariables><ScalarVariable name='v'><Real/></ScalarVariable></ModelVariables></fmiModelDescription>").unwrap_err().to_string();
         assert!(e.contains("v has no valueReference"), "{e}");
     }
 
@@ -181,7 +174,7 @@ mod tests {
         for id in ["../../../x", "/abs/x", "a/b", "..", ".", "", "a\\b", "x..y"] {
             let e = ModelDescription::parse(&with_identifier(id)).map(|m| m.co_simulation);
             assert!(
-                matches!(&e, Err(m) if m.contains("not a plain file name")),
+                matches!(&e, Err(m) if m.to_string().contains("not a plain file name")),
                 "{id:?}: {e:?}"
             );
         }
@@ -197,7 +190,8 @@ mod tests {
     <ScalarVariable name="fa" valueReference="2" causality="output"><Real/></ScalarVariable>
   </ModelVariables></fmiModelDescription>"#,
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("two variables are named \"fa\""), "{e}");
     }
 }
