@@ -76,7 +76,7 @@ pub fn execute(a: &ReportArgs) -> Result<(), CliError> {
     let input = report.input();
     let table = metrics_table_md(&input.runs);
     let dir = a.out.clone().unwrap_or(default_dir);
-    let md = write_report(&dir, &input).map_err(CliError::run)?;
+    let md = write_report(&dir, &input).map_err(|e| CliError::run(e.to_string()))?;
     println!("report: {}", md.display());
     if let Some(readme) = &a.readme {
         let block = readme_block(&dir, &report.preface, &table, &input.title);

@@ -88,7 +88,8 @@ pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&a.out)
         .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.out.display())))?;
     #[cfg(feature = "figures")]
-    qc_report::figures::study::write_all(&a.out, &study.figs).map_err(CliError::run)?;
+    qc_report::figures::study::write_all(&a.out, &study.figs)
+        .map_err(|e| CliError::run(e.to_string()))?;
     let md = markdown::report(&study, &command_line(a), &runs.seeds);
     let path = a.out.join("README.md");
     write_file(&path, &md)?;

@@ -32,6 +32,7 @@
 //! plotting set-up every figure shares).
 
 mod builder;
+mod error;
 #[cfg(feature = "figures")]
 pub mod figures;
 mod road_psd;
@@ -41,6 +42,7 @@ mod tables;
 mod write;
 
 pub use builder::{log_report, loop_latency_us, scenario_report, OwnedRun, Report};
+pub use error::ReportError;
 pub use tables::{metrics_table_md, timing_table_md};
 pub use write::{write_report, FIGURES_NOT_BUILT};
 

@@ -332,7 +332,9 @@ fn downsample_keeps_extremes_in_order() {
 fn report_errors_are_clear() {
     let dir = tmp_dir("empty");
     let input = bare_input("empty", vec![]);
-    let err = write_report(&dir, &input).expect_err("no runs must fail");
+    let err = write_report(&dir, &input)
+        .expect_err("no runs must fail")
+        .to_string();
     assert!(err.contains("no runs"), "{err}");
     assert!(err.contains(&dir.display().to_string()), "{err}");
     assert_eq!(metrics_table_md(&[]), "_No runs._\n");
@@ -348,7 +350,9 @@ fn report_errors_are_clear() {
             true_ds0: None,
         }],
     );
-    let err = write_report(&dir, &input).expect_err("no records must fail");
+    let err = write_report(&dir, &input)
+        .expect_err("no records must fail")
+        .to_string();
     assert!(err.contains("no records"), "{err}");
 
     // A run without an active phase and empty latency data: a report, no panic.
@@ -388,7 +392,9 @@ fn report_errors_are_clear() {
             true_ds0: None,
         }],
     );
-    let err = write_report(&file.join("sub"), &input).expect_err("not a folder");
+    let err = write_report(&file.join("sub"), &input)
+        .expect_err("not a folder")
+        .to_string();
     assert!(err.contains(&file.display().to_string()), "{err}");
     let _ = std::fs::remove_file(&file);
 }

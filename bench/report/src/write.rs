@@ -4,7 +4,7 @@
 
 use crate::series::{latency_stats, LatencyStats, RunSeries};
 use crate::tables::{code_fence, latency_table_md, metrics_table_md, timing_table_md};
-use crate::{Figure, ReportInput, TimingSection};
+use crate::{Figure, ReportError, ReportInput, TimingSection};
 use qc_analysis::fmt::md_escape;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -21,20 +21,18 @@ pub const FIGURES_NOT_BUILT: &str =
     "Figures: not drawn (this bench was built without the `figures` feature).";
 
 /// Writes DIR/report.md and DIR/*.svg; returns the path of report.md. Errors name the path.
-pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> {
+pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, ReportError> {
     if input.runs.is_empty() {
-        return Err(format!(
-            "report {}: no runs to report (at least one run is needed)",
-            dir.display()
-        ));
+        return Err(ReportError::NoRuns {
+            dir: dir.to_path_buf(),
+        });
     }
     if input.runs.iter().all(|r| r.records.is_empty()) {
-        return Err(format!(
-            "report {}: every run has no records (nothing to plot)",
-            dir.display()
-        ));
+        return Err(ReportError::NoRecords {
+            dir: dir.to_path_buf(),
+        });
     }
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(ReportError::create(dir))?;
     // The figures first: the text lists the ones that were drawn.
     let series: Vec<RunSeries> = input.runs.iter().map(RunSeries::new).collect();
     let latency = latency_stats(&input.latency);
@@ -49,7 +47,7 @@ pub fn write_report(dir: &Path, input: &ReportInput) -> Result<PathBuf, String> 
     };
     let md = markdown(input, &drawn);
     let path = dir.join("report.md");
-    std::fs::write(&path, md).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    std::fs::write(&path, md).map_err(ReportError::write(&path))?;
     Ok(path)
 }
 

@@ -40,7 +40,7 @@ pub fn draw_report_figures(
     input: &ReportInput,
     series: &[RunSeries],
     latency: &[LatencyStats],
-) -> Result<Vec<Figure>, String> {
+) -> Result<Vec<Figure>, crate::ReportError> {
     let mut figures = Vec::new();
     if series.iter().any(|s| !s.t.is_empty()) {
         write_svg(dir, FIG_TIMESERIES, (1200, 1400), |root| {
@@ -138,12 +138,12 @@ pub fn write_latency_figure(
     dir: &Path,
     file: &str,
     data: &[LatencyData],
-) -> Result<Option<PathBuf>, String> {
+) -> Result<Option<PathBuf>, crate::ReportError> {
     let lat = latency_stats(data);
     if lat.is_empty() {
         return Ok(None);
     }
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(crate::ReportError::create(dir))?;
     write_svg(dir, file, (1200, latency_height(lat.len())), |root| {
         draw_latency(root, &lat)
     })?;

@@ -105,7 +105,7 @@ pub(crate) fn write_road_psd_figure(
     dir: &Path,
     file: &str,
     d: &RoadPsd,
-) -> Result<PathBuf, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+) -> Result<PathBuf, crate::ReportError> {
+    std::fs::create_dir_all(dir).map_err(crate::ReportError::create(dir))?;
     write_svg(dir, file, (1200, 800), |root| draw_road_psd(root, d))
 }

@@ -12,9 +12,9 @@ pub fn write_buckets(
     path: &Path,
     bucket_s: u64,
     buckets: &[(u64, Percentiles)],
-) -> Result<(), String> {
+) -> Result<(), crate::ReportError> {
     let b = buckets;
-    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let err = crate::ReportError::draw(path);
     let root = SVGBackend::new(path, (900, 420)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let x_max = (b.len() as u64 * bucket_s).max(1) as f64;

@@ -13,7 +13,7 @@ use qc_analysis::fmt::fmt_sig;
 use std::path::{Path, PathBuf};
 
 /// Writes every figure into `dir`.
-pub fn write_all(dir: &Path, d: &FigureData) -> Result<Vec<PathBuf>, String> {
+pub fn write_all(dir: &Path, d: &FigureData) -> Result<Vec<PathBuf>, crate::ReportError> {
     Ok(vec![
         write_svg(dir, FIG_PSD, (1200, 1000), |a| draw_psd(a, d))?,
         write_svg(dir, FIG_DS0, (1200, 1100), |a| draw_ds0(a, d))?,

@@ -4,6 +4,7 @@
 //! long series, and [`write_svg`], which draws a figure into a string and writes it. A figure
 //! module calls these and draws only its own series.
 
+use crate::ReportError;
 use plotters::chart::MeshStyle;
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
@@ -40,16 +41,16 @@ pub(crate) fn write_svg(
     name: &str,
     size: (u32, u32),
     draw: impl FnOnce(&Area) -> DrawResult,
-) -> Result<PathBuf, String> {
+) -> Result<PathBuf, ReportError> {
     let path = dir.join(name);
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
         draw(&root)
             .and_then(|_| root.present().map_err(|e| e.into()))
-            .map_err(|e| format!("{}: cannot draw the figure: {e}", path.display()))?;
+            .map_err(|e| ReportError::draw(&path)(&e))?;
     }
-    std::fs::write(&path, buf).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    std::fs::write(&path, buf).map_err(ReportError::write(&path))?;
     Ok(path)
 }
 

@@ -12,10 +12,10 @@ use qc_log::TickTiming;
 pub fn write_timeline(
     path: &std::path::Path,
     rings: &[(String, &[TickTiming], &Attribution)],
-) -> Result<(), String> {
+) -> Result<(), crate::ReportError> {
     let h = 260 * rings.len().max(1) as u32 + 40;
     let root = SVGBackend::new(path, (1000, h)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let err = crate::ReportError::draw(path);
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let panels = root.split_evenly((rings.len().max(1), 1));
     let causes: Vec<&str> = std::iter::once(PLATFORM_STALL)

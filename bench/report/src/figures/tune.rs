@@ -20,7 +20,11 @@ pub struct Convergence {
 }
 
 /// Writes the figure to `dir/file`; returns its path.
-pub fn write_convergence(dir: &Path, file: &str, c: &Convergence) -> Result<PathBuf, String> {
+pub fn write_convergence(
+    dir: &Path,
+    file: &str,
+    c: &Convergence,
+) -> Result<PathBuf, crate::ReportError> {
     write_svg(dir, file, (1100, 520), |a| draw_convergence(a, c))
 }
 

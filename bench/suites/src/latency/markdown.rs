@@ -151,7 +151,8 @@ pub fn write_report(
         })
         .collect();
     #[cfg(feature = "figures")]
-    let fig = qc_report::figures::report::write_latency_figure(dir, &fig_name, &data)?;
+    let fig = qc_report::figures::report::write_latency_figure(dir, &fig_name, &data)
+        .map_err(|e| e.to_string())?;
     #[cfg(not(feature = "figures"))]
     let fig: Option<PathBuf> = {
         let _ = (&data, &fig_name, dir);
@@ -203,7 +204,8 @@ pub fn write_report(
         .collect();
     #[cfg(feature = "figures")]
     {
-        qc_report::figures::timeline::write_timeline(&dir.join(&tl_name), &panels)?;
+        qc_report::figures::timeline::write_timeline(&dir.join(&tl_name), &panels)
+            .map_err(|e| e.to_string())?;
         let _ = writeln!(
             md,
             "![misses by cause]({tl_name})\n\n*Every missed deadline (filled) and every tick over {} µs \

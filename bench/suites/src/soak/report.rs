@@ -180,4 +180,5 @@ pub fn write_figure(
         .map(|(t, loop_latency, _)| (t, loop_latency))
         .collect::<Vec<_>>();
     qc_report::figures::soak::write_buckets(path, opts.bucket_s, &buckets)
+        .map_err(|e| e.to_string())
 }

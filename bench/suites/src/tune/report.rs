@@ -39,7 +39,7 @@ pub fn write(dir: &Path, problem: &Problem, o: &Outcome, command: &str) -> Resul
             .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
     }
     #[cfg(feature = "figures")]
-    write_convergence(dir, FIG_CONVERGENCE, &convergence(problem, o))?;
+    write_convergence(dir, FIG_CONVERGENCE, &convergence(problem, o)).map_err(|e| e.to_string())?;
     Ok(())
 }
 
