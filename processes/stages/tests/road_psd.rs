@@ -1,7 +1,8 @@
 //! Proof by measurement (issue #23, docs/model.md section 3): the road's spatial PSD measured from
 //! the plant's zr at 1 kHz, over kilometres, 20 seeds, against the ISO 8608 class level in each
 //! octave of the standard's band (0.011-2.83 cycles/m), at 20 and 10 m/s.
-//! - `road.form = "iso8608"`: the mean ratio within +-5 % in every octave, classes A-E.
+//! - `road.form = "iso8608"`: the mean ratio within +-5 % in every octave, measured on class B;
+//!   classes A-E are class B scaled by a power of two, bit for bit (so their ratios are B's).
 //! - `road.form = "thesis"`: the ratios the derivation of section 3 predicts (the same shortfall
 //!   as before this form existed: the thesis road is unchanged).
 
@@ -55,24 +56,57 @@ fn mean_ratios(r: &RoadParams) -> Vec<f64> {
 
 #[test]
 fn the_iso8608_road_has_the_class_level_in_every_octave() {
+    // Class B, the thesis's class, measured; every other class is class B's profile scaled by a
+    // power of two, bit for bit (the next test), so its measured / ISO ratios are these.
     for speed in [20.0, 10.0] {
-        for class in [
-            RoadClass::A,
-            RoadClass::B,
-            RoadClass::C,
-            RoadClass::D,
-            RoadClass::E,
-        ] {
-            let m = mean_ratios(&params(class, speed, RoadForm::Iso8608));
-            eprintln!("iso8608 {class:?} {speed} m/s: {m:.4?}");
-            for (i, r) in m.iter().enumerate() {
-                assert!(
-                    (r - 1.0).abs() <= 0.05,
-                    "class {class:?}, {speed} m/s, octave {i}: measured / ISO = {r:.4}"
+        let m = mean_ratios(&params(RoadClass::B, speed, RoadForm::Iso8608));
+        eprintln!("iso8608 B {speed} m/s: {m:.4?}");
+        for (i, r) in m.iter().enumerate() {
+            assert!(
+                (r - 1.0).abs() <= 0.05,
+                "class B, {speed} m/s, octave {i}: measured / ISO = {r:.4}"
+            );
+        }
+    }
+}
+
+/// Gd(Omega0) grows by 4 a class, so the road's heights by 2: every operation of the generator
+/// and of the plant's walk (products, sums, the FFT, sqrt of a power of 4 times x) scales
+/// exactly by a power of two. So class X's zr is class B's times 2^(X - B) bit for bit, on
+/// both forms, and its PSD over its class level is class B's: what the test above measures
+/// holds for classes A-E.
+#[test]
+fn every_class_is_class_b_scaled_by_a_power_of_two_bit_for_bit() {
+    let classes = [
+        RoadClass::A,
+        RoadClass::B,
+        RoadClass::C,
+        RoadClass::D,
+        RoadClass::E,
+    ];
+    for form in [RoadForm::Iso8608, RoadForm::Thesis] {
+        let zr_b = short_zr(&params(RoadClass::B, 20.0, form), 3);
+        assert!(zr_b.iter().any(|z| *z != 0.0));
+        for class in classes {
+            let scale = (class.gd0() / RoadClass::B.gd0()).sqrt();
+            assert_eq!(scale.log2().fract(), 0.0, "{class:?}: {scale}");
+            let zr = short_zr(&params(class, 20.0, form), 3);
+            for (k, (z, b)) in zr.iter().zip(&zr_b).enumerate() {
+                assert_eq!(
+                    z.to_bits(),
+                    (b * scale).to_bits(),
+                    "{form:?} {class:?}, tick {k}"
                 );
             }
         }
     }
+}
+
+/// zr of the plant over the first 20 s (400 m at 20 m/s).
+fn short_zr(r: &RoadParams, seed: u64) -> Vec<f64> {
+    let source = RoadSource::new(r, stream(seed, StreamId::Road), None);
+    let mut p = Plant::new(CarParams::default(), DS0_UNLOADED, r, source);
+    (0..20_000).map(|k| p.step(k, &0.0).zr).collect()
 }
 
 /// The thesis form's ratio to the ISO level that docs/model.md section 3 derives, at spatial
