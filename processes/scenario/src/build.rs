@@ -7,9 +7,13 @@ use crate::scenario::Scenario;
 use qc_stages::controller::{Controller, IosmcParams, Law, LinearParams, OsmcParams};
 use qc_stages::divergence::Divergence;
 use qc_stages::ekf::{Estimator, EstimatorConfig};
+use qc_stages::exact_model::ExactModel;
+use qc_stages::ml::FitModel;
+use qc_stages::params::{ds0_for_ms, PLANT_SUBSTEPS};
 use qc_stages::plant::Plant;
 use qc_stages::rng::{stream, StreamId};
 use qc_stages::road::{RoadModel, RoadParams, RoadSource};
+use qc_stages::road_stats::RoadStats;
 use qc_stages::runner::{self, Chain, RunEnd};
 use qc_stages::sensor::Sensor;
 use qc_stages::TickRecord;
@@ -79,6 +83,24 @@ impl Scenario {
             ms_max: e.ms_range[1],
             fallback_ds0: e.fallback_ds0,
         }
+    }
+
+    /// The maximum-likelihood fit of this scenario's d_s0 phase (docs/model.md section 5.2), with
+    /// only what a real estimator may know: the car, the statistics of the road (never its
+    /// realisation), the sensors' noise R, the car at rest at the start (`P0_STATES`), the
+    /// plant's own 10 RK4 sub-steps per tick; and its bracket, the d_s0 of the plausible masses
+    /// (`estimator.ms_range`). The same for every estimator of the scenario: `bench bound` and the
+    /// study's Table 7.2 score each estimator against it.
+    pub fn ds0_fit(&self) -> (FitModel, [f64; 2]) {
+        let car = self.plant.car();
+        let road = RoadStats::of(&self.road_params());
+        let model = ExactModel::new(car, road, self.sensor.r1, self.sensor.r2, PLANT_SUBSTEPS);
+        let [ms_lo, ms_hi] = self.estimator.ms_range;
+        let fit = FitModel {
+            model,
+            p0: crate::estimator::P0_STATES,
+        };
+        (fit, [ds0_for_ms(&car, ms_hi), ds0_for_ms(&car, ms_lo)])
     }
 
     pub fn estimator_stage(&self) -> Estimator {

@@ -2,7 +2,9 @@
 //! d_s0 a state, the road's states zr and w driven by the road's statistics (`road_stats`), the
 //! prediction integrated by classical RK4 with its exact tangent (the Jacobian of the RK4 map,
 //! not of an Euler step), and the Kalman update with its log-likelihood increment. Shared by the
-//! exact estimator (`ekf::exact`) and the maximum-likelihood fit (`ml`).
+//! exact estimator (`ekf::exact`) and the maximum-likelihood fit (`ml`). The same model with the
+//! thesis's Euler step (`ExactModel::with_euler`) measures what that discretisation alone costs
+//! (docs/model.md section 5.4).
 
 use crate::params::{CarParams, TAU};
 use crate::road_stats::RoadStats;
@@ -70,6 +72,16 @@ struct Accels {
     da4: [f64; NX],
 }
 
+/// How the prediction integrates the model over a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical RK4 sub-steps with their exact tangent (the exact filter).
+    Rk4,
+    /// One explicit Euler step x + tau f(x) with the tangent I + tau df/dx: the thesis's
+    /// discretisation (eq 4.9-4.11) of the same equations.
+    Euler,
+}
+
 /// The exact model: the car, the road's statistics, the sensor noise R, RK4 sub-steps per tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExactModel {
@@ -77,6 +89,7 @@ pub struct ExactModel {
     road: RoadStats,
     r: Matrix2<f64>,
     substeps: u32,
+    integrator: Integrator,
 }
 
 impl ExactModel {
@@ -86,7 +99,23 @@ impl ExactModel {
             road,
             r: Matrix2::new(r1, 0.0, 0.0, r2),
             substeps: substeps.max(1),
+            integrator: Integrator::Rk4,
         }
+    }
+
+    /// The same equations predicted by one Euler step per tick, as the thesis's filters predict
+    /// (docs/model.md section 5): everything else (the road's states, the update, the
+    /// likelihood) is the exact model's.
+    pub fn with_euler(self) -> Self {
+        ExactModel {
+            integrator: Integrator::Euler,
+            substeps: 1,
+            ..self
+        }
+    }
+
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
     }
 
     pub fn road(&self) -> &RoadStats {
@@ -190,9 +219,19 @@ impl ExactModel {
         b.p = f * b.p * f.transpose();
     }
 
-    /// The state at t_k from the state at t_{k-1} (`substeps` RK4 steps, Fa held) and the
-    /// tangent of that map.
+    /// One Euler step of length h and its tangent: (x + h f(x), I + h df/dx).
+    fn euler_step(&self, x: &State, fa: f64, h: f64) -> (State, Cov) {
+        let id = Cov::identity();
+        let (k1, a1) = self.deriv(x, fa);
+        (x + k1 * h, id + self.jac_times(&a1, &id) * h)
+    }
+
+    /// The state at t_k from the state at t_{k-1} (`substeps` RK4 steps, or one Euler step, Fa
+    /// held) and the tangent of that map.
     fn propagate(&self, x: &State, fa: f64) -> (State, Cov) {
+        if self.integrator == Integrator::Euler {
+            return self.euler_step(x, fa, TAU);
+        }
         let h = TAU / self.substeps as f64;
         let (mut x, mut f) = self.rk4_step(x, fa, h);
         for _ in 1..self.substeps {
@@ -293,6 +332,31 @@ mod tests {
             let err = (col - f.column(j)).abs().max();
             assert!(
                 err < 1e-6 * f.column(j).abs().max().max(1.0),
+                "column {j}: {err}"
+            );
+        }
+    }
+
+    /// The Euler model's step is x + tau f(x) and its tangent I + tau df/dx: against the RK4
+    /// tangent's first-order part (one RK4 stage) and the mean's difference quotient.
+    #[test]
+    fn the_euler_model_steps_once_by_tau_f() {
+        let rk = model(1);
+        let eu = model(10).with_euler();
+        assert_eq!(eu.integrator(), Integrator::Euler);
+        let x0 = moving();
+        let (f, _) = rk.deriv(&x0, 80.0);
+        let (x1, phi) = eu.propagate(&x0, 80.0);
+        assert_eq!(x1, x0 + f * TAU);
+        for j in 0..NX {
+            let eps = 1e-6 * x0[j].abs().max(1e-3);
+            let mut dx = State::zeros();
+            dx[j] = eps;
+            let col =
+                (eu.propagate(&(x0 + dx), 80.0).0 - eu.propagate(&(x0 - dx), 80.0).0) / (2.0 * eps);
+            let err = (col - phi.column(j)).abs().max();
+            assert!(
+                err < 1e-6 * phi.column(j).abs().max().max(1.0),
                 "column {j}: {err}"
             );
         }

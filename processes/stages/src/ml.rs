@@ -72,6 +72,15 @@ impl FitModel {
         }
     }
 
+    /// The same fit with the model predicted by one Euler step per tick, as the thesis's filters
+    /// predict (docs/model.md section 5.4: what the discretisation alone does to d_s0).
+    pub fn with_euler(self) -> FitModel {
+        FitModel {
+            model: self.model.with_euler(),
+            ..self
+        }
+    }
+
     /// The log-likelihood of the window `meas` (ticks 0, 1, ...) for a fixed d_s0; `marks[i]`
     /// receives the log-likelihood of the first `prefix[i]` ticks.
     pub fn loglik(
