@@ -10,6 +10,7 @@ mod common;
 mod docs;
 
 mod analysis;
+mod bound;
 mod cli;
 mod deploy;
 mod example;

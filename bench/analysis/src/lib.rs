@@ -1,10 +1,12 @@
 //! qc-analysis: what a run's numbers say. The timing statistics of a ring and the tick rules
 //! (loop latency, missed deadline), per-miss attribution, statistics over seeds and their
 //! formatting, the typed run summary a log holds, and working on a recorded run (reading it
-//! for analysis, scoring it, replaying stages on its inputs, comparing runs). No process is
+//! for analysis, scoring it, replaying stages on its inputs, comparing runs, scoring its d_s0
+//! estimate against the information bound). No process is
 //! started here and no figure drawn.
 
 pub mod attribution;
+pub mod bound;
 pub mod fmt;
 pub mod junit;
 pub mod log_analysis;

@@ -4,6 +4,7 @@
 //! `error` (the only place exit codes are decided). This is the only crate of the bench that
 //! knows clap.
 
+mod bound;
 mod common;
 mod compare;
 mod design;
@@ -63,6 +64,12 @@ pub enum Cmd {
     /// Compare two runs' logs: metrics side by side with differences, and the first tick where
     /// their physics differ.
     Compare(compare::CompareArgs),
+    /// Score the d_s0 estimate of each log against the information bound: over each log's d_s0
+    /// phase (the passive ticks before the controller's first active command), the
+    /// maximum-likelihood d_s0 and its Fisher-information sd from the window's measurements and
+    /// the logged scenario's exact model, beside the logged estimator's own estimate; then the
+    /// bias, the share within 1 %, err²/P55 and the efficiency over the logs.
+    Bound(bound::BoundArgs),
     /// Print the MCAP summary of a log (channels, message counts, size) from its summary section.
     Info(info::InfoArgs),
     /// Export a run's log for analysis tools: one CSV or Parquet file per topic (columns
@@ -121,6 +128,7 @@ pub fn main() -> ExitCode {
         Cmd::Replay(a) => replay::execute(&a),
         Cmd::Compare(a) => compare::execute(&a),
         Cmd::Info(a) => info::execute(&a),
+        Cmd::Bound(a) => bound::execute(&a),
         Cmd::Export(a) => export::execute(&a),
         Cmd::LogBench(a) => log_bench::execute(&a),
         Cmd::Latency(a) => latency::execute(&a),
