@@ -22,7 +22,7 @@ const SHORT: [&str; 6] = [
     "--set",
     "estimator.max_time=1.0",
     "--set",
-    "estimator.stop_std=1e-12",
+    "estimator.stop=\"none\"",
 ];
 
 fn client() -> Command {

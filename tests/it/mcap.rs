@@ -31,7 +31,7 @@ fn run_logged(dir: &Path, extra: &[&str]) -> (serde_json::Value, PathBuf) {
         "estimator.max_time=1.0",
         // The d_s0 phase runs to its 1 s limit (the stop rule out of reach): 3000 ticks.
         "--set",
-        "estimator.stop_std=1e-12",
+        "estimator.stop=\"none\"",
         "--out",
     ];
     let d = dir.to_str().unwrap();

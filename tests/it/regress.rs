@@ -271,3 +271,61 @@ fn the_readme_results_block_is_current() {
     );
     assert!(Path::new("reports/osmc_road_b/timeseries.svg").exists());
 }
+
+/// The estimator's kind: every file of scenarios/thesis/ names it (`"thesis"`, the thesis's
+/// filters, so that the study's columns and their baselines keep their bits; the exact filter's
+/// Table 7.2 case names `"exact"`), and no other file of the library does: the main job and the
+/// other default scenarios run the default, which the main job's log names: `"exact"` with its
+/// sd rule.
+#[test]
+fn the_thesis_files_name_their_estimator_and_the_rest_run_the_default_exact_one() {
+    let kind_of = |p: &Path| -> Option<String> {
+        let v: toml::Value = toml::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        v.get("estimator")?
+            .get("kind")?
+            .as_str()
+            .map(str::to_string)
+    };
+    let tomls = |dir: &str| -> Vec<std::path::PathBuf> {
+        let mut v: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        v.sort();
+        v
+    };
+    let thesis = tomls("scenarios/thesis");
+    assert!(thesis.len() >= 10, "{thesis:?}");
+    for p in &thesis {
+        let want = if p.ends_with("t7_2_exact.toml") {
+            "exact"
+        } else {
+            "thesis"
+        };
+        assert_eq!(kind_of(p).as_deref(), Some(want), "{}", p.display());
+    }
+    let mut library = tomls("scenarios");
+    library.extend(tomls("scenarios/faults"));
+    for p in &library {
+        assert_eq!(kind_of(p), None, "{} names a kind", p.display());
+    }
+    // The main job's log names the estimator that made it: the exact one, with its sd rule.
+    let dir = tmpdir("kind");
+    let o = crate::common::bench()
+        .args(["run", "scenarios/osmc_road_b.toml", "--in-process", "--set"])
+        .args(["duration=0.1", "--set", "estimator.max_time=0.3", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = crate::common::bench()
+        .args(["bound", "--json"])
+        .arg(dir.join("run.mcap"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("\"exact, sd rule\""), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -21,8 +21,9 @@ pub const MAX_SUBSTEPS: u32 = 100;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorCfg {
-    /// The filters: "thesis" (the thesis's two EKFs, Euler prediction; the default) or "exact"
-    /// (RK4 prediction of the plant's equations with the road's states, docs/model.md 5.1).
+    /// The filters: "exact" (RK4 prediction of the plant's equations with the road's states,
+    /// docs/model.md 5.1; the default: it measures best, 5.4) or "thesis" (the thesis's two
+    /// EKFs, Euler prediction, bit for bit; scenarios/thesis/ names it).
     pub kind: EstimatorKind,
     /// Run the d_s0 estimation phase (passive) before the active phase.
     pub ds0_phase: bool,
@@ -84,7 +85,7 @@ pub enum StateSource {
 impl Default for EstimatorCfg {
     fn default() -> Self {
         EstimatorCfg {
-            kind: EstimatorKind::Thesis,
+            kind: EstimatorKind::Exact,
             ds0_phase: false,
             assumed_ds0: None,
             assumed_load: None,
@@ -202,16 +203,20 @@ mod tests {
     use crate::scenario::Scenario;
     use crate::test_util::err;
 
-    /// No `kind` is the thesis's filter with its window rule; `kind = "exact"` brings the sd rule
-    /// unless `stop` says otherwise; every key survives the resolved TOML.
+    /// No `kind` is the exact filter with its sd rule (in the scenario and in the stage's
+    /// config); `kind = "thesis"` brings the window rule unless `stop` says otherwise; every key
+    /// survives the resolved TOML.
     #[test]
     fn the_kind_and_its_stop_rule_are_parsed_with_their_defaults() {
         let s = Scenario::from_toml_str("", "x.toml").unwrap();
-        assert_eq!(s.estimator.kind, EstimatorKind::Thesis);
-        assert_eq!(s.estimator.stop_kind(), StopKind::Window);
-        assert_eq!(s.estimator_config().stop, StopKind::Window);
-        let s = Scenario::from_toml_str("[estimator]\nkind = \"exact\"\n", "x.toml").unwrap();
+        assert_eq!(s.estimator.kind, EstimatorKind::Exact);
         assert_eq!(s.estimator.stop_kind(), StopKind::Sd);
+        let c = s.estimator_config();
+        assert_eq!((c.kind, c.stop), (EstimatorKind::Exact, StopKind::Sd));
+        let s = Scenario::from_toml_str("[estimator]\nkind = \"thesis\"\n", "x.toml").unwrap();
+        assert_eq!(s.estimator.stop_kind(), StopKind::Window);
+        let c = s.estimator_config();
+        assert_eq!((c.kind, c.stop), (EstimatorKind::Thesis, StopKind::Window));
         let text = "[estimator]\nkind = \"exact\"\nstop = \"none\"\nstop_rel_sd = 0.02\nstop_hold = 7\nsubsteps = 4\np0_states = 1e-6\n";
         let s = Scenario::from_toml_str(text, "x.toml").unwrap();
         let back = Scenario::from_toml_str(&s.to_toml_string(), "r").unwrap();
@@ -228,7 +233,8 @@ mod tests {
             ),
             (EstimatorKind::Exact, StopKind::None, 0.02, 7, 4, 1e-6)
         );
-        let s = Scenario::from_toml_str("[estimator]\nstop = \"sd\"\n", "x.toml").unwrap();
+        let text = "[estimator]\nkind = \"thesis\"\nstop = \"sd\"\n";
+        let s = Scenario::from_toml_str(text, "x.toml").unwrap();
         assert_eq!(s.estimator.stop_kind(), StopKind::Sd);
     }
 

@@ -43,6 +43,7 @@ fn the_exact_filter_has_no_bias_where_the_thesis_filter_has_one() {
             "estimator.stop=\"none\"",
         ]));
         thesis.push(run(&[
+            "estimator.kind=\"thesis\"",
             "estimator.noise_form=\"tau\"",
             "estimator.stop=\"none\"",
         ]));

@@ -108,7 +108,7 @@ fn same_seed_same_bits_other_seed_other_bits() {
 /// tick N, and `duration` counts active ticks.
 #[test]
 fn phase_timing_is_exact() {
-    let text = "duration = 0.5\n[estimator]\nds0_phase = true\nmax_time = 0.3\nstop_std = 1e-30\n[controller]\nkind = \"osmc\"\n";
+    let text = "duration = 0.5\n[estimator]\nds0_phase = true\nmax_time = 0.3\nstop = \"none\"\n[controller]\nkind = \"osmc\"\n";
     let recs = run_in_process(&scenario(text)).unwrap();
     assert_eq!(recs.len(), 800);
     assert!(recs[..300]

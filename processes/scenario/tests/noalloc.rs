@@ -1,5 +1,5 @@
 //! The step loop allocates nothing: a counting global allocator around a whole run of the four
-//! stages (OSMC with the d_s0 phase, and IOSMC), after start-up; with signal faults of every kind
+//! stages (the thesis's filters: OSMC with the d_s0 phase, and IOSMC), after start-up; with signal faults of every kind
 //! on the wires too (their state is allocated when the chain is built); with the exact estimator
 //! (its d_s0 phase, its sd rule and its active phase) on both road forms.
 
@@ -23,11 +23,12 @@ fn the_step_loop_does_not_allocate() {
 [[faults]]\nchannel = \"cmd.fa\"\nkind = \"scale\"\ngain = 0.5\nfrom = 0.2\nto = 1.5\n";
     const EXACT: &str = "kind = \"exact\"\nstop_rel_sd = 1e-9\n";
     const THESIS_ROAD: &str = "[road]\nform = \"thesis\"\n";
+    const THESIS: &str = "kind = \"thesis\"\n";
     for (kind, estimator, more) in [
-        ("osmc", "", ""),
-        ("iosmc", "", ""),
-        ("passive", "", ""),
-        ("osmc", "", FAULTS),
+        ("osmc", THESIS, ""),
+        ("iosmc", THESIS, ""),
+        ("passive", THESIS, ""),
+        ("osmc", THESIS, FAULTS),
         ("osmc", EXACT, ""),
         ("osmc", EXACT, THESIS_ROAD),
     ] {

@@ -1,4 +1,4 @@
-//! `estimator.kind = "thesis"` (the default) keeps the thesis's two EKFs bit for bit: a few logged
+//! `estimator.kind = "thesis"` keeps the thesis's two EKFs bit for bit: a few logged
 //! values and a digest of every record of three thesis-estimator runs are pinned to the bits they
 //! had before the estimator kinds existed (the d_s0 phase under tau2 and tau, the rule firing or
 //! not, both starts, OSMC and IOSMC after it, a run without a phase). The bits are those of the
@@ -75,7 +75,7 @@ fn pins(records: &[TickRecord], ticks: &[usize]) -> Vec<[u64; 6]> {
 fn the_thesis_phase_under_tau2_then_osmc_keeps_its_bits() {
     let recs = run(
         "seed = 3\nduration = 1.0\n[plant]\nload = \"full\"\n[road]\nform = \"thesis\"\n\
-         [estimator]\nds0_phase = true\nmax_time = 2.0\n[controller]\nkind = \"osmc\"\n",
+         [estimator]\nkind = \"thesis\"\nds0_phase = true\nmax_time = 2.0\n[controller]\nkind = \"osmc\"\n",
     );
     assert_eq!(recs.len(), 3000);
     assert_eq!(
@@ -130,7 +130,7 @@ fn the_thesis_phase_under_tau2_then_osmc_keeps_its_bits() {
 #[test]
 fn the_thesis_phase_under_tau_with_a_reset_then_iosmc_keeps_its_bits() {
     let recs = run("seed = 7\nduration = 1.0\n[plant]\nload = \"half\"\n\
-         [estimator]\nds0_phase = true\nmax_time = 3.0\nnoise_form = \"tau\"\nstop_std = 1e-4\nstart = \"reset\"\n\
+         [estimator]\nkind = \"thesis\"\nds0_phase = true\nmax_time = 3.0\nnoise_form = \"tau\"\nstop_std = 1e-4\nstart = \"reset\"\n\
          [controller]\nkind = \"iosmc\"\n");
     // The rule fired at tick 930: the phase has 931 ticks, then 1000 active ones.
     assert_eq!(recs.len(), 1931);
@@ -185,7 +185,7 @@ fn the_thesis_phase_under_tau_with_a_reset_then_iosmc_keeps_its_bits() {
 /// No phase: the 4-state EKF from tick 0 with an assumed load, OSMC.
 #[test]
 fn the_thesis_active_filter_without_a_phase_keeps_its_bits() {
-    let recs = run("seed = 11\nduration = 2.0\n[road]\nform = \"thesis\"\n[estimator]\nassumed_load = \"half\"\n\
+    let recs = run("seed = 11\nduration = 2.0\n[road]\nform = \"thesis\"\n[estimator]\nkind = \"thesis\"\nassumed_load = \"half\"\n\
          [controller]\nkind = \"osmc\"\n");
     assert_eq!(
         pins(&recs, &[0, 1, 1000, 1999]),

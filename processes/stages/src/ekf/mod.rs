@@ -20,9 +20,10 @@ use thesis::ThesisEstimator;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EstimatorKind {
-    /// The thesis's EKFs: Euler prediction, the road velocity as process noise (the default).
+    /// The thesis's EKFs: Euler prediction, the road velocity as process noise.
     Thesis,
-    /// The exact filter: RK4 prediction of the plant's equations with the road's states.
+    /// The exact filter: RK4 prediction of the plant's equations with the road's states (the
+    /// scenario's default).
     Exact,
 }
 
