@@ -54,6 +54,13 @@ fn study_writes_every_claim_and_figure_reproducibly() {
         "Φ/ISO",
         "OSMC (true states) / OSMC (EKF)",
         "Which stop rule would reproduce",
+        "| tolerance |",
+        "Every estimator against the information bound",
+        "ML fit, Euler model",
+        "The `tau` error is a bias",
+        "The exact filter with its stop rule",
+        "7.2 bound, full: < 0.7 % at the stop",
+        "What this measures: the cost of the 4-state EKF's estimates",
     ] {
         assert!(md.contains(needle), "missing `{needle}`");
     }
@@ -299,4 +306,62 @@ fn a_partitioned_study_merges_to_the_same_report() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("a part of another run"));
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&parts);
+}
+
+/// A thesis value outside the bench's 95 % interval never holds: in the committed report, every
+/// row whose tolerance asks for the thesis's value in the interval and says **holds** has it
+/// there (in every reading), and every claim row prints its tolerance. (Table 7.2 full under
+/// `tau` once held, -0.05 % against [0.49, 1.27], by a 1-point tolerance the report did not
+/// print.)
+#[test]
+fn no_committed_verdict_holds_outside_its_interval() {
+    let report = std::fs::read_to_string("reports/thesis/README.md").unwrap();
+    let interval = |cell: &str| -> Option<(f64, f64)> {
+        let (_, rest) = cell.rsplit_once('[')?;
+        let (lo, hi) = rest.split_once(']')?.0.split_once(", ")?;
+        Some((lo.trim().parse().ok()?, hi.trim().parse().ok()?))
+    };
+    let (mut checked, mut rows) = (0, 0);
+    for line in report.lines() {
+        let cells: Vec<&str> = line.trim_matches('|').split(" | ").map(str::trim).collect();
+        let is_claim = (line.starts_with("| 7.") || line.starts_with("| combined"))
+            && cells
+                .iter()
+                .any(|c| c.starts_with("**") && c.contains("hold"));
+        if !is_claim {
+            continue;
+        }
+        rows += 1;
+        let tolerance = cells[3];
+        assert!(
+            ["CI", "within ±"].iter().any(|w| tolerance.contains(w)),
+            "a claim row without its tolerance: {line}"
+        );
+        let Some(thesis) = cells[2]
+            .split_whitespace()
+            .next()
+            .and_then(|t| t.parse::<f64>().ok())
+        else {
+            continue;
+        };
+        if !tolerance.starts_with("thesis in the 95 % CI") {
+            continue;
+        }
+        // A share of seeds prints the thesis's "100 %" / "0 %" against the bench's fraction.
+        let share = cells[1].contains("every time")
+            || cells[0].ends_with("within 1 %")
+            || cells[0].ends_with("rejected");
+        let thesis = if share { thesis / 100.0 } else { thesis };
+        for w in cells.windows(2) {
+            if let (Some((lo, hi)), "**holds**") = (interval(w[0]), w[1]) {
+                assert!(
+                    lo <= thesis && thesis <= hi,
+                    "holds with the thesis's {thesis} outside [{lo}, {hi}]: {line}"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(rows > 60, "{rows} claim rows");
+    assert!(checked > 10, "{checked} held verdicts checked");
 }

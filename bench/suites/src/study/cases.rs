@@ -1,20 +1,28 @@
 //! The study's runs: the scenario files of the study folder expanded into their cases (as
 //! `bench regress` does), every case run in process for the same seeds on all cores, and what
 //! each run keeps beyond its metrics (the sprung acceleration for the PSD figure, the road for
-//! its spatial PSD, the d_s0 phase for the estimate figure and the stop-rule search).
+//! its spatial PSD, the d_s0 phase for the estimate figure and the stop-rule search, and for
+//! the exact filter's window with the rule off the maximum-likelihood fit of that window: the
+//! information bound of Table 7.2).
 
 use crate::regress::{discover, expand, Case};
 use qc_analysis::parallel::parallel_map;
 use qc_scenario::run_in_process;
 use qc_scenario::Scenario;
+use qc_stages::ml::ds0_bound;
 use qc_stages::score::{score, RunMetrics};
-use qc_stages::types::{Ds0Stop, TickRecord};
+use qc_stages::types::{Ds0Stop, Measurement, TickRecord};
 use std::path::Path;
 
 /// The scenario names the study needs (one family of cases each), and the thesis table each
 /// reproduces.
 pub const SPRING: &str = "thesis_7_1_spring";
 pub const DS0: &str = "thesis_7_2_ds0";
+/// Table 7.2's case with the exact filter (`estimator.stop` "none" and "sd").
+pub const DS0_EXACT: &str = "thesis_7_2_exact";
+/// The ticks of the thesis's stop times in Table 7.2 (0.853, 1.333, 2.085 s): the bound's sd
+/// after them.
+pub const T72_STOP_TICKS: [usize; 3] = [853, 1333, 2085];
 pub const SUSPENSIONS: &str = "thesis_7_3_suspensions";
 pub const TRUE_STATES: &str = "thesis_7_3_true_states";
 pub const LOAD_GRID: &str = "thesis_7_4_load_grid";
@@ -23,9 +31,10 @@ pub const COMBINED_FALLBACK: &str = "thesis_combined_fallback";
 /// Table 7.1's and 7.3's cases on the ISO 8608 road (their absolute values beside the thesis's).
 pub const ISO_SPRING: &str = "iso_7_1_spring";
 pub const ISO_SUSPENSIONS: &str = "iso_7_3_suspensions";
-pub const REQUIRED: [&str; 9] = [
+pub const REQUIRED: [&str; 10] = [
     SPRING,
     DS0,
+    DS0_EXACT,
     SUSPENSIONS,
     TRUE_STATES,
     LOAD_GRID,
@@ -51,6 +60,57 @@ pub struct Run {
     /// The run's wall time, s (the JUnit results' timing; the report does not show it).
     #[serde(default)]
     pub seconds: f64,
+    /// A digest of the d_s0 phase's measurements (0 where the phase is not kept): runs of the
+    /// same seed and load with the same window have the same one, so an estimator and the fit
+    /// of another case's window are paired only when the windows are the same.
+    #[serde(default)]
+    pub window: u64,
+    /// The maximum-likelihood fit of the phase's window (kept for the exact filter's window
+    /// with the rule off).
+    #[serde(default)]
+    pub fit: Option<WindowFit>,
+}
+
+/// The maximum-likelihood fit of a d_s0 window (docs/model.md section 5.2), with the exact
+/// model, and with the same model predicted by the thesis's Euler step.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WindowFit {
+    /// The ML d_s0 and its sd (1/sqrt of the observed information), m.
+    pub ds0: f64,
+    pub sd: f64,
+    /// The sd after each of [`T72_STOP_TICKS`] (None where that prefix is not concave), m.
+    pub sd_at: Vec<Option<f64>>,
+    /// The ML d_s0 and sd of the Euler model over the same window, m.
+    pub euler_ds0: f64,
+    pub euler_sd: f64,
+}
+
+/// FNV-1a over the bits of the measurements.
+fn digest(meas: &[Measurement]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for m in meas {
+        for v in [m.acc_u, m.acc_s, m.fa_applied] {
+            for b in v.to_bits().to_le_bytes() {
+                h ^= u64::from(b);
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
+/// The ML fits of a window.
+fn fit_window(scn: &Scenario, meas: &[Measurement]) -> Result<WindowFit, String> {
+    let (fit, bracket) = scn.ds0_fit();
+    let exact = ds0_bound(meas, &fit, bracket, &T72_STOP_TICKS).map_err(|e| e.to_string())?;
+    let euler = ds0_bound(meas, &fit.with_euler(), bracket, &[]).map_err(|e| e.to_string())?;
+    Ok(WindowFit {
+        ds0: exact.ds0,
+        sd: exact.sd,
+        sd_at: exact.sd_at,
+        euler_ds0: euler.ds0,
+        euler_sd: euler.sd,
+    })
 }
 
 impl Run {
@@ -60,6 +120,10 @@ impl Run {
     }
     pub fn rule_fired(&self) -> bool {
         self.m.ds0_stop.as_deref() == Some(Ds0Stop::Rule.as_str())
+    }
+    /// The phase's last estimate (the raw one, also when it was rejected) and its P55.
+    pub fn end_estimate(&self) -> Option<(f64, f64)> {
+        Some((*self.ds0.last()?, *self.p55.last()?))
     }
 }
 
@@ -119,6 +183,7 @@ struct Keep {
     acc: bool,
     zr: bool,
     ds0: bool,
+    fit: bool,
 }
 
 fn keep_for(case: &Case) -> Keep {
@@ -126,7 +191,10 @@ fn keep_for(case: &Case) -> Keep {
     Keep {
         acc: case.name == SUSPENSIONS || case.name == TRUE_STATES || case.name == SPRING,
         zr: case.name == SPRING,
-        ds0: scn.estimator.ds0_phase && case.name == DS0,
+        ds0: scn.estimator.ds0_phase && (case.name == DS0 || case.name == DS0_EXACT),
+        fit: scn.estimator.ds0_phase
+            && case.name == DS0_EXACT
+            && scn.estimator.stop_kind() == qc_stages::ekf::StopKind::None,
     }
 }
 
@@ -148,6 +216,8 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, String> {
         p55: Vec::new(),
         m,
         seconds: 0.0,
+        window: 0,
+        fit: None,
     };
     if keep.acc {
         run.acc = recs[start..].iter().map(|r| r.plant.acc_s).collect();
@@ -161,6 +231,16 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, String> {
                 run.ds0.push(r.est.ds0);
                 run.p55.push(r.est.p55);
             }
+        }
+        let meas: Vec<Measurement> = recs[..start].iter().map(|r| r.meas).collect();
+        run.window = digest(&meas);
+        if keep.fit {
+            run.fit = Some(fit_window(&scn, &meas).map_err(|e| {
+                failed(format!(
+                    "no maximum-likelihood fit of its {}-tick d_s0 window: {e}",
+                    meas.len()
+                ))
+            })?);
         }
     }
     run.seconds = t0.elapsed().as_secs_f64();

@@ -12,7 +12,7 @@ fn any_alt(claims: &[&Claim]) -> bool {
 
 /// The header of a claim table: with the `tau` columns when `dual`, with the why when `with_why`.
 fn claim_header(dual: bool, with_why: bool) -> Vec<&'static str> {
-    let mut h = vec!["claim", "the thesis says", "thesis"];
+    let mut h = vec!["claim", "the thesis says", "thesis", "tolerance"];
     if dual {
         h.extend([
             "bench, tau2: mean ± sd [95 % CI]",
@@ -45,6 +45,7 @@ fn claim_rows(claims: &[&Claim], with_why: bool, dual: bool) -> Vec<Vec<String>>
                 c.id.clone(),
                 c.claim.clone(),
                 c.thesis_text.clone(),
+                c.rule.tolerance(),
                 c.bench_str(),
                 c.verdict.md(),
             ];

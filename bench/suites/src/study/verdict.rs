@@ -4,23 +4,57 @@
 
 use qc_analysis::stats::Summary;
 
-/// What kind of statement a claim is, and so how it is judged.
+/// What kind of statement a claim is, and so how it is judged. A thesis value outside the
+/// bench's 95 % interval never holds: no tolerance widens the interval (the digits of a
+/// deterministic number, which has no interval over seeds, are its printed precision).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Rule {
     /// An effect against a reference (a ratio against 1, a change against 0): the thesis's
-    /// value says the direction (its side of the reference) and the size (its distance).
+    /// value says the direction (its side of the reference) and the size (its value).
     Effect { reference: f64 },
     /// A direction without a printed size: the value lies above (or below) the reference.
     Direction { reference: f64, above: bool },
-    /// An absolute level: holds when the thesis's value is in the bench's 95 % interval or
-    /// within `tol` (absolute, in the claim's unit) of the bench's mean.
-    Level { tol: f64 },
+    /// An absolute level: holds when the thesis's value is in the bench's 95 % interval.
+    Level,
     /// A bound: holds when the whole 95 % interval lies in [lo, hi].
     Within { lo: f64, hi: f64 },
     /// A deterministic number printed to some digits: holds when the bench's value is within one
     /// unit of the last printed digit (`half_unit` is half of it), widened by the caller by what
     /// the rounding of the thesis's own inputs can move (e.g. its d̂s0 printed to 0.1 mm).
     Digits { half_unit: f64 },
+}
+
+impl Rule {
+    /// What the rule asks of the bench's numbers for **holds**, in a few words (printed beside
+    /// every verdict).
+    pub fn tolerance(&self) -> String {
+        use qc_analysis::fmt::fmt_sig;
+        match *self {
+            Rule::Effect { reference } => format!(
+                "thesis in the 95 % CI (direction: the CI on its side of {})",
+                fmt_sig(reference, 4)
+            ),
+            Rule::Direction { reference, above } => format!(
+                "the 95 % CI {} {}",
+                if above { "above" } else { "below" },
+                fmt_sig(reference, 4)
+            ),
+            Rule::Level => "thesis in the 95 % CI".into(),
+            Rule::Within { lo, hi } if lo == -hi => {
+                format!("the 95 % CI within ±{}", fmt_sig(hi, 3))
+            }
+            Rule::Within { lo, hi } => format!(
+                "the 95 % CI within [{}, {}]",
+                fmt_sig(lo, 4),
+                fmt_sig(hi, 4)
+            ),
+            Rule::Digits { half_unit } => format!(
+                "within ±{:.1e} (direction: within {} %)",
+                2.0 * half_unit,
+                fmt_sig(DIGITS_NEAR * 100.0, 1)
+            ),
+        }
+    }
 }
 
 /// The three verdicts.
@@ -45,10 +79,6 @@ impl Verdict {
     }
 }
 
-/// The size of an effect holds when the bench's effect is between half and twice the
-/// thesis's (or the thesis's value is inside the bench's interval).
-pub const SIZE_FACTOR: f64 = 2.0;
-
 /// A deterministic number that misses the printed digits but is within this relative distance
 /// of the thesis's value holds in direction (the same sign and nearly the same value).
 pub const DIGITS_NEAR: f64 = 0.05;
@@ -58,20 +88,23 @@ pub const RULE_TEXT: &str = "\
 Each claim is judged from the bench's mean and its 95 % confidence interval (Student's t over \
 the seeds; per-seed paired ratios or differences where two cases are compared):
 
-- **effect** (a ratio against 1, a change against 0): **holds** when the whole 95 % interval lies \
-on the thesis's side of the reference *and* the size agrees: the thesis's value is inside the \
-interval, or the bench's effect (mean - reference) is between 1/2 and 2 times the thesis's; \
-**holds in direction, not in size** when only the side agrees; **does not hold** when the \
-interval touches the reference or lies on the other side;
+- **effect** (a ratio against 1, a change against 0): **holds** when the thesis's value is inside \
+the 95 % interval (which then lies on the thesis's side of the reference); **holds in direction, \
+not in size** when the whole interval lies on the thesis's side of the reference but the thesis's \
+value is outside it; **does not hold** when the interval touches the reference or lies on the \
+other side;
 - **direction** (no printed size): **holds** when the whole interval lies on the stated side, \
 else **does not hold**;
 - **level** (an absolute value, a share of seeds): **holds** when the thesis's value is inside the \
-interval or within the stated tolerance of the mean, else **does not hold**;
+interval, else **does not hold**;
 - **bound**: **holds** when the whole interval lies within the bound, else **does not hold**;
 - **digits** (a deterministic design number): **holds** when the bench's value is within one unit \
 of the thesis's last printed digit plus how far the bench's own value moves when the thesis's \
 inputs move within their printed rounding (Table 7.7: its d̂s0, printed to 0.1 mm, ± 0.05 mm), \
-**holds in direction, not in size** when it is within 5 % of it, else **does not hold**.";
+**holds in direction, not in size** when it is within 5 % of it, else **does not hold**.
+
+A thesis value outside the bench's 95 % interval never holds: no tolerance widens the interval. \
+Each row prints its rule's tolerance (the column *tolerance*).";
 
 /// The interval of a summary; a single value (n = 1, or no spread) is its own interval.
 fn interval(s: &Summary) -> (f64, f64) {
@@ -100,8 +133,7 @@ pub fn verdict(rule: &Rule, thesis: f64, s: &Summary) -> Verdict {
             if !side || thesis == reference {
                 return Verdict::DoesNotHold;
             }
-            let q = (s.mean - reference) / (thesis - reference);
-            if inside || (1.0 / SIZE_FACTOR..=SIZE_FACTOR).contains(&q) {
+            if inside {
                 Verdict::Holds
             } else {
                 Verdict::DirectionOnly
@@ -114,8 +146,8 @@ pub fn verdict(rule: &Rule, thesis: f64, s: &Summary) -> Verdict {
                 Verdict::DoesNotHold
             }
         }
-        Rule::Level { tol } => {
-            if inside || (s.mean - thesis).abs() <= tol {
+        Rule::Level => {
+            if inside {
                 Verdict::Holds
             } else {
                 Verdict::DoesNotHold
@@ -167,9 +199,10 @@ mod tests {
         // Bench 0.95 (effect -0.05) against the thesis's -0.20: a quarter of the size.
         let b = s(&[0.94, 0.95, 0.96, 0.95]);
         assert_eq!(verdict(&r, 0.796, &b), Verdict::DirectionOnly);
-        // Half the size still holds, just over twice does not.
+        // The thesis outside the interval never holds, however near in size (once the rule
+        // held anything between half and twice the thesis's effect).
         let b = s(&[0.899, 0.9, 0.901]);
-        assert_eq!(verdict(&r, 0.8, &b), Verdict::Holds);
+        assert_eq!(verdict(&r, 0.8, &b), Verdict::DirectionOnly);
         let b = s(&[0.579, 0.58, 0.581]);
         assert_eq!(verdict(&r, 0.8, &b), Verdict::DirectionOnly);
         // The interval touching 1: no effect shown.
@@ -182,11 +215,40 @@ mod tests {
         let r0 = Rule::Effect { reference: 0.0 };
         let b = s(&[2.5, 2.6, 2.7]);
         assert_eq!(verdict(&r0, 2.67, &b), Verdict::Holds);
+        assert_eq!(verdict(&r0, 2.9, &b), Verdict::DirectionOnly);
         assert_eq!(verdict(&r0, 10.0, &b), Verdict::DirectionOnly);
         assert_eq!(verdict(&r0, -1.0, &b), Verdict::DoesNotHold);
         // Every seed equal (no spread): the value is its own interval.
         let b = s(&[0.5, 0.5, 0.5]);
         assert_eq!(verdict(&r, 0.5, &b), Verdict::Holds);
+    }
+
+    /// Table 7.2 full under tau: the thesis's -0.05 % against the bench's +0.88 % [0.49, 1.27]
+    /// held while a level held anything within 1 percentage point of the mean. A thesis value
+    /// outside the interval never holds, by any rule that has an interval.
+    #[test]
+    fn a_thesis_value_outside_the_interval_never_holds() {
+        let tau_full = s(&[0.2, 0.9, 1.8, 0.1, 1.4, 0.5, 1.3, 0.85]);
+        assert!(tau_full.ci95_lo > -0.05 && (tau_full.mean + 0.05).abs() < 1.0);
+        assert_eq!(
+            verdict(&Rule::Level, -0.05, &tau_full),
+            Verdict::DoesNotHold
+        );
+        for (rule, thesis) in [
+            (Rule::Level, 0.0),
+            (Rule::Level, 2.0),
+            (Rule::Effect { reference: 0.0 }, 0.3),
+            (Rule::Effect { reference: 0.0 }, 1.5),
+            (Rule::Effect { reference: 2.0 }, 1.5),
+        ] {
+            let v = verdict(&rule, thesis, &tau_full);
+            assert_ne!(v, Verdict::Holds, "{rule:?} thesis {thesis}");
+        }
+        assert_eq!(verdict(&Rule::Level, 0.8, &tau_full), Verdict::Holds);
+        assert_eq!(
+            verdict(&Rule::Effect { reference: 0.0 }, 0.8, &tau_full),
+            Verdict::Holds
+        );
     }
 
     #[test]
@@ -203,12 +265,12 @@ mod tests {
         assert_eq!(verdict(&up, f64::NAN, &b), Verdict::Holds);
         assert_eq!(verdict(&down, f64::NAN, &b), Verdict::DoesNotHold);
 
-        let lv = Rule::Level { tol: 0.01 };
+        let lv = Rule::Level;
         assert_eq!(verdict(&lv, 1.15, &b), Verdict::Holds); // inside the interval
         assert_eq!(verdict(&lv, 2.0, &b), Verdict::DoesNotHold);
         let tight = s(&[1.0, 1.0, 1.0]);
-        assert_eq!(verdict(&lv, 1.009, &tight), Verdict::Holds); // within tol
-        assert_eq!(verdict(&lv, 1.011, &tight), Verdict::DoesNotHold);
+        assert_eq!(verdict(&lv, 1.0, &tight), Verdict::Holds);
+        assert_eq!(verdict(&lv, 1.009, &tight), Verdict::DoesNotHold);
 
         let w = Rule::Within { lo: -1.0, hi: 1.0 };
         assert_eq!(
@@ -234,6 +296,10 @@ mod tests {
         );
         assert_eq!(verdict(&d, -1.6838, &s(&[-1.70])), Verdict::DirectionOnly);
         assert_eq!(verdict(&d, -1.6838, &s(&[-2.0])), Verdict::DoesNotHold);
+        // Every rule states its tolerance.
+        assert_eq!(lv.tolerance(), "thesis in the 95 % CI");
+        assert_eq!(w.tolerance(), "the 95 % CI within ±1.00");
+        assert_eq!(d.tolerance(), "within ±1.0e-4 (direction: within 5 %)");
         // No value: never holds.
         assert_eq!(verdict(&lv, 1.0, &s(&[])), Verdict::DoesNotHold);
         assert!(Verdict::Holds < Verdict::DirectionOnly);

@@ -178,7 +178,7 @@ fn push_claims(sec: &mut Section, c: &Cases, r: &Ratios) {
             "1",
             1.0,
             vt,
-            Rule::Level { tol: 0.02 },
+            Rule::Within { lo: 0.98, hi: 1.02 },
             format!(
                 "Per seed, OSMC with the estimate over OSMC given the true d_s0 after the same phase (the same window, road and handed-over EKF): {}; the d_s0 it used: {} m on average against the true {} m.",
                 side(&vt, 1.0),

@@ -3,7 +3,8 @@
 //! verdict of [`super::verdict`] and a short explanation; and the diagnostics that explain the
 //! differences (tables in Markdown, built here next to the numbers they show).
 //!
-//! One module per thesis table (`table_7_1` .. `tables_7_5_to_7_7`), the combined run
+//! One module per thesis table (`table_7_1` .. `tables_7_5_to_7_7`; Table 7.2's information
+//! bound in `table_7_2_bound`), the combined run
 //! (`combined`) and the readings of the absolute level (`absolute_level`); the types they fill
 //! in `types`, the facts a why states built from the numbers in `why`, the small shared helpers
 //! in `helpers`. A claim that depends on the estimator is answered under both readings of its
@@ -14,6 +15,7 @@ mod combined;
 mod helpers;
 mod table_7_1;
 mod table_7_2;
+mod table_7_2_bound;
 mod table_7_3;
 mod table_7_4;
 mod tables_7_5_to_7_7;

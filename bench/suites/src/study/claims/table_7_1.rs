@@ -113,7 +113,7 @@ fn class_claims(
         format!("{t_nl} m/s²"),
         t_nl,
         wk,
-        Rule::Level { tol: 0.1 * t_nl },
+        Rule::Level,
         format!(
             "The bench's Wk-weighted RMS is {} of the thesis's, its unweighted RMS ({} m/s²) {} of it: which reading of the thesis's level fits is scored against all of its absolute values in the section on the absolute level, not on this value alone.",
             fmt_sig(wk.mean / t_nl, 3),

@@ -1,7 +1,11 @@
 //! Table 7.2: estimating d_s0 for the three loads, per process-noise form, with the d_s0 bands
-//! of the figure and the replay of the stop rule with other thresholds.
+//! of the figure, every estimator against the information bound (`table_7_2_bound`) and the
+//! replay of the stop rule with other thresholds.
 
 use super::helpers::{pct, q, quantile, share, ALT, FORMS, LOADS, PRINTED};
+use super::table_7_2_bound::{
+    at_stop_claims, bias_text, bound_details, excludes_0, load_bounds, sd_rule_details, LoadBound,
+};
 use super::types::{Claim, Ds0Band, Ds0Panel, Figure, Section};
 use crate::study::cases::{CaseRuns, Run, StudyRuns, DS0};
 use crate::study::verdict::Rule;
@@ -39,19 +43,20 @@ fn ds0_case<'a>(st: &'a StudyRuns, form: &str, lq: &str) -> Result<&'a CaseRuns,
 pub(super) fn section(st: &StudyRuns) -> Result<(Section, Vec<Ds0Panel>), String> {
     let mut sec = Section {
         title: "Table 7.2: estimating d_s0 for the three loads".into(),
-        intro: "The 5-state EKF on the passive car, road B, from x5 = -0.2 m, with the thesis's stop rule (P55 < 1e-5, then 100 consecutive estimates with a sample standard deviation < 1e-6) and the bench's limit of 5 s; per load and per process-noise form (`estimator.noise_form`: `tau2` is the thesis's W Q Wᵀ as printed, `tau` is τ Q, `unit` is Q). The claims show `tau2` and `tau`, the two readings of the thesis (docs/model.md section 5); `unit` is in the tables below. The error is (estimate - true) / |true| in %, judged over the accepted estimates; a rejected estimate (ms outside 600-3000 kg, replaced by the fallback) is counted by its own row, and with its raw value in the medians below.".into(),
+        intro: "The 5-state EKF on the passive car, road B, from x5 = -0.2 m, with the thesis's stop rule (P55 < 1e-5, then 100 consecutive estimates with a sample standard deviation < 1e-6) and the bench's limit of 5 s; per load and per process-noise form (`estimator.noise_form`: `tau2` is the thesis's W Q Wᵀ as printed, `tau` is τ Q, `unit` is Q). The claims show `tau2` and `tau`, the two readings of the thesis (docs/model.md section 5); `unit` is in the tables below, beside the exact filter (`estimator.kind = \"exact\"`, scenario `thesis_7_2_exact`, docs/model.md section 5.1), the maximum-likelihood fit of the same windows and the information bound (section 5.2). The error is (estimate - true) / |true| in %, judged over the accepted estimates; a rejected estimate (ms outside 600-3000 kg, replaced by the fallback) is counted by its own row, and with its raw value in the medians below.".into(),
         ..Default::default()
     };
     let mut form_rows = Vec::new();
     let mut figs = Vec::new();
     let mut sd_rows = Vec::new();
     let (mut printed, mut alt) = (Vec::new(), Vec::new());
+    let lb = load_bounds(st)?;
     for form in FORMS {
         let mut bands = Vec::new();
         for (li, (load, lq)) in LOADS.iter().enumerate() {
             let c = ds0_case(st, form, lq)?;
             let s = LoadStats::of(c);
-            let claims = load_claims(&s, form, li, load);
+            let claims = load_claims(&s, form, li, load, &lb[li]);
             if form == PRINTED {
                 printed.extend(claims);
             } else if form == ALT {
@@ -67,16 +72,21 @@ pub(super) fn section(st: &StudyRuns) -> Result<(Section, Vec<Ds0Panel>), String
         p.alt = Some(a.reading());
         sec.claims.push(p);
     }
+    let (at_stop, at_stop_text) = at_stop_claims(st, &T72.map(|t| t.2))?;
+    sec.claims.extend(at_stop);
     sec.figures.push(Figure {
         file: super::types::FIG_DS0,
         caption: "The d_s0 estimate of the 5-state EKF over the phase, for every seed: median (line) and 10-90 % band (shaded) per load, with the true value (dashed), for each process-noise form.".into(),
     });
     sec.details.push(form_details(&form_rows));
+    sec.details.push(bound_details(&lb));
+    sec.details.push(sd_rule_details(st)?);
+    sec.details.push(at_stop_text);
     sec.details.push(format!(
         "**Why the rule does not fire.** At the end of the 5 s phase, the sample standard deviation of the last 100 estimates (the rule needs < 1e-6 m) and P55 (the rule needs < 1e-5 m²), medians over the seeds:\n\n{}",
         md_table(&["form", "load", "sd of the last 100 estimates (m)", "P55 at 5 s (m²)"], &sd_rows)
     ));
-    sec.details.push(stop_rule_details(st)?);
+    sec.details.push(stop_rule_details(st, &lb)?);
     Ok((sec, figs))
 }
 
@@ -141,11 +151,23 @@ impl LoadStats {
 }
 
 /// The five claims of one load and form (error, time, the rule fires, within 1 %, rejected).
-fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
+fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str, lb: &LoadBound) -> Vec<Claim> {
     let (true_ds0, t_est, t_time) = T72[li];
     let t_err = (t_est - true_ds0) / true_ds0.abs() * 100.0;
     let tag = format!("7.2 {load}");
     let thesis_form = form == PRINTED;
+    let fi = FORMS.iter().position(|f| *f == form).unwrap_or(0);
+    let b = &lb.thesis[fi];
+    let bias = format!(
+        "Against the bound of the same windows (below): the error is {} with a mean of {} % (its 95 % interval {} 0), {} % of the mean squared error; the maximum-likelihood fit on the thesis's Euler model errs by {} %, on the exact model by {} %; efficiency {}.",
+        if excludes_0(&b.err) { "a bias" } else { "not shown to be a bias" },
+        bias_text(&b.err),
+        if excludes_0(&b.err) { "excludes" } else { "contains" },
+        fmt_sig(100.0 * b.err.mean * b.err.mean / b.mse, 2),
+        bias_text(&lb.euler.err),
+        bias_text(&lb.ml.err),
+        fmt_sig(b.efficiency, 3)
+    );
     let fired = if s.fired.mean == 0.0 {
         "the stop rule fired on none of the seeds".to_string()
     } else {
@@ -158,9 +180,9 @@ fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
             format!("{} %", fmt_sig(t_err, 3)),
             t_err,
             Summary::of(&s.accepted),
-            Rule::Level { tol: 1.0 },
+            Rule::Level,
             format!(
-                "Over the {} accepted estimates; median |error| {} % over all seeds. At the end of the phase the sd of the last 100 estimates is {:.2e} m (median over the seeds; the rule needs < 1e-6 m).",
+                "Over the {} accepted estimates; median |error| {} % over all seeds. {bias} At the end of the phase the sd of the last 100 estimates is {:.2e} m (median over the seeds; the rule needs < 1e-6 m).",
                 s.accepted.len(),
                 fmt_sig(quantile(&s.abs_err, 0.5), 3),
                 s.end_sd
@@ -173,7 +195,7 @@ fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
             format!("{t_time} s"),
             t_time,
             s.time,
-            Rule::Level { tol: 0.5 },
+            Rule::Level,
             format!(
                 "The phase's length (the stop rule, or the 5 s limit when the rule has not fired): {fired}."
             ),
@@ -185,7 +207,7 @@ fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
             "100 %",
             1.0,
             s.fired,
-            Rule::Level { tol: 0.1 },
+            Rule::Level,
             "Share of seeds whose stop rule fired within 5 s.",
         ),
         Claim::new(
@@ -194,7 +216,7 @@ fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
             "100 %",
             1.0,
             s.w1,
-            Rule::Level { tol: 0.1 },
+            Rule::Level,
             format!(
                 "Share of seeds within 1 %; within 5 %: {} of the seeds.",
                 fmt_sig(s.w5.mean * 100.0, 3) + " %"
@@ -206,7 +228,7 @@ fn load_claims(s: &LoadStats, form: &str, li: usize, load: &str) -> Vec<Claim> {
             "0 %",
             0.0,
             s.rej,
-            Rule::Level { tol: 0.0 },
+            Rule::Level,
             "Share of seeds whose estimate fell outside 600-3000 kg and was replaced by the fallback.",
         ),
     ]
@@ -282,23 +304,32 @@ fn form_details(form_rows: &[Vec<String>]) -> String {
 
 /// Stop-rule thresholds that would reproduce the thesis's stop times: every form and threshold
 /// pair replayed, and the closest that fires on at least 90 % of the seeds.
-fn stop_rule_details(st: &StudyRuns) -> Result<String, String> {
+fn stop_rule_details(st: &StudyRuns, lb: &[LoadBound]) -> Result<String, String> {
     let mut rows = Vec::new();
     let mut best: Option<(f64, String)> = None;
     for form in FORMS {
         for p55 in [1e-5, 1e-4, 1e-3] {
             for std in [1e-6, 1e-5, 1e-4, 1e-3] {
-                let (cells, score, share_fired) = replay_thresholds(st, form, p55, std)?;
+                let (cells, score, share_fired, at_stop) = replay_thresholds(st, form, p55, std)?;
                 let label = format!(
                     "`noise_form = \"{form}\"`, `stop_p55 = {p55:.0e}`, `stop_std = {std:.0e}`"
                 );
                 if share_fired >= 0.9 && best.as_ref().is_none_or(|b| score < b.0) {
+                    let fi = FORMS.iter().position(|f| *f == form).unwrap_or(0);
+                    let at_end =
+                        lb.iter().map(|l| l.thesis[fi].mean_abs).sum::<f64>() / lb.len() as f64;
+                    let exact = lb.iter().map(|l| l.exact.mean_abs).sum::<f64>() / lb.len() as f64;
                     best = Some((
                         score,
                         format!(
-                            "{label} (median stop times {} s; median |error| at the stop {} %)",
+                            "{label} (median stop times {} s; median |error| at the stop {} %). Its mean |error| at the stop, {} %, is {} the same filter's at the end of the 5 s window ({} %, the table against the bound, mean over the loads) and {} the exact filter's at 5 s ({} %)",
                             cells[3..6].join(" / "),
-                            cells[7]
+                            cells[7],
+                            fmt_sig(at_stop, 3),
+                            if at_stop > at_end { "worse than" } else { "no worse than" },
+                            fmt_sig(at_end, 3),
+                            if at_stop > exact { "worse than" } else { "no worse than" },
+                            fmt_sig(exact, 3)
                         ),
                     ));
                 }
@@ -307,21 +338,21 @@ fn stop_rule_details(st: &StudyRuns) -> Result<String, String> {
         }
     }
     Ok(format!(
-        "**Which stop rule would reproduce the thesis's 0.85 / 1.33 / 2.09 s?** The recorded phases replayed through the stage's `StopRule` with other thresholds (window 100; a seed whose rule does not fire counts 5 s): median stop time per load, the share of seeds whose rule fires, and the median |error| of the estimate at the stop:\n\n{}\n\nClosest to the thesis's times with the rule firing on at least 90 % of the seeds: {}.",
-        md_table(&["form", "stop_p55", "stop_std", "unloaded (s)", "half (s)", "full (s)", "fires", "median abs. error at stop %"], &rows),
+        "**Which stop rule would reproduce the thesis's 0.85 / 1.33 / 2.09 s?** The recorded phases replayed through the stage's `StopRule` with other thresholds (window 100; a seed whose rule does not fire counts 5 s): median stop time per load, the share of seeds whose rule fires, and the median, RMS and mean |error| of the estimate at the stop (over the seeds whose rule fires):\n\n{}\n\nClosest to the thesis's times with the rule firing on at least 90 % of the seeds: {}.",
+        md_table(&["form", "stop_p55", "stop_std", "unloaded (s)", "half (s)", "full (s)", "fires", "median abs. error at stop %", "RMS error at stop %", "mean abs. error at stop %"], &rows),
         best.map(|b| b.1).unwrap_or_else(|| "none of these thresholds".into())
     ))
 }
 
 /// One form's phases replayed with the thresholds (p55, std): its table row, its distance to
-/// the thesis's stop times (sum of |ln(median / thesis)| over the loads) and the share of seeds
-/// whose rule fired.
+/// the thesis's stop times (sum of |ln(median / thesis)| over the loads), the share of seeds
+/// whose rule fired and the mean |error| at the stop, %.
 fn replay_thresholds(
     st: &StudyRuns,
     form: &str,
     p55: f64,
     std: f64,
-) -> Result<(Vec<String>, f64, f64), String> {
+) -> Result<(Vec<String>, f64, f64, f64), String> {
     let mut cells = vec![form.to_string(), format!("{p55:.0e}"), format!("{std:.0e}")];
     let mut fired_all = 0usize;
     let mut total = 0usize;
@@ -348,5 +379,13 @@ fn replay_thresholds(
     let share_fired = fired_all as f64 / total.max(1) as f64;
     cells.push(pct(share_fired));
     cells.push(fmt_sig(quantile(&errs, 0.5), 3));
-    Ok((cells, score, share_fired))
+    // No seed fired: no error at the stop (n/a, never 0).
+    let n = errs.len() as f64;
+    cells.push(fmt_sig(
+        (errs.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
+        3,
+    ));
+    let mean_abs = errs.iter().sum::<f64>() / n;
+    cells.push(fmt_sig(mean_abs, 3));
+    Ok((cells, score, share_fired, mean_abs))
 }

@@ -135,10 +135,14 @@ pub(super) fn section(
         truth_rows.push(truth_row);
     }
     sec.details.push(level_details(&level_rows));
+    let share = estimator_share(&c);
     sec.details.push(format!(
-        "**The estimator's share.** OSMC with the EKF's states against OSMC fed the plant's true states (same seeds):\n\n{}\n\nOf the comfort gain that OSMC achieves with the true states (1 - ratio), the EKF's estimation errors cost {} (per seed: 1 - gain with the EKF / gain with the true states).",
+        "**The estimator's share.** OSMC with the EKF's states against OSMC fed the plant's true states (same seeds):\n\n{}\n\nWhat this measures: the cost of the 4-state EKF's estimates of x1..x4, the controller and the filter given the true d_s0 (no estimation phase), not of a d_s0 estimate. Of the comfort gain that OSMC achieves with the true states (1 - ratio), the 4-state EKF's state estimates cost {} (per seed: 1 - gain with the EKF / gain with the true states); over the seeds: median {} %, range {} to {} %.",
         md_table(&["metric", "OSMC (EKF) / passive", "OSMC (true states) / passive", "OSMC (true states) / OSMC (EKF)"], &truth_rows),
-        fmt_summary_pct(&estimator_share(&c))
+        fmt_summary_pct(&share),
+        fmt_sig(100.0 * share.median, 3),
+        fmt_sig(100.0 * share.min, 3),
+        fmt_sig(100.0 * share.max, 3)
     ));
     sec.figures.push(Figure {
         file: super::types::FIG_RATIOS,

@@ -4,7 +4,7 @@
 //! within ±1 %", "rises") contradicts some of these rows; a why built from the numbers never does.
 
 use super::*;
-use crate::study::cases::{assemble, plan, Run, StudyRuns, DS0};
+use crate::study::cases::{assemble, plan, Run, StudyRuns, WindowFit, DS0, DS0_EXACT};
 use qc_stages::score::RunMetrics;
 use std::path::Path;
 
@@ -52,6 +52,13 @@ fn fake_run(seed: u64, level: f64, ds0_case: bool, rng: &mut Mix) -> Run {
         ds0_stop_time_s: ds0_case.then_some(5.0),
         ds0_stop: ds0_case.then(|| "max_time".to_string()),
     };
+    let fit = ds0_case.then(|| WindowFit {
+        ds0: -0.15 * v(1.0),
+        sd: 1e-3 * v(1.0),
+        sd_at: vec![Some(3e-3 * v(1.0)), Some(2e-3 * v(1.0)), None],
+        euler_ds0: -0.15 * v(1.0),
+        euler_sd: 1e-3 * v(1.0),
+    });
     Run {
         seed,
         m,
@@ -68,6 +75,8 @@ fn fake_run(seed: u64, level: f64, ds0_case: bool, rng: &mut Mix) -> Run {
             Vec::new()
         },
         seconds: 0.0,
+        window: 0,
+        fit,
     }
 }
 
@@ -80,7 +89,14 @@ fn fake_study(salt: u64) -> StudyRuns {
     let results = p
         .jobs
         .iter()
-        .map(|&(i, seed)| fake_run(seed, levels[i], p.cases[i].name == DS0, &mut rng))
+        .map(|&(i, seed)| {
+            fake_run(
+                seed,
+                levels[i],
+                [DS0, DS0_EXACT].contains(&p.cases[i].name.as_str()),
+                &mut rng,
+            )
+        })
         .collect();
     assemble(p, results)
 }
@@ -104,10 +120,11 @@ fn no_why_contradicts_its_row() {
 fn the_estimator_dependent_claims_have_both_readings() {
     let study = build(&fake_study(1)).unwrap();
     let claims: Vec<&Claim> = study.sections.iter().flat_map(|s| &s.claims).collect();
+    // Table 7.2's claims against the information bound do not depend on the estimator.
     let with_alt = |prefix: &str| {
         claims
             .iter()
-            .filter(|c| c.id.starts_with(prefix))
+            .filter(|c| c.id.starts_with(prefix) && !c.id.starts_with("7.2 bound"))
             .all(|c| c.alt.is_some())
     };
     for prefix in ["7.2 ", "7.3 ", "7.4 ", "7.5 conclusion", "combined"] {
@@ -115,7 +132,11 @@ fn the_estimator_dependent_claims_have_both_readings() {
     }
     assert!(claims
         .iter()
-        .filter(|c| c.id.starts_with("7.1") || c.id.starts_with("7.5/") || c.id.starts_with("7.7"))
+        .filter(|c| {
+            ["7.1", "7.2 bound", "7.5/", "7.7"]
+                .iter()
+                .any(|p| c.id.starts_with(p))
+        })
         .all(|c| c.alt.is_none()));
 }
 

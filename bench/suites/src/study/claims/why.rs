@@ -197,7 +197,7 @@ mod tests {
         let above = [1.1, 1.2, 1.15, 1.12];
         assert!(contradiction(&claim(&above, RATIO, "OSMC lowers a_w.")).is_some());
         assert!(contradiction(&claim(&above, RATIO, "a_w raises.")).is_none());
-        let level = Rule::Level { tol: 0.1 };
+        let level = Rule::Level;
         assert!(contradiction(&claim(&above, level, "It rises.")).is_some());
         // "rises" inside another word is not the verb.
         assert!(contradiction(&claim(&below, RATIO, "enterprises")).is_none());
