@@ -337,9 +337,11 @@ fn no_committed_verdict_holds_outside_its_interval() {
             ["CI", "within ±"].iter().any(|w| tolerance.contains(w)),
             "a claim row without its tolerance: {line}"
         );
+        // "a - (b) = c pp" states its value last.
         let Some(thesis) = cells[2]
-            .split_whitespace()
+            .rsplit("= ")
             .next()
+            .and_then(|t| t.split_whitespace().next())
             .and_then(|t| t.parse::<f64>().ok())
         else {
             continue;
