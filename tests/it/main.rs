@@ -8,6 +8,7 @@
 mod common;
 mod docs;
 
+mod bound;
 mod cli;
 mod deploy;
 mod example;
