@@ -12,6 +12,7 @@
 use std::borrow::Cow;
 use std::fmt;
 
+use crate::read::SampleCols;
 use crate::TickTiming;
 use qc_stages::{Command, Estimate, Measurement, PlantSample};
 use schemars::generate::SchemaSettings;
@@ -282,6 +283,38 @@ macro_rules! sample_codec {
 
         impl $codec {
             pub const NAME: &'static str = $name;
+            /// The f64 fields, in message order (after `tick`).
+            pub const FLOATS: &'static [&'static str] = &[$(stringify!($f)),*];
+            /// The integer fields, in message order (after the f64 fields).
+            pub const INTS: &'static [&'static str] = &[$(stringify!($i)),*];
+
+            /// Empty columns of this topic ([`SampleCols`]: `f64s` then `u32s`).
+            pub(crate) fn cols() -> SampleCols {
+                SampleCols::new(Self::FLOATS.len(), Self::INTS.len(), 0)
+            }
+
+            /// Appends sample `v` of tick `tick` to columns made by [`Self::cols`].
+            #[inline]
+            #[allow(unused_assignments, unused_mut, unused_variables)]
+            pub(crate) fn push(c: &mut SampleCols, tick: u64, v: &$ty) {
+                c.ticks.push(tick);
+                let mut j = 0;
+                $( c.f64s[j].push(v.$f); j += 1; )*
+                let mut j = 0;
+                $( c.u32s[j].push(u32::from(v.$i)); j += 1; )*
+            }
+
+            /// Row `i` of columns made by [`Self::cols`].
+            #[inline]
+            #[allow(unused_assignments, unused_mut, unused_variables)]
+            pub(crate) fn row(c: &SampleCols, i: usize) -> $ty {
+                let mut v = <$ty>::default();
+                let mut j = 0;
+                $( v.$f = c.f64s[j][i]; j += 1; )*
+                let mut j = 0;
+                $( v.$i = c.u32s[j][i]; j += 1; )*
+                v
+            }
 
             pub fn schema() -> String {
                 schema_text::<$msg>()
@@ -514,8 +547,52 @@ macro_rules! copy_timing {
 
 pub struct TimingCodec;
 
+/// `$m!` with the field list of `TickTiming` after `tick`, as string names.
+macro_rules! timing_names {
+    ($($f:ident),*) => { &[$(stringify!($f)),*] };
+}
+
 impl TimingCodec {
     pub const NAME: &'static str = "qcbench.TickTiming";
+    /// The fields after `tick`, all integers (u64), in message order.
+    pub const INTS: &'static [&'static str] = timing_fields!(timing_names!());
+
+    /// Empty columns of `/timing` ([`SampleCols`]: `u64s`).
+    pub(crate) fn cols() -> SampleCols {
+        SampleCols::new(0, 0, Self::INTS.len())
+    }
+
+    /// Appends `v` to columns made by [`Self::cols`].
+    #[inline]
+    pub(crate) fn push(c: &mut SampleCols, v: &TickTiming) {
+        macro_rules! put {
+            ($($f:ident),*) => {{
+                let mut j = 0;
+                $( c.u64s[j].push(v.$f); j += 1; )*
+                let _ = j;
+            }};
+        }
+        c.ticks.push(v.tick);
+        timing_fields!(put!());
+    }
+
+    /// Row `i` of columns made by [`Self::cols`].
+    #[inline]
+    pub(crate) fn row(c: &SampleCols, i: usize) -> TickTiming {
+        let mut t = TickTiming {
+            tick: c.ticks[i],
+            ..Default::default()
+        };
+        macro_rules! get {
+            ($($f:ident),*) => {{
+                let mut j = 0;
+                $( t.$f = c.u64s[j][i]; j += 1; )*
+                let _ = j;
+            }};
+        }
+        timing_fields!(get!());
+        t
+    }
 
     pub fn schema() -> String {
         schema_text::<TimingMsg>()

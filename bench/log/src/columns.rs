@@ -1,7 +1,27 @@
 //! A logged run as one table of typed columns per topic, named, typed and described by the
-//! log's own schemas (the codec's).
+//! log's own schemas (the codec's): from a [`LoggedRun`] ([`tables`], for `bench export`), or
+//! read straight into columns ([`read_columns`], for the Python package: the decoded values move
+//! into the columns without a copy, and a [`Selection`] of topics and ticks reads only the
+//! chunks that hold them).
+//!
+//! # A selective read
+//! A [`Selection`] of topics and ticks `[from, to)` decodes only those messages. On an intact
+//! file it reads only the chunks that hold a selected topic in the selected ticks (the summary
+//! section's chunk indexes say which; the physics topics share chunks, `/timing` has chunks of
+//! its own), and the `/summary` message's chunk, after checking the summary section's CRC. The
+//! checks are the bench's, on what is read: each chunk's CRC, the schemas, one message per
+//! selected topic per tick of the range (the file's message counts, from the CRC-checked
+//! statistics, say how many ticks the log holds), the metadata. What a selective read does
+//! not read, it does not check: the data section's CRC and the counts of the chunks it skipped
+//! (a full read checks both). A file without a summary section (a truncated log) is read
+//! through, decoding only the selection.
 
-use crate::TickTiming;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use crate::fault_log::{LoggedFault, FAULT_SCHEMA, FAULT_TOPIC};
+use crate::read::{read_decoded, FaultCols, Filter, SampleCols, TickRange, SAMPLE_TOPICS};
+use crate::{LogError, ReadOptions, RunMeta, TickTiming};
 use qc_stages::TickRecord;
 use serde_json::Value;
 
@@ -13,6 +33,8 @@ pub enum Values {
     F64(Vec<f64>),
     U64(Vec<u64>),
     U32(Vec<u32>),
+    /// Text (the `/fault` topic's `channel` and `kind`).
+    Str(Vec<String>),
 }
 
 impl Values {
@@ -21,6 +43,7 @@ impl Values {
             Values::F64(v) => v.len(),
             Values::U64(v) => v.len(),
             Values::U32(v) => v.len(),
+            Values::Str(v) => v.len(),
         }
     }
 
@@ -34,6 +57,17 @@ impl Values {
             Values::F64(_) => "float64",
             Values::U64(_) => "uint64",
             Values::U32(_) => "uint32",
+            Values::Str(_) => "string",
+        }
+    }
+
+    /// Bytes of the values (of text: its UTF-8 bytes).
+    pub fn bytes(&self) -> usize {
+        match self {
+            Values::F64(v) => 8 * v.len(),
+            Values::U64(v) => 8 * v.len(),
+            Values::U32(v) => 4 * v.len(),
+            Values::Str(v) => v.iter().map(String::len).sum(),
         }
     }
 }
@@ -98,7 +132,7 @@ struct Builder {
 }
 
 impl Builder {
-    fn new(schema: &str, ticks: &[u64]) -> Builder {
+    fn new(schema: &str, ticks: Vec<u64>) -> Builder {
         let props = serde_json::from_str::<Value>(schema)
             .ok()
             .and_then(|s| s.get("properties").cloned())
@@ -114,7 +148,7 @@ impl Builder {
             description: "The message's log time: the simulated time t_k = k x 1 ms, ns.".into(),
             values: Values::U64(log_time),
         });
-        b.push("tick", Values::U64(ticks.to_vec()));
+        b.push("tick", Values::U64(ticks));
         b
     }
 
@@ -127,6 +161,16 @@ impl Builder {
             name,
             unit: unit_of(name, &description),
             description,
+            values,
+        });
+    }
+
+    /// A column whose description is given here (the `/fault` schema has none).
+    fn push_described(&mut self, name: &'static str, description: &str, values: Values) {
+        self.columns.push(Column {
+            name,
+            unit: unit_of(name, description),
+            description: description.to_string(),
             values,
         });
     }
@@ -148,14 +192,14 @@ macro_rules! fields {
 
 fn record_tables(records: &[TickRecord]) -> [Table; 4] {
     let ticks: Vec<u64> = records.iter().map(|r| r.k).collect();
-    let mut p = Builder::new(&PlantCodec::schema(), &ticks);
+    let mut p = Builder::new(&PlantCodec::schema(), ticks.clone());
     fields!(p, records, plant, F64; x1, x2, x3, x4, zr, w, acc_u, acc_s, fa_applied);
-    let mut m = Builder::new(&MeasCodec::schema(), &ticks);
+    let mut m = Builder::new(&MeasCodec::schema(), ticks.clone());
     fields!(m, records, meas, F64; acc_u, acc_s, fa_applied);
-    let mut e = Builder::new(&EstimateCodec::schema(), &ticks);
+    let mut e = Builder::new(&EstimateCodec::schema(), ticks.clone());
     fields!(e, records, est, F64; x1, x2, x3, x4, ds0, p55, window_std);
     fields!(e, records, est, U32; active, stop);
-    let mut c = Builder::new(&CommandCodec::schema(), &ticks);
+    let mut c = Builder::new(&CommandCodec::schema(), ticks);
     fields!(c, records, cmd, F64; fa, fa_raw, u, s, ex_abs);
     fields!(c, records, cmd, U32; active, saturated);
     [
@@ -168,7 +212,7 @@ fn record_tables(records: &[TickRecord]) -> [Table; 4] {
 
 fn timing_table(timing: &[TickTiming]) -> Table {
     let ticks: Vec<u64> = timing.iter().map(|t| t.tick).collect();
-    let mut b = Builder::new(&TimingCodec::schema(), &ticks);
+    let mut b = Builder::new(&TimingCodec::schema(), ticks);
     macro_rules! timing {
         ($($f:ident),*) => { $( b.push(stringify!($f), Values::U64(timing.iter().map(|t| t.$f).collect())); )* };
     }
@@ -188,11 +232,233 @@ fn timing_table(timing: &[TickTiming]) -> Table {
     b.done("/timing")
 }
 
-/// The run's tables: the four physics topics, and `/timing` if the run recorded it.
+/// The `/fault` table: `log_time_ns`, `tick`, then the message's fields (`fault`, the number of
+/// the scenario's `[[faults]]` entry; `channel` and `kind` as text; `before` and `after`, a
+/// number that was not finite reads as NaN).
+fn fault_table(
+    ticks: Vec<u64>,
+    fault: Vec<u64>,
+    channel: Vec<String>,
+    kind: Vec<String>,
+    before: Vec<f64>,
+    after: Vec<f64>,
+) -> Table {
+    let mut b = Builder::new(FAULT_SCHEMA, ticks);
+    b.push_described(
+        "fault",
+        "The fault's index in the scenario's [[faults]] (from 0).",
+        Values::U64(fault),
+    );
+    b.push_described(
+        "channel",
+        "The faulted channel: meas.y1 or meas.y2 (the measurements), cmd.fa or estimate.x1 to x5.",
+        Values::Str(channel),
+    );
+    b.push_described(
+        "kind",
+        "The fault's kind: stuck, dropout, bias, drift, scale, noise, delay or spike.",
+        Values::Str(kind),
+    );
+    b.push_described(
+        "before",
+        "The producer's value (NaN when it was not finite).",
+        Values::F64(before),
+    );
+    b.push_described(
+        "after",
+        "What the consumer saw (NaN when it was not finite).",
+        Values::F64(after),
+    );
+    b.done(FAULT_TOPIC)
+}
+
+fn fault_table_of(f: &[LoggedFault]) -> Table {
+    fault_table(
+        f.iter().map(|e| e.tick).collect(),
+        f.iter().map(|e| e.fault as u64).collect(),
+        f.iter().map(|e| e.channel.clone()).collect(),
+        f.iter().map(|e| e.kind.clone()).collect(),
+        f.iter().map(|e| e.before).collect(),
+        f.iter().map(|e| e.after).collect(),
+    )
+}
+
+/// The run's tables: the four physics topics, `/timing` if the run recorded it, and `/fault`
+/// if the log has the channel (a run with signal faults).
 pub fn tables(run: &LoggedRun) -> Vec<Table> {
     let mut out: Vec<Table> = record_tables(&run.records).into();
     if !run.timing.is_empty() {
         out.push(timing_table(&run.timing));
     }
+    if let Some(f) = &run.faults {
+        out.push(fault_table_of(f));
+    }
     out
 }
+
+/// The sample topics a log may hold, in table order.
+pub const SAMPLE_TOPIC_NAMES: [&str; 6] = SAMPLE_TOPICS;
+
+/// What [`read_columns`] decodes.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Selection {
+    /// Some of [`SAMPLE_TOPIC_NAMES`]; None: every one.
+    pub topics: Option<Vec<String>>,
+    /// The ticks `[from, to)`; None: every tick.
+    pub ticks: Option<(u64, u64)>,
+}
+
+impl Selection {
+    fn filter(&self, path: &Path) -> Result<Filter, LogError> {
+        let mut f = Filter::all(false);
+        if let Some(ts) = &self.topics {
+            f.topics = [false; 6];
+            for t in ts {
+                let Some(i) = SAMPLE_TOPICS.iter().position(|s| s == t) else {
+                    return Err(LogError::Content {
+                        path: path.to_path_buf(),
+                        detail: format!(
+                            "no topic {t} in a qcbench log (its sample topics: {})",
+                            SAMPLE_TOPICS.join(", ")
+                        ),
+                    });
+                };
+                f.topics[i] = true;
+            }
+        }
+        if let Some((from, to)) = self.ticks {
+            f.ticks = TickRange { from, to };
+        }
+        Ok(f)
+    }
+}
+
+/// A run read into columns ([`read_columns`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColumnRun {
+    pub meta: RunMeta,
+    /// The `qcbench` metadata record, every key as written.
+    pub metadata: BTreeMap<String, String>,
+    /// The selected topics the log has, in [`SAMPLE_TOPIC_NAMES`] order (`/timing` only if the
+    /// run recorded timing, `/fault` only if the log has the channel), each cut to the complete
+    /// ticks and to the selected ones.
+    pub tables: Vec<Table>,
+    /// The `/summary` message, parsed and as written.
+    pub summary: Option<Value>,
+    pub summary_text: Option<String>,
+    /// Messages per topic in the file (of a selective read of an intact file: by its summary
+    /// statistics).
+    pub counts: BTreeMap<String, u64>,
+    pub warnings: Vec<String>,
+    pub truncated: bool,
+    /// The complete ticks of the log (whatever the selection).
+    pub ticks: usize,
+    pub file_bytes: u64,
+    /// Only some chunks were read, through the chunk indexes.
+    pub partial: bool,
+    /// Chunks (and runs of loose records) decoded, and chunks not read.
+    pub chunks_read: usize,
+    pub chunks_skipped: usize,
+}
+
+impl ColumnRun {
+    /// Bytes of every column's values.
+    pub fn column_bytes(&self) -> usize {
+        self.tables
+            .iter()
+            .flat_map(|t| &t.columns)
+            .map(|c| c.values.bytes())
+            .sum()
+    }
+}
+
+/// The columns of one sample topic (index into [`SAMPLE_TOPICS`], not `/fault`).
+fn sample_table(i: usize, c: SampleCols) -> Table {
+    let SampleCols {
+        ticks,
+        f64s,
+        u32s,
+        u64s,
+    } = c;
+    let (schema, floats, ints): (String, &[&'static str], &[&'static str]) = match i {
+        0 => (PlantCodec::schema(), PlantCodec::FLOATS, PlantCodec::INTS),
+        1 => (MeasCodec::schema(), MeasCodec::FLOATS, MeasCodec::INTS),
+        2 => (
+            EstimateCodec::schema(),
+            EstimateCodec::FLOATS,
+            EstimateCodec::INTS,
+        ),
+        3 => (
+            CommandCodec::schema(),
+            CommandCodec::FLOATS,
+            CommandCodec::INTS,
+        ),
+        _ => (TimingCodec::schema(), &[], TimingCodec::INTS),
+    };
+    let mut b = Builder::new(&schema, ticks);
+    for (name, v) in floats.iter().zip(f64s) {
+        b.push(name, Values::F64(v));
+    }
+    for (name, v) in ints.iter().zip(u32s) {
+        b.push(name, Values::U32(v));
+    }
+    for (name, v) in ints.iter().zip(u64s) {
+        b.push(name, Values::U64(v));
+    }
+    b.done(SAMPLE_TOPICS[i])
+}
+
+/// Reads a run log into columns: the selected topics and ticks, with the bench's checks (see
+/// the module docs). The values are those of [`read_run`](crate::read_run) bit for bit.
+pub fn read_columns(
+    path: &Path,
+    sel: &Selection,
+    opts: &ReadOptions,
+) -> Result<ColumnRun, LogError> {
+    let filter = sel.filter(path)?;
+    let d = read_decoded(path, opts, &filter)?;
+    let mut tables = Vec::new();
+    for (i, c) in d.samples.into_iter().enumerate() {
+        // /timing only when the run recorded it (an in-process run's log has the channel)
+        let recorded = if i == 4 {
+            d.counts.get(crate::TIMING_TOPIC).copied().unwrap_or(0) > 0
+        } else {
+            d.has_channel[i]
+        };
+        if filter.topics[i] && recorded {
+            tables.push(sample_table(i, c));
+        }
+    }
+    if let Some(f) = d.fault {
+        if filter.topics[5] {
+            let FaultCols {
+                ticks,
+                fault,
+                channel,
+                kind,
+                before,
+                after,
+            } = f;
+            tables.push(fault_table(ticks, fault, channel, kind, before, after));
+        }
+    }
+    Ok(ColumnRun {
+        meta: d.meta,
+        metadata: d.metadata,
+        tables,
+        summary: d.summary,
+        summary_text: d.summary_text,
+        counts: d.counts,
+        warnings: d.warnings,
+        truncated: d.truncated,
+        ticks: d.ticks,
+        file_bytes: d.file_bytes,
+        partial: d.partial,
+        chunks_read: d.chunks_read,
+        chunks_skipped: d.chunks_skipped,
+    })
+}
+
+#[cfg(test)]
+#[path = "columns_tests.rs"]
+mod tests;

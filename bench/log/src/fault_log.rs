@@ -93,6 +93,40 @@ pub struct LoggedFault {
     pub after: f64,
 }
 
+/// One `/fault` message as the reader decodes it: a number that was not finite (written as
+/// JSON `null`) reads as NaN.
+pub(crate) struct FaultRow {
+    pub(crate) tick: u64,
+    pub(crate) fault: u64,
+    pub(crate) channel: String,
+    pub(crate) kind: String,
+    pub(crate) before: f64,
+    pub(crate) after: f64,
+}
+
+/// Decodes one `/fault` message (unknown fields are refused, as for the other topics).
+pub(crate) fn decode(bytes: &[u8]) -> Result<FaultRow, String> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Msg {
+        tick: u64,
+        fault: u64,
+        channel: String,
+        kind: String,
+        before: Option<f64>,
+        after: Option<f64>,
+    }
+    let m: Msg = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+    Ok(FaultRow {
+        tick: m.tick,
+        fault: m.fault,
+        channel: m.channel,
+        kind: m.kind,
+        before: m.before.unwrap_or(f64::NAN),
+        after: m.after.unwrap_or(f64::NAN),
+    })
+}
+
 /// The `/fault` messages of a finished log, in file order (none for a run without signal
 /// faults). For the report's fault windows and for checks; the physics reader ignores them.
 pub fn read_fault_events(path: &std::path::Path) -> Result<Vec<LoggedFault>, crate::LogError> {

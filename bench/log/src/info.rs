@@ -91,7 +91,7 @@ const MAGIC_LEN: u64 = 8;
 /// Checks the summary section's CRC32 against the footer's (as `read_run` does while it reads
 /// the whole file): every byte from the summary's start through the footer's
 /// summary_offset_start. A footer CRC of 0 means none was written (MCAP's convention).
-pub(super) fn check_summary_crc(file: &mut File, len: u64, path: &Path) -> Result<(), LogError> {
+pub(crate) fn check_summary_crc(file: &mut File, len: u64, path: &Path) -> Result<(), LogError> {
     let corrupt = |detail: String| LogError::Corrupt {
         path: path.to_path_buf(),
         detail,

@@ -86,6 +86,7 @@ mod tests;
 pub use codec::{
     summary_schema, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec, SUMMARY_NAME,
 };
+pub use columns::{read_columns, ColumnRun, Selection};
 pub use error::LogError;
 pub use fault_log::{read_fault_events, LoggedFault, FAULT_TOPIC};
 pub use format::{

@@ -14,7 +14,7 @@ use crate::*;
 
 /// A fresh private temporary folder (`tempfile`), removed when the test passes (kept when it
 /// fails).
-struct TmpDir(Option<tempfile::TempDir>);
+pub(super) struct TmpDir(Option<tempfile::TempDir>);
 impl Drop for TmpDir {
     fn drop(&mut self) {
         if std::thread::panicking() {
@@ -29,7 +29,7 @@ impl std::ops::Deref for TmpDir {
     }
 }
 
-fn tmpdir(name: &str) -> TmpDir {
+pub(super) fn tmpdir(name: &str) -> TmpDir {
     TmpDir(Some(
         tempfile::Builder::new()
             .prefix(&format!("qc-mcap-{name}-"))
@@ -506,7 +506,7 @@ fn mcap_log_dropped_recorder_leaves_a_readable_prefix() {
 
 /// Writes a log by hand: ticks 0..n, leaving out `skip` = (topic index, tick), repeating
 /// `dup`.
-fn crafted(path: &Path, n: u64, skip: Option<(usize, u64)>, dup: Option<(usize, u64)>) {
+pub(super) fn crafted(path: &Path, n: u64, skip: Option<(usize, u64)>, dup: Option<(usize, u64)>) {
     let mut st =
         WriterState::open(path, &synthetic_meta(n), Hooks::default().open, CHUNK_SIZE).unwrap();
     for k in 0..n {

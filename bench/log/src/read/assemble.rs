@@ -1,40 +1,34 @@
-//! Reader, phase 3: the checked samples assembled into one record per tick.
+//! Reader, phase 3: the checked samples assembled, as one record per tick (the bench's form)
+//! or as the typed columns of each topic ([`crate::columns`]).
 
+use crate::codec::{CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec};
 use crate::TickTiming;
 use qc_stages::TickRecord;
 
-use super::decode::ChunkOut;
+use super::checks::Merged;
+use super::decode::TIMING;
 
 /// The first `n` ticks' records and timing (of a truncated file: the complete ticks only),
-/// and the `/summary` message, straight from the per-chunk outputs (no intermediate copies).
-pub(super) fn assemble(
-    outs: &mut [ChunkOut],
+/// and the `/summary` message.
+pub(super) fn records(
+    m: &mut Merged,
     n: usize,
 ) -> (Vec<TickRecord>, Vec<TickTiming>, Option<serde_json::Value>) {
-    let mut records = Vec::with_capacity(n);
-    let mut plant = outs.iter().flat_map(|o| o.plant.iter());
-    let mut meas = outs.iter().flat_map(|o| o.meas.iter());
-    let mut est = outs.iter().flat_map(|o| o.est.iter());
-    let mut cmd = outs.iter().flat_map(|o| o.cmd.iter());
-    for k in 0..n as u64 {
-        let (Some(p), Some(m), Some(e), Some(c)) =
-            (plant.next(), meas.next(), est.next(), cmd.next())
-        else {
-            break;
-        };
+    let [p, me, e, c, t] = &m.samples;
+    let n_rec = n.min(p.len()).min(me.len()).min(e.len()).min(c.len());
+    let mut records = Vec::with_capacity(n_rec);
+    for i in 0..n_rec {
         records.push(TickRecord {
-            k,
-            plant: p.1,
-            meas: m.1,
-            est: e.1,
-            cmd: c.1,
+            k: p.ticks[i],
+            plant: PlantCodec::row(p, i),
+            meas: MeasCodec::row(me, i),
+            est: EstimateCodec::row(e, i),
+            cmd: CommandCodec::row(c, i),
         });
     }
-    let timing: Vec<TickTiming> = outs
-        .iter()
-        .flat_map(|o| o.timing.iter().copied())
-        .take(n)
+    let timing: Vec<TickTiming> = (0..n.min(t.len()))
+        .map(|i| TimingCodec::row(&m.samples[TIMING], i))
         .collect();
-    let summary = outs.iter_mut().find_map(|o| o.summary.pop());
+    let summary = m.summary.pop().map(|s| s.value);
     (records, timing, summary)
 }

@@ -8,33 +8,114 @@ use std::path::Path;
 
 use mcap::McapError;
 
-use super::decode::{classify_for, decode_message, expected_schema, ChunkOut, Kind, WorkError};
+use super::cols::{FaultCols, SampleCols};
+use super::decode::{
+    classify_for, decode_message, empty_samples, expected_schema, ChannelDef, ChunkOut, Filter,
+    Kind, SummaryMsg, WorkError, FAULT, SAMPLE_TOPICS, TIMING,
+};
 use super::scan::{Scanned, TopLevel};
 use crate::error::{content, corrupt, LogError};
+use crate::fault_log::FAULT_TOPIC;
 use crate::format::{RunMeta, LOG_FORMAT, PHYSICS_TOPICS, SUMMARY_TOPIC, TIMING_TOPIC};
 
-/// The work items' outputs in file order, and what was learnt about the channels.
+/// The work items' outputs merged in file order, and what was learnt about the channels.
 pub(super) struct Merged {
-    pub(super) outs: Vec<ChunkOut>,
+    /// The decoded messages of the four physics topics and `/timing` (by topic index).
+    pub(super) samples: [SampleCols; 5],
+    pub(super) fault: FaultCols,
+    pub(super) summary: Vec<SummaryMsg>,
+    /// Messages of each sample topic counted, not decoded.
+    pub(super) counted: [u64; 6],
     /// channel id -> (topic, kind)
     pub(super) kinds: HashMap<u16, (String, Kind)>,
     /// Messages on topics this reader does not know.
     pub(super) other: BTreeMap<String, u64>,
-    pub(super) timing_skipped: u64,
+    /// Work items merged.
+    pub(super) items: usize,
 }
 
-/// Merges the work results in file order; checks each channel's schema and that every message
-/// refers to a channel defined before it.
-pub(super) fn merge(path: &Path, sc: &mut Scanned, skip_timing: bool) -> Result<Merged, LogError> {
-    let mut m = Merged {
-        outs: Vec::with_capacity(sc.results.len()),
-        kinds: HashMap::new(),
-        other: BTreeMap::new(),
-        timing_skipped: 0,
-    };
-    let mut schemas: HashMap<u16, (String, String)> = HashMap::new();
-    for (i, r) in std::mem::take(&mut sc.results).into_iter().enumerate() {
-        let label = &sc.labels[i];
+impl Merged {
+    /// The log defines a channel of sample topic `i`.
+    pub(super) fn has_channel(&self, i: usize) -> bool {
+        self.kinds
+            .values()
+            .any(|(t, _)| t.as_str() == super::decode::SAMPLE_TOPICS[i])
+    }
+}
+
+/// Merges the work items' outputs as they come, in file order: checks each channel's schema
+/// and that every message refers to a channel defined before it, and moves the decoded samples
+/// onto the run's columns (so a chunk's own columns are given back as soon as it is merged).
+pub(super) struct Merger<'a> {
+    path: &'a Path,
+    filter: Filter,
+    m: Merged,
+    schemas: HashMap<u16, (String, String)>,
+    error: Option<LogError>,
+}
+
+impl<'a> Merger<'a> {
+    pub(super) fn new(path: &'a Path, filter: Filter) -> Merger<'a> {
+        Merger {
+            path,
+            filter,
+            m: Merged {
+                samples: empty_samples(),
+                fault: FaultCols::default(),
+                summary: Vec::new(),
+                counted: [0; 6],
+                kinds: HashMap::new(),
+                other: BTreeMap::new(),
+                items: 0,
+            },
+            schemas: HashMap::new(),
+            error: None,
+        }
+    }
+
+    /// Channels and schemas known before the data (from the summary section, when only some
+    /// chunks are read).
+    pub(super) fn define(
+        &mut self,
+        schemas: impl IntoIterator<Item = (u16, String, String)>,
+        channels: impl IntoIterator<Item = ChannelDef>,
+    ) -> Result<(), LogError> {
+        for (id, name, enc) in schemas {
+            self.schemas.insert(id, (name, enc));
+        }
+        for c in channels {
+            check_schema(self.path, &c.topic, c.schema_id, &self.schemas)?;
+            let kind = classify_for(&c.topic, &c.encoding, &self.filter);
+            self.m.kinds.insert(c.id, (c.topic, kind));
+        }
+        Ok(())
+    }
+
+    /// The channel kinds known so far (for the workers).
+    pub(super) fn kinds(&self) -> HashMap<u16, Kind> {
+        self.m
+            .kinds
+            .iter()
+            .map(|(id, (_, k))| (*id, k.clone()))
+            .collect()
+    }
+
+    /// The next work item in file order (None: it was never decoded). After the first error,
+    /// the rest is ignored.
+    pub(super) fn push(&mut self, label: &str, r: Option<Result<ChunkOut, WorkError>>) {
+        if self.error.is_none() {
+            if let Err(e) = self.push_inner(label, r) {
+                self.error = Some(e);
+            }
+        }
+    }
+
+    fn push_inner(
+        &mut self,
+        label: &str,
+        r: Option<Result<ChunkOut, WorkError>>,
+    ) -> Result<(), LogError> {
+        let path = self.path;
         let mut out = match r {
             Some(Ok(o)) => o,
             Some(Err(WorkError::Corrupt(e))) => return Err(corrupt(path, format!("{label}: {e}"))),
@@ -46,15 +127,16 @@ pub(super) fn merge(path: &Path, sc: &mut Scanned, skip_timing: bool) -> Result<
                 })
             }
         };
+        self.m.items += 1;
         for (id, name, enc) in out.schemas.drain(..) {
-            schemas.insert(id, (name, enc));
+            self.schemas.insert(id, (name, enc));
         }
         for c in out.channels.drain(..) {
-            check_schema(path, &c.topic, c.schema_id, &schemas)?;
-            let kind = classify_for(&c.topic, &c.encoding, skip_timing);
-            m.kinds.insert(c.id, (c.topic, kind));
+            check_schema(path, &c.topic, c.schema_id, &self.schemas)?;
+            let kind = classify_for(&c.topic, &c.encoding, &self.filter);
+            self.m.kinds.insert(c.id, (c.topic, kind));
         }
-        if let Some(id) = out.used.iter().find(|id| !m.kinds.contains_key(id)) {
+        if let Some(id) = out.used.iter().find(|id| !self.m.kinds.contains_key(id)) {
             return Err(content(
                 path,
                 format!(
@@ -63,15 +145,14 @@ pub(super) fn merge(path: &Path, sc: &mut Scanned, skip_timing: bool) -> Result<
             ));
         }
         let deferred = std::mem::take(&mut out.deferred);
-        m.take_counts(&mut out);
-        m.outs.push(out);
+        self.take(&mut out);
         // Messages from the first one whose channel the worker had not seen yet (its channel
         // record is in a chunk decoded later): decode them now, after the chunk's others, which
         // keeps file order.
         if !deferred.is_empty() {
             let mut tmp = ChunkOut::default();
             for (h, payload) in deferred {
-                let Some((_, kind)) = m.kinds.get(&h.channel_id) else {
+                let Some((_, kind)) = self.m.kinds.get(&h.channel_id) else {
                     return Err(content(
                         path,
                         format!(
@@ -80,22 +161,34 @@ pub(super) fn merge(path: &Path, sc: &mut Scanned, skip_timing: bool) -> Result<
                         ),
                     ));
                 };
-                decode_message(kind, h, &payload, &mut tmp)
+                decode_message(kind, h, &payload, &self.filter, &mut tmp)
                     .map_err(|e| content(path, format!("{label}: {e}")))?;
             }
-            m.take_counts(&mut tmp);
-            m.outs.push(tmp);
+            self.take(&mut tmp);
+        }
+        Ok(())
+    }
+
+    fn take(&mut self, out: &mut ChunkOut) {
+        for (a, b) in self.m.samples.iter_mut().zip(&mut out.samples) {
+            a.append(b);
+        }
+        self.m.fault.append(&mut out.fault);
+        self.m.summary.append(&mut out.summary);
+        for (t, n) in std::mem::take(&mut out.other) {
+            *self.m.other.entry(t).or_default() += n;
+        }
+        for (a, b) in self.m.counted.iter_mut().zip(out.counted) {
+            *a += b;
         }
     }
-    Ok(m)
-}
 
-impl Merged {
-    fn take_counts(&mut self, out: &mut ChunkOut) {
-        for (t, n) in std::mem::take(&mut out.other) {
-            *self.other.entry(t).or_default() += n;
+    /// What was merged, or the first error.
+    pub(super) fn finish(self) -> Result<Merged, LogError> {
+        match self.error {
+            Some(e) => Err(e),
+            None => Ok(self.m),
         }
-        self.timing_skipped += out.timing_skipped;
     }
 }
 
@@ -143,8 +236,7 @@ pub(super) fn truncated(path: &Path, sc: &mut Scanned) -> Result<bool, LogError>
             path,
             format!(
                 "{e} (after {} records, {} chunks)",
-                sc.top.records,
-                sc.labels.len()
+                sc.top.records, sc.items
             ),
         ));
     }
@@ -153,51 +245,68 @@ pub(super) fn truncated(path: &Path, sc: &mut Scanned) -> Result<bool, LogError>
 
 /// Messages per topic.
 pub(super) struct Tally {
-    /// Decoded messages of the four physics topics.
-    pub(super) lens: [usize; 4],
-    pub(super) timing_decoded: usize,
-    /// `/timing` messages counted, not decoded (skip_timing).
-    pub(super) timing_skipped: u64,
+    /// Messages of each sample topic (the four physics topics, `/timing`, `/fault`) in the
+    /// file, decoded or not (of a partial read: by the summary statistics).
+    pub(super) lens: [usize; 6],
     pub(super) summaries: usize,
     /// Per topic, every topic in the file.
     pub(super) counts: BTreeMap<String, u64>,
 }
 
-/// Counts the messages per topic and checks them against the summary statistics (intact files).
+/// Counts the messages per topic and checks them against the summary statistics (intact files,
+/// read whole).
 pub(super) fn tally(
     path: &Path,
     sc: &Scanned,
     m: &Merged,
     warnings: &mut Vec<String>,
 ) -> Result<Tally, LogError> {
-    let count = |f: fn(&ChunkOut) -> usize| m.outs.iter().map(f).sum::<usize>();
-    let lens = [
-        count(|o| o.plant.len()),
-        count(|o| o.meas.len()),
-        count(|o| o.est.len()),
-        count(|o| o.cmd.len()),
-    ];
-    let timing_decoded = count(|o| o.timing.len());
-    let summaries = count(|o| o.summary.len());
+    let mut lens = [0usize; 6];
+    for (i, l) in lens.iter_mut().enumerate().take(5) {
+        *l = m.samples[i].len() + m.counted[i] as usize;
+    }
+    lens[FAULT] = m.fault.len() + m.counted[FAULT] as usize;
     // /timing chunks were skipped: take the count from the (CRC-checked) statistics
-    let timing_skipped = if sc.skipped_chunks > 0 {
-        sc.timing_total
-    } else {
-        m.timing_skipped
-    };
+    if sc.skipped_chunks > 0 && !sc.partial {
+        lens[TIMING] = sc.timing_total as usize;
+    }
+    let summaries = m.summary.len();
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    if sc.partial {
+        // Only some chunks were read: the counts are the (CRC-checked) statistics'.
+        let st = sc.top.stats.as_ref();
+        for (id, (topic, _)) in &m.kinds {
+            let n = st
+                .and_then(|s| s.channel_message_counts.get(id))
+                .copied()
+                .unwrap_or(0);
+            *counts.entry(topic.clone()).or_default() += n;
+        }
+        for (i, t) in SAMPLE_TOPICS.iter().enumerate() {
+            lens[i] = counts.get(*t).copied().unwrap_or(0) as usize;
+        }
+        counts.entry(TIMING_TOPIC.into()).or_default();
+        counts.entry(SUMMARY_TOPIC.into()).or_default();
+        for t in PHYSICS_TOPICS {
+            counts.entry(t.into()).or_default();
+        }
+        return Ok(Tally {
+            lens,
+            summaries,
+            counts,
+        });
+    }
     for (t, n) in PHYSICS_TOPICS.iter().zip(lens) {
         counts.insert(t.to_string(), n as u64);
     }
-    counts.insert(TIMING_TOPIC.into(), timing_decoded as u64 + timing_skipped);
+    counts.insert(TIMING_TOPIC.into(), lens[TIMING] as u64);
     counts.insert(SUMMARY_TOPIC.into(), summaries as u64);
+    if m.has_channel(FAULT) {
+        counts.insert(FAULT_TOPIC.into(), lens[FAULT] as u64);
+    }
     for (t, n) in &m.other {
         counts.insert(t.clone(), *n);
-        // `/fault` is known: the signal faults' events, recomputed from the samples (the
-        // physics does not need them).
-        if t != crate::FAULT_TOPIC {
-            warnings.push(format!("{n} message(s) on unknown topic {t} ignored"));
-        }
+        warnings.push(format!("{n} message(s) on unknown topic {t} ignored"));
     }
     // The summary statistics (intact files) must agree with what the data section holds.
     if let Some(st) = &sc.top.stats {
@@ -214,8 +323,6 @@ pub(super) fn tally(
     }
     Ok(Tally {
         lens,
-        timing_decoded,
-        timing_skipped,
         summaries,
         counts,
     })
@@ -275,36 +382,36 @@ pub(super) fn run_meta(
     })
 }
 
-/// Exactly one message per topic per tick, ticks 0..N; returns N, the complete ticks (of a
-/// truncated file: those that every physics topic holds).
+/// Exactly one message per topic per tick, ticks 0..N (of a read of the ticks `range`: the
+/// decoded ones are exactly those of the range); returns N, the complete ticks (of a truncated
+/// file: those that every physics topic holds).
 pub(super) fn ticks(
     path: &Path,
-    outs: &[ChunkOut],
+    m: &Merged,
     t: &Tally,
     truncated: bool,
+    filter: &Filter,
 ) -> Result<usize, LogError> {
-    let c = |r: Result<(), String>| r.map_err(|e| content(path, e));
-    c(contiguous(
-        "/plant",
-        outs.iter().flat_map(|o| o.plant.iter().map(|x| x.0)),
-    ))?;
-    c(contiguous(
-        "/meas",
-        outs.iter().flat_map(|o| o.meas.iter().map(|x| x.0)),
-    ))?;
-    c(contiguous(
-        "/estimate",
-        outs.iter().flat_map(|o| o.est.iter().map(|x| x.0)),
-    ))?;
-    c(contiguous(
-        "/command",
-        outs.iter().flat_map(|o| o.cmd.iter().map(|x| x.0)),
-    ))?;
-    c(contiguous(
-        "/timing",
-        outs.iter().flat_map(|o| o.timing.iter().map(|x| x.tick)),
-    ))?;
-    let lens = &t.lens;
+    let range = filter.ticks;
+    for (i, topic) in SAMPLE_TOPICS.iter().enumerate().take(5) {
+        let ticks = &m.samples[i].ticks;
+        contiguous(topic, range.from, ticks.iter().copied()).map_err(|e| content(path, e))?;
+        // The range's last ticks must be there too (those of the file, when it is cut).
+        let total = t.lens[i] as u64;
+        let want = range.to.min(total).saturating_sub(range.from.min(total));
+        let have = ticks.len() as u64;
+        if filter.topics[i] && have < want && !truncated {
+            return Err(content(
+                path,
+                format!(
+                    "missing message on {topic} at tick {} ({} has {total} messages)",
+                    range.from + have,
+                    topic
+                ),
+            ));
+        }
+    }
+    let lens = &t.lens[..4];
     let n = *lens.iter().min().unwrap_or(&0);
     let max = *lens.iter().max().unwrap_or(&0);
     if n != max && !truncated {
@@ -319,7 +426,7 @@ pub(super) fn ticks(
             ),
         ));
     }
-    let timing_n = t.timing_decoded + t.timing_skipped as usize;
+    let timing_n = t.lens[TIMING];
     // (A truncated file may have less timing than physics: the timing chunk of the last
     // group may be lost.)
     if timing_n != 0 && timing_n != n && !truncated {
@@ -341,10 +448,10 @@ pub(super) fn ticks(
     Ok(n)
 }
 
-/// The ticks of one topic are 0, 1, 2, ...
-fn contiguous(topic: &str, ticks: impl Iterator<Item = u64>) -> Result<(), String> {
+/// The ticks of one topic are `from`, `from + 1`, ...
+fn contiguous(topic: &str, from: u64, ticks: impl Iterator<Item = u64>) -> Result<(), String> {
     for (i, t) in ticks.enumerate() {
-        let i = i as u64;
+        let i = from + i as u64;
         if t != i {
             return Err(if t > i {
                 format!("missing message on {topic} at tick {i} (the next one is tick {t})")
@@ -367,7 +474,7 @@ pub(super) fn end_warnings(
     truncated: bool,
     warnings: &mut Vec<String>,
 ) {
-    let max = *t.lens.iter().max().unwrap_or(&0);
+    let max = *t.lens[..4].iter().max().unwrap_or(&0);
     if truncated {
         let what = if sc.top.data_end {
             "all data is present, the summary section is incomplete"

@@ -4,46 +4,78 @@
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Mutex;
 
-use crate::TickTiming;
 use mcap::records::op;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
-use qc_stages::{Command, Estimate, Measurement, PlantSample};
+
+use super::cols::{FaultCols, SampleCols, TickRange};
+use crate::fault_log::{self, FAULT_SCHEMA_NAME, FAULT_TOPIC};
 
 use crate::codec::{
     parse_summary, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec, SUMMARY_NAME,
 };
 use crate::format::{CHUNK_LIMIT, TICK_NS};
 
+/// The sample topics the reader decodes, by index: the four physics topics, `/timing`, `/fault`.
+pub(crate) const SAMPLE_TOPICS: [&str; 6] = [
+    "/plant",
+    "/meas",
+    "/estimate",
+    "/command",
+    "/timing",
+    FAULT_TOPIC,
+];
+pub(crate) const TIMING: usize = 4;
+pub(crate) const FAULT: usize = 5;
+
+/// What a read decodes: which of [`SAMPLE_TOPICS`] (the others are only counted) and which
+/// ticks (messages of other ticks are counted, not decoded).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Filter {
+    pub(crate) topics: [bool; 6],
+    pub(crate) ticks: TickRange,
+}
+
+impl Filter {
+    /// Everything (`skip_timing`: all but `/timing`).
+    pub(crate) fn all(skip_timing: bool) -> Filter {
+        let mut topics = [true; 6];
+        topics[TIMING] = !skip_timing;
+        Filter {
+            topics,
+            ticks: TickRange::ALL,
+        }
+    }
+
+    pub(crate) fn is_all(&self) -> bool {
+        self.topics.iter().all(|&t| t) && self.ticks == TickRange::ALL
+    }
+}
+
 #[derive(Clone, Debug)]
 pub(super) enum Kind {
-    Plant,
-    Meas,
-    Estimate,
-    Command,
-    Timing,
+    /// One of [`SAMPLE_TOPICS`], decoded.
+    Sample(usize),
     Summary,
     Other(String),
     Bad(String),
-    /// Counted, not decoded (`ReadOptions::skip_timing`).
-    Skipped,
+    /// One of [`SAMPLE_TOPICS`], counted, not decoded (not selected, `skip_timing`).
+    Counted(usize),
 }
 
-pub(super) fn classify_for(topic: &str, encoding: &str, skip_timing: bool) -> Kind {
+pub(super) fn classify_for(topic: &str, encoding: &str, filter: &Filter) -> Kind {
     match classify(topic, encoding) {
-        Kind::Timing if skip_timing => Kind::Skipped,
+        Kind::Sample(i) if !filter.topics[i] => Kind::Counted(i),
         k => k,
     }
 }
 
 fn classify(topic: &str, encoding: &str) -> Kind {
     let known = match topic {
-        "/plant" => Kind::Plant,
-        "/meas" => Kind::Meas,
-        "/estimate" => Kind::Estimate,
-        "/command" => Kind::Command,
-        "/timing" => Kind::Timing,
         "/summary" => Kind::Summary,
-        other => return Kind::Other(other.to_string()),
+        t => match SAMPLE_TOPICS.iter().position(|s| *s == t) {
+            Some(i) => Kind::Sample(i),
+            None => return Kind::Other(t.to_string()),
+        },
     };
     if encoding != "json" {
         return Kind::Bad(format!(
@@ -61,6 +93,7 @@ pub(super) fn expected_schema(topic: &str) -> Option<&'static str> {
         "/command" => CommandCodec::NAME,
         "/timing" => TimingCodec::NAME,
         "/summary" => SUMMARY_NAME,
+        FAULT_TOPIC => FAULT_SCHEMA_NAME,
         _ => return None,
     })
 }
@@ -78,20 +111,52 @@ pub(super) struct MsgHead {
     pub(super) log_time: u64,
 }
 
-#[derive(Default)]
+/// The `/summary` message: parsed, and its text as written.
+pub(crate) struct SummaryMsg {
+    pub(crate) value: serde_json::Value,
+    pub(crate) text: String,
+}
+
 pub(super) struct ChunkOut {
     pub(super) channels: Vec<ChannelDef>,
     pub(super) schemas: Vec<(u16, String, String)>,
     pub(super) used: Vec<u16>,
-    pub(super) plant: Vec<(u64, PlantSample)>,
-    pub(super) meas: Vec<(u64, Measurement)>,
-    pub(super) est: Vec<(u64, Estimate)>,
-    pub(super) cmd: Vec<(u64, Command)>,
-    pub(super) timing: Vec<TickTiming>,
-    pub(super) summary: Vec<serde_json::Value>,
+    /// The decoded messages of the four physics topics and `/timing`, by topic index.
+    pub(super) samples: [SampleCols; 5],
+    pub(super) fault: FaultCols,
+    pub(super) summary: Vec<SummaryMsg>,
     pub(super) other: BTreeMap<String, u64>,
-    pub(super) timing_skipped: u64,
+    /// Messages of each of [`SAMPLE_TOPICS`] counted, not decoded (not selected, or of ticks
+    /// outside the range).
+    pub(super) counted: [u64; 6],
     pub(super) deferred: Vec<(MsgHead, Vec<u8>)>,
+}
+
+impl Default for ChunkOut {
+    fn default() -> Self {
+        ChunkOut {
+            channels: Vec::new(),
+            schemas: Vec::new(),
+            used: Vec::new(),
+            samples: empty_samples(),
+            fault: FaultCols::default(),
+            summary: Vec::new(),
+            other: BTreeMap::new(),
+            counted: [0; 6],
+            deferred: Vec::new(),
+        }
+    }
+}
+
+/// Empty columns of the four physics topics and `/timing`.
+pub(crate) fn empty_samples() -> [SampleCols; 5] {
+    [
+        PlantCodec::cols(),
+        MeasCodec::cols(),
+        EstimateCodec::cols(),
+        CommandCodec::cols(),
+        TimingCodec::cols(),
+    ]
 }
 
 pub(super) enum WorkError {
@@ -114,41 +179,48 @@ pub(super) fn decode_message(
     kind: &Kind,
     h: MsgHead,
     payload: &[u8],
+    filter: &Filter,
     out: &mut ChunkOut,
 ) -> Result<(), String> {
     let ctx = |topic: &str, e: String| format!("{topic} message at log_time {}: {e}", h.log_time);
+    macro_rules! sample {
+        ($i:expr, $codec:ident) => {{
+            let topic = SAMPLE_TOPICS[$i];
+            let (t, v) = $codec::decode(payload).map_err(|e| ctx(topic, e))?;
+            check_time(topic, t, h)?;
+            $codec::push(&mut out.samples[$i], t, &v);
+        }};
+    }
     match kind {
-        Kind::Plant => {
-            let (t, v) = PlantCodec::decode(payload).map_err(|e| ctx("/plant", e))?;
-            check_time("/plant", t, h)?;
-            out.plant.push((t, v));
-        }
-        Kind::Meas => {
-            let (t, v) = MeasCodec::decode(payload).map_err(|e| ctx("/meas", e))?;
-            check_time("/meas", t, h)?;
-            out.meas.push((t, v));
-        }
-        Kind::Estimate => {
-            let (t, v) = EstimateCodec::decode(payload).map_err(|e| ctx("/estimate", e))?;
-            check_time("/estimate", t, h)?;
-            out.est.push((t, v));
-        }
-        Kind::Command => {
-            let (t, v) = CommandCodec::decode(payload).map_err(|e| ctx("/command", e))?;
-            check_time("/command", t, h)?;
-            out.cmd.push((t, v));
-        }
-        Kind::Timing => {
+        Kind::Sample(i) if !filter.ticks.holds_time(h.log_time) => out.counted[*i] += 1,
+        Kind::Sample(0) => sample!(0, PlantCodec),
+        Kind::Sample(1) => sample!(1, MeasCodec),
+        Kind::Sample(2) => sample!(2, EstimateCodec),
+        Kind::Sample(3) => sample!(3, CommandCodec),
+        Kind::Sample(TIMING) => {
             let (t, v) = TimingCodec::decode(payload).map_err(|e| ctx("/timing", e))?;
             check_time("/timing", t, h)?;
-            out.timing.push(v);
+            TimingCodec::push(&mut out.samples[TIMING], &v);
+        }
+        Kind::Sample(_) => {
+            let e = fault_log::decode(payload).map_err(|e| ctx(FAULT_TOPIC, e))?;
+            check_time(FAULT_TOPIC, e.tick, h)?;
+            let f = &mut out.fault;
+            f.ticks.push(e.tick);
+            f.fault.push(e.fault);
+            f.channel.push(e.channel);
+            f.kind.push(e.kind);
+            f.before.push(e.before);
+            f.after.push(e.after);
         }
         Kind::Summary => {
-            let v = parse_summary(payload).map_err(|e| ctx("/summary", e))?;
-            out.summary.push(v);
+            let value = parse_summary(payload).map_err(|e| ctx("/summary", e))?;
+            // parse_summary read it as JSON, which is UTF-8
+            let text = String::from_utf8_lossy(payload).into_owned();
+            out.summary.push(SummaryMsg { value, text });
         }
         Kind::Other(topic) => *out.other.entry(topic.clone()).or_default() += 1,
-        Kind::Skipped => out.timing_skipped += 1,
+        Kind::Counted(i) => out.counted[*i] += 1,
         Kind::Bad(reason) => return Err(reason.clone()),
     }
     Ok(())
@@ -173,7 +245,7 @@ fn parse_msg_head(data: &[u8]) -> Option<(MsgHead, &[u8])> {
 pub(super) fn decode_work(
     bytes: &[u8],
     defs: &Mutex<HashMap<u16, Kind>>,
-    skip_timing: bool,
+    filter: &Filter,
 ) -> Result<ChunkOut, WorkError> {
     let mut r = LinearReader::new_with_options(
         LinearReaderOptions::default()
@@ -220,15 +292,14 @@ pub(super) fn decode_work(
                         }
                     };
                     match kind {
-                        Some(k) => {
-                            decode_message(&k, h, payload, &mut out).map_err(WorkError::Content)?
-                        }
+                        Some(k) => decode_message(&k, h, payload, filter, &mut out)
+                            .map_err(WorkError::Content)?,
                         None => out.deferred.push((h, payload.to_vec())),
                     }
                 }
                 op::CHANNEL | op::SCHEMA => match mcap::parse_record(opcode, data) {
                     Ok(mcap::records::Record::Channel(c)) => {
-                        let kind = classify_for(&c.topic, &c.message_encoding, skip_timing);
+                        let kind = classify_for(&c.topic, &c.message_encoding, filter);
                         if let Ok(mut d) = defs.lock() {
                             d.insert(c.id, kind.clone());
                         }

@@ -5,7 +5,7 @@
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fs::File;
-use std::io::{Seek, SeekFrom};
+use std::io::{Read, Seek, SeekFrom};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::sync::Mutex;
@@ -15,10 +15,15 @@ use mcap::records::{op, ChunkHeader, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
 
-use super::decode::{decode_work, ChunkOut, Kind, WorkError};
+use super::checks::Merger;
+use super::decode::{decode_work, ChannelDef, ChunkOut, Filter, Kind, WorkError, SAMPLE_TOPICS};
 use super::ReadOptions;
 use crate::error::{corrupt, io_err, panic_text, LogError};
-use crate::format::{READ_BLOCK, SCENARIO_GIVEN, SCENARIO_RESOLVED, TICK_NS, TIMING_TOPIC};
+use crate::format::{
+    CHUNK_LIMIT, READ_BLOCK, SCENARIO_GIVEN, SCENARIO_RESOLVED, SUMMARY_TOPIC, TICK_NS,
+    TIMING_TOPIC,
+};
+use crate::info::check_summary_crc;
 use crate::open::{open_mcap, read_retry, read_summary_section};
 
 /// The top-level records of the file.
@@ -33,19 +38,57 @@ pub(super) struct TopLevel {
     pub(super) records: u64,
 }
 
+impl TopLevel {
+    /// A metadata, attachment or statistics record (`where_`: for the error of a bad one).
+    fn on_record(
+        &mut self,
+        path: &Path,
+        opcode: u8,
+        data: &[u8],
+        where_: &str,
+    ) -> Result<(), LogError> {
+        match mcap::parse_record(opcode, data) {
+            Ok(Record::Metadata(m)) => match m.name.as_str() {
+                "qcbench" => self.qcbench = Some(m.metadata),
+                "summary" => self.summary_md = Some(m.metadata),
+                _ => {}
+            },
+            Ok(Record::Attachment { header, data, .. }) => {
+                let text = String::from_utf8_lossy(&data).into_owned();
+                match header.name.as_str() {
+                    SCENARIO_GIVEN => self.given = Some(text),
+                    SCENARIO_RESOLVED => self.resolved = Some(text),
+                    _ => {}
+                }
+            }
+            Ok(Record::Statistics(st)) => self.stats = Some(st),
+            Ok(_) => {}
+            Err(e) => {
+                return Err(corrupt(
+                    path,
+                    format!("bad record (opcode {opcode:#04x}) {where_}: {e}"),
+                ))
+            }
+        }
+        Ok(())
+    }
+}
+
 /// What the pass over the file found.
 pub(super) struct Scanned {
     pub(super) len: u64,
     /// The file ends with the MCAP magic.
     pub(super) intact: bool,
+    /// Only the chunks that hold the selected topics and ticks were read, through the summary
+    /// section's chunk indexes (the data section's CRC and counts are then not checked).
+    pub(super) partial: bool,
     pub(super) top: TopLevel,
-    /// One per work item, in file order (e.g. "chunk #3 (log times ...)").
-    pub(super) labels: Vec<String>,
-    /// The decoded work items, by index into `labels` (None: never decoded).
-    pub(super) results: Vec<Option<Result<ChunkOut, WorkError>>>,
+    /// Work items (chunks, runs of loose records) handed to the workers.
+    pub(super) items: usize,
     /// How the record stream ended, if not cleanly (a cut or a damaged file).
     pub(super) stream_error: Option<McapError>,
-    /// `/timing`-only chunks not decompressed (`ReadOptions::skip_timing`).
+    /// Chunks not decompressed (`/timing`-only chunks with `ReadOptions::skip_timing`; those
+    /// that hold none of the selection).
     pub(super) skipped_chunks: usize,
     /// `/timing` messages in the file by its statistics (for the count of skipped chunks).
     pub(super) timing_total: u64,
@@ -53,11 +96,22 @@ pub(super) struct Scanned {
 
 struct Work {
     idx: usize,
+    label: String,
     bytes: Vec<u8>,
 }
 
-/// Reads the whole file once and decodes its chunks on `opts.threads` workers.
-pub(super) fn scan(path: &Path, opts: &ReadOptions) -> Result<Scanned, LogError> {
+type WorkResult = (usize, String, Result<ChunkOut, WorkError>);
+
+/// Reads the file once, decodes its chunks on `opts.threads` workers and merges them into
+/// `merger` in file order as they come back. With a selection (`filter` not everything), an
+/// intact file with chunk indexes is read through them: only the chunks that hold the selected
+/// topics in the selected ticks (and `/summary`'s) are read.
+pub(super) fn scan(
+    path: &Path,
+    opts: &ReadOptions,
+    filter: &Filter,
+    merger: &mut Merger,
+) -> Result<Scanned, LogError> {
     let (mut file, len, intact) = open_mcap(path)?;
     let threads = opts
         .threads
@@ -67,8 +121,13 @@ pub(super) fn scan(path: &Path, opts: &ReadOptions) -> Result<Scanned, LogError>
                 .unwrap_or(1)
         })
         .clamp(1, 64);
+    let plan = if !filter.is_all() && intact {
+        index_plan(&mut file, len, path, filter, merger)?
+    } else {
+        None
+    };
     // Physics only: chunks of /timing alone (known from the chunk index) are not decoded.
-    let (skip_sigs, timing_total) = if opts.skip_timing && intact {
+    let (skip_sigs, timing_total) = if plan.is_none() && opts.skip_timing && intact {
         let r = timing_only_chunks(&mut file, len, path);
         file.seek(SeekFrom::Start(0))
             .map_err(io_err(path, "seeking in the log"))?;
@@ -76,38 +135,70 @@ pub(super) fn scan(path: &Path, opts: &ReadOptions) -> Result<Scanned, LogError>
     } else {
         (Vec::new(), 0)
     };
-    let defs: Mutex<HashMap<u16, Kind>> = Mutex::new(HashMap::new());
+    let defs: Mutex<HashMap<u16, Kind>> = Mutex::new(merger.kinds());
     let mut st = ScanState {
         path,
         top: TopLevel::default(),
-        labels: Vec::new(),
+        items: 0,
         loose: Vec::new(),
         chunk_no: 0,
         skipped_chunks: 0,
         skip_sigs,
         stream_error: None,
     };
-    let mut results: Vec<Option<Result<ChunkOut, WorkError>>> = Vec::new();
     let mut top_error = None;
+    let partial = plan.is_some();
     std::thread::scope(|s| {
         let (work_tx, work_rx) = channel::bounded::<Work>(threads * 2);
-        let (res_tx, res_rx) = channel::unbounded::<(usize, Result<ChunkOut, WorkError>)>();
+        let (res_tx, res_rx) = channel::unbounded::<WorkResult>();
         for _ in 0..threads {
             let (work_rx, res_tx, defs) = (work_rx.clone(), res_tx.clone(), &defs);
-            let skip_timing = opts.skip_timing;
-            s.spawn(move || worker(work_rx, res_tx, defs, skip_timing));
+            s.spawn(move || worker(work_rx, res_tx, defs, filter));
         }
         drop(work_rx);
         drop(res_tx);
-        top_error = st.read_stream(&mut file, len, &work_tx).err();
-        if top_error.is_none() {
-            st.flush_loose("after", &work_tx);
-        }
+        // The merge, in file order, as the results come back (a chunk's columns are given
+        // back once merged, so the run's columns are most of what the read holds).
+        let collector = s.spawn(move || {
+            let mut waiting: BTreeMap<usize, (String, Result<ChunkOut, WorkError>)> =
+                BTreeMap::new();
+            let mut next = 0;
+            for (idx, label, r) in res_rx {
+                waiting.insert(idx, (label, r));
+                while let Some((label, r)) = waiting.remove(&next) {
+                    merger.push(&label, Some(r));
+                    next += 1;
+                }
+            }
+            (merger, next)
+        });
+        top_error = match plan {
+            Some(plan) => {
+                st.top = plan.top;
+                st.skipped_chunks = plan.skipped;
+                st.read_indexed(&mut file, &plan.chunks, &work_tx).err()
+            }
+            None => {
+                let r = st.read_stream(&mut file, len, &work_tx).err();
+                if r.is_none() {
+                    st.flush_loose("after", &work_tx);
+                }
+                r
+            }
+        };
         drop(work_tx);
-        results.resize_with(st.labels.len(), || None);
-        for (idx, r) in res_rx {
-            if let Some(slot) = results.get_mut(idx) {
-                *slot = Some(r);
+        match collector.join() {
+            Ok((merger, next)) => {
+                // A work item whose result never came (its worker is gone).
+                if next < st.items {
+                    merger.push(&format!("work item #{next}"), None);
+                }
+            }
+            Err(p) => {
+                top_error.get_or_insert(LogError::Internal {
+                    path: path.to_path_buf(),
+                    detail: format!("the reader's merge panicked: {}", panic_text(&*p)),
+                });
             }
         }
     });
@@ -117,9 +208,9 @@ pub(super) fn scan(path: &Path, opts: &ReadOptions) -> Result<Scanned, LogError>
     Ok(Scanned {
         len,
         intact,
+        partial,
         top: st.top,
-        labels: st.labels,
-        results,
+        items: st.items,
         stream_error: st.stream_error,
         skipped_chunks: st.skipped_chunks,
         timing_total,
@@ -129,31 +220,180 @@ pub(super) fn scan(path: &Path, opts: &ReadOptions) -> Result<Scanned, LogError>
 /// A decoding thread: work items in, results out (a panic is reported as a damaged item).
 fn worker(
     work_rx: Receiver<Work>,
-    res_tx: Sender<(usize, Result<ChunkOut, WorkError>)>,
+    res_tx: Sender<WorkResult>,
     defs: &Mutex<HashMap<u16, Kind>>,
-    skip_timing: bool,
+    filter: &Filter,
 ) {
     for w in work_rx {
-        let r = catch_unwind(AssertUnwindSafe(|| {
-            decode_work(&w.bytes, defs, skip_timing)
-        }))
-        .unwrap_or_else(|p| {
-            Err(WorkError::Corrupt(format!(
-                "internal error (panic) decoding it: {}",
-                panic_text(&*p)
-            )))
-        });
-        if res_tx.send((w.idx, r)).is_err() {
+        let r = catch_unwind(AssertUnwindSafe(|| decode_work(&w.bytes, defs, filter)))
+            .unwrap_or_else(|p| {
+                Err(WorkError::Corrupt(format!(
+                    "internal error (panic) decoding it: {}",
+                    panic_text(&*p)
+                )))
+            });
+        if res_tx.send((w.idx, w.label, r)).is_err() {
             break;
         }
     }
+}
+
+/// The chunks of a selective read, from the summary section of an intact file.
+struct IndexPlan {
+    top: TopLevel,
+    /// (offset, length, label) of each chunk record to read, in file order.
+    chunks: Vec<(u64, u64, String)>,
+    skipped: usize,
+}
+
+/// For a selective read of an intact file: the summary section (its CRC checked first), the
+/// channels and schemas it repeats (defined in `merger`), the metadata and attachments through
+/// their indexes, and the chunks that hold a selected topic in the selected ticks or the
+/// `/summary`. None when the file has no summary section or no chunk index (it is then read
+/// whole).
+fn index_plan(
+    file: &mut File,
+    len: u64,
+    path: &Path,
+    filter: &Filter,
+    merger: &mut Merger,
+) -> Result<Option<IndexPlan>, LogError> {
+    check_summary_crc(file, len, path)?;
+    let Some(s) = read_summary_section(file, len, path)? else {
+        return Ok(None);
+    };
+    if s.chunk_indexes.is_empty() || s.stats.is_none() {
+        return Ok(None);
+    }
+    let mut schemas: Vec<(u16, String, String)> = s
+        .schemas
+        .values()
+        .map(|x| (x.id, x.name.clone(), x.encoding.clone()))
+        .collect();
+    schemas.sort();
+    let mut channels: Vec<ChannelDef> = s
+        .channels
+        .values()
+        .map(|c| ChannelDef {
+            id: c.id,
+            schema_id: c.schema.as_ref().map_or(0, |x| x.id),
+            topic: c.topic.clone(),
+            encoding: c.message_encoding.clone(),
+        })
+        .collect();
+    channels.sort_by_key(|c| c.id);
+    // Channels whose chunks are read: the selected sample topics' and /summary's.
+    let wanted: BTreeSet<u16> = channels
+        .iter()
+        .filter(|c| {
+            c.topic == SUMMARY_TOPIC
+                || SAMPLE_TOPICS
+                    .iter()
+                    .position(|t| *t == c.topic)
+                    .is_some_and(|i| filter.topics[i])
+        })
+        .map(|c| c.id)
+        .collect();
+    let summary_ids: BTreeSet<u16> = channels
+        .iter()
+        .filter(|c| c.topic == SUMMARY_TOPIC)
+        .map(|c| c.id)
+        .collect();
+    merger.define(schemas, channels)?;
+    let mut top = TopLevel {
+        stats: s.stats.clone(),
+        data_end: true,
+        ..TopLevel::default()
+    };
+    for m in &s.metadata_indexes {
+        if m.name == "qcbench" || m.name == "summary" {
+            let data = read_record(file, path, m.offset, m.length, op::METADATA, "metadata")?;
+            top.on_record(path, op::METADATA, &data, "the metadata index")?;
+        }
+    }
+    for a in &s.attachment_indexes {
+        if a.name == SCENARIO_GIVEN || a.name == SCENARIO_RESOLVED {
+            let data = read_record(file, path, a.offset, a.length, op::ATTACHMENT, "attachment")?;
+            top.on_record(path, op::ATTACHMENT, &data, "the attachment index")?;
+        }
+    }
+    let mut idx: Vec<&mcap::records::ChunkIndex> = s.chunk_indexes.iter().collect();
+    idx.sort_by_key(|c| c.chunk_start_offset);
+    let mut chunks = Vec::new();
+    let mut skipped = 0;
+    for (no, c) in idx.iter().enumerate() {
+        let ids = &c.message_index_offsets;
+        // A chunk without message indexes may hold anything: read it.
+        let holds = ids.is_empty() || ids.keys().any(|id| wanted.contains(id));
+        let in_range = filter
+            .ticks
+            .overlaps_times(c.message_start_time, c.message_end_time)
+            || ids.keys().any(|id| summary_ids.contains(id));
+        if holds && in_range {
+            chunks.push((
+                c.chunk_start_offset,
+                c.chunk_length,
+                chunk_label(no, c.message_start_time, c.message_end_time),
+            ));
+        } else {
+            skipped += 1;
+        }
+    }
+    Ok(Some(IndexPlan {
+        top,
+        chunks,
+        skipped,
+    }))
+}
+
+/// A record's data, read at `offset` (`length`: opcode and length prefix included), which
+/// must be of `opcode`.
+fn read_record(
+    file: &mut File,
+    path: &Path,
+    offset: u64,
+    length: u64,
+    opcode: u8,
+    what: &str,
+) -> Result<Vec<u8>, LogError> {
+    let bad = |detail: String| {
+        corrupt(
+            path,
+            format!("the {what} record at byte {offset}: {detail}"),
+        )
+    };
+    if length < 9 || length > CHUNK_LIMIT as u64 {
+        return Err(bad(format!("its index gives a length of {length} bytes")));
+    }
+    let mut bytes = vec![0u8; length as usize];
+    file.seek(SeekFrom::Start(offset))
+        .and_then(|_| file.read_exact(&mut bytes))
+        .map_err(|e| bad(format!("cannot be read ({e})")))?;
+    let n = u64::from_le_bytes(bytes[1..9].try_into().unwrap_or([0; 8]));
+    if bytes[0] != opcode || n != length - 9 {
+        return Err(bad(format!(
+            "it is not where the summary section's index says (opcode {:#04x}, length {n})",
+            bytes[0]
+        )));
+    }
+    bytes.drain(..9);
+    Ok(bytes)
+}
+
+fn chunk_label(no: usize, start: u64, end: u64) -> String {
+    format!(
+        "chunk #{no} (log times {start}..={end} ns, ticks {}..={})",
+        start / TICK_NS,
+        end / TICK_NS
+    )
 }
 
 /// The pass over the top-level records.
 struct ScanState<'a> {
     path: &'a Path,
     top: TopLevel,
-    labels: Vec<String>,
+    /// Work items handed to the workers so far.
+    items: usize,
     /// Loose (unchunked) records not yet handed to a worker.
     loose: Vec<u8>,
     chunk_no: usize,
@@ -238,13 +478,9 @@ impl ScanState<'_> {
                 self.skipped_chunks += 1;
                 return Ok(true);
             }
-            Ok(Record::Chunk { header, .. }) => format!(
-                "chunk #{chunk_no} (log times {}..={} ns, ticks {}..={})",
-                header.message_start_time,
-                header.message_end_time,
-                header.message_start_time / TICK_NS,
-                header.message_end_time / TICK_NS
-            ),
+            Ok(Record::Chunk { header, .. }) => {
+                chunk_label(chunk_no, header.message_start_time, header.message_end_time)
+            }
             Ok(_) => format!("chunk #{chunk_no}"),
             Err(e) => {
                 return Err(corrupt(
@@ -261,30 +497,23 @@ impl ScanState<'_> {
 
     /// Metadata, attachments and statistics, kept for the checks.
     fn on_top_record(&mut self, opcode: u8, data: &[u8]) -> Result<(), LogError> {
-        match mcap::parse_record(opcode, data) {
-            Ok(Record::Metadata(m)) => match m.name.as_str() {
-                "qcbench" => self.top.qcbench = Some(m.metadata),
-                "summary" => self.top.summary_md = Some(m.metadata),
-                _ => {}
-            },
-            Ok(Record::Attachment { header, data, .. }) => {
-                let text = String::from_utf8_lossy(&data).into_owned();
-                match header.name.as_str() {
-                    SCENARIO_GIVEN => self.top.given = Some(text),
-                    SCENARIO_RESOLVED => self.top.resolved = Some(text),
-                    _ => {}
-                }
-            }
-            Ok(Record::Statistics(st)) => self.top.stats = Some(st),
-            Ok(_) => {}
-            Err(e) => {
-                return Err(corrupt(
-                    self.path,
-                    format!(
-                        "bad record (opcode {opcode:#04x}) after chunk #{}: {e}",
-                        self.chunk_no
-                    ),
-                ))
+        let after = format!("after chunk #{}", self.chunk_no);
+        self.top.on_record(self.path, opcode, data, &after)
+    }
+
+    /// The chunks of an index plan, read in file order and handed to the workers.
+    fn read_indexed(
+        &mut self,
+        file: &mut File,
+        chunks: &[(u64, u64, String)],
+        tx: &Sender<Work>,
+    ) -> Result<(), LogError> {
+        for (offset, length, label) in chunks {
+            let data = read_record(file, self.path, *offset, *length, op::CHUNK, "chunk")?;
+            let mut bytes = Vec::with_capacity(data.len() + 9);
+            record_bytes(op::CHUNK, &data, &mut bytes);
+            if !self.send(bytes, label.clone(), tx) {
+                break;
             }
         }
         Ok(())
@@ -301,9 +530,9 @@ impl ScanState<'_> {
     }
 
     fn send(&mut self, bytes: Vec<u8>, label: String, tx: &Sender<Work>) -> bool {
-        let idx = self.labels.len();
-        self.labels.push(label);
-        tx.send(Work { idx, bytes }).is_ok()
+        let idx = self.items;
+        self.items += 1;
+        tx.send(Work { idx, label, bytes }).is_ok()
     }
 }
 

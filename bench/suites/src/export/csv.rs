@@ -1,7 +1,8 @@
 //! CSV: a header of the column names, then one line per tick. Integers in decimal, floats in
 //! the shortest text that parses back to the same bits (serde_json's, as in the log), `NaN`,
-//! `inf` and `-inf` for the non-finite ones; `\n` line ends, nothing quoted (no value has a
-//! comma). `columns.csv` lists every column with its type, unit and description.
+//! `inf` and `-inf` for the non-finite ones; text (`/fault`'s `channel` and `kind`) as it is,
+//! quoted only when it holds a comma, a quote or a line break; `\n` line ends. `columns.csv`
+//! lists every column with its type, unit and description.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -23,6 +24,7 @@ fn put(out: &mut Vec<u8>, v: &Values, i: usize) {
         },
         Values::U64(x) => CompactFormatter.write_u64(out, x[i]),
         Values::U32(x) => CompactFormatter.write_u32(out, x[i]),
+        Values::Str(x) => out.write_all(field(&x[i]).as_bytes()),
     };
 }
 

@@ -1,6 +1,7 @@
 //! Parquet, by Apache Arrow's `parquet` crate (its column writer, no Arrow arrays): one
 //! REQUIRED column per field, DOUBLE for f64, INT64 annotated UINT64 and INT32 annotated
-//! UINT32 for the integers (unsigned values stored bit for bit, as the format defines), zstd
+//! UINT32 for the integers (unsigned values stored bit for bit, as the format defines),
+//! BYTE_ARRAY annotated STRING for text (`/fault`'s `channel` and `kind`), zstd
 //! pages, row groups of [`ROW_GROUP`] rows, and the topic and the units (a JSON object) in the
 //! file's key-value metadata `qcbench.topic` and `qcbench.units`.
 
@@ -9,7 +10,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use parquet::basic::{Compression, ZstdLevel};
-use parquet::data_type::{DoubleType, Int32Type, Int64Type};
+use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, Int32Type, Int64Type};
 use parquet::errors::ParquetError;
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
@@ -30,6 +31,7 @@ fn message_type(t: &Table) -> String {
             Values::F64(_) => format!("REQUIRED DOUBLE {}; ", c.name),
             Values::U64(_) => format!("REQUIRED INT64 {} (INTEGER(64,false)); ", c.name),
             Values::U32(_) => format!("REQUIRED INT32 {} (INTEGER(32,false)); ", c.name),
+            Values::Str(_) => format!("REQUIRED BYTE_ARRAY {} (STRING); ", c.name),
         })
         .collect();
     format!("message {} {{ {fields}}}", t.stem())
@@ -87,6 +89,14 @@ fn write(t: &Table, path: &Path) -> Result<(), ParquetError> {
                 Values::U32(v) => {
                     let bits: Vec<i32> = v[start..end].iter().map(|&x| x as i32).collect();
                     col.typed::<Int32Type>().write_batch(&bits, None, None)?;
+                }
+                Values::Str(v) => {
+                    let text: Vec<ByteArray> = v[start..end]
+                        .iter()
+                        .map(|s| ByteArray::from(s.as_bytes().to_vec()))
+                        .collect();
+                    col.typed::<ByteArrayType>()
+                        .write_batch(&text, None, None)?;
                 }
             }
             col.close()?;

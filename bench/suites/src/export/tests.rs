@@ -232,3 +232,61 @@ fn parquet_files_hold_every_value_bit_for_bit() {
         assert_eq!(seen, 3);
     }
 }
+
+/// A faulted run's `/fault` events are a table like any other: `fault.csv` (text as it is,
+/// quoted only when it must be) and `fault.parquet` (STRING columns), listed in columns.csv.
+#[test]
+fn a_faulted_run_exports_its_fault_events() {
+    let mut run = run_of(5);
+    run.faults = Some(vec![
+        qc_log::LoggedFault {
+            tick: 2,
+            fault: 0,
+            channel: "meas.y2".into(),
+            kind: "stuck".into(),
+            before: 0.25,
+            after: -1.5,
+        },
+        qc_log::LoggedFault {
+            tick: 3,
+            fault: 1,
+            channel: "cmd.fa".into(),
+            kind: "odd, \"quoted\"".into(),
+            before: f64::NAN,
+            after: 0.1 + 0.2,
+        },
+    ]);
+    let dir = tempfile::tempdir().unwrap();
+    let done = export(&run, dir.path(), Format::Csv).unwrap();
+    assert_eq!(done.files.len(), 6);
+    assert_eq!(done.files[5].1, 2);
+    let text = std::fs::read_to_string(dir.path().join("fault.csv")).unwrap();
+    assert_eq!(
+        text,
+        "log_time_ns,tick,fault,channel,kind,before,after\n\
+         2000000,2,0,meas.y2,stuck,0.25,-1.5\n\
+         3000000,3,1,cmd.fa,\"odd, \"\"quoted\"\"\",NaN,0.30000000000000004\n"
+    );
+    let cols = std::fs::read_to_string(dir.path().join("columns.csv")).unwrap();
+    assert!(cols.contains("\nfault.csv,channel,string,,"), "{cols}");
+    assert!(cols.contains("\nfault.csv,fault,uint64,,"), "{cols}");
+    #[cfg(feature = "parquet")]
+    {
+        use ::parquet::file::reader::{FileReader, SerializedFileReader};
+        use ::parquet::record::RowAccessor;
+        let done = export(&run, dir.path(), Format::Parquet).unwrap();
+        assert_eq!(done.files.len(), 6);
+        let f = std::fs::File::open(dir.path().join("fault.parquet")).unwrap();
+        let r = SerializedFileReader::new(f).unwrap();
+        let schema = r.metadata().file_metadata().schema_descr().clone();
+        let kind = schema.column(4);
+        assert_eq!(kind.name(), "kind");
+        assert_eq!(kind.physical_type(), ::parquet::basic::Type::BYTE_ARRAY);
+        let rows: Vec<String> = r
+            .get_row_iter(None)
+            .unwrap()
+            .map(|row| row.unwrap().get_string(4).unwrap().clone())
+            .collect();
+        assert_eq!(rows, ["stuck", "odd, \"quoted\""]);
+    }
+}
