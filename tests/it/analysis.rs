@@ -9,15 +9,21 @@
 //! For each, `bench score --json` and `bench export` (CSV and Parquet) give the bench's
 //! reading, and tests/check_log_reader.py compares `qcbench.log.read` with it.
 //!
-//! Python: `python3` from PATH with tests/requirements.txt installed (as CI does; iceoryx2
-//! for the Python controller, pandas, pyarrow, polars, nbclient...), and the package from the
-//! source tree (PYTHONPATH=python). Folders come from `tempfile`; each multi-process run has
-//! its own iceoryx2 base and is checked to leave nothing behind.
+//! tests/check_columns.py compares its columns with the independent PyPI `mcap` package's
+//! decoding of the same logs, bit for bit, and each topic read alone over a window of ticks
+//! with the whole read.
+//!
+//! Python: the package installed as a user installs it (`pip install ./python`, which builds
+//! the native reader) into a venv that also sees tests/requirements.txt's packages (pandas,
+//! pyarrow, polars, nbclient, mcap...; tests/it/common/python_env.rs). The Python controller's
+//! run uses `python3` from PATH with the stage from the source tree (PYTHONPATH=python).
+//! Folders come from `tempfile`; each multi-process run has its own iceoryx2 base and is
+//! checked to leave nothing behind.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use crate::common::{assert_clean, iox_base, run_in_base, serial, BenchRun};
+use crate::common::{assert_clean, iox_base, run_in_base, serial, venv_bin, BenchRun, Venv};
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -26,14 +32,15 @@ fn repo() -> PathBuf {
 const HINT: &str =
     "(python3 needs tests/requirements.txt: python3 -m pip install -r tests/requirements.txt)";
 
-/// `python3 ARGS` with the package from the source tree, in the repository.
+/// `python3 ARGS` of the analysis venv (the package installed, tests/requirements.txt seen),
+/// in the repository.
 fn python(args: &[&str]) -> Output {
-    Command::new("python3")
+    Command::new(venv_bin(Venv::Analysis).join("python3"))
         .args(args)
         .current_dir(repo())
-        .env("PYTHONPATH", repo().join("python"))
+        .env_remove("PYTHONPATH")
         .output()
-        .expect("python3 must be on PATH")
+        .expect("the analysis venv's python3")
 }
 
 fn text(o: &Output) -> String {
@@ -253,6 +260,135 @@ fn a_truncated_log_gives_its_prefix_and_a_damaged_one_an_error_in_both_readers()
     assert_eq!(e.status.code(), Some(2), "{}", text(&e));
 }
 
+/// tests/check_columns.py on logs of every kind (in-process, multi-process with `/timing`, a
+/// run with signal faults and its `/fault`, and a copy with NaN payloads, infinities, -0.0 and
+/// subnormals written by mcap's own writer): every column equals the independent `mcap`
+/// package's decoding bit for bit, and each topic read alone over a window equals its rows.
+#[test]
+fn the_columns_equal_the_mcap_package_s_decoding_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let inproc = run_log(
+        &dir.path().join("a"),
+        "scenarios/osmc_road_b.toml",
+        &[&["--in-process"][..], &SHORT].concat(),
+        None,
+    );
+    let mp = run_log(
+        &dir.path().join("b"),
+        "scenarios/osmc_road_b.toml",
+        &SHORT,
+        Some("acol"),
+    );
+    let faulted = run_log(
+        &dir.path().join("c"),
+        "scenarios/faults/y2_stuck_control.toml",
+        &["--in-process", "--set", "duration=3.0"],
+        None,
+    );
+    let o = python(&[
+        "tests/check_columns.py",
+        s(&inproc),
+        s(&mp),
+        s(&faulted),
+        "--nonfinite-copy",
+        s(dir.path()),
+    ]);
+    let out = text(&o);
+    assert!(o.status.success(), "{out} {HINT}");
+    assert_eq!(out.matches("bit for bit").count(), 4, "{out}");
+    assert!(out.contains("/timing") && out.contains("/fault"), "{out}");
+}
+
+/// Issue 35: a faulted run's `/fault` is a topic like any other (no "unknown topic" warning),
+/// read as `bench export` writes it (`fault.csv`, `fault.parquet`).
+#[test]
+fn a_faulted_run_s_fault_events_are_a_topic() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = run_log(
+        dir.path(),
+        "scenarios/faults/y2_stuck_control.toml",
+        &["--in-process", "--set", "duration=3.0"],
+        None,
+    );
+    let out = check_against_the_bench(&log, "complete", false);
+    assert!(out.contains("/fault"), "{out}");
+    let code = "import sys, warnings, qcbench.log\n\
+        with warnings.catch_warnings(record=True) as w:\n    warnings.simplefilter('always')\n    run = qcbench.log.read(sys.argv[1])\n\
+        f = run.topic('/fault')\n\
+        print(run.topics, len(f), run.counts['/fault'], sorted(set(f['channel'])), [str(x.message) for x in w])\n";
+    let o = python(&["-c", code, s(&log)]);
+    let out = text(&o);
+    assert!(o.status.success(), "{out}");
+    assert!(
+        out.starts_with("['/plant', '/meas', '/estimate', '/command', '/fault']"),
+        "{out}"
+    );
+    assert!(out.contains("['meas.y2'] []"), "{out}");
+    assert!(!out.contains("unknown topic"), "{out}");
+}
+
+/// Issue 35: the summary section's CRC is checked. A byte flipped in the footer's CRC, or a
+/// byte of a channel's topic in the summary section made invalid UTF-8, is a damaged log for
+/// `qcbench.log.read` (a `LogError` naming the file and the CRC, never a codec message) as for
+/// `bench info` and `bench score` (exit 2); for a selective read too.
+#[test]
+fn a_damaged_summary_section_is_a_damaged_log_for_both_readers() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = run_log(
+        dir.path(),
+        "scenarios/osmc_road_b.toml",
+        &[&["--in-process"][..], &SHORT].concat(),
+        None,
+    );
+    let bytes = std::fs::read(&log).unwrap();
+    // The footer: opcode, length, summary_start, summary_offset_start, summary_crc, then magic.
+    let footer = bytes.len() - 8 - 29;
+    let start = u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize;
+    let topic_at = start
+        + bytes[start..]
+            .windows(9)
+            .position(|w| w == b"/estimate")
+            .unwrap()
+        + 1;
+    let mut crc = bytes.clone();
+    crc[footer + 25] ^= 0x01;
+    let mut utf8 = bytes;
+    utf8[topic_at] = 0xff;
+    let code = "import sys, qcbench.log\n\
+        kw = {'topics': ['/plant'], 'ticks': (0, 10)} if sys.argv[2] == 'part' else {}\n\
+        try:\n    qcbench.log.read(sys.argv[1], **kw)\nexcept qcbench.log.LogError as e:\n    print(e.kind, e)\n    sys.exit(3)\n";
+    for (name, damaged) in [("crc.mcap", crc), ("utf8.mcap", utf8)] {
+        let bad = dir.path().join(name);
+        std::fs::write(&bad, damaged).unwrap();
+        for how in ["whole", "part"] {
+            let p = python(&["-c", code, s(&bad), how]);
+            let py = text(&p);
+            assert_eq!(p.status.code(), Some(3), "{name} {how}: {py}");
+            assert!(
+                py.starts_with(&format!("damaged {}: damaged MCAP file: ", bad.display())),
+                "{name} {how}: {py}"
+            );
+            assert!(py.to_lowercase().contains("summary"), "{name} {how}: {py}");
+            assert!(
+                !py.contains("codec") && !py.to_lowercase().contains("utf-8"),
+                "{name} {how}: {py}"
+            );
+        }
+        for verb in ["info", "score"] {
+            let b = crate::common::bench()
+                .args([verb, s(&bad)])
+                .output()
+                .unwrap();
+            assert_eq!(
+                b.status.code(),
+                Some(2),
+                "bench {verb} {name}: {}",
+                text(&b)
+            );
+        }
+    }
+}
+
 #[test]
 fn the_post_analysis_notebook_runs_without_a_cell_error() {
     let nb = repo().join("examples/analysis/post_analysis.ipynb");
@@ -273,10 +409,10 @@ fn the_post_analysis_notebook_runs_without_a_cell_error() {
         NotebookClient(nb, timeout=600, kernel_name='python3', resources={'metadata': {'path': sys.argv[2]}}).execute()\n\
         out = [o.get('text', '') for c in nb.cells if c.cell_type == 'code' for o in c.get('outputs', [])]\n\
         print(''.join(out))\n";
-    let o = Command::new("python3")
+    let o = Command::new(venv_bin(Venv::Analysis).join("python3"))
         .args(["-c", code, s(&nb), s(&repo().join("examples/analysis"))])
         .current_dir(repo())
-        .env("PYTHONPATH", repo().join("python"))
+        .env_remove("PYTHONPATH")
         .env("QCBENCH_BENCH", env!("CARGO_BIN_EXE_bench"))
         .output()
         .expect("python3");

@@ -116,6 +116,8 @@ fn each_heavy_or_outward_library_is_known_to_one_crate() {
         ("zenoh", "qc-bridge"),
         ("mcap", "qc-log"),
         ("hdrhistogram", "qc-analysis"),
+        ("pyo3", "qcbench-native"),
+        ("numpy", "qcbench-native"),
     ];
     let pkgs = packages();
     let mut broken = Vec::new();

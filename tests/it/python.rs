@@ -11,8 +11,9 @@
 //! (d) SIGTERM ends a Python stage with 128 + 15, and nothing of a run is left in /dev/shm.
 //!
 //! The virtual environment is made once per test run under the target dir (`python3 -m venv`,
-//! then `pip install ./python`, which pulls `iceoryx2==0.10.0` from PyPI) and reused while the
-//! package's sources do not change. A scenario names its controller as a user does,
+//! then `pip install ./python`, which pulls `iceoryx2==0.10.0` from PyPI and builds the native
+//! log reader; tests/it/common/python_env.rs) and reused while the package's sources do not
+//! change. A scenario names its controller as a user does,
 //! `["python3", "examples/python/skyhook.py"]`, with the venv first on the bench's PATH and the
 //! repository as its working directory. The runs are serialised (four processes each on a
 //! shared 2-core machine) and each has its own iceoryx2 base.
@@ -25,11 +26,9 @@ use qc_wire::{
     PlantMsg, PlantSample, TickMsg,
 };
 use serde_json::{json, Value};
-use std::hash::{Hash, Hasher};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use crate::common::{assert_clean, iox_base, serial, BenchRun};
@@ -180,73 +179,9 @@ fn layout_python_mirrors_equal_the_rust_wire_types() {
 
 // ---- the virtual environment -------------------------------------------------------------
 
-fn source_hash() -> String {
-    let mut files = vec![repo().join("python/pyproject.toml")];
-    let mut py: Vec<PathBuf> = std::fs::read_dir(repo().join("python/qcbench"))
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "py"))
-        .collect();
-    py.sort();
-    files.extend(py);
-    let mut h = std::collections::hash_map::DefaultHasher::new();
-    for f in files {
-        f.file_name().hash(&mut h);
-        std::fs::read(&f).unwrap().hash(&mut h);
-    }
-    format!("{:016x}", h.finish())
-}
-
-fn run_ok(cmd: &mut Command, what: &str) -> Result<(), String> {
-    let out = cmd
-        .output()
-        .map_err(|e| format!("{what}: cannot start: {e}"))?;
-    if !out.status.success() {
-        return Err(format!(
-            "{what} failed ({}):\n{}{}",
-            out.status,
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ));
-    }
-    Ok(())
-}
-
-fn make_venv() -> Result<PathBuf, String> {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pyvenv");
-    let bin = dir.join("bin");
-    let stamp = dir.join("qcbench-source.hash");
-    let hash = source_hash();
-    if bin.join("python3").exists()
-        && std::fs::read_to_string(&stamp).ok().as_deref() == Some(hash.as_str())
-    {
-        return Ok(bin);
-    }
-    if !bin.join("python3").exists() {
-        run_ok(
-            Command::new("python3").args(["-m", "venv"]).arg(&dir),
-            "python3 -m venv (needs Python 3 with the venv module)",
-        )?;
-    }
-    // What a user runs: one command, from the registries (iceoryx2==0.10.0 and its deps).
-    run_ok(
-        Command::new(bin.join("python3"))
-            .args(["-m", "pip", "install", "-q", "--disable-pip-version-check"])
-            .arg(repo().join("python")),
-        "pip install ./python",
-    )?;
-    std::fs::write(&stamp, hash).map_err(|e| e.to_string())?;
-    Ok(bin)
-}
-
-/// The venv's bin folder (made on first use; a failure fails every test that needs it).
+/// The clean venv's bin folder (`pip install ./python`; tests/it/common/python_env.rs).
 fn venv_bin() -> PathBuf {
-    static VENV: OnceLock<Result<PathBuf, String>> = OnceLock::new();
-    match VENV.get_or_init(make_venv) {
-        Ok(p) => p.clone(),
-        Err(e) => panic!("cannot set up the Python environment: {e}"),
-    }
+    crate::common::venv_bin(crate::common::Venv::Clean)
 }
 
 fn path_with_venv() -> String {
@@ -255,6 +190,41 @@ fn path_with_venv() -> String {
         venv_bin().display(),
         std::env::var("PATH").unwrap_or_default()
     )
+}
+
+/// Without a Rust toolchain `pip install ./python` stops, saying what to install: the package's
+/// backend is maturin's with its download of a temporary toolchain turned off, so maturin
+/// names cargo and rustup (python/build_backend/qcbench_build.py). Only the venv is on PATH.
+#[test]
+fn pip_install_without_a_rust_toolchain_says_to_install_rust_with_rustup() {
+    let bin = venv_bin();
+    let out = crate::common::pip_install(&bin, &[repo().join("python").to_str().unwrap()])
+        .env("PATH", &bin)
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{text}");
+    assert!(
+        text.contains("Cargo, the Rust package manager, is not installed or is not on PATH"),
+        "{text}"
+    );
+    assert!(text.contains("https://rustup.rs"), "{text}");
+    assert!(!text.contains("Downloading rustup"), "{text}");
+    // The installed package is still the one built before.
+    let ok = Command::new(bin.join("python3"))
+        .args([
+            "-c",
+            "import qcbench.log._native as n; print(n.__version__)",
+        ])
+        .current_dir(std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
 }
 
 // ---- runs through the bench binary ---------------------------------------------------------

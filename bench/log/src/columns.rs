@@ -339,9 +339,9 @@ pub struct ColumnRun {
     pub meta: RunMeta,
     /// The `qcbench` metadata record, every key as written.
     pub metadata: BTreeMap<String, String>,
-    /// The selected topics the log has, in [`SAMPLE_TOPIC_NAMES`] order (`/timing` only if the
-    /// run recorded timing, `/fault` only if the log has the channel), each cut to the complete
-    /// ticks and to the selected ones.
+    /// The selected topics the log has a channel of, in [`SAMPLE_TOPIC_NAMES`] order (an
+    /// in-process run's `/timing` has no rows; `/fault` only for a run with signal faults), each
+    /// cut to the complete ticks and to the selected ones.
     pub tables: Vec<Table>,
     /// The `/summary` message, parsed and as written.
     pub summary: Option<Value>,
@@ -419,13 +419,7 @@ pub fn read_columns(
     let d = read_decoded(path, opts, &filter)?;
     let mut tables = Vec::new();
     for (i, c) in d.samples.into_iter().enumerate() {
-        // /timing only when the run recorded it (an in-process run's log has the channel)
-        let recorded = if i == 4 {
-            d.counts.get(crate::TIMING_TOPIC).copied().unwrap_or(0) > 0
-        } else {
-            d.has_channel[i]
-        };
-        if filter.topics[i] && recorded {
+        if filter.topics[i] && d.has_channel[i] {
             tables.push(sample_table(i, c));
         }
     }

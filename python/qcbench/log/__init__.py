@@ -9,15 +9,17 @@ them to CSV and Parquet, the same files ``bench export`` writes::
     df = run.frame("/command")                               # pandas, indexed by time_s
     run.export("out/", format="parquet")                     # one file per topic
 
-Reads with the official ``mcap`` package (CRCs checked) and decodes the JSON messages with
-``orjson``; every float comes back bit for bit, NaN and +-inf included (the log's ``nonfinite``
-convention). The checks are the bench's: one message per topic per tick, ticks 0..N; a
-truncated file gives its readable prefix with a :class:`LogWarning`, a damaged one raises
-:class:`LogError` naming the file.
+Reads with the bench's own reader (``qcbench.log._native``, built from the bench's log crate
+qc-log by ``pip install ./python``), at the bench's speed, into numpy arrays that own the
+reader's memory; every float comes back bit for bit, NaN and +-inf included (the log's
+``nonfinite`` convention). The checks are the bench's: the CRCs (chunks, data and summary
+sections), one message per topic per tick, ticks 0..N; a truncated file gives its readable
+prefix with a :class:`LogWarning`, a damaged one raises :class:`LogError` naming the file.
+``read(path, topics=["/plant"], ticks=(1000, 2000))`` reads only the chunks that hold those.
 """
 
 from ._errors import LogError, LogWarning
-from ._run import PHYSICS_TOPICS, SUMMARY_TOPIC, TICK_NS, TIMING_TOPIC, Run, Topic, read
+from ._run import FAULT_TOPIC, PHYSICS_TOPICS, SUMMARY_TOPIC, TICK_NS, TIMING_TOPIC, Run, Topic, read
 
 __all__ = [
     "read",
@@ -29,6 +31,7 @@ __all__ = [
     "TICK_NS",
     "PHYSICS_TOPICS",
     "TIMING_TOPIC",
+    "FAULT_TOPIC",
     "SUMMARY_TOPIC",
 ]
 

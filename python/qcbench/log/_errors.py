@@ -4,7 +4,8 @@
 class LogError(Exception):
     """A log that cannot be read. ``kind`` is one of ``"io"``, ``"not-mcap"``, ``"truncated"``
     (a cut file with nothing usable in it), ``"damaged"`` (CRC mismatch, undecodable chunk, bad
-    record) or ``"content"`` (a readable MCAP file that breaks the qcbench log contract)."""
+    record), ``"content"`` (a readable MCAP file that breaks the qcbench log contract) or
+    ``"internal"`` (a bug in the reader)."""
 
     _PREFIX = {
         "io": "",
@@ -12,6 +13,7 @@ class LogError(Exception):
         "truncated": "truncated: ",
         "damaged": "damaged MCAP file: ",
         "content": "not a valid qcbench log: ",
+        "internal": "internal error: ",
     }
 
     def __init__(self, path, kind, detail):

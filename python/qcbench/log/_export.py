@@ -1,15 +1,16 @@
 """CSV and Parquet export of a run, the files ``bench export`` writes (see docs/analysis.md):
 
-- one file per sample topic, ``plant``, ``meas``, ``estimate``, ``command`` and (if the run
-  recorded timing) ``timing``, with ``.csv`` or ``.parquet``; columns ``log_time_ns``, ``tick``
-  and the schema's fields in message order;
+- one file per sample topic, ``plant``, ``meas``, ``estimate``, ``command``, (if the run
+  recorded timing) ``timing`` and (for a run with signal faults) ``fault``, with ``.csv`` or
+  ``.parquet``; columns ``log_time_ns``, ``tick`` and the schema's fields in message order;
 - ``columns.csv``: file, column, type, unit and description of every column;
 - ``summary.json``: the ``/summary`` object, if the log has one.
 
 CSV: a header of the column names, integers in decimal, floats in the shortest text that
 parses back to the same value (``repr``), ``NaN``, ``inf`` and ``-inf`` for the non-finite
-ones. Parquet (by pyarrow): float64, uint64 and uint32 columns, no nulls, the units in the
-file's key-value metadata ``qcbench.units``.
+ones, text as it is (quoted when it holds a comma, a quote or a line break). Parquet (by
+pyarrow): float64, uint64, uint32 and string columns, no nulls, the units in the file's
+key-value metadata ``qcbench.units``.
 """
 
 import csv
@@ -41,7 +42,7 @@ def export_run(run, out_dir, format="csv"):
         written.append(path)
         for col in topic.columns:
             f = topic.fields[col]
-            rows.append([os.path.basename(path), col, np.dtype(f.dtype).name, f.unit, f.description])
+            rows.append([os.path.basename(path), col, f.type_name, f.unit, f.description])
     cols_path = os.path.join(out_dir, "columns.csv")
     with open(cols_path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh, lineterminator="\n")
@@ -57,8 +58,17 @@ def export_run(run, out_dir, format="csv"):
     return written
 
 
+def _quoted(s):
+    """A CSV field, quoted when it holds a comma, a quote or a line break (as `bench export`)."""
+    if any(c in s for c in ',"\n\r'):
+        return '"' + s.replace('"', '""') + '"'
+    return s
+
+
 def _strings(a):
     """The CSV text of each value of a column."""
+    if a.dtype == object:
+        return [_quoted(str(v)) for v in a.tolist()]
     if a.dtype != np.float64:
         return list(map(str, a.tolist()))
     s = list(map(float.__repr__, a.tolist()))
@@ -79,13 +89,9 @@ def write_csv(topic, path):
 
 def write_parquet(topic, path):
     try:
-        import pyarrow as pa
         import pyarrow.parquet as pq
     except ModuleNotFoundError:
         raise ModuleNotFoundError(
             "qcbench.log: Parquet export needs pyarrow (pip install './python[parquet]')"
         ) from None
-    arrays = [pa.array(topic[c]) for c in topic.columns]
-    meta = {"qcbench.topic": topic.name, "qcbench.units": json.dumps(topic.units)}
-    table = pa.Table.from_arrays(arrays, names=topic.columns, metadata=meta)
-    pq.write_table(table, path, compression="zstd")
+    pq.write_table(topic.arrow(), path, compression="zstd")

@@ -1,8 +1,11 @@
-"""Reader, phase 3: the checks (the bench's, with its messages) and the run read back.
+"""The run read back: :func:`read` (the bench's own reader, ``qcbench.log._native``, built from
+the bench's log crate) and the :class:`Run` and :class:`Topic` it returns.
 
-Exactly one message per topic per tick, ticks 0..N contiguous on the four physics topics (and
-on ``/timing`` if present); counts that agree with the summary statistics; a ``qcbench``
-metadata record. A truncated file gives its readable prefix (whole ticks) with a warning.
+The checks are the bench's, made by the same code: one message per topic per tick, ticks 0..N
+contiguous on the four physics topics (and on ``/timing`` if present); counts that agree with
+the summary statistics; the CRCs (the chunks', the data section's, the summary section's); a
+``qcbench`` metadata record. A truncated file gives its readable prefix (whole ticks) with a
+warning.
 """
 
 import json
@@ -10,30 +13,27 @@ import warnings
 
 import numpy as np
 
-from ._columns import Field, decode_topic, schema_fields
+from ._columns import Field
 from ._errors import LogError, LogWarning
-from ._scan import SCENARIO_GIVEN, SCENARIO_RESOLVED, scan
+
+try:
+    from . import _native
+except ImportError as e:  # pragma: no cover - a source tree without the built extension
+    _native = None
+    _NATIVE_ERROR = e
 
 try:  # Python 3.11+
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
-LOG_FORMAT = "1"
 TICK_NS = 1_000_000
 PHYSICS_TOPICS = ("/plant", "/meas", "/estimate", "/command")
 TIMING_TOPIC = "/timing"
+FAULT_TOPIC = "/fault"
 SUMMARY_TOPIC = "/summary"
-SCHEMAS = {
-    "/plant": "qcbench.PlantSample",
-    "/meas": "qcbench.Measurement",
-    "/estimate": "qcbench.Estimate",
-    "/command": "qcbench.Command",
-    "/timing": "qcbench.TickTiming",
-    "/summary": "qcbench.Summary",
-}
-SAMPLE_TOPICS = PHYSICS_TOPICS + (TIMING_TOPIC,)
-LOG_TIME_FIELD = Field("log_time_ns", np.uint64, "ns", "The message's log time: the simulated time t_k = k x 1 ms, ns.")
+SAMPLE_TOPICS = PHYSICS_TOPICS + (TIMING_TOPIC, FAULT_TOPIC)
+_NO_END = 2**64 - 1
 
 
 class Topic:
@@ -41,7 +41,8 @@ class Topic:
     and every field of its schema with the field's type, all of the same length.
 
     A mapping from column name to numpy array (``topic["x2"]``); ``fields`` gives each column's
-    dtype, unit and description.
+    dtype, unit and description. The arrays own the reader's memory (no copy was made);
+    :meth:`frame`, :meth:`arrow` and :meth:`polars` wrap the same buffers.
     """
 
     def __init__(self, name, columns, fields):
@@ -78,8 +79,14 @@ class Topic:
     def units(self):
         return {n: self.fields[n].unit for n in self._columns}
 
+    @property
+    def nbytes(self):
+        """Bytes of the numeric columns' values."""
+        return sum(a.nbytes for a in self._columns.values() if a.dtype != object)
+
     def frame(self):
-        """A pandas DataFrame of the columns, indexed by the simulated time in seconds."""
+        """A pandas DataFrame of the columns, indexed by the simulated time in seconds. The
+        numeric columns are the arrays themselves (no copy)."""
         try:
             import pandas as pd
         except ModuleNotFoundError:
@@ -88,6 +95,35 @@ class Topic:
             ) from None
         index = pd.Index(self._columns["log_time_ns"] / 1e9, name="time_s")
         return pd.DataFrame(dict(self._columns), index=index, copy=False)
+
+    def arrow(self):
+        """A ``pyarrow.Table`` of the columns over the arrays' own buffers (no copy; text as
+        Arrow strings), with the topic and the units in its schema's metadata, as in the
+        Parquet export."""
+        try:
+            import pyarrow as pa
+        except ModuleNotFoundError:
+            raise ModuleNotFoundError(
+                "qcbench.log: Topic.arrow() needs pyarrow (pip install './python[arrow]')"
+            ) from None
+        arrays = []
+        for name, a in self._columns.items():
+            if a.dtype == object:
+                arrays.append(pa.array(a.tolist(), type=pa.string()))
+            else:
+                arrays.append(pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), len(a), [None, pa.py_buffer(a)]))
+        meta = {"qcbench.topic": self.name, "qcbench.units": json.dumps(self.units)}
+        return pa.Table.from_arrays(arrays, names=self.columns, metadata=meta)
+
+    def polars(self):
+        """A polars DataFrame over the same buffers (through :meth:`arrow`: no copy)."""
+        try:
+            import polars as pl
+        except ModuleNotFoundError:
+            raise ModuleNotFoundError(
+                "qcbench.log: Topic.polars() needs polars and pyarrow (pip install './python[polars]')"
+            ) from None
+        return pl.from_arrow(self.arrow(), rechunk=False)
 
     def __repr__(self):
         return f"<Topic {self.name}: {len(self)} rows, columns {', '.join(self._columns)}>"
@@ -107,6 +143,10 @@ class Run:
         self.truncated = False
         self.ticks = 0
         self.file_bytes = 0
+        self.selection = (None, None)
+        self.partial = False
+        self.chunks_read = 0
+        self.chunks_skipped = 0
         self._topics = {}
 
     bench_version = property(lambda self: self.meta.get("bench_version", ""))
@@ -141,16 +181,18 @@ class Run:
 
     @property
     def topics(self):
-        """The sample topics of the log (``/timing`` only if the run recorded timing)."""
+        """The sample topics read (``/timing`` only if the run recorded timing, ``/fault`` only
+        for a run with signal faults)."""
         return [t for t in SAMPLE_TOPICS if t in self._topics and (t != TIMING_TOPIC or len(self._topics[t]))]
 
     def topic(self, name):
         """The columns of one topic (``"/plant"``, ``"/meas"``, ``"/estimate"``, ``"/command"``,
-        ``"/timing"``)."""
+        ``"/timing"``, ``"/fault"``)."""
         try:
             return self._topics[name]
         except KeyError:
-            raise KeyError(f"{self.path}: no topic {name!r} (topics: {', '.join(self._topics)})") from None
+            what = "was not selected" if name in SAMPLE_TOPICS and self.selection[0] is not None else "is not in the log"
+            raise KeyError(f"{self.path}: topic {name!r} {what} (topics: {', '.join(self._topics)})") from None
 
     def frame(self, name):
         """:meth:`topic` as a pandas DataFrame indexed by simulated time (seconds)."""
@@ -167,168 +209,79 @@ class Run:
         return f"<Run {self.scenario_name!r} seed {self.seed} ({self.mode}), {self.ticks} ticks, {state}>"
 
 
-def read(path):
-    """Reads a run log: metadata, scenario, every sample (bit-exact) and the ``/summary``,
-    with the bench's checks. A truncated file gives its readable prefix with a warning (a
-    :class:`LogWarning`, also in ``run.warnings``); a damaged one raises :class:`LogError`."""
-    sc = scan(path)
+def _topics_arg(topics):
+    if topics is None:
+        return None
+    if isinstance(topics, str):
+        topics = [topics]
+    topics = list(topics)
+    for t in topics:
+        if t not in SAMPLE_TOPICS:
+            raise ValueError(f"qcbench.log.read: no topic {t!r} (the sample topics: {', '.join(SAMPLE_TOPICS)})")
+    return topics
+
+
+def _ticks_arg(ticks):
+    if ticks is None:
+        return None
+    try:
+        a, b = ticks
+    except (TypeError, ValueError):
+        raise ValueError(f"qcbench.log.read: ticks={ticks!r}: expected a pair (first, end), the ticks first..end-1") from None
+    b = _NO_END if b is None else b
+    ok = all(isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in (a, b))
+    if not ok or not 0 <= a <= b:
+        raise ValueError(f"qcbench.log.read: ticks={ticks!r}: expected 0 <= first <= end, integers")
+    return int(a), min(int(b), _NO_END)
+
+
+def read(path, topics=None, ticks=None):
+    """Reads a run log with the bench's own reader: metadata, scenario, every sample (bit-exact)
+    and the ``/summary``, with the bench's checks. A truncated file gives its readable prefix
+    with a warning (a :class:`LogWarning`, also in ``run.warnings``); a damaged one, or a file
+    that is not a qcbench log, raises :class:`LogError` naming the file.
+
+    ``topics`` (a topic name or a list of them) and ``ticks`` (``(first, end)``: the ticks
+    ``first .. end - 1``; ``end`` None for the rest) read only those: on a complete log only the
+    chunks that hold them are read, through the log's chunk index (the physics topics share
+    chunks, ``/timing`` has its own). ``run.ticks`` is then still the log's tick count, and each
+    topic holds the selected ticks.
+    """
+    if _native is None:
+        raise ImportError(
+            f"qcbench.log: the native reader qcbench.log._native is not built ({_NATIVE_ERROR}); "
+            "install the package with `pip install ./python` (it needs a Rust toolchain: https://rustup.rs)"
+        )
+    sel_topics, sel_ticks = _topics_arg(topics), _ticks_arg(ticks)
+    r = _native.read(path, sel_topics, sel_ticks)
     run = Run(path)
-    run.file_bytes = sc.size
-    run.truncated = sc.truncated
-    by_topic = _channels_by_topic(sc)
-    _check_counts(sc, by_topic)
-    run.meta = _run_meta(sc, run.warnings)
-    run.scenario_given_toml = sc.attachments.get(SCENARIO_GIVEN, b"").decode("utf-8", "replace")
-    run.scenario_resolved_toml = sc.attachments.get(SCENARIO_RESOLVED, b"").decode("utf-8", "replace")
-    tables = {}
-    for topic in SAMPLE_TOPICS:
-        tables[topic] = _decode(sc, topic, by_topic.get(topic))
-    run.counts = {t: len(sc.payloads[c.id]) for t, c in by_topic.items()}
-    for t in SAMPLE_TOPICS + (SUMMARY_TOPIC,):
-        run.counts.setdefault(t, 0)
-    for t, c in by_topic.items():
-        if t not in SCHEMAS:
-            run.warnings.append(f"{len(sc.payloads[c.id])} message(s) on unknown topic {t} ignored")
-    n = _ticks(sc, tables)
-    run.ticks = n
-    run.summary = _summary(sc, by_topic.get(SUMMARY_TOPIC))
-    _end_warnings(sc, tables, n, run)
-    run._topics = {t: _cut(cols, n, t, fields) for t, (cols, fields) in tables.items()}
+    run.meta = r["metadata"]
+    run.scenario_given_toml = r["scenario_given"]
+    run.scenario_resolved_toml = r["scenario_resolved"]
+    run.counts = r["counts"]
+    run.warnings = list(r["warnings"])
+    run.truncated = r["truncated"]
+    run.ticks = r["ticks"]
+    run.file_bytes = r["file_bytes"]
+    run.selection = (sel_topics, sel_ticks)
+    run.partial, run.chunks_read, run.chunks_skipped = r["partial"], r["chunks_read"], r["chunks_skipped"]
+    for topic, cols in r["tables"]:
+        columns, fields = {}, {}
+        for name, type_name, unit, description, values in cols:
+            if type_name == "string":
+                a = np.empty(len(values), dtype=object)
+                a[:] = values
+                values = a
+            columns[name] = values
+            fields[name] = Field(name, type_name, unit, description)
+        run._topics[topic] = Topic(topic, columns, fields)
+    if r["summary"] is not None:
+        try:  # the standard library's parser: every number correctly rounded, as the bench's
+            run.summary = json.loads(r["summary"])
+        except ValueError as e:
+            raise LogError(path, "content", f"the /summary message does not decode: {e}") from None
     if run.failed:
         run.warnings.append(f"the run failed: {run.error}")
     for w in run.warnings:
         warnings.warn(f"{run.path}: {w}", LogWarning, stacklevel=2)
     return run
-
-
-def _channels_by_topic(sc):
-    """topic -> channel; each known topic's schema checked."""
-    out = {}
-    for c in sc.channels.values():
-        want = SCHEMAS.get(c.topic)
-        if want is not None:
-            s = sc.schemas.get(c.schema_id)
-            if s is None:
-                raise LogError(
-                    sc.path, "content", f"channel {c.topic} refers to schema {c.schema_id} which is not defined before it"
-                )
-            if s.name != want or s.encoding != "jsonschema":
-                raise LogError(
-                    sc.path, "content",
-                    f"channel {c.topic} has schema `{s.name}` ({s.encoding}), expected `{want}` (jsonschema)",
-                )
-        out[c.topic] = c
-    return out
-
-
-def _check_counts(sc, by_topic):
-    """The summary statistics (intact files) agree with what the data section holds."""
-    st = sc.statistics
-    if st is None:
-        return
-    for cid, n in st.channel_message_counts.items():
-        c = sc.channels.get(cid)
-        if c is None:
-            continue
-        have = len(sc.payloads.get(cid, ()))
-        if have != n:
-            raise LogError(
-                sc.path, "damaged",
-                f"the summary statistics count {n} messages on {c.topic} but the data section holds {have}",
-            )
-
-
-def _run_meta(sc, warns):
-    md = sc.metadata.get("qcbench")
-    if md is None:
-        if sc.truncated:
-            raise LogError(sc.path, "truncated", f"the file ends at byte {sc.size}, before the run's metadata: nothing to read")
-        raise LogError(sc.path, "content", "no `qcbench` metadata record (not a qcbench run log)")
-    fmt = md.get("log_format")
-    if fmt is not None and fmt != LOG_FORMAT:
-        raise LogError(sc.path, "content", f"log format {fmt} is not supported (this reader reads format {LOG_FORMAT})")
-    seed = md.get("seed")
-    if seed is None:
-        warns.append("the qcbench metadata has no seed")
-    elif not (seed.isdigit() and int(seed) < 2**64):
-        raise LogError(sc.path, "content", f"metadata seed `{seed}` is not a u64")
-    if SCENARIO_GIVEN not in sc.attachments or SCENARIO_RESOLVED not in sc.attachments:
-        warns.append("the scenario attachments are missing")
-    return dict(md)
-
-
-def _decode(sc, topic, channel):
-    """(columns, fields) of a sample topic; empty columns if the log has no such channel."""
-    if channel is None:
-        fields = {"log_time_ns": LOG_TIME_FIELD, "tick": Field("tick", np.uint64, "", "Tick number k.")}
-        return {n: np.empty(0, np.uint64) for n in fields}, fields
-    schema = sc.schemas[channel.schema_id]
-    fields = schema_fields(sc.path, topic, schema.data)
-    cols = decode_topic(sc.path, topic, fields, sc.payloads[channel.id])
-    log_time = np.array(sc.log_times[channel.id], dtype=np.uint64)
-    return {"log_time_ns": log_time, **cols}, {"log_time_ns": LOG_TIME_FIELD, **fields}
-
-
-def _contiguous(sc, topic, ticks):
-    expect = np.arange(len(ticks), dtype=np.uint64)
-    if np.array_equal(ticks, expect):
-        return
-    i = int(np.argmax(ticks != expect))
-    t = int(ticks[i])
-    if t > i:
-        raise LogError(sc.path, "content", f"missing message on {topic} at tick {i} (the next one is tick {t})")
-    raise LogError(sc.path, "content", f"repeated or out-of-order message on {topic}: tick {t} after tick {i - 1}")
-
-
-def _ticks(sc, tables):
-    """N, the complete ticks (of a truncated file: those every physics topic holds)."""
-    for t in SAMPLE_TOPICS:
-        _contiguous(sc, t, tables[t][0]["tick"])
-    lens = [len(tables[t][0]["tick"]) for t in PHYSICS_TOPICS]
-    n, top = min(lens), max(lens)
-    if n != top and not sc.truncated:
-        short, long_ = PHYSICS_TOPICS[lens.index(n)], PHYSICS_TOPICS[lens.index(top)]
-        raise LogError(
-            sc.path, "content", f"missing message on {short} at tick {n} ({long_} has {top} ticks, {short} has {n})"
-        )
-    timing_n = len(tables[TIMING_TOPIC][0]["tick"])
-    if timing_n and timing_n != n and not sc.truncated:
-        detail = (
-            f"missing message on /timing at tick {timing_n} ({n} ticks of physics)"
-            if timing_n < n
-            else f"/timing has {timing_n} messages for {n} ticks of physics"
-        )
-        raise LogError(sc.path, "content", detail)
-    return n
-
-
-def _summary(sc, channel):
-    if channel is None:
-        return None
-    msgs = sc.payloads[channel.id]
-    if len(msgs) > 1:
-        raise LogError(sc.path, "content", f"{len(msgs)} messages on /summary (expected one)")
-    if not msgs:
-        return None
-    try:  # the standard library's parser: every number correctly rounded, as the bench's
-        return json.loads(msgs[0])
-    except ValueError as e:
-        raise LogError(sc.path, "content", f"the /summary message does not decode: {e}") from None
-
-
-def _end_warnings(sc, tables, n, run):
-    top = max(len(tables[t][0]["tick"]) for t in PHYSICS_TOPICS)
-    if sc.truncated:
-        what = "all data is present, the summary section is incomplete" if sc.data_end else "the summary section is missing"
-        run.warnings.append(
-            f"file truncated at byte {sc.size} (not a complete MCAP file): read {n} complete ticks; {what}"
-        )
-        if top > n:
-            run.warnings.append(f"the incomplete last tick {n} was left out")
-    elif run.summary is None:
-        run.warnings.append("the log has no /summary message")
-
-
-def _cut(cols, n, topic, fields):
-    """The first n ticks of a topic (the whole ticks of a truncated file)."""
-    return Topic(topic, {k: v[:n] if len(v) > n else v for k, v in cols.items()}, fields)

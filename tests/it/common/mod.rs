@@ -3,6 +3,9 @@
 //! iceoryx2 base with the checks that it left nothing behind.
 #![allow(dead_code)] // each suite uses its own subset
 
+mod python_env;
+pub use python_env::{pip_install, target_dir, venv_bin, Venv};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::{Mutex, MutexGuard, OnceLock};

@@ -1,0 +1,161 @@
+//! The Python package as a user installs it: `pip install ./python` into a virtual environment,
+//! which builds the native reader (qcbench.log._native, the bench's log crate) through maturin.
+//!
+//! Two environments, each made once per test process under the target dir and reused by later
+//! runs while the sources that go into the package do not change (a stamp of their hash):
+//! - [`Venv::Clean`]: a plain venv, as in docs/python.md (tests/it/python.rs: the Python stage);
+//! - [`Venv::Analysis`]: a venv that sees the interpreter's own packages (tests/requirements.txt:
+//!   pandas, pyarrow, polars, nbclient, the independent `mcap` reader...) with the package
+//!   installed over them (tests/it/analysis.rs).
+//!
+//! The build is cheap when repeated: maturin builds in the tests' own profile (`--profile ci`)
+//! into this workspace's target dir, where `cargo test` has already built the native crate's
+//! dependencies (it is a workspace member); docs/ci.md has the measured cost.
+
+use std::hash::{Hash, Hasher};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::Instant;
+
+/// The two environments (see the module docs).
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum Venv {
+    Clean,
+    Analysis,
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The workspace's target folder (the one this test binary was built in).
+pub fn target_dir() -> PathBuf {
+    let tmp = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    tmp.parent().map(Path::to_path_buf).unwrap_or(tmp)
+}
+
+/// Every file under `dir` (recursively, without `__pycache__`), sorted.
+fn files_under(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            if p.file_name().is_some_and(|n| n != "__pycache__") {
+                files_under(&p, out);
+            }
+        } else {
+            out.push(p);
+        }
+    }
+}
+
+/// A hash of what goes into the installed package: the Python sources, pyproject.toml, the
+/// native crate, the log crate and the crates it builds on, and Cargo.lock.
+fn source_hash() -> String {
+    let root = repo();
+    let mut files = vec![root.join("python/pyproject.toml"), root.join("Cargo.lock")];
+    for d in [
+        "python/qcbench",
+        "python/native",
+        "bench/log",
+        "processes/stages",
+        "processes/scenario",
+        "processes/rt",
+    ] {
+        files_under(&root.join(d), &mut files);
+    }
+    files.sort();
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for f in files {
+        f.strip_prefix(&root).unwrap_or(&f).hash(&mut h);
+        std::fs::read(&f).unwrap_or_default().hash(&mut h);
+    }
+    format!("{:016x}", h.finish())
+}
+
+fn run_ok(cmd: &mut Command, what: &str) -> Result<(), String> {
+    let out = cmd
+        .output()
+        .map_err(|e| format!("{what}: cannot start: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "{what} failed ({}):\n{}{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    Ok(())
+}
+
+/// `pip install ARGS` with the venv's pip, building the native reader in the tests' profile
+/// into this workspace's target dir.
+pub fn pip_install(bin: &Path, args: &[&str]) -> Command {
+    let mut cmd = Command::new(bin.join("python3"));
+    cmd.args(["-m", "pip", "install", "-q", "--disable-pip-version-check"])
+        .args(args)
+        .env("CARGO_TARGET_DIR", target_dir())
+        .env("MATURIN_PEP517_ARGS", "--profile ci")
+        .current_dir(repo());
+    cmd
+}
+
+fn make_venv(kind: Venv) -> Result<PathBuf, String> {
+    let name = match kind {
+        Venv::Clean => "pyvenv",
+        Venv::Analysis => "pyvenv-analysis",
+    };
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let bin = dir.join("bin");
+    let stamp = dir.join("qcbench-source.hash");
+    let hash = source_hash();
+    if bin.join("python3").exists()
+        && std::fs::read_to_string(&stamp).ok().as_deref() == Some(hash.as_str())
+    {
+        return Ok(bin);
+    }
+    let _ = std::fs::remove_file(&stamp);
+    if !bin.join("python3").exists() {
+        let mut venv = Command::new("python3");
+        venv.args(["-m", "venv"]);
+        if kind == Venv::Analysis {
+            venv.arg("--system-site-packages");
+        }
+        run_ok(
+            venv.arg(&dir),
+            "python3 -m venv (needs Python 3 with the venv module)",
+        )?;
+    }
+    // What a user runs: one command (the registries give iceoryx2==0.10.0, numpy and maturin;
+    // cargo builds the native reader).
+    let t = Instant::now();
+    run_ok(
+        &mut pip_install(&bin, &[repo().join("python").to_str().unwrap_or("python")]),
+        "pip install ./python (needs a Rust toolchain for the native reader)",
+    )?;
+    eprintln!(
+        "python_env: pip install ./python into {} took {:.1} s",
+        dir.display(),
+        t.elapsed().as_secs_f64()
+    );
+    std::fs::write(&stamp, hash).map_err(|e| e.to_string())?;
+    Ok(bin)
+}
+
+/// The bin folder of the environment (made on first use; a failure fails every test that
+/// needs it).
+pub fn venv_bin(kind: Venv) -> PathBuf {
+    static CLEAN: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    static ANALYSIS: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    let cell = match kind {
+        Venv::Clean => &CLEAN,
+        Venv::Analysis => &ANALYSIS,
+    };
+    match cell.get_or_init(|| make_venv(kind)) {
+        Ok(p) => p.clone(),
+        Err(e) => panic!("cannot set up the Python environment: {e}"),
+    }
+}
