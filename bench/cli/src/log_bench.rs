@@ -1,5 +1,5 @@
 //! `bench log-bench`: the log's benchmark (write and read a synthetic run; the Python reader
-//! on the same file).
+//! on the same file, side by side with the bench's read, in rounds).
 
 use crate::error::CliError;
 use clap::Args;
@@ -19,6 +19,10 @@ pub struct LogBenchArgs {
     /// unless given here.
     #[arg(long, value_name = "PYTHON")]
     pub python: Option<String>,
+    /// Rounds of the bench's full read and the Python reader's, side by side (the figures are
+    /// their medians).
+    #[arg(long, default_value_t = 5, value_name = "N")]
+    pub rounds: usize,
 }
 
 /// `bench log-bench`: write and read a synthetic log, print the size and the times.
@@ -39,8 +43,7 @@ pub fn execute(a: &LogBenchArgs) -> Result<(), CliError> {
     }
     let python = a.python.as_deref().unwrap_or("python3");
     let scratch = dir.join("mcap-bench-parquet");
-    let r =
-        qc_suites::export::python_reader_bench(&f.path, &scratch, python, f.read_s, f.read_cpu_s);
+    let r = qc_suites::export::python_reader_bench(&f.path, &scratch, python, a.rounds);
     let _ = std::fs::remove_dir_all(&scratch);
     match r {
         Ok(r) => println!("{r}"),

@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 use qc_log::LoggedRun;
 
 pub use qc_log::columns::{tables, unit_of, Column, Table, Values};
-pub use reader_bench::{python_reader_bench, PythonFigures, ReaderBench};
+pub use reader_bench::{python_reader_bench, PythonFigures, ReaderBench, Round};
 
 /// What an export to Parquet says in a bench built without the `parquet` feature (the verb
 /// refuses `--format parquet` before, naming the feature).
