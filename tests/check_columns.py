@@ -10,7 +10,8 @@ library's `json` (a number left out of a message is taken from its IEEE-754 bits
 `nonfinite`); the columns are built from that alone (types from the channel's JSON schema:
 number -> float64, integer with format uint32 -> uint32, any other integer -> uint64, string
 -> text) and must equal `qcbench.log.read`'s, every value bit for bit, with the same topics,
-column names and order. Then each topic is read again alone over a window of ticks
+column names and order. frame(), arrow() and polars() must wrap the arrays' own buffers (the same addresses: no copy).
+Then each topic is read again alone over a window of ticks
 (`read(path, topics=[t], ticks=(a, b))`), which must give the same rows and read fewer chunks.
 
 --nonfinite-copy DIR: also writes a copy of the first log with mcap's own writer in which some
@@ -147,6 +148,25 @@ def check(path):
     return run, want_topics
 
 
+def no_copy(run):
+    """frame(), arrow() and polars() wrap the columns' own buffers: every numeric column of
+    every topic is at the same address in each (no copy)."""
+    for t in run.topics:
+        topic = run.topic(t)
+        df, tb, pl = topic.frame(), topic.arrow(), topic.polars()
+        for c in topic.columns:
+            a = topic[c]
+            if a.dtype == object or len(a) == 0:
+                continue
+            at = a.ctypes.data
+            if not np.shares_memory(df[c].to_numpy(), a):
+                raise Failure(f"{run.path}: {t}.{c}: frame() copied the column")
+            if tb.column(c).chunks[0].buffers()[1].address != at:
+                raise Failure(f"{run.path}: {t}.{c}: arrow() copied the column")
+            if pl[c].to_arrow().buffers()[1].address != at:
+                raise Failure(f"{run.path}: {t}.{c}: polars() copied the column")
+
+
 def nonfinite_copy(path, out):
     """The log rewritten by mcap's writer with awkward values in some messages."""
     awkward = {
@@ -199,11 +219,12 @@ def main():
     try:
         for p in logs:
             run, topics = check(p)
+            no_copy(run)
             if p.endswith("nonfinite.mcap"):
                 x2 = run.topic("/plant")["x2"]
                 if x2.view(np.uint64)[3] != 0x7FF8DEADBEEF0001:
                     raise Failure(f"{p}: the NaN payload of /plant.x2 at tick 3 is lost")
-            print(f"check_columns: {p}: {run.ticks} ticks, {' '.join(topics)}: every column equals the mcap package's decoding bit for bit; each topic alone over a window too")
+            print(f"check_columns: {p}: {run.ticks} ticks, {' '.join(topics)}: every column equals the mcap package's decoding bit for bit; each topic alone over a window too; frame, arrow and polars without a copy")
     except Failure as e:
         sys.exit(f"check_columns: {e}")
 

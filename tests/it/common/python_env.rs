@@ -13,6 +13,7 @@
 //! dependencies (it is a workspace member); docs/ci.md has the measured cost.
 
 use std::hash::{Hash, Hasher};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -136,9 +137,11 @@ fn make_venv(kind: Venv) -> Result<PathBuf, String> {
         &mut pip_install(&bin, &[repo().join("python").to_str().unwrap_or("python")]),
         "pip install ./python (needs a Rust toolchain for the native reader)",
     )?;
-    eprintln!(
-        "python_env: pip install ./python into {} took {:.1} s",
-        dir.display(),
+    // Straight to the process's stderr, past the test harness's capture: CI's log shows what
+    // the build of the native reader costs (docs/ci.md).
+    let _ = writeln!(
+        std::io::stderr(),
+        "ci-time: pip install ./python ({name}) {:.1} s",
         t.elapsed().as_secs_f64()
     );
     std::fs::write(&stamp, hash).map_err(|e| e.to_string())?;
