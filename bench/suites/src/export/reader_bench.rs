@@ -21,19 +21,24 @@ use qc_log::read_run;
 /// The topic and ticks of the selective read: 1 s in the middle of the log.
 const ONE_TOPIC: &str = "/plant";
 
-/// One round in Python: `qcbench.log.read(argv[1])` (the peak RSS growth over it, against the
-/// columns' bytes), then `read(argv[1], topics=[argv[3]], ticks=(argv[4], argv[5]))`, and, when
+/// One round in Python: `qcbench.log.read(argv[1])` (its peak memory: the process's peak RSS,
+/// `VmHWM`, after it minus its RSS before it, against the columns' bytes), then `read(argv[1], topics=[argv[3]], ticks=(argv[4], argv[5]))`, and, when
 /// argv[2] is not "-", pandas' read_parquet of every file in argv[2]; prints one JSON object.
 const SCRIPT: &str = r#"
-import json, os, resource, sys, time, warnings
+import json, os, sys, time, warnings
+# /proc/self/status in bytes. VmHWM: this process image's own peak RSS (getrusage's ru_maxrss
+# keeps that of the bench, which forked it, across exec: a read's growth over it reads as 0).
+def status(key):
+    with open("/proc/self/status") as f:
+        return next(int(l.split()[1]) * 1024 for l in f if l.startswith(key + ":"))
 t0 = time.perf_counter()
 import numpy, qcbench.log
 t1 = time.perf_counter()
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+rss0 = status("VmRSS")
 c1, t1 = time.process_time(), time.perf_counter()
 run = qcbench.log.read(sys.argv[1])
 t2, c2 = time.perf_counter(), time.process_time()
-rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+rss1 = status("VmHWM")
 cols = sum(run.topic(t).nbytes for t in run.topics)
 out = {"import_s": t1 - t0, "read_s": t2 - t1, "read_cpu_s": c2 - c1, "ticks": run.ticks,
        "column_bytes": cols, "peak_growth_bytes": rss1 - rss0, "peak_rss_bytes": rss1,
@@ -71,7 +76,8 @@ pub struct PythonFigures {
     pub read_cpu_s: f64,
     pub ticks: u64,
     pub column_bytes: u64,
-    /// The process's peak RSS after the read minus its peak before it (after the imports).
+    /// The process's peak RSS (`VmHWM`) after the read minus its RSS before it (after the
+    /// imports).
     pub peak_growth_bytes: u64,
     pub peak_rss_bytes: u64,
     pub chunks: u64,
