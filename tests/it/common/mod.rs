@@ -4,7 +4,7 @@
 #![allow(dead_code)] // each suite uses its own subset
 
 mod python_env;
-pub use python_env::{pip_install, target_dir, venv_bin, Venv};
+pub use python_env::{pip_install, venv_bin, Venv};
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
