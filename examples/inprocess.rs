@@ -8,7 +8,7 @@
 //! ```
 
 use qc_scenario::Scenario;
-use qc_stages::score::{score, RunMetrics};
+use qc_stages::score::RunMetrics;
 
 /// Loads the scenario file at `path`, runs it in process and scores it.
 pub fn run(path: &str) -> Result<RunMetrics, String> {
@@ -23,7 +23,7 @@ pub fn run(path: &str) -> Result<RunMetrics, String> {
     // diverged) ends with that value named: the tick, the stage, the field.
     qc_scenario::run_with(&scn, |rec| records.push(*rec)).map_err(|d| d.to_string())?;
     // The metrics of docs/model.md section 8, from the 1 kHz records alone.
-    score(&records, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
+    scn.score(&records).map_err(|e| e.to_string())
 }
 
 /// The metrics as printed: one `name value` line each, under their JSON names.

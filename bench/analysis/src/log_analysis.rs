@@ -4,7 +4,7 @@
 use crate::summary::RunSummary;
 use qc_log::{read_run_with, LoggedRun, ReadOptions};
 use qc_scenario::Scenario;
-use qc_stages::score::{score, NonFiniteSignal, RunMetrics};
+use qc_stages::score::{RunMetrics, ScoreError};
 use std::path::{Path, PathBuf};
 
 /// Why a log could not be analysed.
@@ -19,7 +19,7 @@ pub enum AnalysisError {
     NotScorable {
         path: PathBuf,
         #[source]
-        source: NonFiniteSignal,
+        source: ScoreError,
     },
 }
 
@@ -111,13 +111,16 @@ pub struct LogScore {
 pub fn score_log(path: &Path) -> Result<LogScore, AnalysisError> {
     let run = read_physics(path)?;
     let scn = logged_scenario(&run, path, &[])?;
-    let metrics = score(&run.records, scn.plant.ds0(), &scn.plant.car()).map_err(|source| {
-        AnalysisError::NotScorable {
-            path: path.to_path_buf(),
-            source,
-        }
-    })?;
     let incomplete = incomplete_reason(&run);
+    // A complete run's window is the scenario's duration; an incomplete one's the ticks it has.
+    let scored = match incomplete {
+        None => scn.score(&run.records),
+        Some(_) => scn.score_partial(&run.records),
+    };
+    let metrics = scored.map_err(|source| AnalysisError::NotScorable {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok(LogScore {
         run,
         scn,

@@ -9,7 +9,7 @@ use crate::parallel::parallel_map;
 use crate::stats::{median_index, paired_ratios, Summary};
 use qc_scenario::run_in_process;
 use qc_scenario::{ControllerKind, Scenario};
-use qc_stages::score::{score, RunMetrics};
+use qc_stages::score::RunMetrics;
 use std::fmt::Write as _;
 
 /// One row of the table: a metric with its unit and how to read it.
@@ -81,7 +81,7 @@ pub struct SeedStudy {
 /// One run in process and its metrics, or why it has none (a value not finite or diverged).
 pub fn run_one(scn: &Scenario) -> Result<RunMetrics, String> {
     let recs = run_in_process(scn).map_err(|d| d.to_string())?;
-    score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())
+    scn.score(&recs).map_err(|e| e.to_string())
 }
 
 /// Each (scenario, seed) run in process with its seed replaced, on all cores, in order: their
@@ -240,7 +240,7 @@ mod tests {
                 ..scn.clone()
             };
             let recs = run_in_process(&one).unwrap();
-            let m = score(&recs, one.plant.ds0(), &one.plant.car()).unwrap();
+            let m = one.score(&recs).unwrap();
             assert_eq!(c.accel_iso_rms_psd.to_bits(), m.accel_iso_rms_psd.to_bits());
             assert_eq!(p.force_rms_n, 0.0);
         }

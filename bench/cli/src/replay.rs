@@ -6,7 +6,6 @@ use crate::error::CliError;
 use clap::Args;
 use qc_analysis::summary::RunSummary;
 use qc_session::{RunDir, Session};
-use qc_stages::score::score;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -76,11 +75,19 @@ pub fn execute(a: &ReplayArgs) -> Result<(), CliError> {
                 .unwrap_or_else(|| "run".into())
         ))
     });
-    let dir = RunDir::kept(&dir).map_err(CliError::run)?;
+    let dir = RunDir::kept(&dir)?;
     let resolved = scn.to_toml_string();
     let mode = format!("replay of {} ({}), open loop", a.log.display(), a.stages);
-    let m_old = score(&run.records, scn.plant.ds0(), &scn.plant.car())
-        .map_err(|e| CliError::run(e.to_string()))?;
+    // A log of an incomplete run scores as the ticks it holds (its replay has the same ticks).
+    let partial = qc_analysis::log_analysis::incomplete_reason(&run).is_some();
+    let score_of = |records: &[qc_stages::TickRecord]| {
+        if partial {
+            scn.score_partial(records)
+        } else {
+            scn.score(records)
+        }
+    };
+    let m_old = score_of(&run.records).map_err(|e| CliError::run(e.to_string()))?;
     let cmp = output_comparison(&run.records, &new, stages);
     let report = Session::replayed(&scn, &resolved, new)
         .given(&run.meta.scenario_given)
@@ -88,8 +95,7 @@ pub fn execute(a: &ReplayArgs) -> Result<(), CliError> {
         .in_dir(&dir)
         .record("run.mcap")
         .run(|ran| {
-            let metrics = score(ran.outcome.records(), scn.plant.ds0(), &scn.plant.car())
-                .map_err(|e| e.to_string())?;
+            let metrics = score_of(ran.outcome.records()).map_err(|e| e.to_string())?;
             let summary = RunSummary {
                 metrics: Some(metrics.clone()),
                 replay_of: Some(a.log.display().to_string()),

@@ -15,7 +15,7 @@ use qc_log::LoggedRun;
 use qc_log::{TickTiming, DEFAULT_THRESHOLD_US};
 use qc_scenario::run_in_process;
 use qc_scenario::{ControllerKind, Scenario};
-use qc_stages::score::{score, RunMetrics};
+use qc_stages::score::RunMetrics;
 use qc_stages::types::TickRecord;
 use std::path::Path;
 
@@ -178,8 +178,15 @@ fn controller_label(scn: &Scenario) -> String {
     format!("{:?}", scn.controller.kind).to_lowercase()
 }
 
-fn metrics_of(scn: &Scenario, records: &[TickRecord]) -> Result<RunMetrics, String> {
-    score(records, scn.plant.ds0(), &scn.plant.car()).map_err(|e| format!("{}: {e}", scn.name))
+/// The metrics of a run of `scn`; `partial`: the ticks an incomplete run's log holds (and its
+/// twin cut to them), whose window may be shorter than the scenario's.
+fn metrics_of(scn: &Scenario, records: &[TickRecord], partial: bool) -> Result<RunMetrics, String> {
+    if partial {
+        scn.score_partial(records)
+    } else {
+        scn.score(records)
+    }
+    .map_err(|e| format!("{}: {e}", scn.name))
 }
 
 /// The loop latency of each tick in µs (command received by the plant - plant sample
@@ -350,13 +357,14 @@ fn build(scn: &Scenario, subject: Subject) -> Result<Report, String> {
          process by `bench report` on the same seed ({seed})"
     );
     let main = main_run(scn, twin.as_ref(), subject)?;
+    let partial = matches!(&main.facts, Facts::Log(f) if f.incomplete.is_some());
 
     let mut runs = Vec::new();
     if let (Some(t), Some(r)) = (&twin, main.twin_records) {
         runs.push(OwnedRun {
             label: "passive".into(),
             origin: twin_origin,
-            metrics: metrics_of(t, &r)?,
+            metrics: metrics_of(t, &r, partial)?,
             records: r,
             true_ds0: Some(t.plant.ds0()),
         });
@@ -365,7 +373,7 @@ fn build(scn: &Scenario, subject: Subject) -> Result<Report, String> {
     runs.push(OwnedRun {
         label: label.clone(),
         origin: main.origin,
-        metrics: metrics_of(scn, &main.records)?,
+        metrics: metrics_of(scn, &main.records, partial)?,
         records: main.records,
         true_ds0: Some(scn.plant.ds0()),
     });

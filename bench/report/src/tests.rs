@@ -10,8 +10,7 @@ use crate::figures::style::{fmt_log_tick, minmax_downsample};
 use crate::tables::code_fence;
 use qc_analysis::fmt::{fmt_sig, md_escape};
 use qc_log::TickTiming;
-use qc_stages::params::CarParams;
-use qc_stages::score::{score, FS_HZ};
+use qc_stages::score::{score, RunMetrics, ScoreSpec, FS_HZ};
 use qc_stages::types::Ds0Stop;
 use std::path::{Path, PathBuf};
 
@@ -28,6 +27,22 @@ impl Lcg {
 }
 
 const TRUE_DS0: f64 = -0.15092;
+
+/// The metrics of synthetic records (their window as they have it).
+fn metrics(records: &[TickRecord]) -> RunMetrics {
+    let spec = ScoreSpec {
+        true_ds0: TRUE_DS0,
+        fa_max: 2100.0,
+        active_ticks: None,
+    };
+    score(records, &spec).unwrap()
+}
+
+/// Metrics to hand the writer beside records that have none (no records, no active phase: the
+/// writer must not panic on them; scoring refuses them before a report is built).
+fn placeholder_metrics() -> RunMetrics {
+    metrics(&synth(1, 0, 4000, 1.0, 0.0))
+}
 
 /// Synthetic records: `phase` ticks of d_s0 phase (stop by the rule on its last tick), then
 /// `active` ticks of active phase. `gain` scales the motion (a controller reduces it).
@@ -110,11 +125,10 @@ fn check_svg(path: &Path) {
 #[cfg(feature = "figures")]
 #[test]
 fn report_writes_figures_and_table() {
-    let car = CarParams::default();
     let passive = synth(1, 0, 4000, 1.0, 0.0);
     let osmc = synth(2, 1500, 4000, 0.5, 800.0);
-    let mp = score(&passive, TRUE_DS0, &car).unwrap();
-    let mo = score(&osmc, TRUE_DS0, &car).unwrap();
+    let mp = metrics(&passive);
+    let mo = metrics(&osmc);
     let lat_a = latency(5500);
     let dir = tmp_dir("full");
     let input = ReportInput {
@@ -204,10 +218,9 @@ fn report_writes_figures_and_table() {
 #[cfg(feature = "figures")]
 #[test]
 fn report_long_run_stays_small_and_keeps_peaks() {
-    let car = CarParams::default();
     let mut long = synth(3, 2000, 120_000, 1.0, 500.0);
     long[60_000].plant.acc_s = 40.0; // a single-tick peak must survive the downsampling
-    let m = score(&long, TRUE_DS0, &car).unwrap();
+    let m = metrics(&long);
     let dir = tmp_dir("long");
     let lat = latency(122_000);
     let input = ReportInput {
@@ -337,7 +350,7 @@ fn report_errors_are_clear() {
     assert!(err.contains(&dir.display().to_string()), "{err}");
     assert_eq!(metrics_table_md(&[]), "_No runs._\n");
 
-    let m = score(&[], TRUE_DS0, &CarParams::default()).unwrap();
+    let m = placeholder_metrics();
     let input = bare_input(
         "empty",
         vec![ReportRun {
@@ -353,7 +366,7 @@ fn report_errors_are_clear() {
 
     // A run without an active phase and empty latency data: a report, no panic.
     let only_phase = synth(4, 800, 0, 1.0, 0.0);
-    let m = score(&only_phase, TRUE_DS0, &CarParams::default()).unwrap();
+    let m = placeholder_metrics();
     let input = ReportInput {
         latency: vec![LatencyData {
             label: "none".into(),
@@ -431,10 +444,9 @@ fn rects_filled(svg: &str, fill: &str) -> Vec<(f64, f64)> {
 #[cfg(feature = "figures")]
 #[test]
 fn a_faulted_runs_time_series_shades_its_fault_windows_and_an_unfaulted_one_does_not() {
-    let car = CarParams::default();
     // 1.5 s of d_s0 phase, then 4 s of control: the plot's t = 0 is tick 1500.
     let recs = synth(2, 1500, 4000, 0.5, 800.0);
-    let m = score(&recs, TRUE_DS0, &car).unwrap();
+    let m = metrics(&recs);
     let input = |faults: Vec<FaultWindow>| ReportInput {
         title: "faults".into(),
         figure_title: "faults".into(),

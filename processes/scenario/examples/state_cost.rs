@@ -14,7 +14,6 @@
 use qc_scenario::{run_in_process, Scenario};
 use qc_stages::exact_model::{Belief, ExactModel};
 use qc_stages::road_stats::RoadStats;
-use qc_stages::score::score;
 use qc_stages::types::TickRecord;
 
 /// The estimators compared: a name and the keys that select it. The last two separate the
@@ -112,9 +111,7 @@ fn row(text: &str, seed: u64, sets: &[&str]) -> Row {
         s.extend(sets.iter().chain(extra).map(|x| x.to_string()));
         let scn = Scenario::from_toml_with_sets(text, &s, "scenario").expect("scenario");
         let recs = run_in_process(&scn).expect("a finite run");
-        let aw = score(&recs, scn.plant.ds0(), &scn.plant.car())
-            .expect("metrics")
-            .accel_iso_rms_psd;
+        let aw = scn.score(&recs).expect("metrics").accel_iso_rms_psd;
         (aw, recs, scn)
     };
     let (passive, ..) = run(&["controller.kind=\"passive\"", "estimator.states=\"ekf\""]);

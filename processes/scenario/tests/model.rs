@@ -4,7 +4,6 @@
 use qc_scenario::{run_in_process, Scenario};
 use qc_stages::params::TAU;
 use qc_stages::road::TICKS_PER_W;
-use qc_stages::score::score;
 
 fn scenario(text: &str) -> Scenario {
     Scenario::from_toml_str(text, "test").unwrap()
@@ -66,7 +65,7 @@ fn road_matches_the_shaped_filter_theory() {
 fn psd_and_time_wk_rms_agree_on_a_long_passive_run() {
     let scn = scenario("duration = 100.0\n[controller]\nkind = \"passive\"\n");
     let recs = run_in_process(&scn).unwrap();
-    let m = score(&recs, scn.plant.ds0(), &scn.plant.car()).unwrap();
+    let m = scn.score(&recs).unwrap();
     let rel = m.accel_iso_rms_time / m.accel_iso_rms_psd - 1.0;
     assert!(
         rel.abs() < 0.01,
@@ -89,14 +88,14 @@ fn same_seed_same_bits_other_seed_other_bits() {
     let b = run_in_process(&scenario(text)).unwrap();
     assert_eq!(a.len(), b.len());
     assert!(a.iter().zip(&b).all(|(x, y)| x.bits_eq(y)));
-    let ma = score(&a, -0.15092, &Default::default()).unwrap();
-    let mb = score(&b, -0.15092, &Default::default()).unwrap();
+    let ma = scenario(text).score(&a).unwrap();
+    let mb = scenario(text).score(&b).unwrap();
     assert_eq!(
         ma.accel_iso_rms_psd.to_bits(),
         mb.accel_iso_rms_psd.to_bits()
     );
     let c = run_in_process(&scenario(&format!("seed = 2\n{text}"))).unwrap();
-    let mc = score(&c, -0.15092, &Default::default()).unwrap();
+    let mc = scenario(text).score(&c).unwrap();
     assert_ne!(
         ma.accel_iso_rms_psd.to_bits(),
         mc.accel_iso_rms_psd.to_bits()
@@ -131,12 +130,10 @@ fn osmc_and_iosmc_act_and_osmc_respects_its_reaching_condition() {
     let p = run_in_process(&scenario(&format!("{base}\"passive\"\n"))).unwrap();
     let o = run_in_process(&scenario(&format!("{base}\"osmc\"\n"))).unwrap();
     let i = run_in_process(&scenario(&format!("{base}\"iosmc\"\n"))).unwrap();
-    let ds0 = -0.15092;
-    let (mp, mo, mi) = (
-        score(&p, ds0, &Default::default()).unwrap(),
-        score(&o, ds0, &Default::default()).unwrap(),
-        score(&i, ds0, &Default::default()).unwrap(),
-    );
+    let sc = |kind: &str, r: &[qc_stages::TickRecord]| {
+        scenario(&format!("{base}\"{kind}\"\n")).score(r).unwrap()
+    };
+    let (mp, mo, mi) = (sc("passive", &p), sc("osmc", &o), sc("iosmc", &i));
     assert!(mo.force_rms_n > 1.0 && mi.force_rms_n > 1.0);
     assert_eq!(mp.force_rms_n, 0.0);
     assert!(

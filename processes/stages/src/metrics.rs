@@ -340,6 +340,50 @@ pub fn wk_rms_time(full_record: &[f64], active_start: usize, fs_hz: f64) -> f64 
     (sum_sq / (full_record.len() - active_start) as f64).sqrt()
 }
 
+/// The shortest window the PSD method scores, in 1 kHz ticks: the periodogram of a window of
+/// T seconds has its bins at k / T, and its first non-zero bin must lie below Wk's upward step
+/// (f5 = 2.37 Hz), so that both of Wk's levels (about 0.5 below f5, 1 above f6) are sampled:
+/// T >= 1 / f5 = 0.422 s. A shorter window puts every bin but DC (where Wk is 0) into the
+/// step or beyond it, and the PSD's a_w is then no measure of the ride (two ticks gave
+/// 6.7e-6 m/s^2 for a ride of 0.27).
+pub const MIN_SCORED_TICKS: u64 = 422;
+
+/// The largest relative gain error of the digital Wk (bilinear, pre-warped, at 1 kHz) against
+/// the analog Wk over ISO 2631-1's band for comfort, 0.5 to 80 Hz (`WkFilter::gain` against
+/// [`wk_gain`]; pinned by a test). It bounds the part of the two methods' difference that is
+/// the filters' own.
+pub const WK_DIGITAL_GAIN_ERR: f64 = 0.0139;
+
+/// The memory of the digital Wk: the energy centroid sum(m h_m^2) / sum(h_m^2) of its impulse
+/// response, in seconds (pinned by a test). For an input of stationary power the energy of
+/// the filter's free response at a window's start (what it carries from before the window, or
+/// what the periodogram's circular extension wraps in from the window's end) is this many
+/// seconds' worth of the output's power.
+pub const WK_MEMORY_S: f64 = 0.0163;
+
+/// The margin on the window's part of the bound: the edge energy is a random quantity whose
+/// expectation [`WK_MEMORY_S`] gives; this many times its root bounds what a run shows.
+pub const AW_EDGE_MARGIN: f64 = 3.0;
+
+/// The relative difference |a_psd - a_time| / max(a_psd, a_time) that the two a_w methods'
+/// differences explain over a window of `n` ticks (docs/model.md section 8):
+///
+/// * the weighting: the PSD method weighs by the analog Wk, the time method filters by the
+///   digital one; their gains differ by at most [`WK_DIGITAL_GAIN_ERR`] in the band;
+/// * the window: the periodogram sees the window as periodic (a circular filtering), the time
+///   filter sees the run from tick 0 (a linear one). The two outputs differ only by the
+///   filter's free responses at the window's start, whose energy is about 2 M (M =
+///   [`WK_MEMORY_S`]) seconds of the output's power; by the triangle inequality the RMS
+///   differ by at most its root over the window's T: sqrt(2 M / T), taken [`AW_EDGE_MARGIN`]
+///   times.
+///
+/// So tol(T) = WK_DIGITAL_GAIN_ERR + AW_EDGE_MARGIN sqrt(2 M / T): 0.30 at 10 s, 0.88 at 0.5 s
+/// (a window near the shortest is a coarse check; a factor of 40,000 is caught at any length).
+pub fn aw_methods_tolerance(n: usize) -> f64 {
+    let t = n.max(1) as f64 / 1000.0;
+    WK_DIGITAL_GAIN_ERR + AW_EDGE_MARGIN * (2.0 * WK_MEMORY_S / t).sqrt()
+}
+
 /// Root mean square of `x` (0.0 for empty input).
 pub fn rms(x: &[f64]) -> f64 {
     if x.is_empty() {
@@ -546,6 +590,33 @@ mod tests {
         assert!(rel_err(rms(&x), amp / std::f64::consts::SQRT_2) < 1e-9);
         // The crest falls between samples (i = 62.5): cos(2 pi 0.002) = 1 - 8e-5.
         assert!(rel_err(max_abs(&x), amp) < 1e-4);
+    }
+
+    /// The constants of `aw_methods_tolerance`, recomputed from the filters.
+    #[test]
+    fn the_tolerance_constants_are_the_filters() {
+        let f = WkFilter::new(FS);
+        let mut worst = 0.0f64;
+        let mut fr = 0.5;
+        while fr <= 80.0 {
+            worst = worst.max((f.gain(fr) / wk_gain(fr) - 1.0).abs());
+            fr *= 1.001;
+        }
+        let mut f2 = WkFilter::new(FS);
+        let (mut e, mut me) = (0.0, 0.0);
+        for m in 0..60_000 {
+            let y = f2.step(if m == 0 { 1.0 } else { 0.0 });
+            e += y * y;
+            me += m as f64 * y * y;
+        }
+        let memory = me / e / FS;
+        eprintln!("digital gain error {worst:.6}, memory {memory:.6} s");
+        assert!(
+            worst <= WK_DIGITAL_GAIN_ERR && worst > WK_DIGITAL_GAIN_ERR - 0.001,
+            "{worst}"
+        );
+        assert!((memory - WK_MEMORY_S).abs() < 0.001, "{memory}");
+        assert_eq!(MIN_SCORED_TICKS, (FS / WK_F5_HZ).ceil() as u64);
     }
 
     /// Test 6. Comfort class boundaries (each threshold belongs to the class it opens).

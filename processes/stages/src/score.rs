@@ -2,8 +2,10 @@
 //! `bench score RUN.mcap` and a replay give the same bits).
 
 use crate::divergence::{first_non_finite, Divergence};
-use crate::metrics::{comfort_class, max_abs, rms, wk_rms_psd, wk_rms_time};
-use crate::params::CarParams;
+use crate::metrics::{
+    aw_methods_tolerance, comfort_class, max_abs, rms, wk_rms_psd, wk_rms_time, MIN_SCORED_TICKS,
+    WK_F5_HZ,
+};
 use crate::types::{Ds0Stop, TickRecord};
 use serde::{Deserialize, Serialize};
 
@@ -25,9 +27,10 @@ pub struct RunMetrics {
     pub susp_defl_max_mm: f64,
     pub tyre_defl_rms_mm: f64,
     pub tyre_defl_max_mm: f64,
-    /// RMS of the commanded force after saturation, N.
+    /// RMS of the force the actuator applies (the requested force within `fa_max`), N.
     pub force_rms_n: f64,
-    /// Fraction of active ticks with the force saturated.
+    /// Fraction of active ticks with the force saturated (computed by the bench: the
+    /// requested force, or the controller's force before saturation, beyond `fa_max`).
     pub saturation_fraction: f64,
     /// max |E x_hat| over the active phase (OSMC; 0 otherwise).
     pub ex_abs_max: f64,
@@ -49,28 +52,100 @@ pub struct RunMetrics {
     pub ds0_stop: Option<String>,
 }
 
-/// Why records have no metrics: a value in them is not a number (a metric over it would be
-/// one only by accident: an RMS that skips it, a maximum that ignores it).
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error("no metrics over a non-finite signal: {0}")]
-pub struct NonFiniteSignal(pub Divergence);
+/// Below this absolute difference (m/s^2) the two a_w agree whatever their ratio: rounding on
+/// a car at rest (a flat road), eight orders of magnitude below the threshold of perception
+/// (about 0.01 m/s^2).
+pub const AW_ATOL: f64 = 1e-10;
 
-/// Computes the metrics of a run's records. `true_ds0` is the plant's d_s0 (for the error).
-/// Records holding a value that is not finite have no metrics: the error names the first one
-/// (tick, the stage whose output it is, the field).
-pub fn score(
-    records: &[TickRecord],
-    true_ds0: f64,
-    car: &CarParams,
-) -> Result<RunMetrics, NonFiniteSignal> {
-    if let Some(d) = first_non_finite(records) {
-        return Err(NonFiniteSignal(d));
-    }
-    Ok(score_finite(records, true_ds0, car))
+/// What the scoring needs to know of the run besides its records.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScoreSpec {
+    /// The plant's d_s0 (for the d_s0 error), m.
+    pub true_ds0: f64,
+    /// The actuator's limit (the plant's `fa_max`), N: a tick is saturated when the force the
+    /// controller requested, or its own force before saturation, is beyond it.
+    pub fa_max: f64,
+    /// The active ticks the scenario asks for (its `duration`): a complete run's active window
+    /// has exactly these. `None` scores the ticks a log holds (an incomplete run's, `--partial`).
+    pub active_ticks: Option<u64>,
 }
 
-/// [`score`] of records known to be finite.
-fn score_finite(records: &[TickRecord], true_ds0: f64, _car: &CarParams) -> RunMetrics {
+/// Why records have no metrics. Each is a run whose metrics would be numbers only by
+/// accident: a value that is not a number (an RMS that skips it), a ride that never happened
+/// (no active window, or a shorter one than the scenario's), a window the PSD cannot resolve,
+/// or the two a_w methods disagreeing beyond what their difference explains.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ScoreError {
+    #[error("no metrics over a non-finite signal: {0}")]
+    NonFinite(Divergence),
+    #[error(
+        "no metrics: the scored window (the active phase) has {active} ticks, the scenario's \
+         duration asks for {expected} (the controller never reported `active`, or only for \
+         part of the run): not a ride of the scenario's length"
+    )]
+    WindowShort { active: u64, expected: u64 },
+    #[error(
+        "no metrics: the scored window (the active phase) has {active} ticks ({:.3} s), too short \
+         for the PSD's resolution (at least {min} ticks: the periodogram's first bin 1/T must \
+         lie below Wk's upward step at {f5} Hz)",
+        *.active as f64 / FS_HZ,
+        f5 = WK_F5_HZ
+    )]
+    WindowTooShort { active: u64, min: u64 },
+    #[error(
+        "no metrics: the two a_w methods disagree, PSD {psd:.6e} against time filter \
+         {time:.6e} m/s^2 (ratio {ratio:.6}), beyond the {tol:.4} (relative) that the methods' \
+         difference explains over {active} ticks (docs/model.md section 8)",
+        ratio = .psd / .time
+    )]
+    MethodsDisagree {
+        psd: f64,
+        time: f64,
+        tol: f64,
+        active: u64,
+    },
+}
+
+/// Computes the metrics of a run's records. Records holding a value that is not finite have no
+/// metrics: the error names the first one (tick, the stage whose output it is, the field).
+/// Neither has a window shorter than the scenario asks for ([`ScoreSpec::active_ticks`]) or than
+/// the PSD resolves ([`MIN_SCORED_TICKS`]), nor one whose two a_w differ beyond
+/// [`aw_methods_tolerance`].
+pub fn score(records: &[TickRecord], spec: &ScoreSpec) -> Result<RunMetrics, ScoreError> {
+    if let Some(d) = first_non_finite(records) {
+        return Err(ScoreError::NonFinite(d));
+    }
+    let m = score_finite(records, spec);
+    if let Some(expected) = spec.active_ticks {
+        if m.active_ticks != expected {
+            return Err(ScoreError::WindowShort {
+                active: m.active_ticks,
+                expected,
+            });
+        }
+    }
+    if m.active_ticks < MIN_SCORED_TICKS {
+        return Err(ScoreError::WindowTooShort {
+            active: m.active_ticks,
+            min: MIN_SCORED_TICKS,
+        });
+    }
+    let tol = aw_methods_tolerance(m.active_ticks as usize);
+    let (psd, time) = (m.accel_iso_rms_psd, m.accel_iso_rms_time);
+    if (psd - time).abs() > tol * psd.max(time) + AW_ATOL {
+        return Err(ScoreError::MethodsDisagree {
+            psd,
+            time,
+            tol,
+            active: m.active_ticks,
+        });
+    }
+    Ok(m)
+}
+
+/// [`score`] of records known to be finite, without the window's checks.
+fn score_finite(records: &[TickRecord], spec: &ScoreSpec) -> RunMetrics {
+    let true_ds0 = spec.true_ds0;
     let start = records
         .iter()
         .position(|r| r.cmd.active != 0)
@@ -80,8 +155,19 @@ fn score_finite(records: &[TickRecord], true_ds0: f64, _car: &CarParams) -> RunM
     let acc = &acc_all[start..];
     let x2: Vec<f64> = active.iter().map(|r| r.plant.x2 * 1000.0).collect();
     let x1: Vec<f64> = active.iter().map(|r| r.plant.x1 * 1000.0).collect();
-    let fa: Vec<f64> = active.iter().map(|r| r.cmd.fa).collect();
-    let sat = active.iter().filter(|r| r.cmd.saturated != 0).count();
+    // The force the actuator applies for command k: the requested force within its limit (the
+    // plant's clamp, so the built-in laws' already saturated forces keep their bits).
+    let fa_max = spec.fa_max;
+    let fa: Vec<f64> = active
+        .iter()
+        .map(|r| r.cmd.fa.clamp(-fa_max, fa_max))
+        .collect();
+    // Saturated: the requested force beyond the limit, or the controller's own force before
+    // its saturation beyond it (the built-in laws' flag); the controller's word is not taken.
+    let sat = active
+        .iter()
+        .filter(|r| r.cmd.fa.abs() > fa_max || r.cmd.fa_raw.abs() > fa_max)
+        .count();
     let n = active.len().max(1) as f64;
     let psd = wk_rms_psd(acc, FS_HZ);
     let phase_end = records[..start]
@@ -121,5 +207,119 @@ fn score_finite(records: &[TickRecord], true_ds0: f64, _car: &CarParams) -> RunM
         ds0_error_pct,
         ds0_stop_time_s,
         ds0_stop,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::types::{Command, PlantSample};
+
+    /// `n` ticks of a 1.3 Hz and a 9 Hz sine (a body and a wheel), the last `active` of them
+    /// active, with the force `fa` (flagged `saturated = 0`, as an external controller may say).
+    fn records(n: usize, active: usize, fa: f64) -> Vec<TickRecord> {
+        (0..n)
+            .map(|k| {
+                let t = k as f64 / FS_HZ;
+                let acc = (2.0 * std::f64::consts::PI * 1.3 * t).sin()
+                    + 0.3 * (2.0 * std::f64::consts::PI * 9.0 * t).sin();
+                let on = k >= n - active;
+                TickRecord {
+                    k: k as u64,
+                    plant: PlantSample {
+                        acc_s: acc,
+                        ..PlantSample::default()
+                    },
+                    cmd: Command {
+                        fa: if on { fa } else { 0.0 },
+                        fa_raw: if on { fa } else { 0.0 },
+                        active: u32::from(on),
+                        ..Command::default()
+                    },
+                    ..TickRecord::default()
+                }
+            })
+            .collect()
+    }
+
+    fn spec(active_ticks: Option<u64>) -> ScoreSpec {
+        ScoreSpec {
+            true_ds0: -0.15092,
+            fa_max: 2100.0,
+            active_ticks,
+        }
+    }
+
+    #[test]
+    fn a_ride_that_never_happened_has_no_metrics() {
+        // Never active: no window (it scored 0 everywhere and "Not uncomfortable").
+        let e = score(&records(10_000, 0, 0.0), &spec(Some(10_000))).unwrap_err();
+        assert_eq!(
+            e,
+            ScoreError::WindowShort {
+                active: 0,
+                expected: 10_000
+            }
+        );
+        // Active for the last 2 ticks only.
+        let e = score(&records(10_000, 2, 0.0), &spec(Some(10_000))).unwrap_err();
+        assert!(e.to_string().contains("has 2 ticks"), "{e}");
+        // Scored as the ticks a log holds (--partial), 2 ticks are still too few for the PSD.
+        let e = score(&records(10_000, 2, 0.0), &spec(None)).unwrap_err();
+        assert_eq!(
+            e,
+            ScoreError::WindowTooShort {
+                active: 2,
+                min: MIN_SCORED_TICKS
+            }
+        );
+        let e = score(&records(10_000, 421, 0.0), &spec(None)).unwrap_err();
+        assert!(
+            matches!(e, ScoreError::WindowTooShort { active: 421, .. }),
+            "{e}"
+        );
+        // The whole window, long enough: metrics.
+        let m = score(&records(10_000, 10_000, 0.0), &spec(Some(10_000))).unwrap();
+        assert_eq!(m.active_ticks, 10_000);
+        score(&records(10_000, 422, 0.0), &spec(None)).unwrap();
+    }
+
+    #[test]
+    fn the_two_a_w_methods_must_agree_within_what_their_difference_explains() {
+        // A ride whose sprung acceleration stops at the switch-on: the time filter's output in
+        // the window is the free response of what came before, the PSD of the window is 0.
+        let mut r = records(3000, 1000, 0.0);
+        for x in &mut r[2000..] {
+            x.plant.acc_s = 0.0;
+        }
+        for x in &mut r[..2000] {
+            x.plant.acc_s *= 100.0;
+        }
+        let e = score(&r, &spec(Some(1000))).unwrap_err();
+        let ScoreError::MethodsDisagree { psd, time, tol, .. } = e else {
+            panic!("{e}")
+        };
+        assert!(psd < 1e-12 && time > 0.1 && tol < 1.0, "{e}");
+        // A car at rest on a flat road: both 0, they agree.
+        let mut z = records(1000, 1000, 0.0);
+        z.iter_mut().for_each(|x| x.plant.acc_s = 0.0);
+        let m = score(&z, &spec(Some(1000))).unwrap();
+        assert_eq!((m.accel_iso_rms_psd, m.accel_iso_rms_time), (0.0, 0.0));
+    }
+
+    #[test]
+    fn the_bench_computes_the_saturation_and_the_applied_force() {
+        // A controller that requests 60 kN and says it is not saturated.
+        let m = score(&records(1000, 1000, 60_000.0), &spec(Some(1000))).unwrap();
+        assert_eq!(m.force_rms_n, 2100.0);
+        assert_eq!(m.saturation_fraction, 1.0);
+        // Within the limit: the force as requested, not saturated.
+        let m = score(&records(1000, 1000, -1500.0), &spec(Some(1000))).unwrap();
+        assert_eq!((m.force_rms_n, m.saturation_fraction), (1500.0, 0.0));
+        // A built-in law: fa clamped, fa_raw beyond the limit: saturated, as its flag says.
+        let mut r = records(1000, 1000, 2100.0);
+        r.iter_mut().for_each(|x| x.cmd.fa_raw = 2500.0);
+        let m = score(&r, &spec(Some(1000))).unwrap();
+        assert_eq!((m.force_rms_n, m.saturation_fraction), (2100.0, 1.0));
     }
 }

@@ -13,7 +13,7 @@ use qc_analysis::scenario_file;
 use qc_scenario::run_in_process;
 use qc_scenario::{Band, BandStat, FaultCfg, FaultKind, Scenario, ScenarioError};
 use qc_session::orchestrator::{run_multiprocess, MpError, MpOptions};
-use qc_stages::score::{score, RunMetrics};
+use qc_stages::score::RunMetrics;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
@@ -319,8 +319,7 @@ pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Valu
         ..scn.clone()
     };
     let recs = run_in_process(&scn).map_err(|d| d.to_string())?;
-    let m: RunMetrics =
-        score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| e.to_string())?;
+    let m: RunMetrics = scn.score(&recs).map_err(|e| e.to_string())?;
     let mut o = match serde_json::to_value(&m) {
         Ok(Value::Object(o)) => o,
         _ => return Err("cannot encode metrics".into()),
@@ -343,7 +342,8 @@ fn robustness_metrics(
     };
     let clean =
         run_in_process(&clean_scn).map_err(|d| format!("the paired run without faults: {d}"))?;
-    score(&clean, scn.plant.ds0(), &scn.plant.car())
+    clean_scn
+        .score(&clean)
         .map_err(|e| format!("the paired run without faults: {e}"))?;
     let r = qc_stages::fault::robustness(faulted, &clean, &scn.fault_plan())
         .ok_or("the run ended before its faults' window")?;

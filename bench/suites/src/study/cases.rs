@@ -7,7 +7,7 @@ use crate::regress::{discover, expand, Case};
 use qc_analysis::parallel::parallel_map;
 use qc_scenario::run_in_process;
 use qc_scenario::Scenario;
-use qc_stages::score::{score, RunMetrics};
+use qc_stages::score::RunMetrics;
 use qc_stages::types::{Ds0Stop, TickRecord};
 use std::path::Path;
 
@@ -138,7 +138,7 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, String> {
     };
     let failed = |e: String| format!("{} seed {seed}: {e}", scn.name);
     let recs: Vec<TickRecord> = run_in_process(&scn).map_err(|d| failed(d.to_string()))?;
-    let m = score(&recs, scn.plant.ds0(), &scn.plant.car()).map_err(|e| failed(e.to_string()))?;
+    let m = scn.score(&recs).map_err(|e| failed(e.to_string()))?;
     let start = m.active_start_tick as usize;
     let mut run = Run {
         seed,
