@@ -68,8 +68,22 @@ fn scenarios_rk4_cannot_integrate_the_seed_flag_and_huge_files_are_named_with_ex
     ] {
         let (code, err) = run_bad(std::path::Path::new(f), &["--set", set, "--no-record"]);
         assert_one_clear_line(code, &err, f, key);
-        assert!(err.contains("cannot be integrated"), "{set}: {err}");
+        // Refused by the key's physical bounds (issue 35) before RK4's bound needs to.
+        assert!(err.contains("must be within"), "{set}: {err}");
     }
+    // Each key within its bounds, the car not integrable: RK4's bound refuses it.
+    let (code, err) = run_bad(
+        std::path::Path::new(f),
+        &[
+            "--set",
+            "plant.mu=1",
+            "--set",
+            "plant.cbar=1e6",
+            "--no-record",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("cannot be integrated"), "{err}");
     let (code, err) = run_bad(
         std::path::Path::new(f),
         &["--seed", "9223372036854775808", "--no-record"],
@@ -77,7 +91,7 @@ fn scenarios_rk4_cannot_integrate_the_seed_flag_and_huge_files_are_named_with_ex
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--seed") && !err.contains(f), "{err}");
     let (code, err) = run_bad(std::path::Path::new("/dev/zero"), &["--no-record"]);
-    assert_one_clear_line(code, &err, "/dev/zero", "larger than 1 MiB");
+    assert_one_clear_line(code, &err, "/dev/zero", "not a regular file");
 }
 
 #[test]

@@ -20,8 +20,7 @@ pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 /// The text of a scenario file, at most [`MAX_SCENARIO_BYTES`] of UTF-8.
 pub fn read_text(path: &Path) -> Result<String, String> {
     use std::io::Read;
-    let file =
-        std::fs::File::open(path).map_err(|e| format!("cannot read the scenario file: {e}"))?;
+    let file = qc_scenario::road::open_regular(path, "scenario file")?;
     let mut bytes = Vec::new();
     file.take(MAX_SCENARIO_BYTES + 1)
         .read_to_end(&mut bytes)
@@ -52,6 +51,11 @@ pub fn load(path: &Path, sets: &[String]) -> Result<Loaded, ScenarioError> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
+        qc_scenario::check_name(
+            &origin,
+            "the file's name (the scenario's name)",
+            &scenario.name,
+        )?;
     }
     let resolved = scenario.to_toml_string();
     Ok(Loaded {
@@ -71,12 +75,35 @@ mod tests {
     /// scenario is read as before.
     #[test]
     fn a_scenario_file_beyond_the_cap_is_refused_naming_it() {
-        let e = load(Path::new("/dev/zero"), &[]).unwrap_err();
+        let dir = tempfile::tempdir().unwrap();
+        let big = dir.path().join("big.toml");
+        std::fs::write(&big, vec![b'#'; (MAX_SCENARIO_BYTES + 10) as usize]).unwrap();
+        let e = load(&big, &[]).unwrap_err();
         assert!(
             e.to_string()
-                .starts_with("/dev/zero: the scenario file is larger than 1 MiB"),
+                .contains("the scenario file is larger than 1 MiB"),
             "{e}"
         );
+        // Issue 35: a FIFO blocked for ever; anything but a regular file is refused at once.
+        let fifo = dir.path().join("fifo.toml");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo on a NUL-terminated path in a private folder.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let e = load(&fifo, &[]).unwrap_err();
+        assert!(
+            e.to_string()
+                .ends_with("the scenario file is a FIFO, not a regular file"),
+            "{e}"
+        );
+        let e = load(Path::new("/dev/zero"), &[]).unwrap_err();
+        assert!(e.to_string().contains("a character device"), "{e}");
+        let e = load(dir.path(), &[]).unwrap_err();
+        assert!(e.to_string().contains("a folder"), "{e}");
+        // The same for a measured road's file.
+        let scn = dir.path().join("road.toml");
+        std::fs::write(&scn, "[road]\nmodel = \"profile\"\nfile = \"fifo.toml\"\n").unwrap();
+        let e = load(&scn, &[]).unwrap_err();
+        assert!(e.to_string().contains("the road file is a FIFO"), "{e}");
         let shipped =
             Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/osmc_road_b.toml");
         load(&shipped, &[]).unwrap();

@@ -11,6 +11,7 @@ use qc_stages::plant::Plant;
 use qc_stages::rng::{stream, StreamId};
 use qc_stages::road::{RoadModel, RoadParams, RoadSource};
 use qc_stages::runner::{self, Chain, RunEnd};
+use qc_stages::score::{score, RunMetrics, ScoreError, ScoreSpec};
 use qc_stages::sensor::Sensor;
 use qc_stages::TickRecord;
 
@@ -40,6 +41,7 @@ impl Scenario {
             &r,
             RoadSource::new(&r, stream(self.seed, StreamId::Road), measured),
         )
+        .with_actuator_limit(self.plant.fa_max())
     }
 
     pub fn sensor_stage(&self) -> Sensor {
@@ -105,7 +107,7 @@ impl Scenario {
     }
 
     pub fn controller_stage(&self) -> Controller {
-        Controller::new(self.plant.car(), self.law(), self.controller.fa_max)
+        Controller::new(self.plant.car(), self.law(), self.controller.fa_max())
     }
 
     /// The four stages of the scenario, chained (with `estimator.states = "plant"` the
@@ -119,6 +121,32 @@ impl Scenario {
             self.estimator.states == StateSource::Plant,
         )
         .with_faults(&self.fault_plan())
+    }
+
+    /// What scoring a complete run of the scenario needs: the true d_s0, the actuator's limit
+    /// and the active ticks its duration asks for.
+    pub fn score_spec(&self) -> ScoreSpec {
+        ScoreSpec {
+            true_ds0: self.plant.ds0(),
+            fa_max: self.plant.fa_max(),
+            active_ticks: Some(self.active_ticks()),
+        }
+    }
+
+    /// The metrics of a complete run's records (`qc_stages::score::score` with
+    /// [`Self::score_spec`]): an active window of the scenario's duration or an error.
+    pub fn score(&self, records: &[TickRecord]) -> Result<RunMetrics, ScoreError> {
+        score(records, &self.score_spec())
+    }
+
+    /// The metrics of the ticks a log of an incomplete run holds (`--partial`): its window may
+    /// be shorter than the scenario's, never shorter than the PSD resolves.
+    pub fn score_partial(&self, records: &[TickRecord]) -> Result<RunMetrics, ScoreError> {
+        let spec = ScoreSpec {
+            active_ticks: None,
+            ..self.score_spec()
+        };
+        score(records, &spec)
     }
 
     /// The end of a run of the scenario: its active ticks, bounded by its maximum of ticks.

@@ -17,8 +17,10 @@ pub enum ControllerKind {
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerCfg {
     pub kind: ControllerKind,
-    /// Actuator saturation, N.
-    pub fa_max: f64,
+    /// The law's saturation, N: what the controller believes its actuator gives. Absent:
+    /// `plant.fa_max` (the actuator's limit), else 2100 N; resolved at parse.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fa_max: Option<f64>,
     pub osmc: OsmcCfg,
     pub iosmc: IosmcCfg,
     pub linear: LinearCfg,
@@ -28,7 +30,7 @@ impl Default for ControllerCfg {
     fn default() -> Self {
         ControllerCfg {
             kind: ControllerKind::Passive,
-            fa_max: 2100.0,
+            fa_max: None,
             osmc: OsmcCfg::default(),
             iosmc: IosmcCfg::default(),
             linear: LinearCfg::default(),
@@ -42,6 +44,13 @@ impl Default for ControllerCfg {
 #[serde(deny_unknown_fields, default)]
 pub struct LinearCfg {
     pub k: [f64; 4],
+}
+
+impl ControllerCfg {
+    /// The law's saturation, N (`controller.fa_max`, resolved).
+    pub fn fa_max(&self) -> f64 {
+        self.fa_max.unwrap_or(crate::plant::DEFAULT_FA_MAX)
+    }
 }
 
 impl Default for LinearCfg {
@@ -96,8 +105,15 @@ impl Default for IosmcCfg {
 /// the OSMC ones positive. (That OSMC has a sliding surface needs the plant and the estimator:
 /// a check across sections, in `validate.rs`.)
 pub(crate) fn validate_controller(c: &ControllerCfg, chk: Check) -> Result<(), ScenarioError> {
+    let (lo, hi) = crate::plant::FA_MAX_BOUNDS;
+    chk.within(&[(
+        "controller.fa_max",
+        c.fa_max(),
+        lo,
+        hi,
+        "an actuator's force, N",
+    )])?;
     chk.positive(&[
-        ("controller.fa_max", c.fa_max),
         ("controller.osmc.U", c.osmc.u),
         ("controller.osmc.eps", c.osmc.eps),
         ("controller.osmc.delta[0]", c.osmc.delta[0]),

@@ -48,6 +48,20 @@ impl Check<'_> {
         Ok(())
     }
 
+    /// Every value finite and within its physical bounds `[lo, hi]` (docs/scenarios.md says
+    /// why each bound is where it is: `why` is that reason, in a few words).
+    pub fn within(&self, values: &[(&str, f64, f64, f64, &str)]) -> Result<(), ScenarioError> {
+        for &(k, v, lo, hi, why) in values {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return self.bad(
+                    k,
+                    format!("must be within [{lo:e}, {hi:e}] ({why}; got {v:e})"),
+                );
+            }
+        }
+        Ok(())
+    }
+
     /// Every value finite.
     pub fn finite(&self, values: &[(&str, f64)]) -> Result<(), ScenarioError> {
         for &(k, v) in values {

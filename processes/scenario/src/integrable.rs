@@ -147,7 +147,8 @@ mod tests {
     }
 
     /// The probes of issue #25: each ran to the end with NaN metrics and exit 0; each is now a
-    /// one-line error naming its key.
+    /// one-line error naming its key (since issue #35, by the key's physical bounds first; RK4's
+    /// bound still refuses a car within them that it cannot integrate).
     #[test]
     fn cars_and_roads_that_rk4_cannot_integrate_are_refused_naming_the_key() {
         for (set, key) in [
@@ -159,9 +160,15 @@ mod tests {
         ] {
             let e = error_of(set);
             assert_eq!(e.key, key, "{set}: {e}");
-            assert!(e.msg.contains("cannot be integrated"), "{set}: {e}");
+            assert!(e.msg.contains("must be within"), "{set}: {e}");
             assert!(!e.to_string().contains('\n'), "{e}");
         }
+        // Each key within its bounds, the car as a whole not integrable: a 1 kg wheel on a
+        // damper of 1e6 N s/m (a pole at 1e6 /s).
+        let sets = ["plant.mu=1".to_string(), "plant.cbar=1e6".to_string()];
+        let e = Scenario::from_toml_with_sets("duration = 1.0", &sets, "s.toml").unwrap_err();
+        assert!(e.msg.contains("cannot be integrated"), "{e}");
+        assert!(["plant.mu", "plant.cbar"].contains(&e.key.as_str()), "{e}");
         // The reference car at a motorway speed on a rough road is fine.
         let ok = [
             "road.speed=40",

@@ -31,6 +31,7 @@ pub mod sensor;
 pub mod stages;
 pub mod sweep;
 mod validate;
+pub use validate::check_name;
 
 pub use build::{run_in_process, run_with};
 pub use controller::{ControllerCfg, ControllerKind, IosmcCfg, LinearCfg, OsmcCfg};

@@ -122,8 +122,31 @@ impl Scenario {
                     msg,
                 }
             })?;
+        let mut scn = scn;
+        // The limits as given, before each defaults to the other: an error names the key given.
+        let chk = crate::error::Check { origin };
+        let (lo, hi) = crate::plant::FA_MAX_BOUNDS;
+        for (key, v) in [
+            ("controller.fa_max", scn.controller.fa_max),
+            ("plant.fa_max", scn.plant.fa_max),
+        ] {
+            if let Some(v) = v {
+                chk.within(&[(key, v, lo, hi, "an actuator's force, N")])?;
+            }
+        }
+        scn.resolve_fa_max();
         scn.validate(origin)?;
         Ok(scn)
+    }
+
+    /// The actuator's limit belongs to the plant (`plant.fa_max`); a file of an earlier version
+    /// gives it as `controller.fa_max`. Each of the two keys defaults to the other, then to
+    /// 2100 N, so that the resolved scenario holds both.
+    fn resolve_fa_max(&mut self) {
+        let (p, c) = (self.plant.fa_max, self.controller.fa_max);
+        let d = Some(crate::plant::DEFAULT_FA_MAX);
+        self.plant.fa_max = p.or(c).or(d);
+        self.controller.fa_max = c.or(p).or(d);
     }
 
     /// The resolved scenario as TOML (every key, defaults filled in).
@@ -141,7 +164,9 @@ mod tests {
     #[test]
     fn an_empty_file_is_the_default_scenario() {
         let s = Scenario::from_toml_str("", "x.toml").unwrap();
-        assert_eq!(s, Scenario::default());
+        let mut d = Scenario::default();
+        d.resolve_fa_max();
+        assert_eq!(s, d);
         // The resolved TOML reads back to the same scenario.
         assert_eq!(
             Scenario::from_toml_str(&s.to_toml_string(), "r").unwrap(),

@@ -5,6 +5,9 @@ use qc_stages::params::{ds0_for_ms, CarParams, DS0_FULL, DS0_HALF, DS0_UNLOADED}
 use serde::{Deserialize, Serialize};
 
 /// Named load cases of Table 6.1.
+/// The actuator's limit of Table 6.2, N (`plant.fa_max` and `controller.fa_max` by default).
+pub const DEFAULT_FA_MAX: f64 = 2100.0;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Load {
@@ -54,6 +57,11 @@ pub struct PlantCfg {
     pub dcs: f64,
     pub cbar: f64,
     pub kt: f64,
+    /// The actuator's limit, N: the plant applies at most this force either way, whatever the
+    /// controller commands. Absent: `controller.fa_max` (the one key of earlier files), else
+    /// 2100 N; resolved at parse ([`crate::Scenario::from_table`]), so a resolved scenario has it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fa_max: Option<f64>,
 }
 
 impl Default for PlantCfg {
@@ -68,6 +76,7 @@ impl Default for PlantCfg {
             dcs: c.dcs,
             cbar: c.cbar,
             kt: c.kt,
+            fa_max: None,
         }
     }
 }
@@ -85,6 +94,11 @@ impl PlantCfg {
     }
     /// The true d_s0: `ds0` as given (for the spring in force), else the d_s0 of `load`'s
     /// sprung mass on this car's spring (default: unloaded).
+    /// The actuator's limit, N (`plant.fa_max`, resolved).
+    pub fn fa_max(&self) -> f64 {
+        self.fa_max.unwrap_or(DEFAULT_FA_MAX)
+    }
+
     pub fn ds0(&self) -> f64 {
         let car = self.car();
         self.ds0
@@ -93,21 +107,73 @@ impl PlantCfg {
 }
 
 /// `[plant]`: the car's parameters, one of `load` / `ds0`, and a d_s0 that gives a sprung mass.
+/// The physical bounds of the plant's keys: (key, lowest, highest, why). Each spans the
+/// quarter cars there are with a decade's margin either way (docs/scenarios.md, "Bounds").
+pub const PLANT_BOUNDS: [(&str, f64, f64, &str); 6] = [
+    (
+        "plant.mu",
+        1.0,
+        1e3,
+        "an unsprung mass, kg: a wheel of a car or a truck's half axle",
+    ),
+    ("plant.k1s", 1e3, 1e7, "a suspension spring's rate, N/m"),
+    (
+        "plant.k2s",
+        0.0,
+        1e8,
+        "a progressive spring's cubic term, N/m^3",
+    ),
+    ("plant.dcs", 0.0, 1e6, "a damper's coefficient, N s/m"),
+    ("plant.cbar", 1.0, 1e6, "a damper's coefficient, N s/m"),
+    ("plant.kt", 1e4, 1e8, "a tyre's vertical stiffness, N/m"),
+];
+
+/// The bounds of the sprung mass that `plant.load` or `plant.ds0` gives, kg: a quarter of a
+/// light car to a quarter of a heavy truck, with a decade's margin.
+pub const MS_BOUNDS: (f64, f64) = (10.0, 1e5);
+
+/// The bounds of the actuator's limit, N: an active suspension's actuator gives hundreds to
+/// thousands of newtons; 1 MN is beyond any, and a limit of 0 is no actuator.
+pub const FA_MAX_BOUNDS: (f64, f64) = (1e-3, 1e6);
+
 pub(crate) fn validate_plant(p: &PlantCfg, chk: Check) -> Result<(), ScenarioError> {
-    chk.positive(&[
-        ("plant.mu", p.mu),
-        ("plant.k1s", p.k1s),
-        ("plant.kt", p.kt),
-        ("plant.cbar", p.cbar),
-    ])?;
-    chk.non_negative(&[("plant.k2s", p.k2s), ("plant.dcs", p.dcs)])?;
+    let v = [p.mu, p.k1s, p.k2s, p.dcs, p.cbar, p.kt];
+    let bounds: Vec<_> = PLANT_BOUNDS
+        .iter()
+        .zip(v)
+        .map(|(&(k, lo, hi, why), v)| (k, v, lo, hi, why))
+        .collect();
+    chk.within(&bounds)?;
+    chk.within(&[(
+        "plant.fa_max",
+        p.fa_max(),
+        FA_MAX_BOUNDS.0,
+        FA_MAX_BOUNDS.1,
+        "an actuator's force, N",
+    )])?;
     if p.load.is_some() && p.ds0.is_some() {
         return chk.bad(
             "plant.ds0",
             "give either plant.load or plant.ds0, not both".into(),
         );
     }
-    check_ds0(chk, "plant.ds0", &p.car(), p.ds0())
+    check_ds0(chk, "plant.ds0", &p.car(), p.ds0())?;
+    let ms = p.car().ms(p.ds0());
+    if !(MS_BOUNDS.0..=MS_BOUNDS.1).contains(&ms) {
+        let key = if p.ds0.is_some() {
+            "plant.ds0"
+        } else {
+            "plant.load"
+        };
+        return chk.bad(
+            key,
+            format!(
+                "gives a sprung mass of {ms:e} kg on this spring, outside [{:e}, {:e}] kg (a quarter of a light car to a quarter of a heavy truck)",
+                MS_BOUNDS.0, MS_BOUNDS.1
+            ),
+        );
+    }
+    Ok(())
 }
 
 /// `ds0` is a static deflection < 0 that gives a sprung mass > 0 on `car`'s spring.

@@ -59,8 +59,36 @@ impl PartialEq for LoadedProfile {
 
 /// `[road]`: speed and alpha > 0 (the class, form and model are checked by their types); a
 /// `file` exactly when the model is "profile".
+/// ISO 8608's band of spatial frequencies, cycles/m: the roads it classifies.
+pub const ISO8608_N_BAND: (f64, f64) = (0.011, 2.83);
+
+/// The bounds of the speed, m/s. Below 0.5 Hz / 2.83 cycles/m = 0.177 m/s not even the road's
+/// shortest waves (ISO 8608's highest spatial frequency) reach Wk's band (0.5 Hz up): the car
+/// stands still as far as comfort goes, and a "Not uncomfortable" would say nothing. Above
+/// 100 m/s (360 km/h) no road vehicle drives an ISO 8608 road.
+pub const SPEED_BOUNDS: (f64, f64) = (0.177, 100.0);
+
+/// The bounds of the shaped road's alpha, rad/m: its spectrum's corner alpha / (2 pi) lies in
+/// ISO 8608's band of spatial frequencies, 0.011 to 2.83 cycles/m.
+pub const ALPHA_BOUNDS: (f64, f64) = (0.069, 17.8);
+
 pub(crate) fn validate_road(r: &RoadCfg, chk: Check) -> Result<(), ScenarioError> {
-    chk.positive(&[("road.speed", r.speed), ("road.alpha", r.alpha)])?;
+    chk.within(&[
+        (
+            "road.speed",
+            r.speed,
+            SPEED_BOUNDS.0,
+            SPEED_BOUNDS.1,
+            "m/s: slower, no wave of an ISO 8608 road reaches Wk's band from 0.5 Hz; faster, no road vehicle",
+        ),
+        (
+            "road.alpha",
+            r.alpha,
+            ALPHA_BOUNDS.0,
+            ALPHA_BOUNDS.1,
+            "rad/m: the road spectrum's corner within ISO 8608's 0.011..2.83 cycles/m",
+        ),
+    ])?;
     match (r.model, &r.file) {
         (RoadModel::Profile, None) => chk.bad(
             "road.file",
@@ -119,8 +147,41 @@ impl RoadCfg {
 }
 
 /// The file's text, at most [`ROAD_FILE_MAX_BYTES`].
+/// Opens `path` for reading if it is a regular file (after links): a FIFO, a device or a
+/// folder is refused, `what` naming the file. Opened without blocking (a FIFO with no writer
+/// would block a plain open for ever), then checked on the open file itself (no race with a
+/// file swapped in between).
+pub fn open_regular(path: &Path, what: &str) -> Result<std::fs::File, String> {
+    use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+    let f = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|e| format!("cannot read the {what}: {e}"))?;
+    let t = f
+        .metadata()
+        .map_err(|e| format!("cannot read the {what}: {e}"))?
+        .file_type();
+    let kind = if t.is_file() {
+        return Ok(f);
+    } else if t.is_fifo() {
+        "a FIFO"
+    } else if t.is_dir() {
+        "a folder"
+    } else if t.is_char_device() {
+        "a character device"
+    } else if t.is_block_device() {
+        "a block device"
+    } else if t.is_socket() {
+        "a socket"
+    } else {
+        "not a regular file"
+    };
+    Err(format!("the {what} is {kind}, not a regular file"))
+}
+
 fn read_capped(path: &Path) -> Result<String, String> {
-    let f = std::fs::File::open(path).map_err(|e| format!("cannot read the road file: {e}"))?;
+    let f = open_regular(path, "road file")?;
     let mut bytes = Vec::new();
     f.take(ROAD_FILE_MAX_BYTES + 1)
         .read_to_end(&mut bytes)

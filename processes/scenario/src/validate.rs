@@ -21,6 +21,7 @@ impl Scenario {
     pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
         let chk = Check { origin };
         validate_run(self.duration, chk)?;
+        validate_name("name", &self.name, chk)?;
         validate_plant(&self.plant, chk)?;
         validate_road(&self.road, chk)?;
         validate_integrable(&self.plant, &self.road, chk)?;
@@ -36,10 +37,33 @@ impl Scenario {
     }
 }
 
-/// The top-level keys: `duration` > 0 and a whole number of milliseconds.
+/// The top-level keys: `duration` > 0 and a whole number of milliseconds. (A duration too short
+/// for the PSD's a_w is refused where a run is scored, `qc_stages::score`: a run that only
+/// estimates d_s0 need not be scored.)
 fn validate_run(duration: f64, chk: Check) -> Result<(), ScenarioError> {
     chk.positive(&[("duration", duration)])?;
     chk.whole_ms("duration", duration)
+}
+
+/// A scenario's name is printed on terminals and in the Markdown tables of `bench regress`: a
+/// control character in it (ESC, ^A, a line break) would reach the terminal or split a table's
+/// row, so it is refused (`key` is `name`, or the file whose stem gives the name).
+pub(crate) fn validate_name(key: &str, name: &str, chk: Check) -> Result<(), ScenarioError> {
+    if let Some(c) = name.chars().find(|c| c.is_control()) {
+        return chk.bad(
+            key,
+            format!(
+                "holds the control character {:?}: a name is printed on terminals and in Markdown tables",
+                c
+            ),
+        );
+    }
+    Ok(())
+}
+
+/// The same check for a name that comes from elsewhere (a file's stem), as one error.
+pub fn check_name(origin: &str, key: &str, name: &str) -> Result<(), ScenarioError> {
+    validate_name(key, name, Check { origin })
 }
 
 /// With `kind = "osmc"`: a sliding surface for the d_s0 the controller starts with and for the

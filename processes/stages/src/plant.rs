@@ -27,6 +27,9 @@ pub struct Plant {
     /// The road input of the last interval: the held noise w (thesis form), or the profile's
     /// slope zr' over the last sub-step (m/s).
     w: f64,
+    /// The actuator's limit, N: the plant applies the commanded force clamped to +-fa_max,
+    /// whatever the controller sends (infinite unless [`Plant::with_actuator_limit`]).
+    fa_max: f64,
 }
 
 impl Plant {
@@ -45,7 +48,22 @@ impl Plant {
             road: source,
             x: PlantState::zeros(),
             w: 0.0,
+            fa_max: f64::INFINITY,
         }
+    }
+
+    /// The plant with an actuator that applies at most `fa_max` (N) either way: a command
+    /// beyond it is applied as +-fa_max (`PlantSample::fa_applied`). A force within the limit is
+    /// applied bit for bit (`f64::clamp`), so a law that saturates at the same limit sees no
+    /// difference.
+    pub fn with_actuator_limit(mut self, fa_max: f64) -> Self {
+        self.fa_max = fa_max;
+        self
+    }
+
+    /// The actuator's limit, N.
+    pub fn actuator_limit(&self) -> f64 {
+        self.fa_max
     }
 
     pub fn ms(&self) -> f64 {
@@ -106,7 +124,7 @@ impl Stage for Plant {
     /// [t_{k-1}, t_k] with Fa_{k-1} held; on the thesis's road a new noise value starts every
     /// 5 ms, on a profile road each sub-step follows the profile.
     fn step(&mut self, k: Tick, fa: &f64) -> PlantSample {
-        let fa = *fa;
+        let fa = fa.clamp(-self.fa_max, self.fa_max);
         if k > 0 {
             let h = TAU / PLANT_SUBSTEPS as f64;
             let mut x = [self.x[0], self.x[1], self.x[2], self.x[3], self.x[4]];
@@ -211,6 +229,34 @@ mod tests {
         assert!((spring - fa).abs() < 1e-3, "spring {spring} vs Fa {fa}");
         assert!((car.kt * s.x1).abs() < 1e-3);
         assert!(s.acc_s.abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_actuator_applies_at_most_its_limit() {
+        let r = flat();
+        let mk = || {
+            Plant::new(
+                CarParams::default(),
+                DS0_UNLOADED,
+                &r,
+                RoadNoise::new(&r, stream(1, StreamId::Road)),
+            )
+            .with_actuator_limit(2100.0)
+        };
+        let mut p = mk();
+        p.step(0, &0.0);
+        assert_eq!(p.step(1, &60_000.0).fa_applied, 2100.0);
+        assert_eq!(p.step(2, &-1e300).fa_applied, -2100.0);
+        // Within the limit: the very bits (a saturating law at the same limit is unchanged).
+        for f in [1234.5678, -2100.0, 2100.0, -0.0, 0.0] {
+            assert_eq!(p.step(3, &f).fa_applied.to_bits(), f.to_bits());
+        }
+        // 60 kN clamped moves the car exactly as 2100 N does.
+        let (mut a, mut b) = (mk(), mk());
+        for k in 0..200 {
+            let (sa, sb) = (a.step(k, &60_000.0), b.step(k, &2100.0));
+            assert_eq!(format!("{sa:?}"), format!("{sb:?}"), "tick {k}");
+        }
     }
 
     #[test]
