@@ -1,6 +1,8 @@
 //! Re-running stages on a log's recorded inputs (replay) and comparing runs record by record.
 
+use qc_scenario::estimator::StateSource;
 use qc_scenario::Scenario;
+use qc_stages::fault::{FaultTarget, Injector};
 use qc_stages::{Stage, StageName, TickRecord};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -42,24 +44,38 @@ pub fn replay(records: &[TickRecord], scn: &Scenario, stages: StageSet) -> Vec<T
     let mut sensor = scn.sensor_stage();
     let mut est = scn.estimator_stage();
     let mut ctrl = scn.controller_stage();
+    // The scenario's signal faults, re-applied as the run applied them: the one injector of
+    // the stage loops and the in-process chain, fed every channel in the chain's order on every
+    // tick (so its held values, delay lines and noise streams follow the run's), each consumer
+    // stepping on the sample it saw.
+    let mut faults = Injector::new(&scn.fault_plan());
+    let true_states = scn.estimator.states == StateSource::Plant;
+    let mut fa_prev = 0.0;
     let mut out = Vec::with_capacity(records.len());
-    for (i, logged) in records.iter().enumerate() {
+    for logged in records {
         let k = logged.k;
         let mut r = *logged;
         if stages.plant {
-            // The plant's input is the force held over the last interval: the logged command.
-            let fa = if i == 0 { 0.0 } else { records[i - 1].cmd.fa };
-            r.plant = plant.step(k, &fa);
+            // The plant's input is the force held over the last interval: the logged command,
+            // as the actuator received it.
+            r.plant = plant.step(k, &fa_prev);
         }
         if stages.sensor {
             r.meas = sensor.step(k, &r.plant);
         }
+        let meas_seen = r.meas.inject(k, &mut faults, &mut |_| {});
         if stages.estimator {
-            r.est = est.step(k, &r.meas);
+            r.est = est.step(k, &meas_seen);
+            if true_states {
+                (r.est.x1, r.est.x2, r.est.x3, r.est.x4) =
+                    (r.plant.x1, r.plant.x2, r.plant.x3, r.plant.x4);
+            }
         }
+        let est_seen = r.est.inject(k, &mut faults, &mut |_| {});
         if stages.controller {
-            r.cmd = ctrl.step(k, &r.est);
+            r.cmd = ctrl.step(k, &est_seen);
         }
+        fa_prev = logged.cmd.inject(k, &mut faults, &mut |_| {}).fa;
         out.push(r);
     }
     out
@@ -140,4 +156,46 @@ pub fn output_comparison(
             (name.to_string(), c)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 35: a replay of a faulted run re-applies its `[[faults]]` as the run did, so every
+    /// stage set reproduces the run bit for bit (it failed at the fault window's first tick).
+    #[test]
+    fn a_faulted_runs_replay_reproduces_it_for_every_stage_set() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/faults");
+        let mut files: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        assert!(files.len() >= 8, "{files:?}");
+        let sets = [
+            "plant,sensor,estimator,controller",
+            "plant",
+            "estimator",
+            "controller",
+            "estimator,controller",
+        ];
+        for f in files {
+            let text = std::fs::read_to_string(&f).unwrap();
+            let scn = Scenario::from_toml_with_sets(&text, &[], &f.display().to_string()).unwrap();
+            assert!(!scn.faults.is_empty(), "{}", f.display());
+            let recs = qc_scenario::run_in_process(&scn).unwrap();
+            for s in sets {
+                let new = replay(&recs, &scn, StageSet::parse(s).unwrap());
+                assert_eq!(
+                    first_difference(&recs, &new),
+                    None,
+                    "{}: replay of {s}",
+                    f.display()
+                );
+            }
+        }
+    }
 }

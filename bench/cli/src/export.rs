@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use crate::error::CliError;
-use qc_suites::export::{export, Format};
+use qc_suites::export::{export_log, ExportError, Format};
 
 #[derive(Args, Debug)]
 pub struct ExportArgs {
@@ -57,8 +57,23 @@ pub fn execute(a: &ExportArgs) -> Result<(), CliError> {
         ));
     }
     let run = qc_analysis::log_analysis::read_log(&a.log, true)?;
+    // The signal faults' events (`/fault`): a faulted run's export keeps them.
+    let faults = qc_log::read_fault_events(&a.log)
+        .map_err(|e| CliError::input(format!("{}: {e}", a.log.display())))?;
+    if let Some(why) = qc_analysis::log_analysis::incomplete_reason(&run) {
+        eprintln!(
+            "bench: warning: {}: not a complete run ({why}): the export holds its {} ticks only",
+            a.log.display(),
+            run.records.len()
+        );
+    }
     let dir = a.out.clone().unwrap_or_else(|| default_dir(a));
-    let done = export(&run, &dir, a.format.into()).map_err(CliError::run)?;
+    let source = std::path::absolute(&a.log).unwrap_or_else(|_| a.log.clone());
+    let done =
+        export_log(&run, &faults, Some(&source), &dir, a.format.into()).map_err(|e| match e {
+            ExportError::Refused(m) => CliError::input(m),
+            ExportError::Write(m) => CliError::run(m),
+        })?;
     for (path, rows) in &done.files {
         println!("{} ({rows} rows)", path.display());
     }

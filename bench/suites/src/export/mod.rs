@@ -21,7 +21,7 @@ mod reader_bench;
 
 use std::path::{Path, PathBuf};
 
-use qc_log::LoggedRun;
+use qc_log::{LoggedFault, LoggedRun};
 
 pub use qc_log::columns::{tables, unit_of, Column, Table, Values};
 pub use reader_bench::{python_reader_bench, PythonFigures, ReaderBench};
@@ -50,22 +50,128 @@ impl Format {
 /// What [`export`] wrote.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Exported {
-    /// One per topic: the file and its rows.
+    /// One per topic: the file and its rows (`fault.*` last, for a run with signal faults).
     pub files: Vec<(PathBuf, usize)>,
-    /// `columns.csv`, and `summary.json` if the log has a summary.
+    /// `columns.csv`, `export.json`, and `summary.json` if the log has a summary.
     pub sidecars: Vec<PathBuf>,
 }
 
-/// Writes the run's topics into `dir` (created if needed) in `format`.
-pub fn export(run: &LoggedRun, dir: &Path, format: Format) -> Result<Exported, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
-    let mut out = Exported {
-        files: Vec::new(),
-        sidecars: Vec::new(),
+/// Why an export was not written.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExportError {
+    /// The folder the user named cannot take this export: it is a file (or a link), or it holds
+    /// another run's export, which this one would mix with.
+    #[error("{0}")]
+    Refused(String),
+    /// A file could not be written.
+    #[error("{0}")]
+    Write(String),
+}
+
+/// The file in an export's folder that names the log it was made from: a later export into
+/// the folder must be of the same log.
+pub const EXPORT_MARKER: &str = "export.json";
+
+/// The `/fault` messages of a log, as the table `fault.csv` / `fault.parquet`.
+pub const FAULT_STEM: &str = "fault";
+
+/// Writes the run's topics into `dir` in `format` (see [`export_log`]; no `/fault` messages,
+/// no source named).
+pub fn export(run: &LoggedRun, dir: &Path, format: Format) -> Result<Exported, ExportError> {
+    export_log(run, &[], None, dir, format)
+}
+
+/// The names an export of `run` writes (beside `export.json`).
+fn names_of(tables: &[Table], faults: bool, summary: bool, format: Format) -> Vec<String> {
+    let ext = format.extension();
+    let mut names: Vec<String> = tables
+        .iter()
+        .map(|t| format!("{}.{ext}", t.stem()))
+        .collect();
+    if faults {
+        names.push(format!("{FAULT_STEM}.{ext}"));
+    }
+    names.push("columns.csv".into());
+    if summary {
+        names.push("summary.json".into());
+    }
+    names
+}
+
+/// Whether `dir` may take an export of `source`: a folder that does not exist, or a real folder
+/// (not a link) that holds no export, or one of the same log (`export.json`). A folder with files
+/// of an export's names but no marker holds an export of an unknown run: refused too.
+fn check_dir(dir: &Path, source: Option<&Path>, names: &[String]) -> Result<bool, ExportError> {
+    let refused = |why: String| Err(ExportError::Refused(format!("{}: {why}", dir.display())));
+    let m = match std::fs::symlink_metadata(dir) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
+        Err(e) => return refused(format!("cannot read: {e}")),
     };
+    if m.file_type().is_symlink() {
+        return refused("is a symbolic link: an export writes into a folder of its own".into());
+    }
+    if !m.is_dir() {
+        return refused(
+            "exists and is not a folder (--out names the folder to export into)".into(),
+        );
+    }
+    let marker = dir.join(EXPORT_MARKER);
+    if let Ok(text) = std::fs::read_to_string(&marker) {
+        let of: Option<String> = serde_json::from_str::<serde_json::Value>(&text)
+            .ok()
+            .and_then(|v| v.get("log").and_then(|l| l.as_str()).map(str::to_string));
+        let ours = source.map(|s| s.display().to_string());
+        if of == ours {
+            return Ok(true);
+        }
+        return refused(format!(
+            "holds the export of another run ({}): an export into it would mix the two runs' files; give another --out",
+            of.unwrap_or_else(|| "a log it does not name".into())
+        ));
+    }
+    if let Some(n) = names
+        .iter()
+        .find(|n| std::fs::symlink_metadata(dir.join(n)).is_ok())
+    {
+        return refused(format!(
+            "holds `{n}`, a file of an export of an unknown run: an export into it would mix the two; give another --out"
+        ));
+    }
+    Ok(true)
+}
+
+/// Writes the run's topics into `dir` in `format`: one file per topic, the `/fault` messages
+/// `faults` as `fault.*` (a run with signal faults), `columns.csv`, `summary.json`, and
+/// `export.json` naming `source` (the log). The files are written into a new private folder
+/// beside `dir` and renamed into place (the folder itself when `dir` does not exist, else each
+/// file): nothing is written through a link planted in `dir`, and a folder that holds another
+/// run's export, or that is a file, is refused ([`ExportError::Refused`]).
+pub fn export_log(
+    run: &LoggedRun,
+    faults: &[LoggedFault],
+    source: Option<&Path>,
+    dir: &Path,
+    format: Format,
+) -> Result<Exported, ExportError> {
+    let write_err = |p: &Path, e: String| ExportError::Write(format!("{}: {e}", p.display()));
     let tables = tables(run);
+    let names = names_of(&tables, !faults.is_empty(), run.summary.is_some(), format);
+    let exists = check_dir(dir, source, &names)?;
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent)
+        .map_err(|e| write_err(&parent, format!("cannot create: {e}")))?;
+    let stage = tempfile::Builder::new()
+        .prefix(".qcbench-export-")
+        .tempdir_in(&parent)
+        .map_err(|e| write_err(&parent, format!("cannot create a folder in it: {e}")))?;
+    let mut staged = Vec::new();
     for t in &tables {
-        let path = dir.join(format!("{}.{}", t.stem(), format.extension()));
+        let name = format!("{}.{}", t.stem(), format.extension());
+        let path = stage.path().join(&name);
         let written = match format {
             Format::Csv => csv::write_table(t, &path).map_err(|e| e.to_string()),
             #[cfg(feature = "parquet")]
@@ -73,18 +179,68 @@ pub fn export(run: &LoggedRun, dir: &Path, format: Format) -> Result<Exported, S
             #[cfg(not(feature = "parquet"))]
             Format::Parquet => Err(PARQUET_NOT_BUILT.to_string()),
         };
-        written.map_err(|e| format!("{}: {e}", path.display()))?;
-        out.files.push((path, t.rows()));
+        written.map_err(|e| write_err(&dir.join(&name), e))?;
+        staged.push((name, Some(t.rows())));
     }
-    let cols = dir.join("columns.csv");
-    csv::write_columns(&tables, format.extension(), &cols)
-        .map_err(|e| format!("{}: {e}", cols.display()))?;
-    out.sidecars.push(cols);
+    if !faults.is_empty() {
+        let name = format!("{FAULT_STEM}.{}", format.extension());
+        let path = stage.path().join(&name);
+        let written = match format {
+            Format::Csv => csv::write_faults(faults, &path).map_err(|e| e.to_string()),
+            #[cfg(feature = "parquet")]
+            Format::Parquet => parquet::write_faults(faults, &path),
+            #[cfg(not(feature = "parquet"))]
+            Format::Parquet => Err(PARQUET_NOT_BUILT.to_string()),
+        };
+        written.map_err(|e| write_err(&dir.join(&name), e))?;
+        staged.push((name, Some(faults.len())));
+    }
+    csv::write_columns(
+        &tables,
+        !faults.is_empty(),
+        format.extension(),
+        &stage.path().join("columns.csv"),
+    )
+    .map_err(|e| write_err(&dir.join("columns.csv"), e.to_string()))?;
+    staged.push(("columns.csv".into(), None));
     if let Some(s) = &run.summary {
-        let path = dir.join("summary.json");
         let text = serde_json::to_string_pretty(s).unwrap_or_default() + "\n";
-        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
-        out.sidecars.push(path);
+        std::fs::write(stage.path().join("summary.json"), text)
+            .map_err(|e| write_err(&dir.join("summary.json"), e.to_string()))?;
+        staged.push(("summary.json".into(), None));
+    }
+    let marker = serde_json::json!({
+        "log": source.map(|s| s.display().to_string()),
+        "format": format.extension(),
+        "files": staged.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(),
+    });
+    std::fs::write(stage.path().join(EXPORT_MARKER), marker.to_string() + "\n")
+        .map_err(|e| write_err(&dir.join(EXPORT_MARKER), e.to_string()))?;
+    staged.push((EXPORT_MARKER.into(), None));
+    if exists {
+        // rename(2) replaces the entry of the name (a link planted there), never its target.
+        for (name, _) in &staged {
+            std::fs::rename(stage.path().join(name), dir.join(name))
+                .map_err(|e| write_err(&dir.join(name), format!("cannot move into place: {e}")))?;
+        }
+    } else {
+        use std::os::unix::fs::PermissionsExt;
+        let kept = stage.keep();
+        let _ = std::fs::set_permissions(&kept, std::fs::Permissions::from_mode(0o755));
+        if let Err(e) = std::fs::rename(&kept, dir) {
+            let _ = std::fs::remove_dir_all(&kept);
+            return Err(write_err(dir, format!("cannot move into place: {e}")));
+        }
+    }
+    let mut out = Exported {
+        files: Vec::new(),
+        sidecars: Vec::new(),
+    };
+    for (name, rows) in staged {
+        match rows {
+            Some(r) => out.files.push((dir.join(name), r)),
+            None => out.sidecars.push(dir.join(name)),
+        }
     }
     Ok(out)
 }

@@ -96,3 +96,66 @@ fn write(t: &Table, path: &Path) -> Result<(), ParquetError> {
     w.close()?;
     Ok(())
 }
+
+/// `fault.parquet`: the `/fault` messages (channel and kind as UTF-8 strings).
+pub(super) fn write_faults(faults: &[qc_log::LoggedFault], path: &Path) -> Result<(), String> {
+    write_faults_inner(faults, path).map_err(|e| e.to_string())
+}
+
+fn write_faults_inner(faults: &[qc_log::LoggedFault], path: &Path) -> Result<(), ParquetError> {
+    use parquet::data_type::{ByteArray, ByteArrayType};
+    let schema = Arc::new(parse_message_type(
+        "message fault { REQUIRED INT64 log_time_ns (INTEGER(64,false)); REQUIRED INT64 tick (INTEGER(64,false)); \
+         REQUIRED INT64 fault (INTEGER(64,false)); REQUIRED BYTE_ARRAY channel (UTF8); \
+         REQUIRED BYTE_ARRAY kind (UTF8); REQUIRED DOUBLE before; REQUIRED DOUBLE after; }",
+    )?);
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(1)?))
+        .set_created_by(format!("qcbench {}", env!("CARGO_PKG_VERSION")))
+        .set_key_value_metadata(Some(vec![KeyValue::new(
+            "qcbench.topic".into(),
+            qc_log::FAULT_TOPIC.to_string(),
+        )]))
+        .build();
+    let file = File::create(path).map_err(|e| ParquetError::External(Box::new(e)))?;
+    let mut w = SerializedFileWriter::new(file, schema, Arc::new(props))?;
+    let mut rg = w.next_row_group()?;
+    let ints: [Vec<i64>; 3] = [
+        faults.iter().map(|f| (f.tick * 1_000_000) as i64).collect(),
+        faults.iter().map(|f| f.tick as i64).collect(),
+        faults.iter().map(|f| f.fault as i64).collect(),
+    ];
+    let strs: [Vec<ByteArray>; 2] = [
+        faults
+            .iter()
+            .map(|f| ByteArray::from(f.channel.as_str()))
+            .collect(),
+        faults
+            .iter()
+            .map(|f| ByteArray::from(f.kind.as_str()))
+            .collect(),
+    ];
+    let floats: [Vec<f64>; 2] = [
+        faults.iter().map(|f| f.before).collect(),
+        faults.iter().map(|f| f.after).collect(),
+    ];
+    let none = || ParquetError::General("no column writer".into());
+    for v in &ints {
+        let mut c = rg.next_column()?.ok_or_else(none)?;
+        c.typed::<Int64Type>().write_batch(v, None, None)?;
+        c.close()?;
+    }
+    for v in &strs {
+        let mut c = rg.next_column()?.ok_or_else(none)?;
+        c.typed::<ByteArrayType>().write_batch(v, None, None)?;
+        c.close()?;
+    }
+    for v in &floats {
+        let mut c = rg.next_column()?.ok_or_else(none)?;
+        c.typed::<DoubleType>().write_batch(v, None, None)?;
+        c.close()?;
+    }
+    rg.close()?;
+    w.close()?;
+    Ok(())
+}

@@ -90,7 +90,7 @@ pub fn python_reader_bench(
     bench_read_cpu_s: f64,
 ) -> Result<ReaderBench, String> {
     let run = read_run(log).map_err(|e| e.to_string())?;
-    export(&run, dir, Format::Parquet)?;
+    export(&run, dir, Format::Parquet).map_err(|e| e.to_string())?;
     drop(run);
     let out = Command::new(python)
         .args(["-c", SCRIPT])

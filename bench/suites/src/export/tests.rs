@@ -197,7 +197,8 @@ fn a_run_without_timing_has_no_timing_file() {
             "command.parquet"
         ]
     );
-    assert_eq!(done.sidecars.len(), 1);
+    // columns.csv and export.json (the log it is of), no summary.json.
+    assert_eq!(done.sidecars.len(), 2);
 }
 
 #[cfg(feature = "parquet")]
@@ -231,4 +232,147 @@ fn parquet_files_hold_every_value_bit_for_bit() {
         }
         assert_eq!(seen, 3);
     }
+}
+
+fn fault_events() -> Vec<LoggedFault> {
+    vec![
+        LoggedFault {
+            tick: 3,
+            fault: 0,
+            channel: "meas.y2".into(),
+            kind: "stuck".into(),
+            before: 0.25,
+            after: f64::NAN,
+        },
+        LoggedFault {
+            tick: 4,
+            fault: 1,
+            channel: "cmd.fa".into(),
+            kind: "scale".into(),
+            before: -100.0,
+            after: -50.0,
+        },
+    ]
+}
+
+/// Issue 35: a faulted run's export keeps its `/fault` messages (it wrote no file for them).
+#[test]
+fn the_fault_messages_are_exported() {
+    let run = run_of(10);
+    let base = tempfile::tempdir().unwrap();
+    let dir = base.path().join("csv");
+    let done = export_log(
+        &run,
+        &fault_events(),
+        Some(Path::new("/x/run.mcap")),
+        &dir,
+        Format::Csv,
+    )
+    .unwrap();
+    assert!(done
+        .files
+        .iter()
+        .any(|(p, n)| p.ends_with("fault.csv") && *n == 2));
+    let (header, rows) = csv_rows(&dir.join("fault.csv"));
+    assert_eq!(
+        header,
+        [
+            "log_time_ns",
+            "tick",
+            "fault",
+            "channel",
+            "kind",
+            "before",
+            "after"
+        ]
+    );
+    assert_eq!(
+        rows[0],
+        ["3000000", "3", "0", "meas.y2", "stuck", "0.25", "NaN"]
+    );
+    assert_eq!(
+        rows[1],
+        ["4000000", "4", "1", "cmd.fa", "scale", "-100.0", "-50.0"]
+    );
+    let cols = std::fs::read_to_string(dir.join("columns.csv")).unwrap();
+    assert!(cols.contains("fault.csv,channel,string"), "{cols}");
+    #[cfg(feature = "parquet")]
+    {
+        let pdir = base.path().join("pq");
+        export_log(&run, &fault_events(), None, &pdir, Format::Parquet).unwrap();
+        assert!(pdir.join("fault.parquet").is_file());
+    }
+    // A run without signal faults writes no fault file.
+    let plain = base.path().join("plain");
+    export(&run, &plain, Format::Csv).unwrap();
+    assert!(!plain.join("fault.csv").exists());
+}
+
+/// Issue 35: an export never writes through a link planted in its folder, refuses a folder
+/// that holds another run's export (it mixed the two with exit 0) and a `--out` that is a file.
+#[test]
+fn an_export_writes_no_link_and_mixes_no_runs() {
+    let run = run_of(10);
+    let base = tempfile::tempdir().unwrap();
+    let dir = base.path().join("out");
+    std::fs::create_dir(&dir).unwrap();
+    let target = base.path().join("victim.txt");
+    std::fs::write(&target, "precious").unwrap();
+    std::os::unix::fs::symlink(&target, dir.join("plant.csv")).unwrap();
+    let a = Path::new("/runs/a/run.mcap");
+    // The planted link is no export (no export.json): refused, the target untouched.
+    let e = export_log(&run, &[], Some(a), &dir, Format::Csv).unwrap_err();
+    assert!(
+        matches!(e, ExportError::Refused(ref m) if m.contains("plant.csv")),
+        "{e}"
+    );
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "precious");
+    // Into a new folder: written, then the same log again into it: replaced.
+    let fresh = base.path().join("fresh");
+    export_log(&run, &[], Some(a), &fresh, Format::Csv).unwrap();
+    // A link planted in it meanwhile is replaced, not written through.
+    std::fs::remove_file(fresh.join("meas.csv")).unwrap();
+    std::os::unix::fs::symlink(&target, fresh.join("meas.csv")).unwrap();
+    export_log(&run, &[], Some(a), &fresh, Format::Csv).unwrap();
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "precious");
+    assert!(!std::fs::symlink_metadata(fresh.join("meas.csv"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    // Another run's export into it: refused, naming the other run.
+    let e = export_log(
+        &run,
+        &[],
+        Some(Path::new("/runs/b/run.mcap")),
+        &fresh,
+        Format::Csv,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, ExportError::Refused(ref m) if m.contains("/runs/a/run.mcap")),
+        "{e}"
+    );
+    // --out naming a file, or a link to a folder: refused.
+    let file = base.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    assert!(matches!(
+        export(&run, &file, Format::Csv),
+        Err(ExportError::Refused(_))
+    ));
+    std::os::unix::fs::symlink(&fresh, base.path().join("link")).unwrap();
+    assert!(matches!(
+        export(&run, &base.path().join("link"), Format::Csv),
+        Err(ExportError::Refused(_))
+    ));
+    // No staging folder is left beside the exports.
+    let left: Vec<_> = std::fs::read_dir(base.path())
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(".qcbench-export-")
+        })
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
