@@ -44,6 +44,17 @@ impl From<qc_scenario::ScenarioError> for CliError {
     }
 }
 
+/// A run folder another run holds is bad input (another --out); one that cannot be made, a
+/// failure.
+impl From<qc_session::RunDirError> for CliError {
+    fn from(e: qc_session::RunDirError) -> Self {
+        match e {
+            qc_session::RunDirError::InUse { .. } => CliError::input(e.to_string()),
+            qc_session::RunDirError::Io(_) => CliError::run(e.to_string()),
+        }
+    }
+}
+
 /// A log that cannot be read is bad input; records that do not score are a failed run.
 impl From<AnalysisError> for CliError {
     fn from(e: AnalysisError) -> Self {

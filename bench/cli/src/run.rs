@@ -111,7 +111,7 @@ pub fn execute(a: &RunArgs) -> Result<(), CliError> {
             .out
             .clone()
             .unwrap_or_else(|| default_out_dir(&loaded.scenario));
-        Some(RunDir::kept(&out).map_err(CliError::run)?)
+        Some(RunDir::kept(&out)?)
     };
     let report = session(a, &loaded, loads, &mode, dir.as_ref())
         .run_scored(a.threshold_us)

@@ -31,7 +31,7 @@ mod scored;
 
 pub use attach::{Attachments, Closed, Plan, PlatformSpec, Watched, RECORDER_CAPACITY};
 pub use live::{check_live_addr, LiveSpec};
-pub use run_dir::{default_out_dir, RunDir};
+pub use run_dir::{default_out_dir, RunDir, RunDirError, LOCK_FILE};
 pub use scored::Scored;
 
 use crate::load::LoadSpec;
