@@ -223,8 +223,9 @@ def _libc():
 def _setup_process(role: str, args: StageArgs):
     """Termination flags, death with the parent, CPU, timer slack, FIFO, mlock. Returns the
     parent pid to watch (or None) and the warnings to print."""
-    signal.signal(signal.SIGINT, _on_term)
-    signal.signal(signal.SIGTERM, _on_term)
+    # A closed terminal (SIGHUP) and Ctrl-\ (SIGQUIT) end the stage as SIGINT/SIGTERM do.
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT):
+        signal.signal(sig, _on_term)
     warnings = []
     libc = _libc()
     pr_set_pdeathsig, pr_set_timerslack = 1, 29

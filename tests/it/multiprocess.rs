@@ -639,30 +639,62 @@ fn wait_no_stage_children_of(pid: u32, within: Duration) {
     }
 }
 
+/// The stages' private folders (`$TMPDIR/qcb-stages-*`) whose owner file names `pid`.
+fn stages_dirs_of(pid: u32) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(std::env::temp_dir()).unwrap().flatten() {
+        let p = e.path();
+        let named = p
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with(hygiene::STAGES_DIR_PREFIX));
+        let owner = std::fs::read_to_string(p.join(hygiene::STAGES_DIR_OWNER)).unwrap_or_default();
+        if named && owner.split_whitespace().next() == Some(&pid.to_string()) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// SIGINT, SIGTERM, and (issue 35) SIGHUP of a closed terminal or SSH session and SIGQUIT
+/// (Ctrl-\), which killed the bench like SIGKILL: each ends the run cleanly, its stages, its
+/// shared memory and its stages' folder gone.
 #[test]
 fn sigint_to_a_bench_process_ends_its_stages_cleanly() {
     let _g = serial();
-    let id = run_id("p-int");
-    let mut bench = start_bench_process(&id);
-    let pid = bench.id();
-    assert_eq!(live_stage_children_of(pid).len(), 4);
-    let t = Instant::now();
-    // SAFETY: signals a child process of ours.
-    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGINT) }, 0);
-    let status = bench.wait().unwrap();
-    assert_eq!(
-        status.code(),
-        Some(3),
-        "the bench process did not report the interruption"
-    );
-    assert!(
-        t.elapsed() < Duration::from_millis(1000),
-        "took {:?}",
-        t.elapsed()
-    );
-    wait_no_stage_children_of(pid, Duration::from_secs(1));
-    let left = hygiene::leftover_files(&RunNames::new(&id).unwrap());
-    assert!(left.is_empty(), "files of run {id} left: {left:?}");
+    for (tag, sig) in [
+        ("p-int", libc::SIGINT),
+        ("p-term", libc::SIGTERM),
+        ("p-hup", libc::SIGHUP),
+        ("p-quit", libc::SIGQUIT),
+    ] {
+        let id = run_id(tag);
+        let mut bench = start_bench_process(&id);
+        let pid = bench.id();
+        assert_eq!(live_stage_children_of(pid).len(), 4);
+        assert_eq!(stages_dirs_of(pid).len(), 1, "{tag}");
+        let t = Instant::now();
+        // SAFETY: signals a child process of ours.
+        assert_eq!(unsafe { libc::kill(pid as libc::pid_t, sig) }, 0);
+        let status = bench.wait().unwrap();
+        assert_eq!(
+            status.code(),
+            Some(3),
+            "{tag}: the bench process did not report the interruption: {status:?}"
+        );
+        assert!(
+            t.elapsed() < Duration::from_millis(1000),
+            "{tag}: took {:?}",
+            t.elapsed()
+        );
+        wait_no_stage_children_of(pid, Duration::from_secs(1));
+        let left = hygiene::leftover_files(&RunNames::new(&id).unwrap());
+        assert!(left.is_empty(), "{tag}: files of run {id} left: {left:?}");
+        assert!(
+            stages_dirs_of(pid).is_empty(),
+            "{tag}: the stages' folder is left"
+        );
+    }
 }
 
 #[test]
@@ -696,12 +728,20 @@ fn sigkill_of_the_bench_takes_the_stages_along_and_the_next_run_cleans_up() {
         !hygiene::leftover_files(&names).is_empty(),
         "expected stale files of the killed run"
     );
-    // ... until the next run starts, which removes the stale resources of dead runs.
+    let dirs = stages_dirs_of(pid);
+    assert_eq!(dirs.len(), 1, "the killed bench's stages' folder");
+    // ... until the next run starts, which removes the stale resources of dead runs and
+    // (issue 35) the stages' folder of the dead bench.
     fresh_run_passes("a-pkill");
     let left = hygiene::leftover_files(&names);
     assert!(
         left.is_empty(),
         "stale files of run {id} left after the next run: {left:?}"
+    );
+    assert!(
+        !dirs[0].exists(),
+        "{} left after the next run",
+        dirs[0].display()
     );
 }
 

@@ -422,10 +422,19 @@ fn install(sig: libc::c_int, handler: extern "C" fn(libc::c_int)) -> Result<(), 
     Ok(())
 }
 
-/// Installs SIGINT/SIGTERM handlers that only set a flag ([`termination_signal`]).
+/// The signals that end a run cleanly (the tick in flight completes, then the stop): Ctrl-C,
+/// `kill`, a closed terminal or SSH session (SIGHUP) and Ctrl-\ (SIGQUIT). Left to their
+/// default, the last two killed the bench like SIGKILL: a log with no reason, the run's shared
+/// memory and its stages' folder left behind.
+pub const TERMINATION_SIGNALS: [libc::c_int; 4] =
+    [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGQUIT];
+
+/// Installs handlers of [`TERMINATION_SIGNALS`] that only set a flag ([`termination_signal`]).
 pub fn install_termination_flags() -> Result<(), String> {
-    install(libc::SIGINT, on_term)?;
-    install(libc::SIGTERM, on_term)
+    for sig in TERMINATION_SIGNALS {
+        install(sig, on_term)?;
+    }
+    Ok(())
 }
 
 /// Clears the termination flag (a new run in the same process).
@@ -436,15 +445,14 @@ pub fn reset_termination_flag() {
 /// SIGINT/SIGTERM set the termination flag while this guard lives; on drop the previous
 /// dispositions come back (so that a bench that goes on after a run can be interrupted again).
 pub struct TermFlagsGuard {
-    old: [(libc::c_int, libc::sigaction); 2],
+    old: [(libc::c_int, libc::sigaction); TERMINATION_SIGNALS.len()],
 }
 
 /// Clears the flag and installs the SIGINT/SIGTERM flag handlers until the guard is dropped.
 pub fn scoped_termination_flags() -> Result<TermFlagsGuard, String> {
     reset_termination_flag();
-    let mut old: [(libc::c_int, libc::sigaction); 2] =
-        // SAFETY: sigaction is plain data.
-        unsafe { [(libc::SIGINT, std::mem::zeroed()), (libc::SIGTERM, std::mem::zeroed())] };
+    // SAFETY: sigaction is plain data.
+    let mut old = TERMINATION_SIGNALS.map(|s| (s, unsafe { std::mem::zeroed() }));
     for (sig, slot) in old.iter_mut() {
         // SAFETY: read the current disposition into `slot`.
         if unsafe { libc::sigaction(*sig, std::ptr::null(), slot) } != 0 {
@@ -491,6 +499,8 @@ pub fn signal_name(sig: i32) -> String {
     match sig {
         libc::SIGINT => "SIGINT".into(),
         libc::SIGTERM => "SIGTERM".into(),
+        libc::SIGHUP => "SIGHUP".into(),
+        libc::SIGQUIT => "SIGQUIT".into(),
         libc::SIGKILL => "SIGKILL".into(),
         libc::SIGSEGV => "SIGSEGV".into(),
         libc::SIGABRT => "SIGABRT".into(),

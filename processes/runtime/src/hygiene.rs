@@ -256,6 +256,83 @@ pub fn sweep_dead_runs(base: &Path, except: &str) -> Vec<String> {
     cleaned
 }
 
+/// The name prefix of the stages' private temporary folder of a multi-process run
+/// (`$TMPDIR/qcb-stages-XXXXXX`, made by `tempfile`).
+pub const STAGES_DIR_PREFIX: &str = "qcb-stages-";
+
+/// The file in a stages' folder that names the bench owning it: "PID START" (its start time, so
+/// that a reused pid is not taken for the owner).
+pub const STAGES_DIR_OWNER: &str = ".qcb-owner";
+
+/// Writes the owner file of a stages' folder this process made (see [`sweep_dead_stage_dirs`]).
+pub fn write_stages_dir_owner(dir: &Path) -> Result<(), String> {
+    let path = dir.join(STAGES_DIR_OWNER);
+    let mut f = fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(&path)
+        .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+    let pid = std::process::id();
+    writeln!(f, "{pid} {}", process_start_time(pid).unwrap_or(0))
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Whether `dir` is a stages' folder that provably belongs to a dead bench: a real folder (not
+/// a link) named `qcb-stages-*`, of this user, private (0700), whose owner file (a regular file
+/// of this user) names a process that is gone (dead, or its pid reused by a younger process).
+/// A folder without an owner file, or of another user, is never taken for one.
+fn stages_dir_of_dead_bench(dir: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    let named = dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.starts_with(STAGES_DIR_PREFIX));
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
+    let Ok(m) = fs::symlink_metadata(dir) else {
+        return false;
+    };
+    if !(named && m.is_dir() && m.uid() == me && m.mode() & 0o777 == 0o700) {
+        return false;
+    }
+    let owner = dir.join(STAGES_DIR_OWNER);
+    let Ok(om) = fs::symlink_metadata(&owner) else {
+        return false;
+    };
+    if !(om.is_file() && om.uid() == me) {
+        return false;
+    }
+    let Ok(text) = fs::read_to_string(&owner) else {
+        return false;
+    };
+    let mut it = text.split_whitespace();
+    let (Some(Ok(pid)), Some(Ok(start))) = (
+        it.next().map(str::parse::<u32>),
+        it.next().map(str::parse::<u64>),
+    ) else {
+        return false;
+    };
+    process_start_time(pid) != Some(start)
+}
+
+/// At start-up: removes the stages' folders (`$TMPDIR/qcb-stages-*`) that benches which were
+/// killed left behind, each one only when [`stages_dir_of_dead_bench`] proves it theirs; one
+/// folder at a time, by its exact path, never by a pattern. Returns the folders removed.
+pub fn sweep_dead_stage_dirs(tmp: &Path) -> Vec<PathBuf> {
+    let mut swept = Vec::new();
+    let Ok(rd) = fs::read_dir(tmp) else {
+        return swept;
+    };
+    for e in rd.flatten() {
+        let p = e.path();
+        if stages_dir_of_dead_bench(&p) && fs::remove_dir_all(&p).is_ok() {
+            swept.push(p);
+        }
+    }
+    swept
+}
+
 /// Paths among `files` that group or others may write (for the permission check and its test).
 pub fn writable_by_others(files: &[PathBuf]) -> Vec<(PathBuf, u32)> {
     let mut out = Vec::new();
@@ -268,4 +345,70 @@ pub fn writable_by_others(files: &[PathBuf]) -> Vec<(PathBuf, u32)> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stages_dir(base: &Path, name: &str, owner: Option<String>) -> PathBuf {
+        let d = base.join(name);
+        fs::DirBuilder::new().mode(0o700).create(&d).unwrap();
+        fs::write(d.join("unpacked.so"), "x").unwrap();
+        if let Some(o) = owner {
+            fs::write(d.join(STAGES_DIR_OWNER), o).unwrap();
+        }
+        d
+    }
+
+    /// Only the folders provably of a dead bench go: the sweep of issue 35 (a bench killed by
+    /// SIGKILL left its `qcb-stages-*` folder for good).
+    #[test]
+    fn the_sweep_removes_the_stages_folders_of_dead_benches_only() {
+        let base = tempfile::tempdir().unwrap();
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead_pid = child.id();
+        child.wait().unwrap();
+        let me = std::process::id();
+        let my_start = process_start_time(me).unwrap();
+        let dead = stages_dir(
+            base.path(),
+            "qcb-stages-dead",
+            Some(format!("{dead_pid} 1\n")),
+        );
+        let reused = stages_dir(
+            base.path(),
+            "qcb-stages-reused",
+            Some(format!("{me} {}\n", my_start + 1)),
+        );
+        let alive = stages_dir(
+            base.path(),
+            "qcb-stages-alive",
+            Some(format!("{me} {my_start}\n")),
+        );
+        let unowned = stages_dir(base.path(), "qcb-stages-unowned", None);
+        let garbled = stages_dir(base.path(), "qcb-stages-garbled", Some("not a pid".into()));
+        let other_name = stages_dir(base.path(), "other-dead", Some(format!("{dead_pid} 1\n")));
+        let open = stages_dir(
+            base.path(),
+            "qcb-stages-open",
+            Some(format!("{dead_pid} 1\n")),
+        );
+        fs::set_permissions(&open, fs::Permissions::from_mode(0o755)).unwrap();
+        // A link named like a stages' folder, to a folder of a dead owner: never followed.
+        let target = stages_dir(base.path(), "elsewhere", Some(format!("{dead_pid} 1\n")));
+        std::os::unix::fs::symlink(&target, base.path().join("qcb-stages-link")).unwrap();
+        let mut swept = sweep_dead_stage_dirs(base.path());
+        swept.sort();
+        assert_eq!(swept, vec![dead.clone(), reused.clone()]);
+        assert!(!dead.exists() && !reused.exists());
+        for kept in [&alive, &unowned, &garbled, &other_name, &open, &target] {
+            assert!(kept.join("unpacked.so").exists(), "{}", kept.display());
+        }
+        // The owner file a bench writes names it, alive.
+        let mine = stages_dir(base.path(), "qcb-stages-mine", None);
+        write_stages_dir_owner(&mine).unwrap();
+        assert!(sweep_dead_stage_dirs(base.path()).is_empty());
+        assert!(mine.exists());
+    }
 }

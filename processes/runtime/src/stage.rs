@@ -29,7 +29,7 @@ use crate::rt::{self, RtOptions};
 pub use crate::try_stage::{StageError, TryStage, INJECTED_EXIT_STATUS};
 use iceoryx2::prelude::*;
 use qc_scenario::{FaultCfg, FaultKind, Scenario};
-use qc_stages::divergence::{check_force, Checked};
+use qc_stages::divergence::{check_command_received, Checked};
 use qc_stages::fault::{Channel, FaultPlan, FaultTarget, Injector};
 use qc_stages::{Stage, StageName, Tick};
 use qc_wire::{CommandMsg, EstimateMsg, Header, MeasMsg, PlantMsg, TickMsg, FLAG_STOP};
@@ -306,7 +306,7 @@ where
             check_tick(&c, k - 1)?;
             // The controller's force, checked at the tick it arrives (also the last one's,
             // before the stop).
-            check_force(k, c.body.fa)?;
+            check_command_received(k, &c.body)?;
             // A signal fault on `cmd.fa` (the actuator) acts on the force the plant applies.
             fa_prev = faults.apply_quiet(k - 1, Channel::CmdFa, c.body.fa);
         }

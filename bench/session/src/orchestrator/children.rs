@@ -176,11 +176,13 @@ pub(super) fn spawn_stages(
     names: &RunNames,
 ) -> Result<Children, MpError> {
     let scratch = tempfile::Builder::new()
-        .prefix("qcb-stages-")
+        .prefix(qc_runtime::hygiene::STAGES_DIR_PREFIX)
         // Owner only, whatever the umask (tempfile's own default follows the umask).
         .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o700))
         .tempdir()
         .map_err(|e| MpError::Setup(format!("cannot create the stages' private folder: {e}")))?;
+    // Named as this bench's, so that the next run can sweep it should this one be killed.
+    qc_runtime::hygiene::write_stages_dir_owner(scratch.path()).map_err(MpError::Setup)?;
     let mut children = Children {
         stages: Vec::new(),
         _scratch: scratch,

@@ -311,6 +311,7 @@ pub fn run_multiprocess(
 
     // Stale resources: dead runs of other (killed) benches, and dead nodes of our own prefix.
     let _ = hygiene::sweep_dead_runs(&iox_base(), &run_id);
+    let _ = hygiene::sweep_dead_stage_dirs(&std::env::temp_dir());
     let census = hygiene::remove_dead_nodes(&cfg);
     if census.alive > 0 {
         return Err(MpError::Setup(format!(
