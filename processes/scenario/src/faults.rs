@@ -221,7 +221,71 @@ fn validate_window(
     Ok(())
 }
 
+/// The largest magnitude a channel carries, in its unit, and what it is: an accelerometer's
+/// full scale (100 g), the actuator's largest limit (`plant.fa_max`'s bound), a plant state's
+/// divergence bound (`qc_stages::divergence::STATE_BOUND`: a kilometre, a kilometre per second).
+/// A fault's value, bias, noise and drift per second stay within it, so that a fault is a
+/// signal the consumer could meet, not a number that overflows it (`bias = 1e308` failed the
+/// run later, blaming the estimator).
+pub fn channel_range(c: Channel) -> (f64, &'static str) {
+    match c {
+        Channel::MeasY1 | Channel::MeasY2 => (1e3, "m/s^2, an accelerometer's full scale of 100 g"),
+        Channel::CmdFa => (
+            crate::plant::FA_MAX_BOUNDS.1,
+            "N, the largest actuator limit",
+        ),
+        Channel::EstX1 | Channel::EstX2 | Channel::EstX3 | Channel::EstX4 | Channel::EstX5 => (
+            qc_stages::divergence::STATE_BOUND,
+            "m or m/s, where a plant state has diverged",
+        ),
+    }
+}
+
+/// The largest |gain| of a `scale` fault: a hundredfold (or its sign flipped).
+pub const MAX_FAULT_GAIN: f64 = 100.0;
+
 fn validate_parameter(
+    f: &SignalFaultCfg,
+    max: u64,
+    i: usize,
+    chk: Check,
+) -> Result<(), ScenarioError> {
+    validate_parameter_kind(f, max, i, chk)?;
+    let key = |k: &str| format!("faults[{i}].{k}");
+    let Some(channel) = Channel::from_name(&f.channel) else {
+        return Ok(());
+    };
+    let (range, what) = channel_range(channel);
+    for (name, v) in [
+        ("bias", f.bias),
+        ("rate", f.rate),
+        ("value", f.value),
+        ("sd", f.sd),
+    ] {
+        if let Some(v) = v {
+            if v.abs() > range {
+                return chk.bad(
+                    &key(name),
+                    format!(
+                        "must be within +-{range:e} on {} ({what}; got {v:e})",
+                        f.channel
+                    ),
+                );
+            }
+        }
+    }
+    if let Some(g) = f.gain {
+        if g.abs() > MAX_FAULT_GAIN {
+            return chk.bad(
+                &key("gain"),
+                format!("must be within +-{MAX_FAULT_GAIN} (a hundredfold; got {g:e})"),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn validate_parameter_kind(
     f: &SignalFaultCfg,
     max: u64,
     i: usize,
@@ -351,6 +415,52 @@ mod tests {
         // Without faults the resolved TOML has no trace of them (logs keep their bytes).
         let plain = Scenario::from_toml_str(BASE, "x.toml").unwrap();
         assert!(!plain.to_toml_string().contains("faults"));
+    }
+
+    /// Issue 35: extreme finite values passed, and the run failed later blaming the estimator.
+    #[test]
+    fn a_faults_values_stay_within_what_its_channel_carries() {
+        for (fault, key) in [
+            (
+                "channel = \"meas.y2\"\nkind = \"bias\"\nbias = 1e308",
+                "faults[0].bias",
+            ),
+            (
+                "channel = \"cmd.fa\"\nkind = \"scale\"\ngain = 1e300",
+                "faults[0].gain",
+            ),
+            (
+                "channel = \"meas.y1\"\nkind = \"noise\"\nsd = 1e200",
+                "faults[0].sd",
+            ),
+            (
+                "channel = \"estimate.x2\"\nkind = \"drift\"\nrate = -1e9",
+                "faults[0].rate",
+            ),
+            (
+                "channel = \"cmd.fa\"\nkind = \"spike\"\nvalue = 1e7",
+                "faults[0].value",
+            ),
+        ] {
+            let e = err(
+                &with(&format!("[[faults]]\n{fault}\nfrom = 0.5\nto = 1.0\n")),
+                &[],
+            );
+            assert_eq!(e.key, key, "{e}");
+            assert!(e.msg.contains("must be within"), "{e}");
+        }
+        // Within: a 5 g bias, the actuator at half force, a sign flip.
+        for fault in [
+            "channel = \"meas.y2\"\nkind = \"bias\"\nbias = 49.0",
+            "channel = \"cmd.fa\"\nkind = \"scale\"\ngain = 0.5",
+            "channel = \"estimate.x4\"\nkind = \"scale\"\ngain = -1.0",
+        ] {
+            Scenario::from_toml_str(
+                &with(&format!("[[faults]]\n{fault}\nfrom = 0.5\nto = 1.0\n")),
+                "x",
+            )
+            .unwrap();
+        }
     }
 
     #[test]

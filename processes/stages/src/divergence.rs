@@ -229,6 +229,15 @@ pub fn check_command(k: Tick, c: &Command) -> Result<(), Divergence> {
     )
 }
 
+/// The plant's check of command `k - 1` when it receives it at tick `k` (k >= 1): its force,
+/// and its every other float (a NaN sliding variable S, the flag of a failed OSMC design, ends
+/// the run at the tick it appears instead of at the scoring). The force is named at tick k, as
+/// [`check_force`] names it; the others at the command's own tick k-1.
+#[inline]
+pub fn check_command_received(k: Tick, c: &Command) -> Result<(), Divergence> {
+    check_command(k.saturating_sub(1), c)
+}
+
 /// The first bad value among records received in part: `received` is how many samples of each
 /// topic (plant, meas, estimate, command) arrived. The checks of the stages, in their order:
 /// at tick k the force of command k-1, then plant k, meas k, estimate k. `None` when everything
@@ -238,7 +247,7 @@ pub fn first_in(records: &[TickRecord], received: [u64; 4]) -> Option<Divergence
     for k in 0..=last.min(records.len()) {
         let kk = k as u64;
         if k > 0 && kk - 1 < received[3] {
-            if let Err(d) = check_force(kk, records[k - 1].cmd.fa) {
+            if let Err(d) = check_command_received(kk, &records[k - 1].cmd) {
                 return Some(d);
             }
         }
@@ -315,5 +324,25 @@ mod tests {
         assert_eq!(first_non_finite(&r), None);
         r[1].cmd.ex_abs = f64::NAN;
         assert_eq!(first_non_finite(&r).unwrap().field, "ex_abs");
+    }
+
+    /// Issue 35: a NaN S (a failed OSMC design's flag, `estimate.x5` scaled by 0) ends the
+    /// run where it appears: the plant, which receives the whole command, checks every float
+    /// of it, and so does the bench's scan of what it received.
+    #[test]
+    fn a_commands_every_float_is_checked_where_the_plant_receives_it() {
+        let mut r = records(10);
+        r[5].cmd.s = f64::NAN;
+        let d = first_in(&r, [10; 4]).unwrap();
+        assert_eq!((d.tick, d.stage, d.field), (5, StageName::Controller, "s"));
+        assert!(d
+            .to_string()
+            .starts_with("tick 5: the controller's output command.s = NaN"));
+        assert_eq!(check_command_received(6, &r[5].cmd), Err(d));
+        // The force keeps its tick (received at 6) and its wording.
+        r[5].cmd.s = 0.0;
+        r[5].cmd.fa = f64::INFINITY;
+        let d = check_command_received(6, &r[5].cmd).unwrap_err();
+        assert_eq!((d.tick, d.field), (6, "fa"));
     }
 }

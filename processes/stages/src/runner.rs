@@ -3,12 +3,12 @@
 //! (`Scenario::chain`, `Scenario::run_end`, `qc_scenario::run_in_process`).
 
 use crate::controller::Controller;
-use crate::divergence::{check_force, Checked, Divergence};
+use crate::divergence::{check_command, check_command_received, Checked, Divergence};
 use crate::ekf::Estimator;
 use crate::fault::{FaultPlan, FaultTarget, Injector};
 use crate::plant::Plant;
 use crate::sensor::Sensor;
-use crate::types::{Stage, Tick, TickRecord};
+use crate::types::{Command, Stage, Tick, TickRecord};
 
 /// The four stages of a scenario, chained.
 #[derive(Debug, Clone)]
@@ -18,9 +18,9 @@ pub struct Chain {
     pub estimator: Estimator,
     pub controller: Controller,
     fa_prev: f64,
-    /// The force of command k-1 as the controller published it (what the plant checks; it
-    /// differs from `fa_prev` under a fault on `cmd.fa`).
-    fa_published: f64,
+    /// Command k-1 as the controller published it (what the plant checks; its force differs
+    /// from `fa_prev` under a fault on `cmd.fa`).
+    published: Command,
     /// `estimator.states = "plant"`: the controller gets the plant's true x1..x4.
     true_states: bool,
     /// The signal faults (`[[faults]]`) on the wires into the estimator, the controller and
@@ -44,7 +44,7 @@ impl Chain {
             estimator,
             controller,
             fa_prev: 0.0,
-            fa_published: 0.0,
+            published: Command::default(),
             true_states,
             faults: Injector::default(),
         }
@@ -75,7 +75,7 @@ impl Chain {
         let cmd = self
             .controller
             .step(k, &est.inject(k, &mut self.faults, &mut |_| {}));
-        self.fa_published = cmd.fa;
+        self.published = cmd;
         self.fa_prev = cmd.inject(k, &mut self.faults, &mut |_| {}).fa;
         TickRecord {
             k,
@@ -92,7 +92,9 @@ impl Chain {
     /// The same operations in the same order as `tick`, so the same bits.
     #[inline]
     pub fn try_tick(&mut self, k: Tick) -> Result<TickRecord, Divergence> {
-        check_force(k, self.fa_published)?;
+        if k > 0 {
+            check_command_received(k, &self.published)?;
+        }
         let plant = self.plant.step(k, &self.fa_prev);
         plant.check(k)?;
         let meas = self.sensor.step(k, &plant);
@@ -110,7 +112,7 @@ impl Chain {
         let cmd = self
             .controller
             .step(k, &est.inject(k, &mut self.faults, &mut |_| {}));
-        self.fa_published = cmd.fa;
+        self.published = cmd;
         self.fa_prev = cmd.inject(k, &mut self.faults, &mut |_| {}).fa;
         Ok(TickRecord {
             k,
@@ -163,7 +165,7 @@ pub fn run_with(
         let rec = chain.try_tick(k)?;
         sink(&rec);
         if end.is_last(k, rec.cmd.active) {
-            check_force(k + 1, rec.cmd.fa)?;
+            check_command(k, &rec.cmd)?;
             return Ok(k + 1);
         }
         k += 1;
