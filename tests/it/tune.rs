@@ -137,6 +137,14 @@ fn bad_arguments_are_one_line_errors_with_exit_2() {
         ("--test-seeds", "2..4", "overlap"),
         ("--budget", "0", "--budget 0"),
         ("--constraint", "accel_rms<1", "--constraint"),
+        // Issue 35: did nothing, failed mid-search with exit 1, or showed LO = NaN.
+        ("--param", "seed=1..100", "cannot be tuned"),
+        ("--param", "duration=0.5..2", "cannot be tuned"),
+        (
+            "--param",
+            "controller.osmc.U=-1e308..1e308",
+            "wider than a finite number",
+        ),
     ];
     for (flag, value, needle) in cases {
         let extra = toy_args_with(flag, value);

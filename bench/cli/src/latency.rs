@@ -50,8 +50,12 @@ pub struct LatencyArgs {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Where to write the Markdown report (its histogram goes beside it as <stem>_loop.svg).
-    #[arg(long, default_value = "reports/latency.md")]
-    pub report: PathBuf,
+    /// Default: `latency.md` in the --out folder, else in a new folder
+    /// `runs/latency-YYYYmmdd-HHMMSS` (as `bench run` names its runs' folders); never a file of
+    /// the current folder's `reports/`. The repository's reports/latency.md is written with
+    /// `--report reports/latency.md`
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
     /// Do not write the report.
     #[arg(long, conflicts_with = "report")]
     pub no_report: bool,
@@ -149,13 +153,14 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
         print!("{}", latency::table(&opts, &run));
     }
     if !a.no_report {
-        if let Some(dir) = a.report.parent().filter(|p| !p.as_os_str().is_empty()) {
+        let report = report_path(a);
+        if let Some(dir) = report.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)
                 .map_err(|e| CliError::run(format!("{}: cannot create: {e}", dir.display())))?;
         }
-        latency::write_report(&a.report, &command, &opts, &run).map_err(CliError::run)?;
+        latency::write_report(&report, &command, &opts, &run).map_err(CliError::run)?;
         if !a.json {
-            println!("report: {}", a.report.display());
+            println!("report: {}", report.display());
         }
     }
     if let Some(readme) = &a.readme {
@@ -169,4 +174,27 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
         }
     }
     Ok(())
+}
+
+/// The report's file: `--report`, else `latency.md` in `--out`, else in a new folder
+/// `runs/latency-YYYYmmdd-HHMMSS` (issue 35: it was `reports/latency.md` of whatever folder the
+/// bench ran in).
+fn report_path(a: &LatencyArgs) -> PathBuf {
+    if let Some(r) = &a.report {
+        return r.clone();
+    }
+    if let Some(d) = &a.out {
+        return d.join("latency.md");
+    }
+    let named = qc_scenario::Scenario {
+        name: "latency".into(),
+        ..qc_scenario::Scenario::default()
+    };
+    let dir = qc_session::default_out_dir(&named);
+    // `runs/latency-seed1-DATE-TIME` -> `runs/latency-DATE-TIME`.
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().replacen("-seed1", "", 1))
+        .unwrap_or_else(|| "latency".into());
+    dir.with_file_name(name).join("latency.md")
 }

@@ -48,6 +48,7 @@ use qc_log::fault_log::{self, FaultLog};
 use qc_log::handover::{handover, LiveMsg, LiveTx};
 pub use qc_log::handover::{LiveStats, ViewerStats};
 use qc_log::{CommandCodec, EstimateCodec, MeasCodec, PlantCodec, RunMeta, TimingCodec, TICK_NS};
+use qc_stages::TickRecord;
 use viewer::{Frame, ViewerShared};
 
 /// Where `--live` binds when no address is given (loopback only).
@@ -218,8 +219,9 @@ fn live_thread(
     rx: Receiver<LiveMsg>,
     shared: Arc<Shared>,
     hello: Arc<protocol::Hello>,
-    mut faults: Option<FaultLog>,
+    faults: Option<FaultLog>,
 ) -> LiveStats {
+    let mut faults = faults.map(MirroredFaults::new);
     let mut viewers: Vec<ViewerSlot> = Vec::new();
     let mut done: Vec<ViewerStats> = Vec::new();
     let mut buf: Vec<u8> = Vec::with_capacity(1024);
@@ -322,7 +324,54 @@ struct Out<'a> {
     /// Log time just after the last tick (for `/summary`).
     end_time: &'a mut u64,
     /// The mirrored injector of a run with signal faults (`/fault`).
-    faults: Option<&'a mut FaultLog>,
+    faults: Option<&'a mut MirroredFaults>,
+}
+
+/// The live thread's mirror of the run's injector. It must see every tick in order (its held
+/// values, delay lines and noise streams follow the samples): a tick the hand-over dropped
+/// would make every later event differ from the log's. So at the first gap it stops: the
+/// `/fault` channel a viewer gets is then the log's up to the gap, never a diverging one.
+pub(crate) struct MirroredFaults {
+    log: FaultLog,
+    /// The tick expected next.
+    next: u64,
+    /// The first tick that did not come (the hand-over dropped it), if any.
+    gap_at: Option<u64>,
+}
+
+impl MirroredFaults {
+    pub(crate) fn new(log: FaultLog) -> Self {
+        MirroredFaults {
+            log,
+            next: 0,
+            gap_at: None,
+        }
+    }
+
+    /// The events of tick `rec.k`: none from the first dropped tick on.
+    pub(crate) fn events_of(&mut self, rec: &TickRecord) -> &[qc_stages::fault::FaultEvent] {
+        if rec.k != self.next && self.gap_at.is_none() {
+            self.gap_at = Some(self.next);
+        }
+        self.next = rec.k + 1;
+        if self.gap_at.is_some() {
+            return &[];
+        }
+        self.log.events_of(rec)
+    }
+
+    /// A replay's next pass: ticks and faults start again at 0.
+    pub(crate) fn restart(&mut self) {
+        self.log.restart();
+        self.next = 0;
+        self.gap_at = None;
+    }
+
+    /// The first tick the mirror missed.
+    #[cfg(test)]
+    pub(crate) fn gap_at(&self) -> Option<u64> {
+        self.gap_at
+    }
 }
 
 /// Encodes and fans out up to 256 handed-over messages; (any came, the run's summary if it
@@ -350,7 +399,7 @@ fn drain_samples(rx: &Receiver<LiveMsg>, out: &mut Out) -> (bool, Option<serde_j
                 // Every tick goes through the injector (its held values and delay lines follow
                 // the samples), whether a viewer subscribed to `/fault` or not.
                 if let Some(f) = out.faults.as_deref_mut() {
-                    for e in f.events_of(&rec) {
+                    for e in f.events_of(&rec).iter() {
                         buf.clear();
                         fault_log::encode(e, buf);
                         fan_out(out.viewers, protocol::FAULT_CHANNEL, t, buf);

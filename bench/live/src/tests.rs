@@ -126,9 +126,21 @@ fn read_frame(s: &mut std::net::TcpStream) -> std::io::Result<(u8, Vec<u8>)> {
 }
 
 /// Issue #25: a status reply to a bad op was written but flushed only with the next data
-/// frame, so a viewer subscribed to nothing never got it. It arrives at once now.
+/// frame, so a viewer subscribed to nothing never got it. It arrives at once now; and (issue
+/// 35) a binary frame, which got no reply at all, gets one too.
 #[test]
 fn an_error_reply_is_sent_at_once() {
+    for (opcode, bad) in [
+        (0x81u8, &b"{not json"[..]),
+        (0x82u8, &b"\x01\x02binary"[..]),
+    ] {
+        let reply = reply_to_frame(opcode, bad);
+        assert!(reply.contains("bad client message"), "{reply}");
+    }
+}
+
+/// Sends one masked frame of `opcode` to a new viewer connection and returns the status reply.
+fn reply_to_frame(opcode: u8, bad: &[u8]) -> String {
     use std::io::{Read, Write};
     let srv = LiveServer::start("127.0.0.1:0", &meta(), &[]).unwrap();
     let mut s = std::net::TcpStream::connect(srv.local_addr()).unwrap();
@@ -146,9 +158,8 @@ fn an_error_reply_is_sent_at_once() {
         head.push(b[0]);
     }
     assert!(String::from_utf8_lossy(&head).starts_with("HTTP/1.1 101"));
-    // A masked text frame (mask 0: the payload as is) that is not JSON.
-    let bad = b"{not json";
-    let mut f = vec![0x81u8, 0x80 | bad.len() as u8, 0, 0, 0, 0];
+    // A masked frame (mask 0: the payload as is).
+    let mut f = vec![opcode, 0x80 | bad.len() as u8, 0, 0, 0, 0];
     f.extend_from_slice(bad);
     s.write_all(&f).unwrap();
     s.set_read_timeout(Some(std::time::Duration::from_secs(5)))
@@ -160,8 +171,8 @@ fn an_error_reply_is_sent_at_once() {
             break text;
         }
     };
-    assert!(reply.contains("bad client message"), "{reply}");
     let _ = srv.finish(&serde_json::json!({}));
+    reply
 }
 
 #[test]
@@ -236,5 +247,50 @@ fn the_shipped_layout_plots_fields_of_the_served_schemas() {
     for f in ["cmd_recv_ns", "plant_pub_ns", "release_ns", "deadline_ns"] {
         let s: serde_json::Value = serde_json::from_str(&schemas[4].1).unwrap();
         assert!(s["properties"].get(f).is_some(), "/timing lacks {f}");
+    }
+}
+
+/// Issue 35: the live view's hand-over drops made its `/fault` channel diverge from the log's
+/// (the mirrored injector missed the dropped ticks). From the first gap it sends none: what a
+/// viewer gets is the log's events up to the gap.
+#[test]
+fn the_mirrored_faults_stop_at_the_first_dropped_tick() {
+    use qc_stages::fault::{Channel, FaultKind, FaultPlan, SignalFault};
+    let plan = FaultPlan {
+        seed: 1,
+        faults: vec![SignalFault {
+            channel: Channel::MeasY2,
+            from: 2,
+            to: 30,
+            kind: FaultKind::Delay(3),
+        }],
+    };
+    let recs: Vec<TickRecord> = (0..30)
+        .map(|k| {
+            let mut r = qc_log::synthetic_record(k);
+            r.meas.acc_s = k as f64;
+            r
+        })
+        .collect();
+    let mut whole = FaultLog::new(&plan);
+    let want: Vec<Vec<_>> = recs.iter().map(|r| whole.events_of(r).to_vec()).collect();
+    let mut m = super::MirroredFaults::new(FaultLog::new(&plan));
+    for (k, r) in recs.iter().enumerate() {
+        if (10..13).contains(&k) {
+            continue; // dropped by the hand-over
+        }
+        let got = m.events_of(r).to_vec();
+        if k < 10 {
+            assert_eq!(got, want[k], "tick {k}");
+        } else {
+            assert!(got.is_empty(), "tick {k}: {got:?}");
+        }
+    }
+    assert_eq!(m.gap_at(), Some(10));
+    // A replay's next pass starts again, whole.
+    m.restart();
+    let mut again = FaultLog::new(&plan);
+    for r in &recs[..5] {
+        assert_eq!(m.events_of(r).to_vec(), again.events_of(r).to_vec());
     }
 }

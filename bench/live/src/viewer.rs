@@ -236,6 +236,17 @@ fn serve(
                         pending = true;
                     }
                 }
+                Ok(Message::Binary(_)) => {
+                    busy = true;
+                    // The server takes no binary op (Foxglove's client-publish is not
+                    // advertised): answered like every other message it cannot take.
+                    let r = status(
+                        2,
+                        "bad client message: a binary frame (this server takes JSON text ops only)",
+                    );
+                    let _ = ws.write(Message::text(r));
+                    pending = true;
+                }
                 Ok(Message::Close(_)) => return Ok("closed by the viewer".into()),
                 Ok(_) => busy = true,
                 Err(e) if would_block(&e) => break,

@@ -50,6 +50,11 @@ impl RemoteLink {
         let text = std::fs::read_to_string(&args.scenario)
             .map_err(|e| format!("cannot read the scenario {}: {e}", args.scenario.display()))?;
         let scenario = protocol::role_part(role, &text)?;
+        // Every tick of the run is kept (the stop's tick too): the run's bound of ticks.
+        let ticks =
+            qc_scenario::Scenario::from_toml_str(&text, &args.scenario.display().to_string())
+                .map(|s| s.max_ticks() as usize + 1)
+                .map_err(|e| e.to_string())?;
         let session = link::open(Side::Connect, endpoint, tls)?;
         // Both directions are declared before the request, so the host finds this half's
         // subscriber when it answers.
@@ -73,7 +78,7 @@ impl RemoteLink {
             inputs,
             outputs,
             timeout: args.input_timeout(),
-            segments: Segments::from_env(),
+            segments: Segments::from_env(ticks),
             _session: session,
         })
     }
@@ -123,26 +128,29 @@ impl RemoteLink {
 
 /// Every round trip's account ([`qc_runtime::names::ENV_BRIDGE_SEGMENTS`]): the round trip on
 /// this side's clock and the host's segments on its own, kept in memory (allocated before the
-/// run, at most [`Segments::CAP`] ticks) and written when the stage ends.
+/// run for every tick of it: the scenario's bound of ticks) and written when the stage ends.
 struct Segments {
     path: std::path::PathBuf,
     rows: Vec<[u32; BRIDGE_SEGMENT_FIELDS]>,
 }
 
 impl Segments {
-    /// Two minutes at 1 kHz; later ticks are not kept.
-    const CAP: usize = 1 << 17;
-
-    fn from_env() -> Option<Segments> {
+    /// For a run of at most `ticks` ticks (it kept 131,072, about two minutes, and no more).
+    fn from_env(ticks: usize) -> Option<Segments> {
         let path = std::env::var_os(ENV_BRIDGE_SEGMENTS)?;
-        Some(Segments {
-            path: path.into(),
-            rows: Vec::with_capacity(Self::CAP),
-        })
+        Some(Segments::with_capacity(path.into(), ticks))
     }
 
+    fn with_capacity(path: std::path::PathBuf, ticks: usize) -> Segments {
+        Segments {
+            path,
+            rows: Vec::with_capacity(ticks),
+        }
+    }
+
+    /// Keeps the tick's account; no allocation within the run's ticks (the hot loop's rule).
     fn record(&mut self, tick: Tick, rtt_ns: u64, t: &protocol::HostTimes) {
-        if self.rows.len() < Self::CAP {
+        if self.rows.len() < self.rows.capacity() {
             self.rows.push([
                 tick.min(u32::MAX as u64) as u32,
                 rtt_ns.min(u32::MAX as u64) as u32,
@@ -307,5 +315,24 @@ pub fn run(
             &names,
             &ctx,
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 35: the local half kept 131,072 ticks' timing and no more; a run of 10 minutes
+    /// keeps every tick's.
+    #[test]
+    fn every_tick_of_a_long_run_is_kept() {
+        let ticks = 600_001;
+        let mut s = Segments::with_capacity("unused".into(), ticks);
+        let t = protocol::HostTimes::default();
+        for k in 0..ticks as u64 {
+            s.record(k, 1000, &t);
+        }
+        assert_eq!(s.rows.len(), ticks);
+        assert_eq!(s.rows[ticks - 1][0], (ticks - 1) as u32);
     }
 }

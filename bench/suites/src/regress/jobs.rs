@@ -86,16 +86,20 @@ impl Throughput {
     pub fn per_core(&self) -> f64 {
         self.runs as f64 / self.cpu
     }
-    /// One line for people.
+    /// One line for people. Rates only over a measurable time and simulated seconds (a run of
+    /// one fault case has no in-process runs: it said `-0x real time per core`).
     pub fn line(&self) -> String {
+        let head = format!(
+            "throughput: {} in-process runs in {:.2} s of CPU ({:.2} s wall on {} thread(s))",
+            self.runs, self.cpu, self.wall, self.workers
+        );
+        let rate = self.simulated / self.cpu;
+        if self.runs == 0 || !(self.cpu > 0.0 && rate.is_finite() && rate > 0.0) {
+            return format!("{head}: too little to measure a rate");
+        }
         format!(
-            "throughput: {} in-process runs in {:.2} s of CPU ({:.2} s wall on {} thread(s)): {:.1} runs/s per core, {:.0}x real time per core",
-            self.runs,
-            self.cpu,
-            self.wall,
-            self.workers,
-            self.per_core(),
-            self.simulated / self.cpu
+            "{head}: {:.1} runs/s per core, {rate:.0}x real time per core",
+            self.per_core()
         )
     }
 }

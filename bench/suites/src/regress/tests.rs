@@ -387,3 +387,35 @@ fn a_failed_seed_never_shifts_the_labels_or_the_pairs_of_the_others() {
     assert_eq!(m.value, 3.0);
     assert!(m.note.contains("paired over 1 of 3 seeds"), "{}", m.note);
 }
+
+/// Issue 35: a one-case run printed `-0x real time per core`.
+#[test]
+fn the_throughput_line_has_no_rate_it_cannot_measure() {
+    for (runs, cpu, simulated) in [(0, 0.0, 0.0), (1, 0.0, 3.0), (0, -0.0, 0.0), (1, 1e-9, 0.0)] {
+        let line = Throughput {
+            runs,
+            cpu,
+            wall: 0.0,
+            workers: 1,
+            simulated,
+        }
+        .line();
+        assert!(line.ends_with("too little to measure a rate"), "{line}");
+        assert!(
+            !line.contains("-0x") && !line.contains("NaN") && !line.contains("inf"),
+            "{line}"
+        );
+    }
+    let ok = Throughput {
+        runs: 10,
+        cpu: 2.0,
+        wall: 1.0,
+        workers: 2,
+        simulated: 100.0,
+    }
+    .line();
+    assert!(
+        ok.ends_with("5.0 runs/s per core, 50x real time per core"),
+        "{ok}"
+    );
+}

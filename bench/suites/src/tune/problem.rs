@@ -110,7 +110,13 @@ impl Problem {
                     ));
                 }
             }
-            for (end, u) in [("LO", 0.0), ("HI", 1.0)] {
+            // Both ends and a point inside that no round value hits (a key that takes whole
+            // numbers only, `duration` in whole ms or `seed`, fails there, not mid-search).
+            for (end, u) in [
+                ("LO", 0.0),
+                ("HI", 1.0),
+                ("a value inside", 0.381_966_011_250_105),
+            ] {
                 let mut at = self.start_unit();
                 at[i] = u;
                 self.cases(&self.values(&at)).map_err(|e| {

@@ -58,6 +58,14 @@ fn fmt_value(v: f64) -> String {
 /// The verdict as a sentence, from the interval.
 pub fn verdict_sentence(o: &Outcome, direction: Direction) -> String {
     let r = &o.held_out.ratio;
+    if !(r.ci95_lo.is_finite() && r.ci95_hi.is_finite()) {
+        return format!(
+            "The gain cannot be judged on the held-out seeds: {} of them give no 95 % interval of \
+             the paired ratio (it needs two or more; ratio {}).",
+            o.held_out.seeds.len(),
+            fmt_sig(r.mean, 4)
+        );
+    }
     let ci = format!("[{}, {}]", fmt_sig(r.ci95_lo, 4), fmt_sig(r.ci95_hi, 4));
     let better = match direction {
         Direction::Minimize => "below",

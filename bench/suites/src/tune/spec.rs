@@ -70,6 +70,23 @@ pub fn parse_param(text: &str, log_keys: &[String]) -> Result<Param, String> {
     if lo >= hi {
         return Err(bad("LO must be below HI"));
     }
+    if !(hi - lo).is_finite() {
+        return Err(bad(
+            "the range is wider than a finite number (HI - LO overflows)",
+        ));
+    }
+    // The seeds are the search's own (--train-seeds, --test-seeds), the run's length is not a
+    // setting of the method: tuning them does nothing, or fails mid-search.
+    for (fixed, why) in [
+        ("seed", "the seeds are --train-seeds and --test-seeds"),
+        ("duration", "the run's length is not a setting to tune"),
+        ("name", "not a number"),
+        ("description", "not a number"),
+    ] {
+        if key == fixed {
+            return Err(format!("--param {text}: `{key}` cannot be tuned ({why})"));
+        }
+    }
     let log = log_keys.iter().any(|k| k == key);
     if log && lo <= 0.0 {
         return Err(format!(
@@ -332,9 +349,16 @@ mod tests {
             "x=a..1",
             "x[a]=0..1",
             "x=0..inf",
+            // Issue 35: did nothing, failed mid-search, or was reported as LO = NaN.
+            "seed=1..100",
+            "duration=0.5..2",
+            "x=-1e308..1e308",
         ] {
             assert!(parse_param(bad, &[]).is_err(), "{bad}");
         }
+        assert!(parse_param("seed=1..100", &[])
+            .unwrap_err()
+            .contains("--train-seeds"));
         assert!(
             parse_param("x=0..1", &["x".into()]).is_err(),
             "log range from 0"
