@@ -30,4 +30,5 @@ mod session;
 mod slurm;
 mod study;
 mod temp_paths;
+mod trust;
 mod tune;

@@ -734,3 +734,107 @@ fn sigterm_ends_a_python_stage_with_128_plus_15_and_the_bench_names_it() {
     };
     assert_clean(&r, &base);
 }
+
+// ---- (e) what a controller cannot make the bench believe (issue 35) -------------------------
+
+/// A Python controller that sees every tick and never sets `active` (or sets it on the last 2
+/// ticks only): the ride never happened. The run, `bench score` and `bench report` of its log
+/// exit 1, naming the scored window (they exited 0 with every metric 0, "Not uncomfortable").
+#[test]
+fn a_controller_that_never_acts_scores_as_no_ride() {
+    let _g = serial();
+    for (tag, body) in [
+        ("nvr", "return Command(fa=0.0)"),
+        (
+            "lst2",
+            "return Command(fa=0.0, active=1 if tick >= 998 else 0)",
+        ),
+    ] {
+        let py = script(
+            tag,
+            &format!(
+                "from qcbench import Command, run_stage\n\ndef step(tick, estimate):\n    {body}\n\nrun_stage(\"controller\", step, every_tick=True)\n"
+            ),
+        );
+        let scn = write_scenario(
+            tag,
+            &format!(
+                "seed = 3\nduration = 1.0\n[stages]\ncontroller = {}\n",
+                stage_value(&["python3", py.to_str().unwrap()])
+            ),
+        );
+        let out = work_dir().join(format!("{tag}-run"));
+        let _ = std::fs::remove_dir_all(&out);
+        let base = iox_base(tag);
+        let r = bench(
+            &["run", scn.to_str().unwrap(), "--out", out.to_str().unwrap()],
+            &base,
+        );
+        assert_eq!(r.code, 1, "{tag}: {}", r.stderr);
+        assert!(
+            r.stderr.contains("the scored window"),
+            "{tag}: {}",
+            r.stderr
+        );
+        assert!(r.stdout.is_empty(), "{tag}: {}", r.stdout);
+        assert_clean(&r, &base);
+        let log = out.join("run.mcap");
+        for verb in [vec!["score"], vec!["score", "--partial"], vec!["report"]] {
+            let mut args = verb.clone();
+            args.push(log.to_str().unwrap());
+            let rout = work_dir().join(format!("{tag}-report"));
+            if verb[0] == "report" {
+                args.extend(["--out", rout.to_str().unwrap()]);
+            }
+            let s = bench(&args, &base);
+            assert_eq!(s.code, 1, "{tag}: bench {verb:?}: {}{}", s.stdout, s.stderr);
+            assert!(
+                s.stderr.contains("the scored window") && s.stderr.contains("too short"),
+                "{tag}: bench {verb:?}: {}",
+                s.stderr
+            );
+        }
+    }
+}
+
+/// The actuator is the plant's: a Python skyhook that commands up to tens of kN and says
+/// `saturated = 0` gets at most `fa_max` from the plant, and the bench counts the saturation
+/// itself (it scored force_rms_n 3312 against fa_max 2100 and saturation_fraction 0).
+#[test]
+fn the_plant_applies_at_most_fa_max_whatever_an_external_controller_commands() {
+    let _g = serial();
+    let py = script(
+        "hard_skyhook",
+        "from qcbench import Command, run_stage\n\ndef step(tick, estimate):\n    fa = -60000.0 * (estimate.x4 - estimate.x3)\n    return Command(fa=fa, fa_raw=fa, saturated=0)\n\nrun_stage(\"controller\", step)\n",
+    );
+    let scn = write_scenario(
+        "hard_skyhook",
+        &format!(
+            "seed = 3\nduration = 2.0\n[stages]\ncontroller = {}\n",
+            stage_value(&["python3", py.to_str().unwrap()])
+        ),
+    );
+    let base = iox_base("hsky");
+    let out = work_dir().join("hard_skyhook-run");
+    let _ = std::fs::remove_dir_all(&out);
+    let (r, v) = run_json(&scn, &out, &[], &base);
+    assert_clean(&r, &base);
+    let force = v["force_rms_n"].as_f64().unwrap();
+    let sat = v["saturation_fraction"].as_f64().unwrap();
+    assert!(force <= 2100.0 && force > 1000.0, "{v}");
+    assert!(sat > 0.1, "the bench counts the saturation itself: {v}");
+    // The log holds the force requested (/command) and the force applied (/plant).
+    let log = qc_analysis::log_analysis::read_physics(&out.join("run.mcap")).unwrap();
+    let requested = log
+        .records
+        .iter()
+        .map(|r| r.cmd.fa.abs())
+        .fold(0.0, f64::max);
+    let applied = log
+        .records
+        .iter()
+        .map(|r| r.plant.fa_applied.abs())
+        .fold(0.0, f64::max);
+    assert!(requested > 2100.0, "{requested}");
+    assert_eq!(applied, 2100.0);
+}
