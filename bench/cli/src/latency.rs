@@ -198,3 +198,41 @@ fn report_path(a: &LatencyArgs) -> PathBuf {
         .unwrap_or_else(|| "latency".into());
     dir.with_file_name(name).join("latency.md")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    fn args(extra: &[&str]) -> LatencyArgs {
+        let mut argv = vec!["bench", "latency"];
+        argv.extend_from_slice(extra);
+        match crate::Cli::try_parse_from(argv).unwrap().cmd {
+            crate::Cmd::Latency(a) => a,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Issue 35: without --report the report went to `reports/latency.md` of whatever folder the
+    /// bench ran in; now into --out, else a new `runs/latency-DATE-TIME/`.
+    #[test]
+    fn the_report_goes_where_the_run_goes_never_into_reports() {
+        assert_eq!(
+            report_path(&args(&["--out", "/x/y"])),
+            PathBuf::from("/x/y/latency.md")
+        );
+        assert_eq!(
+            report_path(&args(&["--report", "reports/latency.md"])),
+            PathBuf::from("reports/latency.md")
+        );
+        let p = report_path(&args(&[]));
+        let dir = p.parent().unwrap();
+        assert_eq!(p.file_name().unwrap(), "latency.md");
+        let name = dir.file_name().unwrap().to_str().unwrap();
+        assert!(
+            name.starts_with("latency-") && !name.contains("seed"),
+            "{p:?}"
+        );
+        assert!(!p.starts_with("reports"), "{p:?}");
+    }
+}

@@ -72,8 +72,8 @@ pub enum Cmd {
     /// Latency and jitter benchmark: the real stages and, in the same invocation, the baseline
     /// (the identical ring of processes and channels with empty stages: iceoryx2's transport and
     /// wake-ups alone), in alternating rounds; prints loop, per-hop and release-jitter
-    /// percentiles side by side with the ratio bench/baseline, and writes reports/latency.md
-    /// with a histogram.
+    /// percentiles side by side with the ratio bench/baseline, and writes a Markdown report
+    /// with a histogram (latency.md in --out, else in a new runs/latency-DATE-TIME/).
     Latency(latency::LatencyArgs),
     /// Play a run's log into the live server (Foxglove WebSocket protocol) at the speed of its
     /// log times (or --rate times it), with a progress line; waits for a viewer first.

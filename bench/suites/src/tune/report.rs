@@ -315,3 +315,55 @@ fn convergence(problem: &Problem, o: &Outcome) -> Convergence {
         best,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tune::optimise::Trace;
+    use crate::tune::HeldOut;
+    use qc_analysis::stats::Summary;
+
+    fn evaluation() -> Evaluation {
+        Evaluation {
+            u: vec![0.5],
+            x: vec![1.0],
+            objective: Some(1.0),
+            constraints: Vec::new(),
+            cost: 1.0,
+            rejected: None,
+            runs: Vec::new(),
+        }
+    }
+
+    fn outcome(ratios: &[f64]) -> Outcome {
+        Outcome {
+            trace: Trace {
+                evaluations: vec![evaluation()],
+                repeats: 0,
+            },
+            best: 0,
+            start_u: vec![0.5],
+            train_seeds: vec![1],
+            held_out: HeldOut {
+                seeds: (0..ratios.len() as u64).collect(),
+                start: evaluation(),
+                tuned: evaluation(),
+                ratio: Summary::of(ratios),
+                difference: Summary::of(ratios),
+                reference: None,
+                reference_sets: Vec::new(),
+            },
+        }
+    }
+
+    /// Issue 35: one held-out seed gives no interval; the verdict said `interval [n/a, n/a]
+    /// contains 1`.
+    #[test]
+    fn one_held_out_seed_gives_no_verdict_on_an_interval() {
+        let s = verdict_sentence(&outcome(&[0.9]), Direction::Minimize);
+        assert!(s.starts_with("The gain cannot be judged"), "{s}");
+        assert!(!s.contains("n/a") && !s.contains("contains 1"), "{s}");
+        let s = verdict_sentence(&outcome(&[0.8, 0.81, 0.79]), Direction::Minimize);
+        assert!(s.starts_with("The gain holds"), "{s}");
+    }
+}
