@@ -281,9 +281,9 @@ fn a_viewer_that_never_reads_changes_nothing_but_its_own_count() {
 }
 
 /// A short run with two signal faults whose windows overlap (two `/fault` messages a tick):
-/// no d_s0 phase, 0.3 s of control, 300 ticks.
+/// no d_s0 phase, 0.5 s of control (the shortest scored window is 0.422 s), 500 ticks.
 const FAULTED: &str = r#"name = "live_faults"
-duration = 0.3
+duration = 0.5
 [controller]
 kind = "osmc"
 [[faults]]
@@ -324,7 +324,7 @@ fn a_faulted_runs_viewer_gets_the_fault_channel_equal_to_its_log() {
     let got = dir.join("received.json");
     let r = receive_whole_run(bench, &addr, stderr, &got, &base);
     let j: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
-    assert_eq!(j["ticks"], 300);
+    assert_eq!(j["ticks"], 500);
     assert_eq!(j["live"]["handover_dropped"], 0);
     // The advertised channels are the log's, /fault (id 7) among them, and every message of
     // every channel came, with the log's bytes at the log's times.
