@@ -24,3 +24,4 @@ mod regress;
 mod session;
 mod slow;
 mod temp_paths;
+mod trust;

@@ -216,7 +216,7 @@ pub fn python_reader_bench(
 ) -> Result<ReaderBench, String> {
     let run = read_run(log).map_err(|e| e.to_string())?;
     let n = run.records.len() as u64;
-    export(&run, dir, Format::Parquet)?;
+    export(&run, dir, Format::Parquet).map_err(|e| e.to_string())?;
     drop(run);
     let from = n / 2;
     let ticks = (from, (from + 1000).min(n));

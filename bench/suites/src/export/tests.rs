@@ -197,7 +197,8 @@ fn a_run_without_timing_has_no_timing_file() {
             "command.parquet"
         ]
     );
-    assert_eq!(done.sidecars.len(), 1);
+    // columns.csv and export.json (the log it is of), no summary.json.
+    assert_eq!(done.sidecars.len(), 2);
 }
 
 #[cfg(feature = "parquet")]
@@ -289,4 +290,76 @@ fn a_faulted_run_exports_its_fault_events() {
             .collect();
         assert_eq!(rows, ["stuck", "odd, \"quoted\""]);
     }
+    // A run without signal faults writes no fault file.
+    let plain = dir.path().join("plain");
+    export(&run_of(5), &plain, Format::Csv).unwrap();
+    assert!(!plain.join("fault.csv").exists());
+}
+
+/// Issue 35: an export never writes through a link planted in its folder, refuses a folder
+/// that holds another run's export (it mixed the two with exit 0) and a `--out` that is a file.
+#[test]
+fn an_export_writes_no_link_and_mixes_no_runs() {
+    let run = run_of(10);
+    let base = tempfile::tempdir().unwrap();
+    let dir = base.path().join("out");
+    std::fs::create_dir(&dir).unwrap();
+    let target = base.path().join("victim.txt");
+    std::fs::write(&target, "precious").unwrap();
+    std::os::unix::fs::symlink(&target, dir.join("plant.csv")).unwrap();
+    let a = Path::new("/runs/a/run.mcap");
+    // The planted link is no export (no export.json): refused, the target untouched.
+    let e = export_log(&run, Some(a), &dir, Format::Csv).unwrap_err();
+    assert!(
+        matches!(e, ExportError::Refused(ref m) if m.contains("plant.csv")),
+        "{e}"
+    );
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "precious");
+    // Into a new folder: written, then the same log again into it: replaced.
+    let fresh = base.path().join("fresh");
+    export_log(&run, Some(a), &fresh, Format::Csv).unwrap();
+    // A link planted in it meanwhile is replaced, not written through.
+    std::fs::remove_file(fresh.join("meas.csv")).unwrap();
+    std::os::unix::fs::symlink(&target, fresh.join("meas.csv")).unwrap();
+    export_log(&run, Some(a), &fresh, Format::Csv).unwrap();
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "precious");
+    assert!(!std::fs::symlink_metadata(fresh.join("meas.csv"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    // Another run's export into it: refused, naming the other run.
+    let e = export_log(
+        &run,
+        Some(Path::new("/runs/b/run.mcap")),
+        &fresh,
+        Format::Csv,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, ExportError::Refused(ref m) if m.contains("/runs/a/run.mcap")),
+        "{e}"
+    );
+    // --out naming a file, or a link to a folder: refused.
+    let file = base.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    assert!(matches!(
+        export(&run, &file, Format::Csv),
+        Err(ExportError::Refused(_))
+    ));
+    std::os::unix::fs::symlink(&fresh, base.path().join("link")).unwrap();
+    assert!(matches!(
+        export(&run, &base.path().join("link"), Format::Csv),
+        Err(ExportError::Refused(_))
+    ));
+    // No staging folder is left beside the exports.
+    let left: Vec<_> = std::fs::read_dir(base.path())
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(".qcbench-export-")
+        })
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
