@@ -402,7 +402,7 @@ fn every_variable_that_cannot_be_mapped_is_named() {
     let base = iox_base("mapok");
     let scn = scenario(
         "mapok",
-        "seed = 24\nduration = 0.2\n",
+        "seed = 24\nduration = 0.5\n",
         K,
         2100.0,
         &renamed,
@@ -472,7 +472,8 @@ fn an_fmu_too_slow_for_the_deadline_is_counted_in_missed_deadlines() {
     let _g = serial();
     // 1.5 ms of work per 1 ms step: every tick misses its deadline; the run goes on and counts.
     let fmu = build_fmu("slow", &["-DQCB_SLOW_US=1500"]);
-    let scn = scenario("slow", "seed = 25\nduration = 0.3\n", K, 2100.0, &fmu, "");
+    // 0.5 s: the shortest run the PSD scores is 0.422 s.
+    let scn = scenario("slow", "seed = 25\nduration = 0.5\n", K, 2100.0, &fmu, "");
     let base = iox_base("slow");
     let r = bench(
         &[
@@ -489,9 +490,9 @@ fn an_fmu_too_slow_for_the_deadline_is_counted_in_missed_deadlines() {
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert_clean(&r, &base);
     let t = &json(&r)["timing"];
-    assert_eq!(t["ticks"], 300, "{t}");
+    assert_eq!(t["ticks"], 500, "{t}");
     let missed = t["missed_deadlines"].as_u64().unwrap();
-    assert!(missed >= 250, "missed deadlines {missed}: {t}");
+    assert!(missed >= 420, "missed deadlines {missed}: {t}");
     assert!(
         t["stage"]["controller"]["p50"].as_f64().unwrap() >= 1500.0,
         "{t}"

@@ -767,15 +767,17 @@ fn a_controller_that_never_acts_scores_as_no_ride() {
     }
 }
 
-/// The actuator is the plant's: a Python skyhook that commands up to tens of kN and says
-/// `saturated = 0` gets at most `fa_max` from the plant, and the bench counts the saturation
-/// itself (it scored force_rms_n 3312 against fa_max 2100 and saturation_fraction 0).
+/// The actuator is the plant's: a Python controller that commands 60 kN either way, tick by
+/// tick, and says `saturated = 0` gets at most `fa_max` from the plant, and the bench counts
+/// the saturation itself (a Python skyhook scored force_rms_n 3312 against fa_max 2100 and
+/// saturation_fraction 0). The command does not depend on the estimate, so the figures are
+/// exact whatever the estimator.
 #[test]
 fn the_plant_applies_at_most_fa_max_whatever_an_external_controller_commands() {
     let _g = serial();
     let py = script(
         "hard_skyhook",
-        "from qcbench import Command, run_stage\n\ndef step(tick, estimate):\n    fa = -60000.0 * (estimate.x4 - estimate.x3)\n    return Command(fa=fa, fa_raw=fa, saturated=0)\n\nrun_stage(\"controller\", step)\n",
+        "from qcbench import Command, run_stage\n\ndef step(tick, estimate):\n    fa = 60000.0 if tick % 2 == 0 else -60000.0\n    return Command(fa=fa, fa_raw=fa, saturated=0)\n\nrun_stage(\"controller\", step)\n",
     );
     let scn = write_scenario(
         "hard_skyhook",
@@ -791,8 +793,8 @@ fn the_plant_applies_at_most_fa_max_whatever_an_external_controller_commands() {
     assert_clean(&r, &base);
     let force = v["force_rms_n"].as_f64().unwrap();
     let sat = v["saturation_fraction"].as_f64().unwrap();
-    assert!(force <= 2100.0 && force > 1000.0, "{v}");
-    assert!(sat > 0.1, "the bench counts the saturation itself: {v}");
+    assert!((force - 2100.0).abs() < 1e-6, "{v}");
+    assert_eq!(sat, 1.0, "the bench counts the saturation itself: {v}");
     // The log holds the force requested (/command) and the force applied (/plant).
     let log = qc_analysis::log_analysis::read_physics(&out.join("run.mcap")).unwrap();
     let requested = log

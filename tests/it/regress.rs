@@ -314,7 +314,7 @@ fn the_thesis_files_name_their_estimator_and_the_rest_run_the_default_exact_one(
     let dir = tmpdir("kind");
     let o = crate::common::bench()
         .args(["run", "scenarios/osmc_road_b.toml", "--in-process", "--set"])
-        .args(["duration=0.1", "--set", "estimator.max_time=0.3", "--out"])
+        .args(["duration=0.5", "--set", "estimator.max_time=0.3", "--out"])
         .arg(&dir)
         .output()
         .unwrap();

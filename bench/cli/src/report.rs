@@ -48,7 +48,10 @@ pub fn execute(a: &ReportArgs) -> Result<(), CliError> {
                 )));
             }
         }
-        let (report, why) = log_report(&a.target).map_err(CliError::input)?;
+        let (report, why) = log_report(&a.target).map_err(|e| match e {
+            qc_report::ReportError::Log(m) => CliError::input(m),
+            e => CliError::run(e.to_string()),
+        })?;
         incomplete = why.map(|w| (w, report.runs.last().map_or(0, |r| r.records.len())));
         let dir = a
             .target

@@ -6,6 +6,7 @@
 
 use super::road_psd::RoadPsd;
 use super::{FaultWindow, LatencyData, ReportInput, ReportRun, ScenarioText, TimingSection};
+use crate::ReportError;
 use qc_analysis::log_analysis::logged_summary;
 use qc_analysis::platform::LoggedStalls;
 use qc_analysis::scenario_file::Loaded;
@@ -96,6 +97,9 @@ enum Subject<'a> {
     Log { path: &'a Path, run: Box<LoggedRun> },
 }
 
+/// The mode a soak's log records (`bench soak`).
+const SOAK_MODE: &str = "bench soak";
+
 /// What [`build`] knows of a logged subject besides the main run's records.
 struct LogFacts<'a> {
     path: &'a Path,
@@ -136,10 +140,11 @@ pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Result<
 /// and, when the logged scenario has a controller, its passive twin run in process now on the
 /// same seed. Errors name the file. The second value says why the log is not a complete run
 /// (`log_analysis::incomplete_reason`: its run ended in an error, or the file is truncated), if so.
-pub fn log_report(path: &Path) -> Result<(Report, Option<String>), String> {
-    let run = qc_analysis::log_analysis::read_log(path, true).map_err(|e| e.to_string())?;
+pub fn log_report(path: &Path) -> Result<(Report, Option<String>), ReportError> {
+    let log_err = |e: &dyn std::fmt::Display| ReportError::Log(e.to_string());
+    let run = qc_analysis::log_analysis::read_log(path, true).map_err(|e| log_err(&e))?;
     let scn =
-        qc_analysis::log_analysis::logged_scenario(&run, path, &[]).map_err(|e| e.to_string())?;
+        qc_analysis::log_analysis::logged_scenario(&run, path, &[]).map_err(|e| log_err(&e))?;
     let incomplete = qc_analysis::log_analysis::incomplete_reason(&run);
     let report = build(
         &scn,
@@ -147,7 +152,8 @@ pub fn log_report(path: &Path) -> Result<(Report, Option<String>), String> {
             path,
             run: Box::new(run),
         },
-    )?;
+    )
+    .map_err(ReportError::Run)?;
     Ok((report, incomplete))
 }
 
@@ -357,7 +363,10 @@ fn build(scn: &Scenario, subject: Subject) -> Result<Report, String> {
          process by `bench report` on the same seed ({seed})"
     );
     let main = main_run(scn, twin.as_ref(), subject)?;
-    let partial = matches!(&main.facts, Facts::Log(f) if f.incomplete.is_some());
+    // Scored as what the log holds: an incomplete run, and a soak, which runs the ring for its
+    // own tick count (`bench soak --duration`), not for the scenario's duration.
+    let partial = matches!(&main.facts, Facts::Log(f)
+        if f.incomplete.is_some() || f.meta.mode.starts_with(SOAK_MODE));
 
     let mut runs = Vec::new();
     if let (Some(t), Some(r)) = (&twin, main.twin_records) {

@@ -22,6 +22,13 @@ pub enum ReportError {
     /// plotters' own error, as text (its error type is generic over the backend).
     #[error("{}: cannot draw the figure: {message}", path.display())]
     Draw { path: PathBuf, message: String },
+    /// A log to report cannot be read, or its scenario not rebuilt (bad input).
+    #[error("{0}")]
+    Log(String),
+    /// What a report shows cannot be computed: the run has no metrics (a ride that never
+    /// happened), or its passive twin failed.
+    #[error("{0}")]
+    Run(String),
 }
 
 impl ReportError {
