@@ -55,11 +55,20 @@ fn bound_scores_the_logged_estimate_against_the_fit_of_its_window() {
     assert_eq!(over["windows"], 2);
     assert!(over["efficiency"].as_f64().unwrap() > 0.0);
     assert_eq!(over["z55"]["n"], 2);
+    // Two windows are too few for the chi-square range (its approximation gave a negative
+    // lower end): none is given.
+    assert!(v["honest_mean_z55_range"].is_null(), "{v}");
     // The text form prints the same figures.
     let o = bench().arg("bound").args(&logs).output().unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{text}");
-    for want in ["bound sd %", "bias (mean error)", "efficiency", "err²/P55"] {
+    for want in [
+        "bound sd %",
+        "bias (mean error)",
+        "efficiency",
+        "err²/P55",
+        "no 95 % range below 5 windows",
+    ] {
         assert!(text.contains(want), "{want}: {text}");
     }
 }

@@ -287,13 +287,21 @@ impl ScoreOver {
 /// The 95 % range of the mean of n values of err^2/P55 from an honest filter (chi-square with n
 /// degrees of freedom over n, by the Wilson-Hilferty approximation; within 1 % of the exact
 /// quantiles for n >= 5): the mean err^2/P55 of an honest P55 falls in it 19 times in 20.
-pub fn honest_mean_range(n: usize) -> (f64, f64) {
+/// None below [`HONEST_RANGE_MIN_N`] windows, where the approximation fails (at n = 1 its lower
+/// end is negative).
+pub fn honest_mean_range(n: usize) -> Option<(f64, f64)> {
+    if n < HONEST_RANGE_MIN_N {
+        return None;
+    }
     let q = |z: f64| {
         let a = 2.0 / (9.0 * n as f64);
         (1.0 - a + z * a.sqrt()).powi(3)
     };
-    (q(-1.959_964), q(1.959_964))
+    Some((q(-1.959_964), q(1.959_964)))
 }
+
+/// The fewest windows [`honest_mean_range`] gives a range for.
+pub const HONEST_RANGE_MIN_N: usize = 5;
 
 #[cfg(test)]
 mod tests {
@@ -423,10 +431,19 @@ mod tests {
     /// The chi-square range against the exact quantiles (chi^2_20: 9.591 and 34.170).
     #[test]
     fn the_honest_range_is_the_chi_square_of_n_over_n() {
-        let (lo, hi) = honest_mean_range(20);
+        let (lo, hi) = honest_mean_range(20).unwrap();
         assert!((lo - 9.591 / 20.0).abs() < 0.005, "{lo}");
         assert!((hi - 34.170 / 20.0).abs() < 0.005, "{hi}");
-        let (lo, hi) = honest_mean_range(60);
+        let (lo, hi) = honest_mean_range(60).unwrap();
         assert!((lo - 40.482 / 60.0).abs() < 0.003 && (hi - 83.298 / 60.0).abs() < 0.003);
+        // chi^2_5: 0.831 and 12.833; below 5 windows the approximation fails (n = 1 gave a
+        // negative lower end): no range.
+        let (lo, hi) = honest_mean_range(5).unwrap();
+        assert!(
+            (lo - 0.831 / 5.0).abs() < 0.01 && (hi - 12.833 / 5.0).abs() < 0.01,
+            "{lo} {hi}"
+        );
+        assert_eq!(honest_mean_range(4), None);
+        assert_eq!(honest_mean_range(1), None);
     }
 }

@@ -3,7 +3,9 @@
 
 use crate::error::CliError;
 use clap::Args;
-use qc_analysis::bound::{bound_logs, honest_mean_range, BoundError, LogBound, ScoreOver};
+use qc_analysis::bound::{
+    bound_logs, honest_mean_range, BoundError, LogBound, ScoreOver, HONEST_RANGE_MIN_N,
+};
 use qc_analysis::fmt::{fmt_sig, md_table};
 use serde_json::json;
 use std::path::PathBuf;
@@ -83,15 +85,20 @@ fn over_lines(o: &ScoreOver) -> Vec<String> {
     ];
     match &o.z55 {
         Some(z) => {
-            let (lo, hi) = honest_mean_range(z.n);
+            let range = match honest_mean_range(z.n) {
+                Some((lo, hi)) => format!(
+                    "within [{}, {}] for {} windows",
+                    fmt_sig(lo, 3),
+                    fmt_sig(hi, 3),
+                    z.n
+                ),
+                None => format!("no 95 % range below {HONEST_RANGE_MIN_N} windows"),
+            };
             lines.push(format!(
-                "err²/P55            mean {}, median {} over {} estimates: an honest P55 gives a mean of 1, within [{}, {}] for {} windows (the mean is the test: E[err²/P55] = 1 needs only that P55 is the error's variance; the median's 0.455 assumes a normal error and scatters more)",
+                "err²/P55            mean {}, median {} over {} estimates: an honest P55 gives a mean of 1, {range} (the mean is the test: E[err²/P55] = 1 needs only that P55 is the error's variance; the median's 0.455 assumes a normal error and scatters more)",
                 fmt_sig(z.mean, 3),
                 fmt_sig(z.median, 3),
                 z.n,
-                fmt_sig(lo, 3),
-                fmt_sig(hi, 3),
-                z.n
             ));
         }
         None => lines.push("err²/P55            - (the estimator logs no P55)".into()),
@@ -121,7 +128,9 @@ pub fn execute(a: &BoundArgs) -> Result<(), CliError> {
             .zip(&scored)
             .map(|(b, s)| json!({"log": b, "scored": s}))
             .collect();
-        let range = over.and_then(|o| o.z55).map(|z| honest_mean_range(z.n));
+        let range = over
+            .and_then(|o| o.z55)
+            .and_then(|z| honest_mean_range(z.n));
         println!(
             "{}",
             json!({"logs": logs, "over": over, "honest_mean_z55_range": range})
