@@ -608,6 +608,12 @@ fn start_bench_process(id: &str) -> std::process::Child {
             "--test-threads=1",
         ])
         .env(HELPER_ENV, id)
+        // Its files go under this process's private folder, removed when this one exits (the
+        // helper itself may be killed before it can clean up).
+        .env(
+            crate::common::PARENT_ROOT_ENV,
+            crate::common::tmpdir("helper"),
+        )
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();

@@ -62,3 +62,43 @@ fn a_run_without_out_keeps_its_files_in_private_folders_removed_after() {
     assert!(left.is_empty(), "the run left {left:?}");
     assert_clean(&r, &base);
 }
+
+/// The tests' own folders. A tag names a new folder at each call: two tests that ran in
+/// parallel used the same tag, and each call emptied the folder first, so one test pulled a
+/// running bench's iceoryx2 base from under another (CI: "the log holds no complete tick").
+/// And the private folders are removed when the test process exits (a run of the suite left
+/// about 280 MB in /tmp).
+#[test]
+fn test_folders_are_new_at_each_call_and_removed_at_exit() {
+    const PRINT: &str = "QCB_TEST_PRINT_FOLDERS";
+    if std::env::var_os(PRINT).is_some() {
+        println!("QCB-FOLDER {}", tmpdir("same").display());
+        println!("QCB-FOLDER {}", iox_base("same").display());
+        return;
+    }
+    assert_ne!(tmpdir("same"), tmpdir("same"));
+    assert_ne!(iox_base("same"), iox_base("same"));
+    let out = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "temp_paths::test_folders_are_new_at_each_call_and_removed_at_exit",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env(PRINT, "1")
+        .env_remove(crate::common::PARENT_ROOT_ENV)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let folders: Vec<&Path> = stdout
+        .lines()
+        .filter_map(|l| l.split_once("QCB-FOLDER ").map(|(_, f)| f))
+        .map(Path::new)
+        .collect();
+    assert_eq!(folders.len(), 2, "{stdout}");
+    for f in folders {
+        let root = f.parent().unwrap();
+        assert!(!root.exists(), "{} is left", root.display());
+    }
+}

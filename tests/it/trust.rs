@@ -278,6 +278,12 @@ fn the_export_of_a_failed_runs_log_warns() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(r.code, 1, "{}", r.stderr);
+    assert!(
+        r.stderr
+            .contains("stage estimator (qc-estimator) exited with status 3 at tick 1000"),
+        "the run failed for another reason: {}",
+        r.stderr
+    );
     let log = out.join("run.mcap");
     let r = run(&["export", log.to_str().unwrap()]);
     assert_eq!(r.code, 0, "{}", r.stderr);

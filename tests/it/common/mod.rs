@@ -35,6 +35,7 @@ fn private_root(
     prefix: &str,
 ) -> &'static Path {
     cell.get_or_init(|| {
+        remove_private_roots_at_exit();
         tempfile::Builder::new()
             .prefix(prefix)
             .tempdir_in(base)
@@ -43,17 +44,54 @@ fn private_root(
     .path()
 }
 
-fn test_root() -> &'static Path {
-    static ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
-    private_root(&ROOT, &std::env::temp_dir(), "qcbench-test-")
+static TEST_ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
+static IOX_ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
+
+/// A static is never dropped, so the private folders would outlive the test process (a run of
+/// the suite left about 280 MB in /tmp): they are removed when it exits, passed or failed.
+/// `QCB_KEEP_TEST_FILES=1` keeps them, to look at a failed test's files.
+fn remove_private_roots_at_exit() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    extern "C" fn remove() {
+        if std::env::var_os("QCB_KEEP_TEST_FILES").is_some() {
+            return;
+        }
+        for root in [&TEST_ROOT, &IOX_ROOT] {
+            if let Some(d) = root.get() {
+                let _ = std::fs::remove_dir_all(d.path());
+            }
+        }
+    }
+    // SAFETY: registers a plain function without arguments; libc runs it at exit().
+    ONCE.call_once(|| assert_eq!(unsafe { libc::atexit(remove) }, 0));
 }
+
+fn test_root() -> &'static Path {
+    static PARENTS: OnceLock<Option<PathBuf>> = OnceLock::new();
+    let parents = PARENTS.get_or_init(|| std::env::var_os(PARENT_ROOT_ENV).map(PathBuf::from));
+    match parents {
+        Some(p) => p,
+        None => private_root(&TEST_ROOT, &std::env::temp_dir(), "qcbench-test-"),
+    }
+}
+
+/// A folder of the test process that started this one (a helper process of a test): this
+/// process's files go there, and that process removes them.
+pub const PARENT_ROOT_ENV: &str = "QCB_TEST_PARENT_ROOT";
 
 /// A fresh, empty folder `tag` in this test process's private folder.
 pub fn tmpdir(tag: &str) -> PathBuf {
-    let d = test_root().join(tag);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = test_root().join(format!("{tag}-{}", next_serial()));
+    std::fs::create_dir(&d).unwrap();
     d
+}
+
+/// A number no other call in this test process gets: tests run in parallel, so a folder named
+/// by its tag alone could be another test's (two tests used "bad"), and emptying it for a fresh
+/// start pulled the files, or the iceoryx2 base, from under a running bench.
+fn next_serial() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 /// The folder `tag` in this test process's private folder, created if needed and never emptied
@@ -75,15 +113,27 @@ pub fn serial() -> MutexGuard<'static, ()> {
 /// This test process's private folder of iceoryx2 bases, short (in /tmp: the unix socket paths
 /// under a base must stay short).
 fn iox_root() -> &'static Path {
-    static ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
-    private_root(&ROOT, Path::new("/tmp"), "qcbt-")
+    private_root(&IOX_ROOT, Path::new("/tmp"), "qcbt-")
 }
 
-/// A short iceoryx2 base for one run, not yet created.
+/// A short iceoryx2 base for one run, not yet created, that no other call gets (see
+/// [`next_serial`]). At most 10 characters: the first 7 of `tag` and the number in base 36, so
+/// that the unix socket paths under it stay within `sun_path`.
 pub fn iox_base(tag: &str) -> PathBuf {
-    let b = iox_root().join(tag);
-    let _ = std::fs::remove_dir_all(&b);
-    b
+    let head: String = tag.chars().take(7).collect();
+    iox_root().join(format!("{head}{}", base36(next_serial())))
+}
+
+fn base36(mut n: u64) -> String {
+    let digits = b"0123456789abcdefghijklmnopqrstuvwxyz";
+    let mut out = vec![digits[(n % 36) as usize]];
+    n /= 36;
+    while n > 0 {
+        out.push(digits[(n % 36) as usize]);
+        n /= 36;
+    }
+    out.reverse();
+    String::from_utf8(out).unwrap()
 }
 
 /// The iceoryx2 base `tag`, created if needed and never emptied (shared by a suite's runs).
