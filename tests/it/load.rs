@@ -240,5 +240,15 @@ fn the_report_of_a_soak_log_attributes_as_the_soak_did() {
             "{cause} {n}: {line}"
         );
     }
+    // `bench score` scores the soak's log as what it ran, as the report does (it refused it: the
+    // soak's 5000 ticks are not the scenario's duration).
+    let o = bench()
+        .args(["score", "--json"])
+        .arg(out.join("soak.mcap"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&String::from_utf8_lossy(&o.stdout));
+    assert_eq!(j["ticks"], 5000, "{j}");
     let _ = std::fs::remove_dir_all(&out);
 }

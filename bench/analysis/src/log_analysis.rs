@@ -95,6 +95,14 @@ pub fn incomplete_reason(run: &LoggedRun) -> Option<String> {
     }
 }
 
+/// Whether a log is scored over the ticks it holds rather than over its scenario's window: a run
+/// that did not complete (`incomplete`), and a ring asked for a fixed tick count
+/// ([`RunMeta::fixed_ticks`](qc_log::RunMeta::fixed_ticks): `bench soak`, `bench latency`). Either
+/// window must still be long enough for the PSD ([`Scenario::score_partial`]).
+pub fn scored_as_held(meta: &qc_log::RunMeta, incomplete: bool) -> bool {
+    incomplete || meta.fixed_ticks.is_some()
+}
+
 /// A log scored: the run as read, its scenario, the metrics of the ticks it holds, and why it
 /// is not a complete run, if it is not.
 pub struct LogScore {
@@ -112,10 +120,12 @@ pub fn score_log(path: &Path) -> Result<LogScore, AnalysisError> {
     let run = read_physics(path)?;
     let scn = logged_scenario(&run, path, &[])?;
     let incomplete = incomplete_reason(&run);
-    // A complete run's window is the scenario's duration; an incomplete one's the ticks it has.
-    let scored = match incomplete {
-        None => scn.score(&run.records),
-        Some(_) => scn.score_partial(&run.records),
+    // A complete run's window is the scenario's duration; an incomplete one's, or a fixed tick
+    // count's, the ticks it has.
+    let scored = if scored_as_held(&run.meta, incomplete.is_some()) {
+        scn.score_partial(&run.records)
+    } else {
+        scn.score(&run.records)
     };
     let metrics = scored.map_err(|source| AnalysisError::NotScorable {
         path: path.to_path_buf(),

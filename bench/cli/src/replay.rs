@@ -78,8 +78,10 @@ pub fn execute(a: &ReplayArgs) -> Result<(), CliError> {
     let dir = RunDir::kept(&dir)?;
     let resolved = scn.to_toml_string();
     let mode = format!("replay of {} ({}), open loop", a.log.display(), a.stages);
-    // A log of an incomplete run scores as the ticks it holds (its replay has the same ticks).
-    let partial = qc_analysis::log_analysis::incomplete_reason(&run).is_some();
+    // A log of an incomplete run, or of a fixed tick count, scores as the ticks it holds (its
+    // replay has the same ticks, and its log says so).
+    let incomplete = qc_analysis::log_analysis::incomplete_reason(&run).is_some();
+    let partial = qc_analysis::log_analysis::scored_as_held(&run.meta, incomplete);
     let score_of = |records: &[qc_stages::TickRecord]| {
         if partial {
             scn.score_partial(records)
@@ -89,7 +91,14 @@ pub fn execute(a: &ReplayArgs) -> Result<(), CliError> {
     };
     let m_old = score_of(&run.records).map_err(|e| CliError::run(e.to_string()))?;
     let cmp = output_comparison(&run.records, &new, stages);
-    let report = Session::replayed(&scn, &resolved, new)
+    let held = run.records.len() as u64;
+    let session = Session::replayed(&scn, &resolved, new);
+    let session = if partial {
+        session.fixed_ticks(held)
+    } else {
+        session
+    };
+    let report = session
         .given(&run.meta.scenario_given)
         .mode(mode)
         .in_dir(&dir)

@@ -10,6 +10,7 @@ fn meta() -> RunMeta {
         scenario_resolved: "seed = 3\n".into(),
         seed: 3,
         mode: "test".into(),
+        fixed_ticks: None,
     }
 }
 

@@ -35,6 +35,8 @@ pub const TOPICS: [&str; 6] = [
 pub(super) const SCENARIO_GIVEN: &str = "scenario.toml";
 /// Name of the attachment with the scenario after `--set`.
 pub(super) const SCENARIO_RESOLVED: &str = "scenario.resolved.toml";
+/// The `qcbench` metadata key of [`RunMeta::fixed_ticks`] (absent: None).
+pub(super) const FIXED_TICKS: &str = "fixed_ticks";
 /// Largest chunk (compressed or not) the reader accepts; ours are ~1 MiB. It bounds what a
 /// damaged chunk header can make the reader allocate.
 pub(super) const CHUNK_LIMIT: usize = 256 << 20;
@@ -53,4 +55,9 @@ pub struct RunMeta {
     pub seed: u64,
     /// "in-process" | "multi-process ...".
     pub mode: String,
+    /// The ring was asked for exactly this many ticks (`bench soak`, `bench latency`) instead of
+    /// the scenario's own end: such a log is scored over the ticks it holds. None: the run
+    /// ends as its scenario says (and logs made before this field).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixed_ticks: Option<u64>,
 }

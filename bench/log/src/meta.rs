@@ -13,5 +13,6 @@ pub fn run_meta(scn: &Scenario, given: &str, resolved: &str, mode: &str) -> RunM
         scenario_resolved: resolved.to_string(),
         seed: scn.seed,
         mode: mode.to_string(),
+        fixed_ticks: None,
     }
 }

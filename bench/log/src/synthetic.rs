@@ -133,6 +133,7 @@ pub(super) fn synthetic_meta(ticks: u64) -> RunMeta {
         ),
         seed: 7,
         mode: "synthetic".into(),
+        fixed_ticks: None,
     }
 }
 

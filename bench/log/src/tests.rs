@@ -176,6 +176,25 @@ fn mcap_log_round_trip_is_bit_exact() {
     assert!(text.contains("/plant") && text.contains("2000"), "{text}");
 }
 
+/// A ring asked for a fixed tick count says so in its log (a soak's log was told from others by
+/// its mode's text, "bench soak"); a log without the key reads as None (above: synthetic_meta).
+#[test]
+fn mcap_log_fixed_ticks_round_trip() {
+    let d = tmpdir("fixed");
+    let path = d.join("run.mcap");
+    let meta = RunMeta {
+        fixed_ticks: Some(3),
+        ..synthetic_meta(3)
+    };
+    let rec = Recorder::start(&path, &meta, 16).unwrap();
+    let tx = rec.sender();
+    for k in 0..3 {
+        tx.send_tick(&special_record(k), [0; 4]).unwrap();
+    }
+    rec.finish(&serde_json::json!({})).unwrap();
+    assert_eq!(read_run(&path).unwrap().meta.fixed_ticks, Some(3));
+}
+
 #[test]
 fn mcap_log_without_timing() {
     let d = tmpdir("notiming");

@@ -20,8 +20,9 @@ use crate::codec::{
 use crate::error::{io_err, mcap_err, LogError};
 use crate::fault_log::{self, FaultLog, FAULT_SCHEMA, FAULT_SCHEMA_NAME, FAULT_TOPIC};
 use crate::format::{
-    RunMeta, CHUNK_SIZE, COMPRESSION_LEVEL, COMPRESSION_THREADS, LOG_FORMAT, PHYSICS_TOPICS,
-    SCENARIO_GIVEN, SCENARIO_RESOLVED, SUMMARY_TOPIC, TICK_NS, TIMING_TOPIC, TOPICS,
+    RunMeta, CHUNK_SIZE, COMPRESSION_LEVEL, COMPRESSION_THREADS, FIXED_TICKS, LOG_FORMAT,
+    PHYSICS_TOPICS, SCENARIO_GIVEN, SCENARIO_RESOLVED, SUMMARY_TOPIC, TICK_NS, TIMING_TOPIC,
+    TOPICS,
 };
 
 /// What the writer writes to: a file, or in tests a file that fails on purpose.
@@ -207,6 +208,9 @@ impl WriterState {
         md.insert("scenario_name".to_string(), meta.scenario_name.clone());
         md.insert("seed".to_string(), meta.seed.to_string());
         md.insert("mode".to_string(), meta.mode.clone());
+        if let Some(n) = meta.fixed_ticks {
+            md.insert(FIXED_TICKS.to_string(), n.to_string());
+        }
         md.insert("log_format".to_string(), LOG_FORMAT.to_string());
         md.insert("tick_ns".to_string(), TICK_NS.to_string());
         md.insert(

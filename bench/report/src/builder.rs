@@ -97,9 +97,6 @@ enum Subject<'a> {
     Log { path: &'a Path, run: Box<LoggedRun> },
 }
 
-/// The mode a soak's log records (`bench soak`).
-const SOAK_MODE: &str = "bench soak";
-
 /// What [`build`] knows of a logged subject besides the main run's records.
 struct LogFacts<'a> {
     path: &'a Path,
@@ -363,10 +360,10 @@ fn build(scn: &Scenario, subject: Subject) -> Result<Report, String> {
          process by `bench report` on the same seed ({seed})"
     );
     let main = main_run(scn, twin.as_ref(), subject)?;
-    // Scored as what the log holds: an incomplete run, and a soak, which runs the ring for its
-    // own tick count (`bench soak --duration`), not for the scenario's duration.
+    // Scored as what the log holds: an incomplete run, and a ring run for a fixed tick count
+    // (`bench soak --duration`), not for the scenario's duration.
     let partial = matches!(&main.facts, Facts::Log(f)
-        if f.incomplete.is_some() || f.meta.mode.starts_with(SOAK_MODE));
+        if qc_analysis::log_analysis::scored_as_held(&f.meta, f.incomplete.is_some()));
 
     let mut runs = Vec::new();
     if let (Some(t), Some(r)) = (&twin, main.twin_records) {

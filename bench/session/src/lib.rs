@@ -68,6 +68,8 @@ pub struct Session<'a> {
     record: Option<String>,
     plan: Plan,
     sample_period: Option<Duration>,
+    /// The log's `fixed_ticks`: a ring's `MpOptions::ticks`, or [`Session::fixed_ticks`].
+    fixed_ticks: Option<u64>,
 }
 
 /// What ran: the ring's outcome or the in-process records.
@@ -166,7 +168,12 @@ impl<'a> Session<'a> {
     }
 
     fn new(scn: &'a Scenario, resolved: &'a str, workload: Workload, mode: &str) -> Self {
+        let fixed_ticks = match &workload {
+            Workload::Ring(opts) => opts.ticks,
+            Workload::InProcess | Workload::Replayed(_) => None,
+        };
         Session {
+            fixed_ticks,
             scenario: scn,
             resolved,
             given: resolved,
@@ -189,6 +196,13 @@ impl<'a> Session<'a> {
     /// The run's mode, as the log's metadata states it.
     pub fn mode(mut self, mode: impl Into<String>) -> Self {
         self.mode = mode.into();
+        self
+    }
+
+    /// The run holds exactly `n` ticks instead of its scenario's end (a replay of a log that is
+    /// scored over the ticks it holds), as its log's metadata states.
+    pub fn fixed_ticks(mut self, n: u64) -> Self {
+        self.fixed_ticks = Some(n);
         self
     }
 
@@ -265,6 +279,7 @@ impl<'a> Session<'a> {
             record,
             mut plan,
             sample_period,
+            fixed_ticks,
         } = self;
         let temporary;
         let dir = match (dir, &workload) {
@@ -281,7 +296,8 @@ impl<'a> Session<'a> {
             })?;
             plan.record = Some(d.path().join(name));
         }
-        let meta = run_meta(scn, given, resolved, &mode);
+        let mut meta = run_meta(scn, given, resolved, &mode);
+        meta.fixed_ticks = fixed_ticks;
         let (att, outcome) = match workload {
             Workload::Ring(mut opts) => {
                 let dir = dir.expect("a ring has a run folder");

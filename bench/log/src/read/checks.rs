@@ -16,7 +16,9 @@ use super::decode::{
 use super::scan::{Scanned, TopLevel};
 use crate::error::{content, corrupt, LogError};
 use crate::fault_log::FAULT_TOPIC;
-use crate::format::{RunMeta, LOG_FORMAT, PHYSICS_TOPICS, SUMMARY_TOPIC, TIMING_TOPIC};
+use crate::format::{
+    RunMeta, FIXED_TICKS, LOG_FORMAT, PHYSICS_TOPICS, SUMMARY_TOPIC, TIMING_TOPIC,
+};
 
 /// The work items' outputs merged in file order, and what was learnt about the channels.
 pub(super) struct Merged {
@@ -369,6 +371,13 @@ pub(super) fn run_meta(
             0
         }
     };
+    let fixed_ticks = match get(FIXED_TICKS) {
+        Some(s) => Some(
+            s.parse::<u64>()
+                .map_err(|_| content(path, format!("metadata {FIXED_TICKS} `{s}` is not a u64")))?,
+        ),
+        None => None,
+    };
     if top.given.is_none() || top.resolved.is_none() {
         warnings.push("the scenario attachments are missing".into());
     }
@@ -379,6 +388,7 @@ pub(super) fn run_meta(
         scenario_resolved: top.resolved.take().unwrap_or_default(),
         seed,
         mode: get("mode").unwrap_or_default(),
+        fixed_ticks,
     })
 }
 
