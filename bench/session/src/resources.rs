@@ -6,10 +6,14 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::Duration;
 
-/// One resource sample: seconds since the start, and the sums over the bench's processes.
+/// One resource sample: when it was taken, and the sums over the bench's processes.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ResourceSample {
+    /// Seconds since the sampler started ([`ResourceSample::rebase`] moves it to another
+    /// origin, e.g. a ring's first release: the stages start and connect after the sampler).
     pub t_s: f64,
+    /// CLOCK_MONOTONIC ns of the sample (the clock of a ring's timing).
+    pub at_ns: u64,
     pub processes: u32,
     pub rss_kib: u64,
     pub fds: u64,
@@ -83,6 +87,13 @@ fn run_bytes(prefix: &str, root: &Path) -> u64 {
     total
 }
 
+impl ResourceSample {
+    /// Measures `t_s` from `origin_ns` (CLOCK_MONOTONIC) instead: negative before it.
+    pub fn rebase(&mut self, origin_ns: u64) {
+        self.t_s = (self.at_ns as f64 - origin_ns as f64) / 1e9;
+    }
+}
+
 /// One sample of the bench (this process) and its children.
 pub fn sample_resources(t_s: f64, prefix: &str, root: &Path) -> ResourceSample {
     let me = std::process::id();
@@ -90,6 +101,7 @@ pub fn sample_resources(t_s: f64, prefix: &str, root: &Path) -> ResourceSample {
     pids.extend(children_of(me));
     let mut s = ResourceSample {
         t_s,
+        at_ns: qc_rt::now_ns(),
         ..ResourceSample::default()
     };
     for p in pids {

@@ -24,6 +24,22 @@ pub struct Growth {
 /// A resource: (name, unit, accessor, bound on growth).
 type Series = (&'static str, &'static str, fn(&ResourceSample) -> f64, f64);
 
+/// [`growth`] with the samples' times measured from the ring's first release (when it has one):
+/// the sampler starts before the stages do, and their start-up (longer on a busy machine) is
+/// not part of the soak's warm-up.
+pub fn growth_on_ring_clock(
+    samples: &mut [ResourceSample],
+    first_release_ns: Option<u64>,
+    warmup_s: f64,
+    end_s: f64,
+    rss_bound_kib: f64,
+) -> Vec<Growth> {
+    if let Some(t0) = first_release_ns {
+        samples.iter_mut().for_each(|s| s.rebase(t0));
+    }
+    growth(samples, warmup_s, end_s, rss_bound_kib)
+}
+
 /// The trend of each resource between the warm-up and the end of the ticks (samples at
 /// `warmup_s <= t <= end_s`, at least the last two; the samples after `end_s` see the stages
 /// exiting).
@@ -174,6 +190,28 @@ mod tests {
             shm_bytes: shm,
             ..ResourceSample::default()
         }
+    }
+
+    /// A 3 s soak sampled every second failed on a busy machine: the stages took 1.2 s to start,
+    /// so the sample at 1 s of the sampler's clock (after its 0.5 s warm-up) still saw them
+    /// opening their files. Timed from the ring's first release, that sample is start-up.
+    #[test]
+    fn the_warm_up_is_timed_from_the_rings_first_release() {
+        let start_ns = 10_000_000_000u64;
+        let mut samples: Vec<ResourceSample> =
+            [(0.0, 10), (1.0, 30), (2.0, 40), (3.0, 40), (4.0, 40)]
+                .iter()
+                .map(|&(t, fds)| ResourceSample {
+                    at_ns: start_ns + (t * 1e9) as u64,
+                    ..s(t, 1000, fds, 0)
+                })
+                .collect();
+        let on_sampler_clock = growth(&samples, 0.5, 3.0, 1024.0);
+        assert!(!named(&on_sampler_clock, "open file descriptors").ok);
+        let first_release = start_ns + 1_200_000_000;
+        let g = growth_on_ring_clock(&mut samples, Some(first_release), 0.5, 3.0, 1024.0);
+        assert!(named(&g, "open file descriptors").ok, "{g:?}");
+        assert!((samples[2].t_s - 0.8).abs() < 1e-9);
     }
 
     fn named<'a>(g: &'a [Growth], name: &str) -> &'a Growth {

@@ -7,7 +7,8 @@
 //!   summed, and the bytes under /dev/shm and the run's iceoryx2 root that belong to the run
 //!   (names starting with its prefix `qcb_<id>_`);
 //! - growth: the least-squares slope of each resource over the samples after the warm-up (the
-//!   first 10 % of the run, at least one sample), per hour, and its growth (last minus first
+//!   first 10 % of the run, at least half a sample period, timed from the ring's first release,
+//!   not from the sampler's start before the stages), per hour, and its growth (last minus first
 //!   sample after the warm-up). The bounds: file descriptors and /dev/shm bytes must not grow
 //!   at all; resident memory (the sum, the bench's own, its heap in use) by at most
 //!   `rss_bound_kib` plus the log's index ([`memory_bound_kib`]: the MCAP writer keeps one
@@ -27,8 +28,8 @@ pub mod growth;
 pub mod report;
 
 pub use growth::{
-    bytes_per_tick, check_memory, growth, memory_bound_kib, per_bucket, Growth,
-    INDEX_BYTES_PER_CHUNK,
+    bytes_per_tick, check_memory, growth, growth_on_ring_clock, memory_bound_kib, per_bucket,
+    Growth, INDEX_BYTES_PER_CHUNK,
 };
 pub use qc_session::resources::{sample_resources, ResourceSample};
 #[cfg(feature = "figures")]
@@ -194,7 +195,7 @@ pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
         .log
         .ok_or("internal: the soak's log is missing")?;
     let attribution = report.value;
-    let samples = report.ran.watched.samples.unwrap_or_default();
+    let mut samples = report.ran.watched.samples.unwrap_or_default();
     let platform = report
         .ran
         .watched
@@ -211,8 +212,9 @@ pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
     Ok(SoakResult {
         ticks: out.timing.len() as u64,
         missed: out.missed_deadlines,
-        growth: growth(
-            &samples,
+        growth: growth_on_ring_clock(
+            &mut samples,
+            out.timing.first().map(|t| t.release_ns),
             warmup,
             opts.duration_s,
             memory_bound_kib(opts.rss_bound_kib, rs.chunks, opts.duration_s, warmup),
