@@ -64,7 +64,7 @@ pub fn execute(_: &PlayArgs) -> Result<(), CliError> {
 pub fn execute(a: &PlayArgs) -> Result<(), CliError> {
     check_rate(a.rate)?;
     let run = qc_analysis::log_analysis::read_log(&a.log, true)?;
-    let term = rt::scoped_termination_flags().map_err(CliError::run)?;
+    let term = rt::scoped_termination_flags().map_err(|e| CliError::run(e.to_string()))?;
     qc_session::check_live_addr(&a.live).map_err(CliError::input)?;
     let srv = qc_session::live::serve(&a.live, &run.meta, &[]).map_err(CliError::run)?;
     if !a.no_wait {

@@ -352,7 +352,8 @@ fn sampler_for(opts: &mut MpOptions, period: Duration) -> Result<SamplerSpec, Se
         .run_id
         .get_or_insert_with(qc_runtime::names::RunNames::fresh_id)
         .clone();
-    let names = qc_runtime::names::RunNames::new(&run_id).map_err(SessionError::Start)?;
+    let names = qc_runtime::names::RunNames::new(&run_id)
+        .map_err(|e| SessionError::Start(e.to_string()))?;
     Ok(SamplerSpec {
         period,
         prefix: names.prefix.clone(),

@@ -130,7 +130,7 @@ mod served {
     /// Waits until a viewer subscribes; Ctrl-C from the moment the bench says it waits ends the
     /// wait, and the server is then closed with the reason.
     fn wait_for_a_viewer(server: &LiveServer) -> Result<(), String> {
-        let term = qc_rt::scoped_termination_flags()?;
+        let term = qc_rt::scoped_termination_flags().map_err(|e| e.to_string())?;
         eprintln!("bench: live: waiting for a viewer to subscribe");
         let viewer = server.wait_for_viewer(|| qc_rt::termination_signal().is_some());
         drop(term);

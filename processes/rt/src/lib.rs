@@ -6,6 +6,9 @@
 
 use std::sync::atomic::{AtomicU32, Ordering};
 
+mod error;
+pub use error::RtError;
+
 /// CLOCK_MONOTONIC now, in nanoseconds. No allocation, no lock (vDSO).
 #[inline]
 pub fn now_ns() -> u64 {
@@ -81,42 +84,44 @@ pub fn wait_until_ns(t_ns: u64, spin_ns: u64) -> bool {
     true
 }
 
-fn errno_str() -> String {
-    std::io::Error::last_os_error().to_string()
-}
-
 /// Pins the calling thread (and so a single-threaded process) to one CPU.
-pub fn pin_to_cpu(cpu: usize) -> Result<(), String> {
+pub fn pin_to_cpu(cpu: usize) -> Result<(), RtError> {
     if cpu >= libc::CPU_SETSIZE as usize {
-        return Err(format!("cpu {cpu}: out of range"));
+        return Err(RtError::CpuOutOfRange(cpu));
     }
     // SAFETY: cpu_set_t is plain data; CPU_SET is given an index in range.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         libc::CPU_SET(cpu, &mut set);
         if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-            return Err(format!("sched_setaffinity(cpu {cpu}): {}", errno_str()));
+            return Err(RtError::os(
+                std::io::Error::last_os_error(),
+                format!("sched_setaffinity(cpu {cpu})"),
+            ));
         }
     }
     Ok(())
 }
 
 /// Pins the calling thread to a set of CPUs (e.g. a helper thread kept off the ring's cores).
-pub fn pin_to_cpus(cpus: &[usize]) -> Result<(), String> {
+pub fn pin_to_cpus(cpus: &[usize]) -> Result<(), RtError> {
     if cpus.is_empty() {
-        return Err("no CPU given".into());
+        return Err(RtError::NoCpu);
     }
     // SAFETY: cpu_set_t is plain data; CPU_SET is given indices in range (checked).
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         for &cpu in cpus {
             if cpu >= libc::CPU_SETSIZE as usize {
-                return Err(format!("cpu {cpu}: out of range"));
+                return Err(RtError::CpuOutOfRange(cpu));
             }
             libc::CPU_SET(cpu, &mut set);
         }
         if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-            return Err(format!("sched_setaffinity(cpus {cpus:?}): {}", errno_str()));
+            return Err(RtError::os(
+                std::io::Error::last_os_error(),
+                format!("sched_setaffinity(cpus {cpus:?})"),
+            ));
         }
     }
     Ok(())
@@ -147,7 +152,7 @@ impl IdleSpinners {
                 continue;
             }
             seen.push(cpu);
-            let (tx, rx) = std::sync::mpsc::channel::<Result<(), String>>();
+            let (tx, rx) = std::sync::mpsc::channel::<Result<(), RtError>>();
             let stop2 = stop.clone();
             let spawned = std::thread::Builder::new()
                 .name(format!("qc-idle-{cpu}"))
@@ -186,12 +191,15 @@ impl Drop for IdleSpinners {
 }
 
 /// Switches the calling thread to SCHED_IDLE (never needs a privilege).
-pub fn set_idle_policy() -> Result<(), String> {
+pub fn set_idle_policy() -> Result<(), RtError> {
     let param = libc::sched_param { sched_priority: 0 };
     // SAFETY: valid sched_param.
     let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
     if rc != 0 {
-        return Err(format!("sched_setscheduler(SCHED_IDLE): {}", errno_str()));
+        return Err(RtError::os(
+            std::io::Error::last_os_error(),
+            "sched_setscheduler(SCHED_IDLE)",
+        ));
     }
     Ok(())
 }
@@ -208,27 +216,30 @@ pub fn available_cpus() -> usize {
 pub const DEFAULT_FIFO_PRIORITY: i32 = 40;
 
 /// Switches the calling thread to SCHED_FIFO at `prio`. Fails (EPERM) where not permitted.
-pub fn set_fifo(prio: i32) -> Result<(), String> {
+pub fn set_fifo(prio: i32) -> Result<(), RtError> {
     let param = libc::sched_param {
         sched_priority: prio,
     };
     // SAFETY: valid sched_param.
     let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
     if rc != 0 {
-        return Err(format!(
-            "sched_setscheduler(SCHED_FIFO, {prio}): {}",
-            errno_str()
+        return Err(RtError::os(
+            std::io::Error::last_os_error(),
+            format!("sched_setscheduler(SCHED_FIFO, {prio})"),
         ));
     }
     Ok(())
 }
 
 /// Timer slack of the calling thread (ns); 1 removes the default 50 us slack from every sleep.
-pub fn set_timer_slack_ns(ns: u64) -> Result<(), String> {
+pub fn set_timer_slack_ns(ns: u64) -> Result<(), RtError> {
     // SAFETY: prctl with integer arguments.
     let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong, 0, 0, 0) };
     if rc != 0 {
-        return Err(format!("prctl(PR_SET_TIMERSLACK, {ns}): {}", errno_str()));
+        return Err(RtError::os(
+            std::io::Error::last_os_error(),
+            format!("prctl(PR_SET_TIMERSLACK, {ns})"),
+        ));
     }
     Ok(())
 }
@@ -237,11 +248,11 @@ pub fn set_timer_slack_ns(ns: u64) -> Result<(), String> {
 static MEMORY_LOCKED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Locks current and future pages in RAM (no page faults in the hot loop).
-pub fn lock_memory() -> Result<(), String> {
+pub fn lock_memory() -> Result<(), RtError> {
     // SAFETY: plain syscall.
     let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
     if rc != 0 {
-        return Err(format!("mlockall: {}", errno_str()));
+        return Err(RtError::os(std::io::Error::last_os_error(), "mlockall"));
     }
     MEMORY_LOCKED.store(true, Ordering::SeqCst);
     Ok(())
@@ -259,7 +270,7 @@ pub fn unlock_memory() {
 
 /// Asks the kernel to send `SIGKILL` to this process when its parent dies, and checks that the
 /// parent is still `expected_parent` (the parent may have died before the prctl).
-pub fn die_with_parent(expected_parent: Option<u32>) -> Result<(), String> {
+pub fn die_with_parent(expected_parent: Option<u32>) -> Result<(), RtError> {
     // SAFETY: prctl with integer arguments.
     let rc = unsafe {
         libc::prctl(
@@ -271,11 +282,14 @@ pub fn die_with_parent(expected_parent: Option<u32>) -> Result<(), String> {
         )
     };
     if rc != 0 {
-        return Err(format!("prctl(PR_SET_PDEATHSIG): {}", errno_str()));
+        return Err(RtError::os(
+            std::io::Error::last_os_error(),
+            "prctl(PR_SET_PDEATHSIG)",
+        ));
     }
     if let Some(p) = expected_parent {
         if !parent_is(p) {
-            return Err(format!("the bench (pid {p}) is gone"));
+            return Err(RtError::ParentGone(p));
         }
     }
     Ok(())
@@ -314,13 +328,13 @@ impl Default for RtOptions {
 
 /// Applies `opts` to the calling thread. Pinning to a CPU that does not exist is an error; a
 /// refused FIFO or mlockall is a warning (returned, for the caller to print), never fatal.
-pub fn apply(opts: &RtOptions) -> Result<Vec<String>, String> {
+pub fn apply(opts: &RtOptions) -> Result<Vec<String>, RtError> {
     let mut warnings = Vec::new();
     if let Some(cpu) = opts.cpu {
         pin_to_cpu(cpu)?;
     }
     if let Err(e) = set_timer_slack_ns(opts.timer_slack_ns) {
-        warnings.push(e);
+        warnings.push(e.to_string());
     }
     if opts.mlock {
         if let Err(e) = lock_memory() {
@@ -329,9 +343,12 @@ pub fn apply(opts: &RtOptions) -> Result<Vec<String>, String> {
     }
     if let Some(prio) = opts.fifo {
         if let Err(e) = set_fifo(prio) {
-            warnings.push(format!(
-                "{e}; SCHED_FIFO is not permitted here, running with normal scheduling"
-            ));
+            let why = if e.is_not_permitted() {
+                "SCHED_FIFO is not permitted here"
+            } else {
+                "SCHED_FIFO was refused"
+            };
+            warnings.push(format!("{e}; {why}, running with normal scheduling"));
         }
     }
     Ok(warnings)
@@ -407,7 +424,7 @@ extern "C" fn on_term(sig: libc::c_int) {
     TERM_SIGNAL.store(sig as u32, Ordering::Relaxed);
 }
 
-fn install(sig: libc::c_int, handler: extern "C" fn(libc::c_int)) -> Result<(), String> {
+fn install(sig: libc::c_int, handler: extern "C" fn(libc::c_int)) -> Result<(), RtError> {
     // SAFETY: the handlers only store to atomics (async-signal-safe). No SA_RESTART: a blocking
     // wait returns EINTR, so the waiting loop looks at the flags at once.
     unsafe {
@@ -416,7 +433,10 @@ fn install(sig: libc::c_int, handler: extern "C" fn(libc::c_int)) -> Result<(), 
         sa.sa_flags = 0;
         libc::sigemptyset(&mut sa.sa_mask);
         if libc::sigaction(sig, &sa, std::ptr::null_mut()) != 0 {
-            return Err(format!("sigaction({sig}): {}", errno_str()));
+            return Err(RtError::os(
+                std::io::Error::last_os_error(),
+                format!("sigaction({sig})"),
+            ));
         }
     }
     Ok(())
@@ -430,7 +450,7 @@ pub const TERMINATION_SIGNALS: [libc::c_int; 4] =
     [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGQUIT];
 
 /// Installs handlers of [`TERMINATION_SIGNALS`] that only set a flag ([`termination_signal`]).
-pub fn install_termination_flags() -> Result<(), String> {
+pub fn install_termination_flags() -> Result<(), RtError> {
     for sig in TERMINATION_SIGNALS {
         install(sig, on_term)?;
     }
@@ -449,14 +469,17 @@ pub struct TermFlagsGuard {
 }
 
 /// Clears the flag and installs the SIGINT/SIGTERM flag handlers until the guard is dropped.
-pub fn scoped_termination_flags() -> Result<TermFlagsGuard, String> {
+pub fn scoped_termination_flags() -> Result<TermFlagsGuard, RtError> {
     reset_termination_flag();
     // SAFETY: sigaction is plain data.
     let mut old = TERMINATION_SIGNALS.map(|s| (s, unsafe { std::mem::zeroed() }));
     for (sig, slot) in old.iter_mut() {
         // SAFETY: read the current disposition into `slot`.
         if unsafe { libc::sigaction(*sig, std::ptr::null(), slot) } != 0 {
-            return Err(format!("sigaction({sig}): {}", errno_str()));
+            return Err(RtError::os(
+                std::io::Error::last_os_error(),
+                format!("sigaction({sig})"),
+            ));
         }
     }
     install_termination_flags()?;
@@ -527,6 +550,31 @@ mod tests {
         assert!(sleep_until_ns(t0));
     }
 
+    /// The errors name the call and what was asked, as the messages were before they were
+    /// typed; a refused privilege is told from other refusals.
+    #[test]
+    fn errors_name_the_call_and_tell_a_missing_privilege() {
+        let big = libc::CPU_SETSIZE as usize;
+        assert_eq!(
+            pin_to_cpu(big).unwrap_err().to_string(),
+            format!("cpu {big}: out of range")
+        );
+        assert_eq!(pin_to_cpus(&[]).unwrap_err().to_string(), "no CPU given");
+        // A priority beyond SCHED_FIFO's range is EINVAL for any user.
+        let e = set_fifo(1000).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("sched_setscheduler(SCHED_FIFO, 1000): "),
+            "{e}"
+        );
+        assert!(!e.is_not_permitted(), "{e}");
+        let eperm = RtError::Os {
+            call: "x".into(),
+            source: std::io::Error::from_raw_os_error(libc::EPERM),
+        };
+        assert!(eperm.is_not_permitted());
+    }
+
     #[test]
     fn timer_slack_can_be_set() {
         set_timer_slack_ns(1).unwrap();
@@ -590,9 +638,15 @@ mod tests {
         assert_eq!(policy, libc::SCHED_IDLE as i64);
         assert_eq!(cpus, cpu.to_string());
         drop(sp);
-        assert!(
-            thread_named(&name).is_none(),
-            "the spinner outlived its guard"
-        );
+        // The join returns when the kernel clears the thread's tid, a moment before it takes
+        // the task out of /proc/self/task (1 run in 8 still saw it there): allow it a second.
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(1);
+        while thread_named(&name).is_some() {
+            assert!(
+                std::time::Instant::now() < until,
+                "the spinner outlived its guard"
+            );
+            std::thread::yield_now();
+        }
     }
 }

@@ -5,6 +5,7 @@
 //! run's own root directory are ever touched; nothing is deleted by a broad pattern.
 
 use crate::names::{validate_run_id, RunNames};
+use crate::RuntimeError;
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 use std::fs;
@@ -24,16 +25,16 @@ pub fn quiet_iceoryx2_logging() {
 
 /// Creates the run's root directory (owner and group may read; nobody else may write) and the
 /// owner file that tells other benches that the run is alive.
-pub fn prepare_run_root(names: &RunNames) -> Result<(), String> {
+pub fn prepare_run_root(names: &RunNames) -> Result<(), RuntimeError> {
     fs::DirBuilder::new()
         .recursive(true)
         .mode(0o750)
         .create(&names.root)
         .map_err(|e| {
-            format!(
+            RuntimeError::Files(format!(
                 "cannot create the iceoryx2 root {}: {e}",
                 names.root.display()
-            )
+            ))
         })?;
     let owner = owner_file(names);
     let mut f = fs::OpenOptions::new()
@@ -42,10 +43,10 @@ pub fn prepare_run_root(names: &RunNames) -> Result<(), String> {
         .truncate(true)
         .mode(0o600)
         .open(&owner)
-        .map_err(|e| format!("cannot create {}: {e}", owner.display()))?;
+        .map_err(|e| RuntimeError::Files(format!("cannot create {}: {e}", owner.display())))?;
     let pid = std::process::id();
     writeln!(f, "{pid} {}", process_start_time(pid).unwrap_or(0))
-        .map_err(|e| format!("{}: {e}", owner.display()))?;
+        .map_err(|e| RuntimeError::Files(format!("{}: {e}", owner.display())))?;
     Ok(())
 }
 
@@ -133,12 +134,12 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
 /// file (`/dev/shm/<prefix>..._node.<version>.global_mgmt`, the node-id counter) with global
 /// access (0666); every other file it creates is owner-only. All our processes run as the same
 /// user, so 0600 takes nothing away from them. Call right after the first node of the run.
-pub fn restrict_global_mgmt(names: &RunNames) -> Result<usize, String> {
+pub fn restrict_global_mgmt(names: &RunNames) -> Result<usize, RuntimeError> {
     let mut n = 0;
     for p in shm_files(names) {
         if p.to_str().is_some_and(|s| s.ends_with(".global_mgmt")) {
             fs::set_permissions(&p, fs::Permissions::from_mode(0o600))
-                .map_err(|e| format!("chmod {}: {e}", p.display()))?;
+                .map_err(|e| RuntimeError::Files(format!("chmod {}: {e}", p.display())))?;
             n += 1;
         }
     }
@@ -265,17 +266,17 @@ pub const STAGES_DIR_PREFIX: &str = "qcb-stages-";
 pub const STAGES_DIR_OWNER: &str = ".qcb-owner";
 
 /// Writes the owner file of a stages' folder this process made (see [`sweep_dead_stage_dirs`]).
-pub fn write_stages_dir_owner(dir: &Path) -> Result<(), String> {
+pub fn write_stages_dir_owner(dir: &Path) -> Result<(), RuntimeError> {
     let path = dir.join(STAGES_DIR_OWNER);
     let mut f = fs::OpenOptions::new()
         .write(true)
         .create_new(true)
         .mode(0o600)
         .open(&path)
-        .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        .map_err(|e| RuntimeError::Files(format!("cannot create {}: {e}", path.display())))?;
     let pid = std::process::id();
     writeln!(f, "{pid} {}", process_start_time(pid).unwrap_or(0))
-        .map_err(|e| format!("{}: {e}", path.display()))
+        .map_err(|e| RuntimeError::Files(format!("{}: {e}", path.display())))
 }
 
 /// Whether `dir` is a stages' folder that provably belongs to a dead bench: a real folder (not

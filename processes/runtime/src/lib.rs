@@ -8,9 +8,11 @@
 //!   [`try_stage::StageError`] (how a stage loop ends), which the loop and the FMU share;
 //! - [`rt`]: CLOCK_MONOTONIC, absolute sleeps, pinning, SCHED_FIFO, timer slack, mlockall,
 //!   parent-death signal, termination flags (the `qc-rt` crate, re-exported);
-//! - [`alloc_count`]: a counting allocator to prove the hot loop allocation-free.
+//! - [`alloc_count`]: a counting allocator to prove the hot loop allocation-free;
+//! - [`RuntimeError`]: why a name, a port, the node or a file of the run failed.
 
 pub mod alloc_count;
+mod error;
 pub mod hygiene;
 pub mod names;
 pub mod ports;
@@ -19,6 +21,7 @@ pub mod try_stage;
 
 pub use qc_rt as rt;
 
+pub use error::RuntimeError;
 pub use names::RunNames;
 pub use qc_stages::StageName;
 pub use stage::{run_stage, run_stage_with, stage_main, StageArgs};

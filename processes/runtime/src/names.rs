@@ -15,6 +15,8 @@ use iceoryx2::prelude::*;
 use qc_wire::{Topic, WIRE_VERSION};
 use std::path::PathBuf;
 
+use crate::RuntimeError;
+
 /// Default parent of the per-run iceoryx2 roots.
 pub const DEFAULT_IOX_BASE: &str = "/tmp/iceoryx2/qcb";
 /// Environment variable that overrides [`DEFAULT_IOX_BASE`] (inherited by the stages).
@@ -44,16 +46,16 @@ pub struct RunNames {
 }
 
 /// Checks a run id: 1..=18 of `[A-Za-z0-9-]`.
-pub fn validate_run_id(id: &str) -> Result<(), String> {
+pub fn validate_run_id(id: &str) -> Result<(), RuntimeError> {
+    let bad = |why: String| RuntimeError::RunId {
+        id: id.to_string(),
+        why,
+    };
     if id.is_empty() || id.len() > MAX_RUN_ID_LEN {
-        return Err(format!(
-            "run id {id:?}: must be 1 to {MAX_RUN_ID_LEN} characters"
-        ));
+        return Err(bad(format!("must be 1 to {MAX_RUN_ID_LEN} characters")));
     }
     if !id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
-        return Err(format!(
-            "run id {id:?}: only letters, digits and '-' are allowed"
-        ));
+        return Err(bad("only letters, digits and '-' are allowed".into()));
     }
     Ok(())
 }
@@ -68,21 +70,21 @@ pub fn iox_base() -> PathBuf {
 
 impl RunNames {
     /// The names of run `id` under the base directory [`iox_base`].
-    pub fn new(id: &str) -> Result<RunNames, String> {
+    pub fn new(id: &str) -> Result<RunNames, RuntimeError> {
         Self::with_base(id, iox_base())
     }
 
-    pub fn with_base(id: &str, base: PathBuf) -> Result<RunNames, String> {
+    pub fn with_base(id: &str, base: PathBuf) -> Result<RunNames, RuntimeError> {
         validate_run_id(id)?;
         let root = base.join(id);
         let root_s = root
             .to_str()
-            .ok_or_else(|| format!("iceoryx2 root {root:?} is not UTF-8"))?;
+            .ok_or_else(|| RuntimeError::Names(format!("iceoryx2 root {root:?} is not UTF-8")))?;
         // <root>/qcb_<id>_<u128 port id, up to 39 digits>.event, plus the NUL of sun_path.
         if root_s.len() + 1 + 4 + id.len() + 1 + 39 + 6 > 107 {
-            return Err(format!(
+            return Err(RuntimeError::Names(format!(
                 "iceoryx2 root {root_s:?}: too long for unix socket paths"
-            ));
+            )));
         }
         Ok(RunNames {
             run_id: id.to_string(),
@@ -99,22 +101,23 @@ impl RunNames {
     }
 
     /// The iceoryx2 config of the run: own prefix and root, nothing loaded from files.
-    pub fn iox_config(&self) -> Result<Config, String> {
+    pub fn iox_config(&self) -> Result<Config, RuntimeError> {
         let mut cfg = Config::default();
-        cfg.global.prefix = FileName::new(self.prefix.as_bytes())
-            .map_err(|e| format!("iceoryx2 prefix {:?}: {e:?}", self.prefix))?;
+        cfg.global.prefix = FileName::new(self.prefix.as_bytes()).map_err(|e| {
+            RuntimeError::Names(format!("iceoryx2 prefix {:?}: {e:?}", self.prefix))
+        })?;
         let mut root = self.root.to_str().unwrap_or_default().to_string();
         root.push('/');
-        let path =
-            Path::new(root.as_bytes()).map_err(|e| format!("iceoryx2 root {root:?}: {e:?}"))?;
+        let path = Path::new(root.as_bytes())
+            .map_err(|e| RuntimeError::Names(format!("iceoryx2 root {root:?}: {e:?}")))?;
         cfg.global.set_root_path(&path);
         Ok(cfg)
     }
 
     /// The iceoryx2 service name of a topic in this run.
-    pub fn service_name(&self, topic: Topic) -> Result<ServiceName, String> {
+    pub fn service_name(&self, topic: Topic) -> Result<ServiceName, RuntimeError> {
         let s = topic.service_name(&self.service_prefix);
-        ServiceName::new(&s).map_err(|e| format!("service name {s:?}: {e:?}"))
+        ServiceName::new(&s).map_err(|e| RuntimeError::Names(format!("service name {s:?}: {e:?}")))
     }
 }
 

@@ -29,6 +29,7 @@ use std::fmt::Debug;
 use std::mem::MaybeUninit;
 use std::time::Duration;
 
+use crate::error::RuntimeError;
 use crate::names::RunNames;
 
 /// Subscriber buffer (samples) of every topic; the service's maximum too.
@@ -105,7 +106,7 @@ pub struct TopicServices<M: TopicMsg, S: Service = ipc::Service> {
 pub fn open_topic<M: TopicMsg>(
     node: &Node<ipc::Service>,
     names: &RunNames,
-) -> Result<TopicServices<M>, String> {
+) -> Result<TopicServices<M>, RuntimeError> {
     open_topic_in::<M, ipc::Service>(node, names)
 }
 
@@ -113,7 +114,7 @@ pub fn open_topic<M: TopicMsg>(
 pub fn open_topic_in<M: TopicMsg, S: Service>(
     node: &Node<S>,
     names: &RunNames,
-) -> Result<TopicServices<M, S>, String> {
+) -> Result<TopicServices<M, S>, RuntimeError> {
     let name = names.service_name(M::TOPIC)?;
     let pubsub = node
         .service_builder(&name)
@@ -126,9 +127,9 @@ pub fn open_topic_in<M: TopicMsg, S: Service>(
         .max_publishers(MAX_PUBLISHERS)
         .open_or_create()
         .map_err(|e| {
-            format!(
-                "topic {}: cannot open the publish-subscribe service {name}: {e:?}",
-                M::TOPIC.name()
+            RuntimeError::port(
+                M::TOPIC.name(),
+                format!("cannot open the publish-subscribe service {name}: {e:?}"),
             )
         })?;
     let event = node
@@ -138,9 +139,9 @@ pub fn open_topic_in<M: TopicMsg, S: Service>(
         .max_notifiers(MAX_NOTIFIERS)
         .open_or_create()
         .map_err(|e| {
-            format!(
-                "topic {}: cannot open the event service {name}: {e:?}",
-                M::TOPIC.name()
+            RuntimeError::port(
+                M::TOPIC.name(),
+                format!("cannot open the event service {name}: {e:?}"),
             )
         })?;
     Ok(TopicServices { pubsub, event })
@@ -161,7 +162,7 @@ pub struct Outbox<M: TopicMsg, S: Service = ipc::Service> {
 }
 
 impl<M: TopicMsg, S: Service> Outbox<M, S> {
-    pub fn new(svc: &TopicServices<M, S>) -> Result<Self, String> {
+    pub fn new(svc: &TopicServices<M, S>) -> Result<Self, RuntimeError> {
         let topic = M::TOPIC.name();
         let publisher = svc
             .pubsub
@@ -176,12 +177,13 @@ impl<M: TopicMsg, S: Service> Outbox<M, S> {
                 }
             })
             .create()
-            .map_err(|e| format!("topic {topic}: cannot create the publisher: {e:?}"))?;
-        let notifier = svc
-            .event
-            .notifier_builder()
-            .create()
-            .map_err(|e| format!("topic {topic}: cannot create the notifier: {e:?}"))?;
+            .map_err(|e| {
+                RuntimeError::port(topic, format!("cannot create the publisher: {e:?}"))
+            })?;
+        let notifier =
+            svc.event.notifier_builder().create().map_err(|e| {
+                RuntimeError::port(topic, format!("cannot create the notifier: {e:?}"))
+            })?;
         let mut out = Outbox {
             spare: None,
             publisher,
@@ -192,11 +194,11 @@ impl<M: TopicMsg, S: Service> Outbox<M, S> {
         Ok(out)
     }
 
-    fn preloan(&mut self) -> Result<(), String> {
+    fn preloan(&mut self) -> Result<(), RuntimeError> {
         let s = self
             .publisher
             .loan_uninit()
-            .map_err(|e| format!("topic {}: loan failed: {e:?}", M::TOPIC.name()))?;
+            .map_err(|e| RuntimeError::port(M::TOPIC.name(), format!("loan failed: {e:?}")))?;
         self.spare = Some(s);
         self.loans += 1;
         Ok(())
@@ -209,28 +211,26 @@ impl<M: TopicMsg, S: Service> Outbox<M, S> {
 
     /// Publishes `msg` and wakes the listeners, then loans the sample for the next message.
     #[inline]
-    pub fn publish(&mut self, msg: M) -> Result<(), String> {
+    pub fn publish(&mut self, msg: M) -> Result<(), RuntimeError> {
         let sample = match self.spare.take() {
             Some(s) => s,
             None => {
                 self.preloan()?;
                 self.spare
                     .take()
-                    .ok_or_else(|| format!("topic {}: no sample", M::TOPIC.name()))?
+                    .ok_or_else(|| RuntimeError::port(M::TOPIC.name(), "no sample"))?
             }
         };
         sample.write_payload(msg).send().map_err(|e| {
-            format!(
-                "topic {}: send of tick {} failed: {e:?}",
+            RuntimeError::port(
                 M::TOPIC.name(),
-                msg.header().tick
+                format!("send of tick {} failed: {e:?}", msg.header().tick),
             )
         })?;
         self.notifier.notify().map_err(|e| {
-            format!(
-                "topic {}: notify of tick {} failed: {e:?}",
+            RuntimeError::port(
                 M::TOPIC.name(),
-                msg.header().tick
+                format!("notify of tick {} failed: {e:?}", msg.header().tick),
             )
         })?;
         self.preloan()
@@ -256,21 +256,20 @@ pub struct Inbox<M: TopicMsg, S: Service = ipc::Service> {
 impl<M: TopicMsg, S: Service> Inbox<M, S> {
     /// A subscriber that is woken by the topic's notifier (`with_listener`), or one that is only
     /// drained (the bench's recorder subscribers).
-    pub fn new(svc: &TopicServices<M, S>, with_listener: bool) -> Result<Self, String> {
+    pub fn new(svc: &TopicServices<M, S>, with_listener: bool) -> Result<Self, RuntimeError> {
         let topic = M::TOPIC.name();
         let subscriber = svc
             .pubsub
             .subscriber_builder()
             .buffer_size(BUFFER)
             .create()
-            .map_err(|e| format!("topic {topic}: cannot create the subscriber: {e:?}"))?;
+            .map_err(|e| {
+                RuntimeError::port(topic, format!("cannot create the subscriber: {e:?}"))
+            })?;
         let listener = if with_listener {
-            Some(
-                svc.event
-                    .listener_builder()
-                    .create()
-                    .map_err(|e| format!("topic {topic}: cannot create the listener: {e:?}"))?,
-            )
+            Some(svc.event.listener_builder().create().map_err(|e| {
+                RuntimeError::port(topic, format!("cannot create the listener: {e:?}"))
+            })?)
         } else {
             None
         };
@@ -282,11 +281,14 @@ impl<M: TopicMsg, S: Service> Inbox<M, S> {
 
     /// The next message, if one is there (never blocks).
     #[inline]
-    pub fn try_recv(&self) -> Result<Option<M>, String> {
+    pub fn try_recv(&self) -> Result<Option<M>, RuntimeError> {
         match self.subscriber.receive() {
             Ok(Some(s)) => Ok(Some(*s.payload())),
             Ok(None) => Ok(None),
-            Err(e) => Err(format!("topic {}: receive failed: {e:?}", M::TOPIC.name())),
+            Err(e) => Err(RuntimeError::port(
+                M::TOPIC.name(),
+                format!("receive failed: {e:?}"),
+            )),
         }
     }
 
@@ -294,14 +296,14 @@ impl<M: TopicMsg, S: Service> Inbox<M, S> {
     /// for at most `slice`. Notifications are drained before the subscriber is read, so a
     /// notification is never lost between the two.
     #[inline]
-    pub fn wait(&self, slice: Duration) -> Result<Result<M, WaitEnd>, String> {
+    pub fn wait(&self, slice: Duration) -> Result<Result<M, WaitEnd>, RuntimeError> {
         if let Some(m) = self.try_recv()? {
             return Ok(Ok(m));
         }
         let Some(listener) = &self.listener else {
-            return Err(format!(
-                "topic {}: wait on an inbox without a listener",
-                M::TOPIC.name()
+            return Err(RuntimeError::port(
+                M::TOPIC.name(),
+                "wait on an inbox without a listener",
             ));
         };
         match listener.timed_wait(|_| {}, slice) {
@@ -313,9 +315,9 @@ impl<M: TopicMsg, S: Service> Inbox<M, S> {
                 };
             }
             Err(e) => {
-                return Err(format!(
-                    "topic {}: listener wait failed: {e:?}",
-                    M::TOPIC.name()
+                return Err(RuntimeError::port(
+                    M::TOPIC.name(),
+                    format!("listener wait failed: {e:?}"),
                 ))
             }
         }

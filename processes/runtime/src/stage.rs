@@ -27,6 +27,7 @@ use crate::names::RunNames;
 use crate::ports::{open_topic, Inbox, Outbox, TopicMsg, WaitEnd};
 use crate::rt::{self, RtOptions};
 pub use crate::try_stage::{StageError, TryStage, INJECTED_EXIT_STATUS};
+use crate::RuntimeError;
 use iceoryx2::prelude::*;
 use qc_scenario::{FaultCfg, FaultKind, Scenario};
 use qc_stages::divergence::{check_command_received, Checked};
@@ -381,7 +382,7 @@ pub struct StageArgs {
     pub empty: bool,
 }
 
-fn parse_run_id(s: &str) -> Result<String, String> {
+fn parse_run_id(s: &str) -> Result<String, RuntimeError> {
     crate::names::validate_run_id(s).map(|()| s.to_string())
 }
 
@@ -410,7 +411,7 @@ struct AliasCli {
 
 /// Creates the node of a process of the run (own prefix and root, iceoryx2's signal handling off:
 /// the runtime has its own flags).
-pub fn create_node(names: &RunNames, node_name: &str) -> Result<Node<ipc::Service>, String> {
+pub fn create_node(names: &RunNames, node_name: &str) -> Result<Node<ipc::Service>, RuntimeError> {
     create_node_in::<ipc::Service>(names, node_name)
 }
 
@@ -418,15 +419,16 @@ pub fn create_node(names: &RunNames, node_name: &str) -> Result<Node<ipc::Servic
 pub fn create_node_in<S: iceoryx2::service::Service>(
     names: &RunNames,
     node_name: &str,
-) -> Result<Node<S>, String> {
+) -> Result<Node<S>, RuntimeError> {
     let cfg = names.iox_config()?;
-    let nn = NodeName::new(node_name).map_err(|e| format!("node name {node_name:?}: {e:?}"))?;
+    let nn = NodeName::new(node_name)
+        .map_err(|e| RuntimeError::Node(format!("node name {node_name:?}: {e:?}")))?;
     NodeBuilder::new()
         .name(&nn)
         .config(&cfg)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<S>()
-        .map_err(|e| format!("cannot create the iceoryx2 node: {e:?}"))
+        .map_err(|e| RuntimeError::Node(format!("cannot create the iceoryx2 node: {e:?}")))
 }
 
 /// What a stage process has set up before its loop: the run's names, the scenario, the

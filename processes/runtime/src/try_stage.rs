@@ -80,6 +80,21 @@ impl From<String> for StageError {
     }
 }
 
+impl From<crate::RuntimeError> for StageError {
+    fn from(e: crate::RuntimeError) -> Self {
+        StageError::Other(e.to_string())
+    }
+}
+
+impl From<rt::RtError> for StageError {
+    fn from(e: rt::RtError) -> Self {
+        match e {
+            rt::RtError::ParentGone(p) => StageError::ParentGone(p),
+            e => StageError::Other(e.to_string()),
+        }
+    }
+}
+
 impl From<Divergence> for StageError {
     /// A value received that is not finite or has diverged (off the hot path: the run ends).
     #[cold]

@@ -182,7 +182,8 @@ pub(super) fn spawn_stages(
         .tempdir()
         .map_err(|e| MpError::Setup(format!("cannot create the stages' private folder: {e}")))?;
     // Named as this bench's, so that the next run can sweep it should this one be killed.
-    qc_runtime::hygiene::write_stages_dir_owner(scratch.path()).map_err(MpError::Setup)?;
+    qc_runtime::hygiene::write_stages_dir_owner(scratch.path())
+        .map_err(|e| MpError::Setup(e.to_string()))?;
     let mut children = Children {
         stages: Vec::new(),
         _scratch: scratch,

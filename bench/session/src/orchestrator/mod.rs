@@ -284,7 +284,7 @@ pub fn run_multiprocess(
 ) -> Result<MpOutcome, MpError> {
     hygiene::quiet_iceoryx2_logging();
     let run_id = opts.run_id.clone().unwrap_or_else(RunNames::fresh_id);
-    let names = RunNames::new(&run_id).map_err(MpError::Setup)?;
+    let names = RunNames::new(&run_id).map_err(|e| MpError::Setup(e.to_string()))?;
     let allowed = rt::allowed_cpus();
     if let Some(c) = opts.cpus.iter().find(|c| !allowed.contains(c)) {
         return Err(MpError::Setup(format!(
@@ -307,7 +307,9 @@ pub fn run_multiprocess(
             )));
         }
     }
-    let cfg = names.iox_config().map_err(MpError::Setup)?;
+    let cfg = names
+        .iox_config()
+        .map_err(|e| MpError::Setup(e.to_string()))?;
 
     // Stale resources: dead runs of other (killed) benches, and dead nodes of our own prefix.
     let _ = hygiene::sweep_dead_runs(&iox_base(), &run_id);
@@ -321,7 +323,7 @@ pub fn run_multiprocess(
     }
     let _ = hygiene::finish_run(&names);
 
-    let term = rt::scoped_termination_flags().map_err(MpError::Setup)?;
+    let term = rt::scoped_termination_flags().map_err(|e| MpError::Setup(e.to_string()))?;
     let sched = rt::save_sched();
     let result = run_inner(scn, scenario_toml_path, opts, &names);
     rt::restore_sched(&sched);
@@ -385,7 +387,7 @@ fn bench_scheduling(
         mlock: opts.fifo,
         timer_slack_ns: 1,
     };
-    for w in rt::apply(&bench_rt).map_err(MpError::Setup)? {
+    for w in rt::apply(&bench_rt).map_err(|e| MpError::Setup(e.to_string()))? {
         eprintln!("bench: warning: {w}");
         warnings.push(w);
     }
@@ -408,7 +410,7 @@ fn run_inner(
     names: &RunNames,
 ) -> Result<MpOutcome, MpError> {
     let mut warnings = Vec::new();
-    hygiene::prepare_run_root(names).map_err(MpError::Setup)?;
+    hygiene::prepare_run_root(names).map_err(|e| MpError::Setup(e.to_string()))?;
     let mut transport = Transport::open(names)?;
     let mut children = spawn_stages(scn, scenario_toml_path, opts, names)?;
     // Spinners keep the ring's CPUs awake for the run (stopped when this function returns).

@@ -27,7 +27,7 @@ impl BenchPorts {
     /// Drains the recorder subscribers (never blocks).
     #[inline]
     pub fn drain(&self, rec: &mut Collector) -> Result<(), MpError> {
-        let p = |e: String| MpError::Protocol(format!("bench: {e}"));
+        let p = |e: qc_runtime::RuntimeError| MpError::Protocol(format!("bench: {e}"));
         while let Some(m) = self.plant_in.try_recv().map_err(p)? {
             rec.plant(&m)?;
         }
@@ -105,7 +105,7 @@ pub(super) struct Transport {
 impl Transport {
     /// Creates the bench's node and opens the five topics and the bench's ports on them.
     pub fn open(names: &RunNames) -> Result<Transport, MpError> {
-        let setup = |e: String| MpError::Setup(e);
+        let setup = |e: qc_runtime::RuntimeError| MpError::Setup(e.to_string());
         let node = create_node(names, "qc-bench").map_err(setup)?;
         qc_runtime::hygiene::restrict_global_mgmt(names).map_err(setup)?;
         let svc = Services {
