@@ -31,8 +31,8 @@ pub fn execute(a: &LogBenchArgs) -> Result<(), CliError> {
     let dir = match &a.dir {
         Some(d) => d.as_path(),
         None => {
-            temporary =
-                qc_session::private_tmp::dir("qcbench-log-bench-").map_err(CliError::run)?;
+            temporary = qc_session::private_tmp::dir("qcbench-log-bench-")
+                .map_err(|e| CliError::run(e.to_string()))?;
             temporary.path()
         }
     };

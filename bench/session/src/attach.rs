@@ -15,7 +15,7 @@
 //! when the value drops (a panic in the bench) is aborted then, so every path closes the log.
 
 use super::live::{LiveAttachment, LiveSpec};
-use crate::load::{Load, LoadIntensity, LoadSpec};
+use crate::load::{Load, LoadError, LoadIntensity, LoadSpec};
 use crate::platform::PlatformProbe;
 use crate::resources::{ResourceSample, Sampler};
 use qc_analysis::platform::PlatformRecord;
@@ -45,6 +45,33 @@ pub struct SamplerSpec {
     pub period: Duration,
     pub prefix: String,
     pub root: PathBuf,
+}
+
+/// Why an attachment could not start, measure or close.
+#[derive(Debug, thiserror::Error)]
+pub enum AttachError {
+    /// The recorder: the log could not be opened, written or closed.
+    #[error(transparent)]
+    Recorder(#[from] qc_log::LogError),
+    /// The live server or the session's own viewer.
+    #[error("{0}")]
+    Live(String),
+    /// The load workers.
+    #[error(transparent)]
+    Load(#[from] LoadError),
+    /// The platform thread.
+    #[error("{0}")]
+    Platform(String),
+    /// The resource sampler.
+    #[error("{0}")]
+    Sampler(String),
+}
+
+/// For the callers that still return their errors as text.
+impl From<AttachError> for String {
+    fn from(e: AttachError) -> String {
+        e.to_string()
+    }
 }
 
 /// What to attach, and where the threads go (`off_ring`: the CPUs the ring does not use).
@@ -89,13 +116,13 @@ pub struct Attachments {
 impl Attachments {
     /// Starts what `plan` names, in the fixed order. On a failure those started are aborted
     /// with the reason, which is returned.
-    pub fn start(plan: &Plan, meta: &RunMeta) -> Result<Attachments, String> {
+    pub fn start(plan: &Plan, meta: &RunMeta) -> Result<Attachments, AttachError> {
         let mut a = Attachments::default();
         let started = a
             .start_sinks(plan, meta)
             .and_then(|()| a.start_watchers(plan));
         if let Err(reason) = started {
-            a.abort(&reason);
+            a.abort(&reason.to_string());
             return Err(reason);
         }
         Ok(a)
@@ -103,47 +130,51 @@ impl Attachments {
 
     /// Watchers only (load, platform, sampler): what runs through several sessions, e.g. every
     /// ring and round of `bench latency`. Finished with [`Attachments::stop_watchers`].
-    pub fn watchers(plan: &Plan) -> Result<Attachments, String> {
+    pub fn watchers(plan: &Plan) -> Result<Attachments, AttachError> {
         let mut a = Attachments::default();
         if let Err(reason) = a.start_watchers(plan) {
-            a.abort(&reason);
+            a.abort(&reason.to_string());
             return Err(reason);
         }
         Ok(a)
     }
 
-    fn start_sinks(&mut self, plan: &Plan, meta: &RunMeta) -> Result<(), String> {
+    fn start_sinks(&mut self, plan: &Plan, meta: &RunMeta) -> Result<(), AttachError> {
         if let Some(path) = &plan.record {
-            self.recorder = Some(
-                Recorder::start_on(path, meta, RECORDER_CAPACITY, &plan.off_ring)
-                    .map_err(|e| e.to_string())?,
-            );
+            self.recorder = Some(Recorder::start_on(
+                path,
+                meta,
+                RECORDER_CAPACITY,
+                &plan.off_ring,
+            )?);
         }
         if let Some(spec) = &plan.live {
-            self.live = Some(LiveAttachment::start(spec, meta, &plan.off_ring)?);
+            self.live =
+                Some(LiveAttachment::start(spec, meta, &plan.off_ring).map_err(AttachError::Live)?);
         }
         Ok(())
     }
 
-    fn start_watchers(&mut self, plan: &Plan) -> Result<(), String> {
+    fn start_watchers(&mut self, plan: &Plan) -> Result<(), AttachError> {
         if !plan.load.is_empty() {
             self.load = Some(Load::start(&plan.load)?);
         }
         if let Some(p) = plan.platform {
-            self.platform = Some(PlatformProbe::start(
-                p.cpu,
-                p.fifo,
-                qc_stages::params::TAU_NS,
-                p.capacity,
-            )?);
+            self.platform = Some(
+                PlatformProbe::start(p.cpu, p.fifo, qc_stages::params::TAU_NS, p.capacity)
+                    .map_err(AttachError::Platform)?,
+            );
         }
         if let Some(s) = &plan.sampler {
-            self.sampler = Some(Sampler::start(
-                s.period,
-                s.prefix.clone(),
-                s.root.clone(),
-                plan.off_ring.clone(),
-            )?);
+            self.sampler = Some(
+                Sampler::start(
+                    s.period,
+                    s.prefix.clone(),
+                    s.root.clone(),
+                    plan.off_ring.clone(),
+                )
+                .map_err(AttachError::Sampler)?,
+            );
         }
         Ok(())
     }
@@ -166,7 +197,7 @@ impl Attachments {
     /// Stops the measuring attachments (sampler, platform, load) and returns what they
     /// measured. A load worker that failed is an error; the sinks stay attached for the caller
     /// to abort with it.
-    pub fn stop_watchers(&mut self) -> Result<Watched, String> {
+    pub fn stop_watchers(&mut self) -> Result<Watched, AttachError> {
         let samples = self.sampler.take().map(Sampler::stop);
         let platform = self.platform.take().map(PlatformProbe::stop);
         let load = self.load.take().map(Load::stop).transpose()?;
@@ -180,7 +211,7 @@ impl Attachments {
     /// Finishes what is still attached with `summary`: the watchers are stopped (their
     /// measurements discarded), then the live server and the recorder are closed. The
     /// recorder's failure to close is the error (the live server's figures are printed anyway).
-    pub fn finish(mut self, summary: &Value) -> Result<Closed, String> {
+    pub fn finish(mut self, summary: &Value) -> Result<Closed, AttachError> {
         let _ = self.stop_watchers();
         let mut closed = Closed::default();
         let mut first_err = None;
@@ -190,14 +221,14 @@ impl Attachments {
                     closed.live = Some(stats);
                     closed.viewer_received = received;
                 }
-                Err(e) => first_err = Some(e),
+                Err(e) => first_err = Some(AttachError::Live(e)),
             }
         }
         if let Some(rec) = self.recorder.take() {
             let path = rec.path().to_path_buf();
             match rec.finish(summary) {
                 Ok(stats) => closed.log = Some((path, stats)),
-                Err(e) => first_err = first_err.or(Some(e.to_string())),
+                Err(e) => first_err = first_err.or(Some(AttachError::Recorder(e))),
             }
         }
         match first_err {

@@ -29,7 +29,9 @@ pub mod resources;
 mod run_dir;
 mod scored;
 
-pub use attach::{Attachments, Closed, Plan, PlatformSpec, Watched, RECORDER_CAPACITY};
+pub use attach::{
+    AttachError, Attachments, Closed, Plan, PlatformSpec, Watched, RECORDER_CAPACITY,
+};
 pub use live::{check_live_addr, LiveSpec};
 pub use run_dir::{default_out_dir, RunDir, RunDirError, LOCK_FILE};
 pub use scored::Scored;
@@ -41,7 +43,6 @@ use qc_analysis::summary::RunSummary;
 use qc_log::run_meta;
 use qc_scenario::Scenario;
 use qc_stages::TickRecord;
-use std::fmt;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -122,27 +123,26 @@ pub struct RunReport<T> {
 }
 
 /// Why a session failed. Whatever was attached has been closed with this reason.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum SessionError {
-    /// Before the first tick: the folder, the scenario file, an attachment that did not start.
+    /// Before the first tick: the run folder or the scenario file in it.
+    #[error(transparent)]
+    Folder(#[from] RunDirError),
+    /// Before the first tick: the run's names, a recording without a folder.
+    #[error("{0}")]
     Start(String),
+    /// An attachment that did not start (those started before it were aborted with its
+    /// reason), a watcher that failed, or a sink that could not be closed.
+    #[error(transparent)]
+    Attach(#[from] AttachError),
     /// The ring failed (a stage, the watchdog, a signal, the protocol, the recorder).
+    #[error(transparent)]
     Ring(MpError),
-    /// The run went wrong after it started: in process, a non-finite or diverged value; a
-    /// watcher that failed; the summary that could not be computed; a log not closed complete.
+    /// The run went wrong after it started: in process, a non-finite or diverged value; the
+    /// summary that could not be computed; a log not closed complete.
+    #[error("{0}")]
     Failed(String),
 }
-
-impl fmt::Display for SessionError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SessionError::Start(s) | SessionError::Failed(s) => write!(f, "{s}"),
-            SessionError::Ring(e) => write!(f, "{e}"),
-        }
-    }
-}
-
-impl std::error::Error for SessionError {}
 
 impl<'a> Session<'a> {
     /// A run of `scn` across the stage processes with the ring's settings `ring` (its sinks are
@@ -285,7 +285,7 @@ impl<'a> Session<'a> {
         let dir = match (dir, &workload) {
             (Some(d), _) => Some(d),
             (None, Workload::Ring(_)) => {
-                temporary = RunDir::temporary("qcbench-run-").map_err(SessionError::Start)?;
+                temporary = RunDir::temporary("qcbench-run-")?;
                 Some(&temporary)
             }
             (None, Workload::InProcess | Workload::Replayed(_)) => None,
@@ -301,14 +301,12 @@ impl<'a> Session<'a> {
         let (att, outcome) = match workload {
             Workload::Ring(mut opts) => {
                 let dir = dir.expect("a ring has a run folder");
-                let scn_path = dir
-                    .write(&scenario_file, resolved)
-                    .map_err(SessionError::Start)?;
+                let scn_path = dir.write(&scenario_file, resolved)?;
                 plan.off_ring = cpus_off_ring(&opts.cpus);
                 if let Some(period) = sample_period {
                     plan.sampler = Some(sampler_for(&mut opts, period)?);
                 }
-                let mut att = Attachments::start(&plan, &meta).map_err(SessionError::Start)?;
+                let mut att = Attachments::start(&plan, &meta)?;
                 opts.sink = att.record_sink();
                 opts.live = att.live_sink();
                 let out = run_multiprocess(scn, &scn_path, &opts);
@@ -322,7 +320,7 @@ impl<'a> Session<'a> {
                 }
             }
             Workload::InProcess => {
-                let mut att = Attachments::start(&plan, &meta).map_err(SessionError::Start)?;
+                let mut att = Attachments::start(&plan, &meta)?;
                 match run_in_process(scn, &att) {
                     Ok(records) => (att, Outcome::InProcess(records)),
                     Err(e) => {
@@ -332,7 +330,7 @@ impl<'a> Session<'a> {
                 }
             }
             Workload::Replayed(records) => {
-                let mut att = Attachments::start(&plan, &meta).map_err(SessionError::Start)?;
+                let mut att = Attachments::start(&plan, &meta)?;
                 match record_all(scn, &records, &att) {
                     Ok(()) => (att, Outcome::InProcess(records)),
                     Err(e) => {
@@ -404,8 +402,8 @@ fn finish<T>(
     let watched = match att.stop_watchers() {
         Ok(w) => w,
         Err(e) => {
-            att.abort(&e);
-            return Err(SessionError::Failed(e));
+            att.abort(&e.to_string());
+            return Err(SessionError::Attach(e));
         }
     };
     let ran = Ran { outcome, watched };
@@ -416,9 +414,7 @@ fn finish<T>(
             return Err(SessionError::Failed(e));
         }
     };
-    let closed = att
-        .finish(&summary.to_value())
-        .map_err(SessionError::Failed)?;
+    let closed = att.finish(&summary.to_value())?;
     if let (Some(path), Some((_, st))) = (&log_path, &closed.log) {
         st.check_complete()
             .map_err(|e| SessionError::Failed(format!("{}: {e}", path.display())))?;

@@ -56,9 +56,41 @@ pub struct LoadSpec {
     pub n: usize,
 }
 
+/// Why the load could not be given, started or measured.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LoadError {
+    /// A `--load` value that does not parse (bad input).
+    #[error("--load {given:?}: {why}")]
+    Spec { given: String, why: String },
+    /// A worker could not be started.
+    #[error("{0}")]
+    Start(String),
+    /// A worker failed, or printed no count.
+    #[error("--load {spec}: worker (pid {pid}) {what}")]
+    Worker {
+        spec: LoadSpec,
+        pid: u32,
+        what: String,
+    },
+    /// In the worker process itself (`bench load-worker`).
+    #[error("{0}")]
+    InWorker(String),
+}
+
+/// For the callers that still return their errors as text.
+impl From<LoadError> for String {
+    fn from(e: LoadError) -> String {
+        e.to_string()
+    }
+}
+
 impl std::str::FromStr for LoadSpec {
-    type Err = String;
-    fn from_str(s: &str) -> Result<LoadSpec, String> {
+    type Err = LoadError;
+    fn from_str(s: &str) -> Result<LoadSpec, LoadError> {
+        let bad = |why: &str| LoadError::Spec {
+            given: s.to_string(),
+            why: why.to_string(),
+        };
         let (k, n) = match s.split_once(':') {
             Some((k, n)) => (k, Some(n)),
             None => (s, None),
@@ -68,20 +100,16 @@ impl std::str::FromStr for LoadSpec {
             "mem" => LoadKind::Mem,
             "io" => LoadKind::Io,
             _ => {
-                return Err(format!(
-                    "--load {s:?}: unknown kind {k:?}; expected cpu, mem or io, with an optional :N workers"
-                ))
+                return Err(bad(&format!(
+                    "unknown kind {k:?}; expected cpu, mem or io, with an optional :N workers"
+                )))
             }
         };
         let n = match n {
             None => qc_rt::allowed_cpus().len().max(1),
             Some(n) => match n.parse::<usize>() {
                 Ok(n) if (1..=64).contains(&n) => n,
-                _ => {
-                    return Err(format!(
-                        "--load {s:?}: N must be a number of workers in 1..=64"
-                    ))
-                }
+                _ => return Err(bad("N must be a number of workers in 1..=64")),
             },
         };
         Ok(LoadSpec { kind, n })
@@ -129,9 +157,12 @@ pub fn placement(ring_cpus: &[usize]) -> String {
 
 impl Load {
     /// Starts every worker of `specs` (none: an empty load).
-    pub fn start(specs: &[LoadSpec]) -> Result<Load, String> {
-        let exe = std::env::current_exe()
-            .map_err(|e| format!("--load: cannot find the bench's own executable: {e}"))?;
+    pub fn start(specs: &[LoadSpec]) -> Result<Load, LoadError> {
+        let exe = std::env::current_exe().map_err(|e| {
+            LoadError::Start(format!(
+                "--load: cannot find the bench's own executable: {e}"
+            ))
+        })?;
         let mut load = Load {
             workers: Vec::new(),
         };
@@ -144,10 +175,10 @@ impl Load {
                     .stderr(Stdio::inherit())
                     .spawn()
                     .map_err(|e| {
-                        format!(
+                        LoadError::Start(format!(
                             "--load {spec}: cannot start a worker ({} load-worker): {e}",
                             exe.display()
-                        )
+                        ))
                     })?;
                 let stdin = child.stdin.take();
                 load.workers.push((*spec, child, stdin));
@@ -158,11 +189,11 @@ impl Load {
 
     /// Stops every worker and returns the intensity per spec. A worker that fails or prints
     /// no count is an error naming its kind and pid.
-    pub fn stop(mut self) -> Result<Vec<LoadIntensity>, String> {
+    pub fn stop(mut self) -> Result<Vec<LoadIntensity>, LoadError> {
         self.finish()
     }
 
-    fn finish(&mut self) -> Result<Vec<LoadIntensity>, String> {
+    fn finish(&mut self) -> Result<Vec<LoadIntensity>, LoadError> {
         for w in &mut self.workers {
             w.2 = None; // EOF on the worker's stdin: it stops.
         }
@@ -204,7 +235,7 @@ impl Load {
                     }
                 }
                 Err(e) => {
-                    first_err.get_or_insert(format!("--load {spec}: worker (pid {pid}) {e}"));
+                    first_err.get_or_insert(LoadError::Worker { spec, pid, what: e });
                 }
             }
         }
@@ -262,12 +293,16 @@ pub fn intensity_text(v: &[LoadIntensity]) -> String {
 }
 
 /// The worker (`bench load-worker KIND`): runs until stdin closes, prints `ops elapsed_ns`.
-pub fn worker(kind: &str) -> Result<(), String> {
+pub fn worker(kind: &str) -> Result<(), LoadError> {
     let kind = match kind {
         "cpu" => LoadKind::Cpu,
         "mem" => LoadKind::Mem,
         "io" => LoadKind::Io,
-        _ => return Err(format!("load-worker {kind:?}: expected cpu, mem or io")),
+        _ => {
+            return Err(LoadError::InWorker(format!(
+                "load-worker {kind:?}: expected cpu, mem or io"
+            )))
+        }
     };
     let _ = qc_rt::die_with_parent(None);
     let stop = Arc::new(AtomicBool::new(false));
@@ -294,7 +329,8 @@ pub fn worker(kind: &str) -> Result<(), String> {
     };
     let ns = qc_rt::now_ns().saturating_sub(t0);
     let mut out = std::io::stdout();
-    writeln!(out, "{ops} {ns}").map_err(|e| format!("load-worker: stdout: {e}"))?;
+    writeln!(out, "{ops} {ns}")
+        .map_err(|e| LoadError::InWorker(format!("load-worker: stdout: {e}")))?;
     Ok(())
 }
 
@@ -334,24 +370,23 @@ fn mem_worker(stop: &AtomicBool) -> u64 {
     ops
 }
 
-fn io_worker(stop: &AtomicBool) -> Result<u64, String> {
+fn io_worker(stop: &AtomicBool) -> Result<u64, LoadError> {
+    let io =
+        |what: &str, e: std::io::Error| LoadError::InWorker(format!("load-worker io: {what}: {e}"));
     // A file without a name (unlinked from the start where the system allows): nothing to
     // plant or to leave behind, whatever happens to the worker.
-    let mut f =
-        tempfile::tempfile().map_err(|e| format!("load-worker io: a temporary file: {e}"))?;
+    let mut f = tempfile::tempfile().map_err(|e| io("a temporary file", e))?;
     let block = [0x5au8; 4096];
     let mut ops = 0u64;
     use std::io::Seek;
     while !stop.load(Ordering::Relaxed) {
-        f.write_all(&block)
-            .map_err(|e| format!("load-worker io: write: {e}"))?;
+        f.write_all(&block).map_err(|e| io("write", e))?;
         ops += 1;
         if ops.is_multiple_of(64) {
             let _ = f.sync_data();
         }
         if ops.is_multiple_of(1024) {
-            f.rewind()
-                .map_err(|e| format!("load-worker io: seek: {e}"))?;
+            f.rewind().map_err(|e| io("seek", e))?;
         }
     }
     Ok(ops)
@@ -374,11 +409,14 @@ mod tests {
         assert_eq!(s.to_string(), "cpu:2");
         assert!("mem".parse::<LoadSpec>().unwrap().n >= 1);
         let e = "disk:2".parse::<LoadSpec>().unwrap_err();
+        assert!(matches!(&e, LoadError::Spec { given, .. } if given == "disk:2"));
+        let e = e.to_string();
         assert!(
-            e.contains("\"disk\"") && e.contains("cpu, mem or io"),
+            e.starts_with("--load \"disk:2\": unknown kind \"disk\"")
+                && e.contains("cpu, mem or io"),
             "{e}"
         );
-        let e = "io:0".parse::<LoadSpec>().unwrap_err();
+        let e = "io:0".parse::<LoadSpec>().unwrap_err().to_string();
         assert!(e.contains("1..=64"), "{e}");
     }
 }

@@ -4,17 +4,17 @@
 //! the shared temporary folder.
 
 /// A new private folder in the system's temporary folder, its name starting with `prefix`.
-pub fn dir(prefix: &str) -> Result<tempfile::TempDir, String> {
+pub fn dir(prefix: &str) -> Result<tempfile::TempDir, crate::RunDirError> {
     tempfile::Builder::new()
         .prefix(prefix)
         // Owner only, whatever the umask (tempfile's own default follows the umask).
         .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o700))
         .tempdir()
         .map_err(|e| {
-            format!(
+            crate::RunDirError::Io(format!(
                 "cannot create a private folder in {}: {e}",
                 std::env::temp_dir().display()
-            )
+            ))
         })
 }
 

@@ -107,7 +107,7 @@ impl RunDir {
     }
 
     /// A new private temporary folder whose name starts with `prefix`, removed on drop.
-    pub fn temporary(prefix: &str) -> Result<RunDir, String> {
+    pub fn temporary(prefix: &str) -> Result<RunDir, RunDirError> {
         let t = crate::private_tmp::dir(prefix)?;
         Ok(RunDir {
             path: t.path().to_path_buf(),
@@ -117,9 +117,9 @@ impl RunDir {
     }
 
     /// `out` when given (kept), else a temporary folder.
-    pub fn out_or_temporary(out: Option<&Path>, prefix: &str) -> Result<RunDir, String> {
+    pub fn out_or_temporary(out: Option<&Path>, prefix: &str) -> Result<RunDir, RunDirError> {
         match out {
-            Some(d) => Ok(RunDir::kept(d)?),
+            Some(d) => RunDir::kept(d),
             None => RunDir::temporary(prefix),
         }
     }
@@ -134,9 +134,10 @@ impl RunDir {
     }
 
     /// Writes `text` to the file `name` of the folder and returns its path.
-    pub fn write(&self, name: &str, text: &str) -> Result<PathBuf, String> {
+    pub fn write(&self, name: &str, text: &str) -> Result<PathBuf, RunDirError> {
         let p = self.path.join(name);
-        std::fs::write(&p, text).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+        std::fs::write(&p, text)
+            .map_err(|e| RunDirError::Io(format!("{}: cannot write: {e}", p.display())))?;
         Ok(p)
     }
 }
