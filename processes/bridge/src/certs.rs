@@ -5,6 +5,7 @@
 //! pairs is replacing them).
 
 use crate::link::{CA_FILE, CLIENT_CERT, CLIENT_KEY, HOST_CERT, HOST_KEY};
+use crate::BridgeError;
 use rcgen::{
     BasicConstraints, CertificateParams, CertifiedIssuer, DnType, ExtendedKeyUsagePurpose, IsCa,
     KeyPair, KeyUsagePurpose,
@@ -25,15 +26,17 @@ pub struct Made {
     pub client_key: String,
 }
 
-fn err(what: &str) -> impl Fn(rcgen::Error) -> String + '_ {
-    move |e| format!("cannot make the {what}: {e}")
+fn err(what: &str) -> impl Fn(rcgen::Error) -> BridgeError + '_ {
+    move |e| BridgeError::Certs(format!("cannot make the {what}: {e}"))
 }
 
 /// A CA, a host pair for `host_names` (DNS names or IP addresses, as the local half's
 /// `--connect` names the host) and a client pair.
-pub fn make(host_names: &[String]) -> Result<Made, String> {
+pub fn make(host_names: &[String]) -> Result<Made, BridgeError> {
     if host_names.is_empty() {
-        return Err("a host certificate needs at least one name (--host-name)".into());
+        return Err(BridgeError::Certs(
+            "a host certificate needs at least one name (--host-name)".into(),
+        ));
     }
     let ca_key = KeyPair::generate().map_err(err("CA's key"))?;
     let mut ca = CertificateParams::new(Vec::<String>::new()).map_err(err("CA"))?;
@@ -50,7 +53,7 @@ pub fn make(host_names: &[String]) -> Result<Made, String> {
         p.key_usages = vec![KeyUsagePurpose::DigitalSignature];
         p.extended_key_usages = vec![usage];
         let cert = p.signed_by(&key, &ca).map_err(err(cn))?;
-        Ok::<_, String>((cert.pem(), key.serialize_pem()))
+        Ok::<_, BridgeError>((cert.pem(), key.serialize_pem()))
     };
     let (host_cert, host_key) = leaf(
         host_names.to_vec(),
@@ -73,21 +76,21 @@ pub fn make(host_names: &[String]) -> Result<Made, String> {
 
 /// Writes a `make` into `dir` (created 0700 if it does not exist): the certificates 0644, the
 /// private keys 0600. An existing file is never overwritten. Returns the files written.
-pub fn write(dir: &Path, host_names: &[String]) -> Result<Vec<PathBuf>, String> {
+pub fn write(dir: &Path, host_names: &[String]) -> Result<Vec<PathBuf>, BridgeError> {
     let files = [CA_FILE, HOST_CERT, HOST_KEY, CLIENT_CERT, CLIENT_KEY];
     if let Some(f) = files.iter().map(|f| dir.join(f)).find(|p| p.exists()) {
-        return Err(format!(
+        return Err(BridgeError::Certs(format!(
             "{} exists: `certs` never overwrites a certificate or a key (remove the folder's \
              files to make new ones)",
             f.display()
-        ));
+        )));
     }
     let m = make(host_names)?;
     std::fs::DirBuilder::new()
         .recursive(true)
         .mode(0o700)
         .create(dir)
-        .map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+        .map_err(|e| BridgeError::Certs(format!("{}: cannot create: {e}", dir.display())))?;
     let texts = [
         (&m.ca, 0o644),
         (&m.host_cert, 0o644),
@@ -103,9 +106,9 @@ pub fn write(dir: &Path, host_names: &[String]) -> Result<Vec<PathBuf>, String> 
             .create_new(true)
             .mode(mode)
             .open(&p)
-            .map_err(|e| format!("{}: cannot create: {e}", p.display()))?;
+            .map_err(|e| BridgeError::Certs(format!("{}: cannot create: {e}", p.display())))?;
         f.write_all(text.as_bytes())
-            .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+            .map_err(|e| BridgeError::Certs(format!("{}: cannot write: {e}", p.display())))?;
         written.push(p);
     }
     Ok(written)
@@ -132,6 +135,8 @@ mod tests {
         let key = std::fs::read_to_string(dir.join(HOST_KEY)).unwrap();
         assert!(key.contains("PRIVATE KEY"), "{key}");
         let e = write(&dir, &names).unwrap_err();
+        assert!(matches!(e, BridgeError::Certs(_)), "{e:?}");
+        let e = e.to_string();
         assert!(e.contains("never overwrites"), "{e}");
         assert!(write(&t.path().join("none"), &[]).is_err());
     }

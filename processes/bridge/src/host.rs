@@ -392,7 +392,7 @@ fn forward<I: WireBytes, O: WireBytes>(
     };
     let outputs = match link::publisher(session, protocol::out_key(&req.run_id)) {
         Ok(p) => p,
-        Err(e) => return Err(refuse(&query, e)),
+        Err(e) => return Err(refuse(&query, e.to_string())),
     };
     let (events, ended) = std::sync::mpsc::channel();
     let fwd = Arc::new(Forwarder {
@@ -415,7 +415,7 @@ fn forward<I: WireBytes, O: WireBytes>(
         })?;
     // The local half declared its subscriber before it asked.
     if let Err(e) = link::wait_matched(&fwd.outputs) {
-        return Err(refuse(&query, e));
+        return Err(refuse(&query, e.to_string()));
     }
     if let Err(e) = wait_connected(&in_svc, &out_svc, ring) {
         return Err(refuse(&query, e));
@@ -517,7 +517,7 @@ impl<I: WireBytes, O: WireBytes> Forwarder<I, O> {
         let stepped = match protocol::decode::<I>(&sample.payload().to_bytes()) {
             Ok(Received::Message(m)) => self.step(m, t_rx),
             Ok(Received::Error(e)) => Err(format!("the local half: {e}")),
-            Err(e) => Err(e),
+            Err(e) => Err(e.to_string()),
         };
         self.watch.last_ns.store(rt::now_ns(), Ordering::Release);
         self.watch.busy.store(false, Ordering::Release);

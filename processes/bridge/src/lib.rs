@@ -21,8 +21,11 @@
 pub mod certs;
 pub mod echo;
 pub mod emulate;
+mod error;
 pub mod host;
 pub mod link;
 pub mod local;
 pub mod protocol;
 pub mod wire_bytes;
+
+pub use error::BridgeError;

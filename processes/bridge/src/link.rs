@@ -2,6 +2,7 @@
 //! endpoint it is given (no multicast scouting: a bench run talks to its host and nothing else),
 //! and the publisher settings of the samples.
 
+use crate::BridgeError;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use zenoh::handlers::FifoChannelHandler;
@@ -46,7 +47,7 @@ pub const CLIENT_KEY: &str = "client.key";
 impl Tls {
     /// The files of `side` in the folder `dir` (`ca.pem`, and `host.pem` + `host.key` for the
     /// host, `client.pem` + `client.key` for the local half); an error names a missing one.
-    pub fn in_dir(dir: &Path, side: Side) -> Result<Tls, String> {
+    pub fn in_dir(dir: &Path, side: Side) -> Result<Tls, BridgeError> {
         let (cert, key) = match side {
             Side::Listen => (HOST_CERT, HOST_KEY),
             Side::Connect => (CLIENT_CERT, CLIENT_KEY),
@@ -58,12 +59,12 @@ impl Tls {
         };
         for f in [&tls.ca, &tls.cert, &tls.key] {
             if !f.is_file() {
-                return Err(format!(
+                return Err(BridgeError::Certs(format!(
                     "--certs {}: {} is missing (`qc-bridge certs --out DIR` makes the CA and \
                      both pairs; docs/security.md)",
                     dir.display(),
                     f.display()
-                ));
+                )));
             }
         }
         Ok(tls)
@@ -76,18 +77,18 @@ pub const SCHEME: &str = "tls/";
 /// The session's configuration: peer mode, the one endpoint, no scouting or gossip, TLS only
 /// with mutual authentication (each side checks the other's certificate against the CA; the
 /// local half also checks that the host's certificate names the address it connects to).
-pub fn config(side: Side, endpoint: &str, tls: &Tls) -> Result<Config, String> {
+pub fn config(side: Side, endpoint: &str, tls: &Tls) -> Result<Config, BridgeError> {
     if !endpoint.starts_with(SCHEME) {
-        return Err(format!(
+        return Err(BridgeError::Link(format!(
             "endpoint {endpoint:?}: the bridge speaks TLS only (tls/HOST:PORT), with a \
              certificate on each side (docs/security.md)"
-        ));
+        )));
     }
     let mut c = Config::default();
     let ep = serde_json_string(endpoint);
     let set = |c: &mut Config, k: &str, v: &str| {
         c.insert_json5(k, v)
-            .map_err(|e| format!("Zenoh configuration {k} = {v}: {e}"))
+            .map_err(|e| BridgeError::Link(format!("Zenoh configuration {k} = {v}: {e}")))
     };
     let path = |p: &Path| serde_json_string(&p.to_string_lossy());
     set(&mut c, "mode", "\"peer\"")?;
@@ -156,7 +157,7 @@ fn serde_json_string(s: &str) -> String {
 }
 
 /// Opens the session; the error names the endpoint.
-pub fn open(side: Side, endpoint: &str, tls: &Tls) -> Result<Session, String> {
+pub fn open(side: Side, endpoint: &str, tls: &Tls) -> Result<Session, BridgeError> {
     let what = match side {
         Side::Listen => "listen on",
         Side::Connect => "connect to",
@@ -171,7 +172,7 @@ pub fn open(side: Side, endpoint: &str, tls: &Tls) -> Result<Session, String> {
     };
     zenoh::open(config(side, endpoint, tls)?)
         .wait()
-        .map_err(|e| format!("Zenoh: cannot {what} {endpoint}{hint}: {e}"))
+        .map_err(|e| BridgeError::Link(format!("Zenoh: cannot {what} {endpoint}{hint}: {e}")))
 }
 
 /// The samples' publisher: no batching (each sample leaves at once), blocking instead of
@@ -179,14 +180,14 @@ pub fn open(side: Side, endpoint: &str, tls: &Tls) -> Result<Session, String> {
 pub fn publisher(
     session: &Session,
     key: String,
-) -> Result<zenoh::pubsub::Publisher<'static>, String> {
+) -> Result<zenoh::pubsub::Publisher<'static>, BridgeError> {
     session
         .declare_publisher(key.clone())
         .express(true)
         .congestion_control(CongestionControl::Block)
         .priority(Priority::RealTime)
         .wait()
-        .map_err(|e| format!("Zenoh: cannot declare the publisher {key}: {e}"))
+        .map_err(|e| BridgeError::Link(format!("Zenoh: cannot declare the publisher {key}: {e}")))
 }
 
 /// How a wait for a sample ended without one.
@@ -225,8 +226,13 @@ pub fn next_sample<E>(
 /// Waits until `publisher` has a matching subscriber (the other half's), at most
 /// [`OPEN_TIMEOUT`]; the error names the key. Declarations travel asynchronously: the matching
 /// listener's events say when the other half's subscriber has arrived.
-pub fn wait_matched(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), String> {
-    let err = |e: zenoh::Error| format!("Zenoh: matching status of {}: {e}", publisher.key_expr());
+pub fn wait_matched(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), BridgeError> {
+    let err = |e: zenoh::Error| {
+        BridgeError::Link(format!(
+            "Zenoh: matching status of {}: {e}",
+            publisher.key_expr()
+        ))
+    };
     let listener = publisher.matching_listener().wait().map_err(err)?;
     if publisher.matching_status().wait().map_err(err)?.matching() {
         return Ok(());
@@ -237,11 +243,11 @@ pub fn wait_matched(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), Stri
             return Ok(());
         }
     }
-    Err(format!(
+    Err(BridgeError::Link(format!(
         "Zenoh: nobody subscribed to {} within {} s",
         publisher.key_expr(),
         OPEN_TIMEOUT.as_secs()
-    ))
+    )))
 }
 
 #[cfg(test)]
@@ -270,6 +276,8 @@ mod tests {
     #[test]
     fn plain_tcp_is_refused() {
         let e = config(Side::Listen, "tcp/127.0.0.1:7447", &tls()).unwrap_err();
+        assert!(matches!(e, BridgeError::Link(_)), "{e:?}");
+        let e = e.to_string();
         assert!(e.contains("TLS only"), "{e}");
     }
 }

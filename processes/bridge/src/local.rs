@@ -104,7 +104,7 @@ impl RemoteLink {
         })?;
         let t1 = rt::now_ns();
         let bytes = sample.payload().to_bytes();
-        match protocol::decode_reply::<O>(&bytes).map_err(|e| self.fail(e))? {
+        match protocol::decode_reply::<O>(&bytes).map_err(|e| self.fail(e.to_string()))? {
             Received::Message((o, times)) => {
                 if let Some(s) = &mut self.segments {
                     s.record(tick, t1.saturating_sub(t0), &times);
@@ -286,7 +286,7 @@ pub fn run(
                 .into(),
         ));
     }
-    let tls = Tls::in_dir(certs, Side::Connect).map_err(StageError::Other)?;
+    let tls = Tls::in_dir(certs, Side::Connect).map_err(|e| StageError::Other(e.to_string()))?;
     let tls = &tls;
     let (env, link) = set_up_stage(role, args, |_| {
         RemoteLink::open(endpoint, tls, role, args).map_err(StageError::Other)

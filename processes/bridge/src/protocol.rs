@@ -16,6 +16,7 @@
 //!   ping with its bytes, from Zenoh's own callback, and nothing else.
 
 use crate::wire_bytes::WireBytes;
+use crate::BridgeError;
 use qc_stages::StageName;
 
 /// The version of this protocol; both halves must speak the same.
@@ -61,29 +62,30 @@ pub fn role_keys(role: StageName) -> &'static [&'static str] {
 }
 
 /// The part of the scenario `toml` (the run's resolved scenario) that the host of `role` needs.
-pub fn role_part(role: StageName, toml_text: &str) -> Result<String, String> {
+pub fn role_part(role: StageName, toml_text: &str) -> Result<String, BridgeError> {
     let mut t: toml::Table = toml_text
         .parse()
-        .map_err(|e| format!("the scenario is not TOML: {e}"))?;
+        .map_err(|e| BridgeError::Scenario(format!("the scenario is not TOML: {e}")))?;
     let keep = role_keys(role);
     t.retain(|k, _| keep.contains(&k));
-    toml::to_string(&t).map_err(|e| format!("cannot write the {} part: {e}", role.name()))
+    toml::to_string(&t)
+        .map_err(|e| BridgeError::Scenario(format!("cannot write the {} part: {e}", role.name())))
 }
 
 /// Checks that a caller's scenario text holds only the keys of `role`'s part; the error names
 /// the first other key (a `[stages]` table, for instance: the host runs its own stage).
-pub fn check_role_part(role: StageName, toml_text: &str) -> Result<toml::Table, String> {
+pub fn check_role_part(role: StageName, toml_text: &str) -> Result<toml::Table, BridgeError> {
     let t: toml::Table = toml_text
         .parse()
-        .map_err(|e| format!("the scenario part is not TOML: {e}"))?;
+        .map_err(|e| BridgeError::Scenario(format!("the scenario part is not TOML: {e}")))?;
     let keep = role_keys(role);
     if let Some(k) = t.keys().find(|k| !keep.contains(&k.as_str())) {
-        return Err(format!(
+        return Err(BridgeError::Scenario(format!(
             "the request holds `{k}`: a host takes only {} of a caller's scenario for the {} \
              (it runs its own stage, named when it was started)",
             keep.join(", "),
             role.name()
-        ));
+        )));
     }
     Ok(t)
 }
@@ -183,10 +185,12 @@ pub fn encode_reply<M: WireBytes>(m: &M, t: &HostTimes) -> Vec<u8> {
 }
 
 /// An output and the host's timing from a reply's bytes, or the host's error text.
-pub fn decode_reply<M: WireBytes>(bytes: &[u8]) -> Result<Received<(M, HostTimes)>, String> {
+pub fn decode_reply<M: WireBytes>(bytes: &[u8]) -> Result<Received<(M, HostTimes)>, BridgeError> {
     let n = std::mem::size_of::<M>();
     if bytes.len() == n + HostTimes::BYTES {
-        let times: &[u8; HostTimes::BYTES] = bytes[n..].try_into().map_err(|_| "internal")?;
+        let times: &[u8; HostTimes::BYTES] = bytes[n..]
+            .try_into()
+            .map_err(|_| BridgeError::Contract("internal: a reply's times".into()))?;
         return Ok(match decode::<M>(&bytes[..n])? {
             Received::Message(m) => Received::Message((m, HostTimes::from_bytes(times))),
             Received::Error(e) => Received::Error(e),
@@ -195,12 +199,12 @@ pub fn decode_reply<M: WireBytes>(bytes: &[u8]) -> Result<Received<(M, HostTimes
     Ok(match decode::<M>(bytes)? {
         // A bare message without the host's timing: another protocol.
         Received::Message(_) => {
-            return Err(format!(
+            return Err(BridgeError::Contract(format!(
             "a {} reply of {} bytes (expected {}): the two halves do not speak the same contract",
             M::TOPIC.name(),
             bytes.len(),
             n + HostTimes::BYTES
-        ))
+        )))
         }
         Received::Error(e) => Received::Error(e),
     })
@@ -226,17 +230,17 @@ pub enum Received<M> {
 
 /// A message from its bytes, or the host's error text; anything else is an error naming the
 /// topic and the length.
-pub fn decode<M: WireBytes>(bytes: &[u8]) -> Result<Received<M>, String> {
+pub fn decode<M: WireBytes>(bytes: &[u8]) -> Result<Received<M>, BridgeError> {
     if let Some(text) = bytes.strip_prefix(ERROR_PREFIX) {
         return Ok(Received::Error(String::from_utf8_lossy(text).into_owned()));
     }
     if bytes.len() != std::mem::size_of::<M>() {
-        return Err(format!(
+        return Err(BridgeError::Contract(format!(
             "a {} message of {} bytes (expected {}): the two halves do not speak the same contract",
             M::TOPIC.name(),
             bytes.len(),
             std::mem::size_of::<M>()
-        ));
+        )));
     }
     // SAFETY: the length is the message's; every bit pattern is a valid WireBytes message
     // (plain integers and floats, checked at compile time); read_unaligned because Zenoh's buffer has no alignment guarantee.
@@ -274,31 +278,34 @@ impl OpenRequest {
 
     /// Parses a request; the error says what is wrong with it (another protocol or version, a
     /// role that cannot be bridged).
-    pub fn parse(bytes: &[u8]) -> Result<OpenRequest, String> {
+    pub fn parse(bytes: &[u8]) -> Result<OpenRequest, BridgeError> {
         if bytes.len() > MAX_REQUEST_BYTES {
-            return Err(format!(
+            return Err(BridgeError::Contract(format!(
                 "a request of {} bytes (at most {MAX_REQUEST_BYTES})",
                 bytes.len()
-            ));
+            )));
         }
-        let text =
-            std::str::from_utf8(bytes).map_err(|_| "the request is not UTF-8".to_string())?;
+        let text = std::str::from_utf8(bytes)
+            .map_err(|_| BridgeError::Contract("the request is not UTF-8".into()))?;
         let (line, scenario) = text.split_once('\n').unwrap_or((text, ""));
         let f: Vec<&str> = line.split(' ').collect();
         if f.len() != 6 || f[0] != "qcbench-bridge" {
-            return Err(format!("not a qcbench bridge request: {line:?}"));
+            return Err(BridgeError::Contract(format!(
+                "not a qcbench bridge request: {line:?}"
+            )));
         }
         if f[1] != PROTOCOL.to_string() || f[2] != VERSION {
-            return Err(format!(
+            return Err(BridgeError::Contract(format!(
                 "the local half speaks protocol {} of qc-bridge {}, this host protocol {PROTOCOL} of {VERSION}",
                 f[1], f[2]
-            ));
+            )));
         }
-        let role: StageName = f[3].parse()?;
-        qc_runtime::names::validate_run_id(f[4])?;
+        let role: StageName = f[3].parse().map_err(BridgeError::Contract)?;
+        qc_runtime::names::validate_run_id(f[4])
+            .map_err(|e| BridgeError::Contract(e.to_string()))?;
         let input_timeout_ms = f[5]
             .parse()
-            .map_err(|_| format!("bad input timeout {:?}", f[5]))?;
+            .map_err(|_| BridgeError::Contract(format!("bad input timeout {:?}", f[5])))?;
         Ok(OpenRequest {
             role,
             run_id: f[4].to_string(),
@@ -335,6 +342,8 @@ mod tests {
         assert_eq!(back.hdr.tick, 42);
         // A wrong length is an error naming the topic; an error payload is the host's text.
         let e = decode::<EstimateMsg>(&b[1..]).unwrap_err();
+        assert!(matches!(e, BridgeError::Contract(_)), "{e:?}");
+        let e = e.to_string();
         assert!(e.contains("estimate") && e.contains("bytes"), "{e}");
         assert_eq!(
             decode::<EstimateMsg>(&error_payload("the stage died")).unwrap(),
@@ -366,7 +375,9 @@ mod tests {
         assert_eq!((encode(&back), times), (encode(&m), t));
         assert_eq!(t.total_ns(), 20_015 + u32::MAX as u64);
         // A bare message (the old protocol) is refused, naming the length; errors pass.
-        let e = decode_reply::<EstimateMsg>(&encode(&m)).unwrap_err();
+        let e = decode_reply::<EstimateMsg>(&encode(&m))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("reply of"), "{e}");
         assert_eq!(
             decode_reply::<EstimateMsg>(&error_payload("x")).unwrap(),
@@ -388,11 +399,16 @@ mod tests {
         let other = String::from_utf8(r.to_bytes())
             .unwrap()
             .replacen(VERSION, "0.0.9", 1);
-        let e = OpenRequest::parse(other.as_bytes()).unwrap_err();
+        let e = OpenRequest::parse(other.as_bytes())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("0.0.9"), "{e}");
         assert!(OpenRequest::parse(b"hello").is_err());
         let huge = vec![b'#'; MAX_REQUEST_BYTES + 1];
-        assert!(OpenRequest::parse(&huge).unwrap_err().contains("at most"));
+        assert!(OpenRequest::parse(&huge)
+            .unwrap_err()
+            .to_string()
+            .contains("at most"));
     }
 
     const CALLER: &str = "seed = 3\nduration = 2.0\n[plant]\nms = 300.0\n[road]\nclass = \"B\"\n\
@@ -409,6 +425,8 @@ mod tests {
         assert!(!part.contains("/any/file.fmu"), "{part}");
         // A caller that sends its [stages] (an FMU path of the host's disk) is refused.
         let e = check_role_part(StageName::Controller, CALLER).unwrap_err();
+        assert!(matches!(e, BridgeError::Scenario(_)), "{e:?}");
+        let e = e.to_string();
         // The first key it does not take is named (the table's keys in order: `estimator`).
         assert!(
             ["estimator", "fault", "road", "stages"]
@@ -420,7 +438,8 @@ mod tests {
             StageName::Controller,
             "[stages]\ncontroller = { fmu = \"/any/file.fmu\" }\n",
         )
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("holds `stages`") && e.contains("runs its own stage"),
             "{e}"
