@@ -117,23 +117,11 @@ fn iox_root() -> &'static Path {
 }
 
 /// A short iceoryx2 base for one run, not yet created, that no other call gets (see
-/// [`next_serial`]). At most 10 characters: the first 7 of `tag` and the number in base 36, so
-/// that the unix socket paths under it stay within `sun_path`.
+/// [`next_serial`]). At most 10 characters: the first 6 of `tag` and the number, so that the
+/// unix socket paths under it stay within `sun_path`.
 pub fn iox_base(tag: &str) -> PathBuf {
-    let head: String = tag.chars().take(7).collect();
-    iox_root().join(format!("{head}{}", base36(next_serial())))
-}
-
-fn base36(mut n: u64) -> String {
-    let digits = b"0123456789abcdefghijklmnopqrstuvwxyz";
-    let mut out = vec![digits[(n % 36) as usize]];
-    n /= 36;
-    while n > 0 {
-        out.push(digits[(n % 36) as usize]);
-        n /= 36;
-    }
-    out.reverse();
-    String::from_utf8(out).unwrap()
+    let head: String = tag.chars().take(6).collect();
+    iox_root().join(format!("{head}{}", next_serial()))
 }
 
 /// The iceoryx2 base `tag`, created if needed and never emptied (shared by a suite's runs).
