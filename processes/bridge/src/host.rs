@@ -195,6 +195,9 @@ fn accept(bytes: &[u8], opts: &HostOptions) -> Result<(OpenRequest, String, Scen
     Ok((req, text, scn))
 }
 
+/// How long the stage of a failed session has to end after its SIGTERM before it is killed.
+const FAILED_STAGE_GRACE: Duration = Duration::from_secs(1);
+
 /// One session, from its request to the stage's exit and the ring's cleanup.
 fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<String, String> {
     let bytes = query
@@ -229,7 +232,8 @@ fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<St
     if opts.delay.is_some() {
         eprintln!("qc-bridge: session {label}: {}", holds.summary());
     }
-    ring.end();
+    // A failed session's stage was kept for 10 s more, the host refusing every caller as busy.
+    ring.end(out.is_ok());
     let _ = hygiene::finish_run(&names);
     out.map(|()| label.clone())
         .map_err(|e| format!("session {label}: {e}"))
@@ -314,10 +318,20 @@ impl Ring {
         }
     }
 
-    /// Waits for the stage to exit (it does after the stop), else terminates it. The folder
-    /// goes when the ring drops, after the stage has been reaped.
-    fn end(&mut self) {
-        let until = Instant::now() + OPEN_TIMEOUT;
+    /// Ends the stage: after the stop (`stopped`) it exits by itself, and is given
+    /// [`OPEN_TIMEOUT`] to; after a failed session (a stage that never connected, a silent
+    /// local half) it is asked to end at once (SIGTERM: its clean end) and given
+    /// [`FAILED_STAGE_GRACE`]. Either way a stage still running then is killed. The folder goes
+    /// when the ring drops, after the stage has been reaped.
+    fn end(&mut self, stopped: bool) {
+        let grace = if stopped {
+            OPEN_TIMEOUT
+        } else {
+            // SAFETY: signals our own child, which has not been reaped (its pid is ours).
+            unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
+            FAILED_STAGE_GRACE
+        };
+        let until = Instant::now() + grace;
         while Instant::now() < until {
             if let Ok(Some(_)) = self.child.try_wait() {
                 break;

@@ -268,11 +268,19 @@ fn a_second_request_while_a_session_runs_is_refused_as_busy_at_once() {
     assert!(took < Duration::from_secs(3), "busy after {took:?}");
     // The first ends when its stage does not connect (bounded), the host after it.
     let r = first.join().unwrap();
+    let failed = Instant::now();
     assert!(
         matches!(&r, Err(e) if e.contains("did not connect")),
         "{r:?}"
     );
     let err = host.end(false);
+    // The failed session's stage is ended at once, not given the 10 s of a stopped one (the
+    // host, which ends after its one session, refused every caller as busy meanwhile).
+    let ended = failed.elapsed();
+    assert!(
+        ended < Duration::from_secs(5),
+        "the host ended {ended:?} after the failure"
+    );
     assert!(err.contains("refused a request: busy"), "{err}");
 }
 
