@@ -247,6 +247,13 @@ pub enum WaitEnd {
     Interrupted,
 }
 
+/// Held while a listener is made. iceoryx2 0.10 binds a listener's unix socket under a umask
+/// of its own (`UnixDatagramReceiver::bind`: `umask(!permission)`, then the old mask back), and
+/// the umask belongs to the whole process: two threads binding at once could leave the process
+/// with the temporary mask (0177) for good, and everything it made after without its execute
+/// bits. Listeners are made at start-up only, so the lock never meets the hot loop.
+static LISTENER_BIND: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Subscriber + listener of a topic.
 pub struct Inbox<M: TopicMsg, S: Service = ipc::Service> {
     subscriber: Subscriber<S, M, ()>,
@@ -267,6 +274,7 @@ impl<M: TopicMsg, S: Service> Inbox<M, S> {
                 RuntimeError::port(topic, format!("cannot create the subscriber: {e:?}"))
             })?;
         let listener = if with_listener {
+            let _one_at_a_time = LISTENER_BIND.lock().unwrap_or_else(|e| e.into_inner());
             Some(svc.event.listener_builder().create().map_err(|e| {
                 RuntimeError::port(topic, format!("cannot create the listener: {e:?}"))
             })?)
@@ -373,5 +381,54 @@ pub fn expected_counts(topic: Topic) -> PortCounts {
             notifiers: 1,
             listeners: 2,
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hygiene;
+    use crate::stage::create_node;
+
+    fn umask_now() -> libc::mode_t {
+        // SAFETY: umask only swaps the process's mask; the second call puts it back.
+        unsafe {
+            let m = libc::umask(0o022);
+            libc::umask(m);
+            m
+        }
+    }
+
+    /// iceoryx2 binds a listener's socket under a process-wide umask of its own and puts the
+    /// old one back after: two threads creating listeners at once could leave the process
+    /// with the first one's temporary mask for good (a suite run in one order saw its later
+    /// folders made 0600 and its scripts without their execute bit). Listeners are made one at
+    /// a time, and the process's umask is what it was.
+    #[test]
+    fn listeners_made_from_many_threads_leave_the_umask_as_it_was() {
+        let base = tempfile::Builder::new()
+            .prefix("qcbu-")
+            .tempdir_in("/tmp")
+            .unwrap();
+        let names = RunNames::with_base("umask", base.path().to_path_buf()).unwrap();
+        hygiene::prepare_run_root(&names).unwrap();
+        let node = create_node(&names, "qc-umask-test").unwrap();
+        let svc = open_topic::<TickMsg>(&node, &names).unwrap();
+        drop(node);
+        let before = umask_now();
+        std::thread::scope(|s| {
+            for _ in 0..MAX_LISTENERS {
+                s.spawn(|| {
+                    let node = create_node(&names, "qc-umask-test").unwrap();
+                    let svc = open_topic::<TickMsg>(&node, &names).unwrap();
+                    for _ in 0..50 {
+                        drop(Inbox::new(&svc, true).unwrap());
+                    }
+                });
+            }
+        });
+        drop(svc);
+        assert_eq!(umask_now(), before, "the process's umask changed");
+        let _ = hygiene::finish_run(&names);
     }
 }
