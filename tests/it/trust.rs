@@ -12,6 +12,16 @@ fn run(args: &[&str]) -> crate::common::BenchRun {
     run_in_base(c, &iox_base("trust"))
 }
 
+/// `bench export LOG --out OUT`.
+fn export(log: &Path, out: &Path) -> crate::common::BenchRun {
+    run(&[
+        "export",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// A car that stands still scores nothing: every physical input has physical bounds.
 #[test]
 fn physical_inputs_out_of_their_bounds_are_refused_naming_the_key() {
@@ -205,12 +215,7 @@ fn a_faulted_runs_replay_and_export_keep_its_faults() {
     assert_eq!(r.code, 0, "{}{}", r.stdout, r.stderr);
     // The export, with the fault's messages.
     let exp = dir.join("export");
-    let r = run(&[
-        "export",
-        log.to_str().unwrap(),
-        "--out",
-        exp.to_str().unwrap(),
-    ]);
+    let r = export(&log, &exp);
     assert_eq!(r.code, 0, "{}", r.stderr);
     let faults = std::fs::read_to_string(exp.join("fault.csv")).unwrap();
     let lines: Vec<&str> = faults.lines().collect();
@@ -218,20 +223,10 @@ fn a_faulted_runs_replay_and_export_keep_its_faults() {
     assert!(lines.len() > 100, "{} rows", lines.len());
     assert!(lines[1].contains(",0,meas.y2,stuck,"), "{}", lines[1]);
     // The same log again into its folder: fine; another run's into it: refused.
-    let r = run(&[
-        "export",
-        log.to_str().unwrap(),
-        "--out",
-        exp.to_str().unwrap(),
-    ]);
+    let r = export(&log, &exp);
     assert_eq!(r.code, 0, "{}", r.stderr);
     let other = b.join("run.mcap");
-    let r = run(&[
-        "export",
-        other.to_str().unwrap(),
-        "--out",
-        exp.to_str().unwrap(),
-    ]);
+    let r = export(&other, &exp);
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert!(
         r.stderr.contains("holds the export of another run"),
@@ -241,12 +236,7 @@ fn a_faulted_runs_replay_and_export_keep_its_faults() {
     // A file as --out.
     let file = dir.join("file.txt");
     std::fs::write(&file, "x").unwrap();
-    let r = run(&[
-        "export",
-        log.to_str().unwrap(),
-        "--out",
-        file.to_str().unwrap(),
-    ]);
+    let r = export(&log, &file);
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
     // A link planted in an export's folder is not written through.
@@ -255,12 +245,7 @@ fn a_faulted_runs_replay_and_export_keep_its_faults() {
     let planted = dir.join("planted");
     std::fs::create_dir(&planted).unwrap();
     std::os::unix::fs::symlink(&victim, planted.join("plant.csv")).unwrap();
-    let r = run(&[
-        "export",
-        log.to_str().unwrap(),
-        "--out",
-        planted.to_str().unwrap(),
-    ]);
+    let r = export(&log, &planted);
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
 }
