@@ -13,7 +13,16 @@ use std::time::{Duration, Instant};
 
 /// The `bench` binary of this build.
 pub fn bench() -> Command {
+    at_first_use();
     Command::new(env!("CARGO_BIN_EXE_bench"))
+}
+
+/// What the suite starts once, at the first test that asks this module for anything (a bench
+/// command, a folder, the serial lock): the Python environments' build, ahead of the tests that
+/// use them ([`python_env::build_ahead`]).
+fn at_first_use() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(python_env::build_ahead);
 }
 
 /// Runs `cmd`, asserts that it succeeded (else shows its stderr) and parses its stdout as JSON.
@@ -81,6 +90,7 @@ pub const PARENT_ROOT_ENV: &str = "QCB_TEST_PARENT_ROOT";
 
 /// A fresh, empty folder `tag` in this test process's private folder.
 pub fn tmpdir(tag: &str) -> PathBuf {
+    at_first_use();
     let d = test_root().join(format!("{tag}-{}", next_serial()));
     std::fs::create_dir(&d).unwrap();
     d
@@ -107,6 +117,7 @@ static SERIAL: Mutex<()> = Mutex::new(());
 /// One multi-process run at a time within a suite: each spawns four processes on a shared
 /// 2-core machine, and some have short watchdogs.
 pub fn serial() -> MutexGuard<'static, ()> {
+    at_first_use();
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
@@ -120,6 +131,7 @@ fn iox_root() -> &'static Path {
 /// [`next_serial`]). At most 10 characters: the first 6 of `tag` and the number, so that the
 /// unix socket paths under it stay within `sun_path`.
 pub fn iox_base(tag: &str) -> PathBuf {
+    at_first_use();
     let head: String = tag.chars().take(6).collect();
     iox_root().join(format!("{head}{}", next_serial()))
 }
