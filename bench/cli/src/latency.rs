@@ -114,10 +114,7 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
         spin_us: a.ring.spin_us,
         idle_spin: a.ring.idle_spin,
         watchdog: a.ring.watchdog(),
-        recorder: a
-            .recorder
-            .parse::<RecorderMode>()
-            .map_err(CliError::input)?,
+        recorder: a.recorder.parse::<RecorderMode>()?,
         live: a.live,
         out: a.out.clone(),
         load: parse_loads(&a.load)?,
@@ -134,7 +131,7 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
     } else {
         Bar::new("{spinner} {msg} [{bar:30}] {pos}/{len} ticks, {elapsed} (eta {eta})")
     };
-    let run = latency::run(&opts, &bar).map_err(CliError::run)?;
+    let run = latency::run(&opts, &bar)?;
     for r in &run.results {
         let mut seen = std::collections::BTreeSet::new();
         for w in &r.warnings {
@@ -158,7 +155,7 @@ pub fn execute(a: &LatencyArgs) -> Result<(), CliError> {
             std::fs::create_dir_all(dir)
                 .map_err(|e| CliError::run(format!("{}: cannot create: {e}", dir.display())))?;
         }
-        latency::write_report(&report, &command, &opts, &run).map_err(CliError::run)?;
+        latency::write_report(&report, &command, &opts, &run)?;
         if !a.json {
             println!("report: {}", report.display());
         }

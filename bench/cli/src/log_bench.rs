@@ -48,7 +48,7 @@ pub fn execute(a: &LogBenchArgs) -> Result<(), CliError> {
     match r {
         Ok(r) => println!("{r}"),
         Err(e) if a.python.is_none() => println!("  python reader: not measured: {e}"),
-        Err(e) => return Err(CliError::run(e)),
+        Err(e) => return Err(CliError::run(e.to_string())),
     }
     Ok(())
 }

@@ -60,7 +60,7 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
     } else {
         a.paths.clone()
     };
-    let files = regress::discover(&paths).map_err(CliError::input)?;
+    let files = regress::discover(&paths)?;
     let mut cases = Vec::new();
     for f in &files {
         cases.extend(regress::expand(f, &a.sets)?);
@@ -111,7 +111,7 @@ pub fn execute(a: &RegressArgs) -> Result<(), CliError> {
         );
         return write_part(&a.reports, part, &file, jobs.len(), &t);
     } else if !a.merge.is_empty() {
-        partition::merge(&a.merge, "regress", &fp, jobs.len()).map_err(CliError::input)?
+        partition::merge(&a.merge, "regress", &fp, jobs.len())?
     } else {
         let all: Vec<usize> = (0..jobs.len()).collect();
         let (results, t) = regress::run_jobs(&cases, &jobs, &all, &run, &run_fault, &pb);
@@ -238,7 +238,7 @@ fn write_part(
     std::fs::create_dir_all(reports)
         .map_err(|e| CliError::run(format!("{}: cannot create: {e}", reports.display())))?;
     let path = reports.join(part.file_name("regress"));
-    write_file(&path, &file.to_text().map_err(CliError::run)?)?;
+    write_file(&path, &file.to_text()?)?;
     println!(
         "part {part}: {} of {jobs} runs. Written: {} (combine the parts with --merge)",
         file.results.len(),

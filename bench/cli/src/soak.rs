@@ -83,7 +83,7 @@ pub fn execute(a: &SoakArgs) -> Result<(), CliError> {
         stall_us: a.stall_us,
         out: a.out.clone(),
     };
-    let r = soak::run(&opts).map_err(CliError::run)?;
+    let r = soak::run(&opts)?;
     let mut seen = std::collections::BTreeSet::new();
     for w in &r.warnings {
         if seen.insert(w) {
@@ -97,7 +97,7 @@ pub fn execute(a: &SoakArgs) -> Result<(), CliError> {
     #[cfg(feature = "figures")]
     let fig = {
         let fig = "soak_latency.svg";
-        soak::write_figure(&a.out.join(fig), &opts, &r).map_err(CliError::run)?;
+        soak::write_figure(&a.out.join(fig), &opts, &r)?;
         Some(fig)
     };
     #[cfg(not(feature = "figures"))]

@@ -55,12 +55,12 @@ fn command_line(a: &StudyArgs) -> String {
 
 /// Runs the study and writes the report.
 pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
-    let plan = cases::plan(&a.dir, a.seeds).map_err(CliError::input)?;
+    let plan = cases::plan(&a.dir, a.seeds)?;
     let fp = partition::fingerprint(&plan.describe());
     let n = plan.jobs.len();
     let results = if let Some(part) = a.partition {
         let share = part.share(n);
-        let results = cases::run_jobs(&plan, &share).map_err(CliError::run)?;
+        let results = cases::run_jobs(&plan, &share)?;
         let file = PartFile::new(
             "study",
             fp,
@@ -71,7 +71,7 @@ pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
         std::fs::create_dir_all(&a.out)
             .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.out.display())))?;
         let path = a.out.join(part.file_name("study"));
-        write_file(&path, &file.to_text().map_err(CliError::run)?)?;
+        write_file(&path, &file.to_text()?)?;
         println!(
             "part {part}: {} of {n} runs. Written: {} (combine the parts with --merge)",
             file.results.len(),
@@ -79,12 +79,12 @@ pub fn execute(a: &StudyArgs) -> Result<(), CliError> {
         );
         return Ok(());
     } else if !a.merge.is_empty() {
-        partition::merge(&a.merge, "study", &fp, n).map_err(CliError::input)?
+        partition::merge(&a.merge, "study", &fp, n)?
     } else {
-        cases::run_jobs(&plan, &(0..n).collect::<Vec<_>>()).map_err(CliError::run)?
+        cases::run_jobs(&plan, &(0..n).collect::<Vec<_>>())?
     };
     let runs = cases::assemble(plan, results);
-    let study = claims::build(&runs).map_err(CliError::input)?;
+    let study = claims::build(&runs)?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| CliError::run(format!("{}: cannot create: {e}", a.out.display())))?;
     #[cfg(feature = "figures")]

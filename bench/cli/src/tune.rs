@@ -89,8 +89,7 @@ pub fn execute(a: &TuneArgs) -> Result<(), CliError> {
     let reference = reference_of(a, &problem).map_err(CliError::input)?;
     let bar = Bar::new("tune {pos} evaluations {elapsed} {msg}");
     let outcome =
-        qc_suites::tune::tune(&problem, reference.as_ref(), &train, &test, a.budget, &bar)
-            .map_err(CliError::run)?;
+        qc_suites::tune::tune(&problem, reference.as_ref(), &train, &test, a.budget, &bar)?;
     qc_analysis::progress::Progress::done(&bar);
     let dir = a.out.clone().unwrap_or_else(|| {
         let stem = a
@@ -103,7 +102,7 @@ pub fn execute(a: &TuneArgs) -> Result<(), CliError> {
         .chain(std::env::args().skip(1))
         .collect::<Vec<_>>()
         .join(" ");
-    qc_suites::tune::report::write(&dir, &problem, &outcome, &command).map_err(CliError::run)?;
+    qc_suites::tune::report::write(&dir, &problem, &outcome, &command)?;
     print_outcome(&problem, &outcome, &dir);
     Ok(())
 }

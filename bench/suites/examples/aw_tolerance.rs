@@ -21,7 +21,7 @@ fn main() -> Result<(), String> {
         None => 20,
     };
     let paths: Vec<PathBuf> = args.iter().map(PathBuf::from).collect();
-    let files = discover(&paths)?;
+    let files = discover(&paths).map_err(|e| e.to_string())?;
     let (mut worst, mut runs) = (0.0f64, 0usize);
     let mut worst_at = String::new();
     for file in files {

@@ -19,6 +19,103 @@ pub const PART_FORMAT: &str = "qcbench-part/2";
 /// The bench version a part file records: parts of different versions do not merge.
 pub const BENCH_VERSION: &str = env!("CARGO_PKG_VERSION");
 
+/// Why a `--partition` does not parse, a part does not encode, or a set of parts does not merge.
+/// All but [`PartitionError::Encode`] are the input's fault (the flag or the files given).
+#[derive(Debug, thiserror::Error)]
+pub enum PartitionError {
+    /// `--partition` is not K/N with 1 <= K <= N.
+    #[error("`{text}`: expected K/N with 1 <= K <= N (e.g. 2/8)")]
+    Spec { text: String },
+    /// A part's results cannot be written as JSON.
+    #[error("cannot encode the part: {0}")]
+    Encode(serde_json::Error),
+    /// `--merge` without files.
+    #[error("--merge: no part files given")]
+    NoParts,
+    /// A part file cannot be read.
+    #[error("{}: cannot read: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// A file that is not a part file at all.
+    #[error("{}: not a part file (`bench {command} --partition K/N` writes them): {source}", path.display())]
+    NotAPart {
+        path: PathBuf,
+        command: String,
+        source: serde_json::Error,
+    },
+    /// A part file of another layout.
+    #[error("{}: part format `{format}`, this bench reads `{PART_FORMAT}`", path.display())]
+    Format { path: PathBuf, format: String },
+    /// A part of the other command (`regress`, `study`).
+    #[error("{}: a part of `bench {of}`, not of `bench {command}`", path.display())]
+    Command {
+        path: PathBuf,
+        of: String,
+        command: String,
+    },
+    /// A part file whose header reads but whose results do not.
+    #[error("{}: a broken part file: {source}", path.display())]
+    Broken {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+    /// A part written by another version of the bench.
+    #[error("{}: written by bench {version}, this is bench {BENCH_VERSION}: run every part and the merge with one bench", path.display())]
+    Version { path: PathBuf, version: String },
+    /// A part of another run (other scenarios, `--set` or `--seeds`).
+    #[error("{}: a part of another run ({jobs} jobs, fingerprint {fingerprint}; this merge's run has {want_jobs} jobs, fingerprint {want_fingerprint}): run every part and the merge with the same scenario paths, --set and --seeds", path.display())]
+    OtherRun {
+        path: PathBuf,
+        jobs: usize,
+        fingerprint: String,
+        want_jobs: usize,
+        want_fingerprint: String,
+    },
+    /// A part of another N than the first part's.
+    #[error("{}: part {k}/{n} does not go with {first}, part {first_k}/{first_n}", path.display())]
+    OtherN {
+        path: PathBuf,
+        k: usize,
+        n: usize,
+        first: String,
+        first_k: usize,
+        first_n: usize,
+    },
+    /// Two files of the same part.
+    #[error("{} and {} are both part {k}/{n}", path.display(), other.display())]
+    Twice {
+        path: PathBuf,
+        other: PathBuf,
+        k: usize,
+        n: usize,
+    },
+    /// A part whose jobs are not its share (an edited or truncated file).
+    #[error("{}: part {k}/{n} holds jobs {held} but its share is {share} (an edited or truncated file)", path.display())]
+    Share {
+        path: PathBuf,
+        k: usize,
+        n: usize,
+        held: String,
+        share: String,
+    },
+    /// Parts missing from the set.
+    #[error("--merge: part(s) {missing} missing ({given} of {n} given)")]
+    Missing {
+        missing: String,
+        given: usize,
+        n: usize,
+    },
+}
+
+impl PartitionError {
+    /// Whether the input (the flag or the part files given) is at fault, rather than the writing.
+    pub fn is_input(&self) -> bool {
+        !matches!(self, PartitionError::Encode(_))
+    }
+}
+
 /// One share of a run: part `k` of `n` (1 <= k <= n).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Partition {
@@ -27,9 +124,9 @@ pub struct Partition {
 }
 
 impl std::str::FromStr for Partition {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("`{s}`: expected K/N with 1 <= K <= N (e.g. 2/8)");
+    type Err = PartitionError;
+    fn from_str(s: &str) -> Result<Self, PartitionError> {
+        let bad = || PartitionError::Spec { text: s.into() };
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
         let k: usize = k.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;
@@ -111,8 +208,8 @@ impl<T: Serialize> PartFile<T> {
     }
 
     /// The file's text (JSON; floats round-trip exactly with serde_json's `float_roundtrip`).
-    pub fn to_text(&self) -> Result<String, String> {
-        serde_json::to_string(self).map_err(|e| format!("cannot encode the part: {e}"))
+    pub fn to_text(&self) -> Result<String, PartitionError> {
+        serde_json::to_string(self).map_err(PartitionError::Encode)
     }
 }
 
@@ -125,9 +222,9 @@ pub fn merge<T: DeserializeOwned>(
     command: &str,
     fp: &str,
     jobs: usize,
-) -> Result<Vec<T>, String> {
+) -> Result<Vec<T>, PartitionError> {
     if paths.is_empty() {
-        return Err("--merge: no part files given".into());
+        return Err(PartitionError::NoParts);
     }
     let mut parts: Vec<(PathBuf, PartFile<T>)> = Vec::new();
     for p in paths {
@@ -138,42 +235,51 @@ pub fn merge<T: DeserializeOwned>(
     let first = parts[0].0.display().to_string();
     let mut seen: Vec<Option<&Path>> = vec![None; n];
     for (p, part) in &parts {
-        let name = p.display();
+        let path = p.clone();
         if part.bench_version != BENCH_VERSION {
-            return Err(format!(
-                "{name}: written by bench {}, this is bench {BENCH_VERSION}: run every part and the merge with one bench",
-                part.bench_version
-            ));
+            return Err(PartitionError::Version {
+                path,
+                version: part.bench_version.clone(),
+            });
         }
         if part.fingerprint != fp || part.jobs != jobs {
-            return Err(format!(
-                "{name}: a part of another run ({} jobs, fingerprint {}; this merge's run has {jobs} jobs, fingerprint {fp}): run every part and the merge with the same scenario paths, --set and --seeds",
-                part.jobs, part.fingerprint
-            ));
+            return Err(PartitionError::OtherRun {
+                path,
+                jobs: part.jobs,
+                fingerprint: part.fingerprint.clone(),
+                want_jobs: jobs,
+                want_fingerprint: fp.into(),
+            });
         }
         if part.n != n || part.k == 0 || part.k > n {
-            return Err(format!(
-                "{name}: part {}/{} does not go with {first}, part {}/{n}",
-                part.k, part.n, parts[0].1.k
-            ));
+            return Err(PartitionError::OtherN {
+                path,
+                k: part.k,
+                n: part.n,
+                first: first.clone(),
+                first_k: parts[0].1.k,
+                first_n: n,
+            });
         }
         if let Some(other) = seen[part.k - 1] {
-            return Err(format!(
-                "{name} and {} are both part {}/{n}",
-                other.display(),
-                part.k
-            ));
+            return Err(PartitionError::Twice {
+                path,
+                other: other.to_path_buf(),
+                k: part.k,
+                n,
+            });
         }
         seen[part.k - 1] = Some(p.as_path());
         let share = Partition { k: part.k, n }.share(jobs);
         let held: Vec<usize> = part.results.iter().map(|(j, _)| *j).collect();
         if held != share {
-            return Err(format!(
-                "{name}: part {}/{n} holds jobs {} but its share is {} (an edited or truncated file)",
-                part.k,
-                list(&held),
-                list(&share)
-            ));
+            return Err(PartitionError::Share {
+                path,
+                k: part.k,
+                n,
+                held: list(&held),
+                share: list(&share),
+            });
         }
     }
     let missing: Vec<String> = (0..n)
@@ -181,11 +287,11 @@ pub fn merge<T: DeserializeOwned>(
         .map(|i| format!("{}/{n}", i + 1))
         .collect();
     if !missing.is_empty() {
-        return Err(format!(
-            "--merge: part(s) {} missing ({} of {n} given)",
-            missing.join(", "),
-            parts.len()
-        ));
+        return Err(PartitionError::Missing {
+            missing: missing.join(", "),
+            given: parts.len(),
+            n,
+        });
     }
     let mut out: Vec<Option<T>> = (0..jobs).map(|_| None).collect();
     for (_, part) in parts {
@@ -197,36 +303,39 @@ pub fn merge<T: DeserializeOwned>(
     Ok(out.into_iter().flatten().collect())
 }
 
-fn read_part<T: DeserializeOwned>(p: &Path, command: &str) -> Result<PartFile<T>, String> {
-    let text =
-        std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))?;
+fn read_part<T: DeserializeOwned>(p: &Path, command: &str) -> Result<PartFile<T>, PartitionError> {
+    let text = std::fs::read_to_string(p).map_err(|source| PartitionError::Read {
+        path: p.to_path_buf(),
+        source,
+    })?;
     // The header first, so that a part of the other command or format says so plainly.
     #[derive(Deserialize)]
     struct Header {
         format: String,
         command: String,
     }
-    let h: Header = serde_json::from_str(&text).map_err(|e| {
-        format!(
-            "{}: not a part file (`bench {command} --partition K/N` writes them): {e}",
-            p.display()
-        )
+    let h: Header = serde_json::from_str(&text).map_err(|source| PartitionError::NotAPart {
+        path: p.to_path_buf(),
+        command: command.into(),
+        source,
     })?;
     if h.format != PART_FORMAT {
-        return Err(format!(
-            "{}: part format `{}`, this bench reads `{PART_FORMAT}`",
-            p.display(),
-            h.format
-        ));
+        return Err(PartitionError::Format {
+            path: p.to_path_buf(),
+            format: h.format,
+        });
     }
     if h.command != command {
-        return Err(format!(
-            "{}: a part of `bench {}`, not of `bench {command}`",
-            p.display(),
-            h.command
-        ));
+        return Err(PartitionError::Command {
+            path: p.to_path_buf(),
+            of: h.command,
+            command: command.into(),
+        });
     }
-    serde_json::from_str(&text).map_err(|e| format!("{}: a broken part file: {e}", p.display()))
+    serde_json::from_str(&text).map_err(|source| PartitionError::Broken {
+        path: p.to_path_buf(),
+        source,
+    })
 }
 
 /// `0, 3, 6` (at most a few, then the count).
@@ -255,7 +364,14 @@ mod tests {
 
     #[test]
     fn partitions_parse_and_cover_every_job_once() {
-        assert_eq!("2/3".parse::<Partition>(), Ok(Partition { k: 2, n: 3 }));
+        assert_eq!(
+            "2/3".parse::<Partition>().unwrap(),
+            Partition { k: 2, n: 3 }
+        );
+        assert_eq!(
+            "4/3".parse::<Partition>().unwrap_err().to_string(),
+            "`4/3`: expected K/N with 1 <= K <= N (e.g. 2/8)"
+        );
         for bad in ["0/3", "4/3", "1/0", "3", "a/b", "1/3/4", ""] {
             assert!(bad.parse::<Partition>().is_err(), "{bad}");
         }
@@ -293,7 +409,11 @@ mod tests {
         let p3 = write(&dir, "c.json", &part(3, 3, 7, "f"));
         let m: Vec<u32> = merge(&[p3.clone(), p1.clone(), p2.clone()], "regress", "f", 7).unwrap();
         assert_eq!(m, vec![0, 10, 20, 30, 40, 50, 60]);
-        let err = |paths: &[PathBuf], fp: &str| merge::<u32>(paths, "regress", fp, 7).unwrap_err();
+        let err = |paths: &[PathBuf], fp: &str| {
+            merge::<u32>(paths, "regress", fp, 7)
+                .unwrap_err()
+                .to_string()
+        };
         let e = err(&[p1.clone(), p2.clone()], "f");
         assert!(e.contains("3/3 missing"), "{e}");
         let e = err(&[p1.clone(), p2.clone(), p2.clone()], "f");

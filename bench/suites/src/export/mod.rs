@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 use qc_log::LoggedRun;
 
 pub use qc_log::columns::{tables, unit_of, Column, Table, Values};
-pub use reader_bench::{python_reader_bench, PythonFigures, ReaderBench, Round};
+pub use reader_bench::{python_reader_bench, PythonFigures, ReaderBench, ReaderBenchError, Round};
 
 /// What an export to Parquet says in a bench built without the `parquet` feature (the verb
 /// refuses `--format parquet` before, naming the feature).
@@ -167,7 +167,7 @@ pub fn export_log(
         let written = match format {
             Format::Csv => csv::write_table(t, &path).map_err(|e| e.to_string()),
             #[cfg(feature = "parquet")]
-            Format::Parquet => parquet::write_table(t, &path),
+            Format::Parquet => parquet::write_table(t, &path).map_err(|e| e.to_string()),
             #[cfg(not(feature = "parquet"))]
             Format::Parquet => Err(PARQUET_NOT_BUILT.to_string()),
         };

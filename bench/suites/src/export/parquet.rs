@@ -56,11 +56,7 @@ fn properties(t: &Table) -> Result<WriterProperties, ParquetError> {
         .build())
 }
 
-pub(super) fn write_table(t: &Table, path: &Path) -> Result<(), String> {
-    write(t, path).map_err(|e| e.to_string())
-}
-
-fn write(t: &Table, path: &Path) -> Result<(), ParquetError> {
+pub(super) fn write_table(t: &Table, path: &Path) -> Result<(), ParquetError> {
     let schema = Arc::new(parse_message_type(&message_type(t))?);
     let file = File::create(path).map_err(|e| ParquetError::External(Box::new(e)))?;
     let mut w = SerializedFileWriter::new(file, schema, Arc::new(properties(t)?))?;

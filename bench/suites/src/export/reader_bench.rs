@@ -15,8 +15,8 @@ use std::time::Instant;
 
 use serde::Deserialize;
 
-use super::{export, Format};
-use qc_log::read_run;
+use super::{export, ExportError, Format};
+use qc_log::{read_run, LogError};
 
 /// The topic and ticks of the selective read: 1 s in the middle of the log.
 const ONE_TOPIC: &str = "/plant";
@@ -206,6 +206,32 @@ impl fmt::Display for ReaderBench {
     }
 }
 
+/// Why the reader benchmark has no figures (a failed run).
+#[derive(Debug, thiserror::Error)]
+pub enum ReaderBenchError {
+    /// The log does not read.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// Its Parquet export was not written.
+    #[error(transparent)]
+    Export(#[from] ExportError),
+    /// The Python interpreter cannot be started.
+    #[error("cannot start `{python}`: {source}")]
+    Start {
+        python: String,
+        source: std::io::Error,
+    },
+    /// The Python script failed: the last line of its stderr, as Python wrote it.
+    #[error("`{python}` could not read the log with qcbench.log: {last} (pip install './python[pandas,parquet]')")]
+    Python { python: String, last: String },
+    /// The script's output is not its figures.
+    #[error("the Python benchmark printed no figures ({0})")]
+    Figures(serde_json::Error),
+    /// The Python reader's selective read differs from its whole read.
+    #[error("the selective read of {ONE_TOPIC} ticks {from}..{to} gave {rows} rows that differ from the whole read's")]
+    Selective { from: u64, to: u64, rows: u64 },
+}
+
 /// Exports `log` as Parquet into `dir` (a scratch folder), then `rounds` rounds of the bench's
 /// full read and the script with `python`; returns their figures.
 pub fn python_reader_bench(
@@ -213,10 +239,10 @@ pub fn python_reader_bench(
     dir: &Path,
     python: &str,
     rounds: usize,
-) -> Result<ReaderBench, String> {
-    let run = read_run(log).map_err(|e| e.to_string())?;
+) -> Result<ReaderBench, ReaderBenchError> {
+    let run = read_run(log)?;
     let n = run.records.len() as u64;
-    export(&run, dir, Format::Parquet).map_err(|e| e.to_string())?;
+    export(&run, dir, Format::Parquet)?;
     drop(run);
     let from = n / 2;
     let ticks = (from, (from + 1000).min(n));
@@ -227,7 +253,7 @@ pub fn python_reader_bench(
     };
     for i in 0..rounds.max(1) {
         let (c0, t0) = (qc_rt::process_cpu_seconds(), Instant::now());
-        let run = read_run(log).map_err(|e| e.to_string())?;
+        let run = read_run(log)?;
         let (bench_read_s, bench_read_cpu_s) = (
             t0.elapsed().as_secs_f64(),
             qc_rt::process_cpu_seconds() - c0,
@@ -247,21 +273,26 @@ pub fn python_reader_bench(
             .arg(ticks.0.to_string())
             .arg(ticks.1.to_string())
             .output()
-            .map_err(|e| format!("cannot start `{python}`: {e}"))?;
+            .map_err(|source| ReaderBenchError::Start {
+                python: python.into(),
+                source,
+            })?;
         if !o.status.success() {
             let err = String::from_utf8_lossy(&o.stderr);
             let last = err.lines().last().unwrap_or("").to_string();
-            return Err(format!(
-                "`{python}` could not read the log with qcbench.log: {last} (pip install './python[pandas,parquet]')"
-            ));
+            return Err(ReaderBenchError::Python {
+                python: python.into(),
+                last,
+            });
         }
-        let python: PythonFigures = serde_json::from_slice(&o.stdout)
-            .map_err(|e| format!("the Python benchmark printed no figures ({e})"))?;
+        let python: PythonFigures =
+            serde_json::from_slice(&o.stdout).map_err(ReaderBenchError::Figures)?;
         if !python.one_same || python.one_rows != ticks.1 - ticks.0 {
-            return Err(format!(
-                "the selective read of {ONE_TOPIC} ticks {}..{} gave {} rows that differ from the whole read's",
-                ticks.0, ticks.1, python.one_rows
-            ));
+            return Err(ReaderBenchError::Selective {
+                from: ticks.0,
+                to: ticks.1,
+                rows: python.one_rows,
+            });
         }
         out.rounds.push(Round {
             bench_read_s,

@@ -1,5 +1,6 @@
 //! The Markdown report (`reports/latency.md`), its histogram, and the README's latency block.
 
+use super::LatencyError;
 use super::*;
 use qc_analysis::fmt::{md_table, md_table_head, Align};
 
@@ -123,7 +124,7 @@ pub fn write_report(
     command: &str,
     opts: &LatencyOptions,
     run: &LatencyRun,
-) -> Result<Option<PathBuf>, String> {
+) -> Result<Option<PathBuf>, LatencyError> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -151,8 +152,7 @@ pub fn write_report(
         })
         .collect();
     #[cfg(feature = "figures")]
-    let fig = qc_report::figures::report::write_latency_figure(dir, &fig_name, &data)
-        .map_err(|e| e.to_string())?;
+    let fig = qc_report::figures::report::write_latency_figure(dir, &fig_name, &data)?;
     #[cfg(not(feature = "figures"))]
     let fig: Option<PathBuf> = {
         let _ = (&data, &fig_name, dir);
@@ -204,8 +204,7 @@ pub fn write_report(
         .collect();
     #[cfg(feature = "figures")]
     {
-        qc_report::figures::timeline::write_timeline(&dir.join(&tl_name), &panels)
-            .map_err(|e| e.to_string())?;
+        qc_report::figures::timeline::write_timeline(&dir.join(&tl_name), &panels)?;
         let _ = writeln!(
             md,
             "![misses by cause]({tl_name})\n\n*Every missed deadline (filled) and every tick over {} µs \
@@ -234,7 +233,10 @@ pub fn write_report(
              p50, p99 and p99.9 marked.*\n"
         );
     }
-    std::fs::write(path, md).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    std::fs::write(path, md).map_err(|source| LatencyError::Write {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok(fig)
 }
 

@@ -21,6 +21,9 @@
 //! (e.g. a controller written in Python against the same law in Rust), recorded like the bench
 //! ring, so that one invocation compares the two and the bare transport.
 
+mod error;
+pub use error::{LatencyError, UnknownRecorder};
+
 use qc_analysis::attribution::Attribution;
 use qc_analysis::platform::PlatformRecord;
 use qc_analysis::progress::Progress;
@@ -49,13 +52,13 @@ pub enum RecorderMode {
 }
 
 impl std::str::FromStr for RecorderMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownRecorder;
+    fn from_str(s: &str) -> Result<Self, UnknownRecorder> {
         match s {
             "on" => Ok(RecorderMode::On),
             "off" => Ok(RecorderMode::Off),
             "both" => Ok(RecorderMode::Both),
-            _ => Err(format!("recorder {s:?}: expected on, off or both")),
+            _ => Err(UnknownRecorder { text: s.into() }),
         }
     }
 }
@@ -247,7 +250,7 @@ impl LatencyRun {
 
 /// Runs the benchmark: `rounds` rounds of every ring. A ring that fails ends the benchmark with
 /// an error naming the ring, the round and the cause; its log is closed with the reason.
-pub fn run(opts: &LatencyOptions, progress: &dyn Progress) -> Result<LatencyRun, String> {
+pub fn run(opts: &LatencyOptions, progress: &dyn Progress) -> Result<LatencyRun, LatencyError> {
     // `--out`, else a private temporary folder removed when this returns.
     let dir = RunDir::out_or_temporary(opts.out.as_deref(), "qcbench-latency-")?;
     let ticks = opts.ticks_per_round();
@@ -298,7 +301,7 @@ pub fn run(opts: &LatencyOptions, progress: &dyn Progress) -> Result<LatencyRun,
         &mut done_ticks,
     );
     if let Err(e) = res {
-        watchers.abort(&e);
+        watchers.abort(&e.to_string());
         return Err(e);
     }
     let watched = watchers.stop_watchers()?;
@@ -321,17 +324,18 @@ fn run_round(
     dir: &RunDir,
     remote: &mut Option<RemoteResult>,
     progress: Arc<AtomicU64>,
-) -> Result<Option<RingResult>, String> {
+) -> Result<Option<RingResult>, LatencyError> {
+    let no_stage = LatencyError::Internal("no bridged stage");
     match (ring, remote.as_mut()) {
         (Ring::Zenoh, Some(rem)) => {
-            let b = rem.stage.clone().ok_or("internal: no bridged stage")?;
+            let b = rem.stage.clone().ok_or(no_stage)?;
             run_zenoh_ring(opts, &b, r, ticks, dir.path()).map(|rtt| {
                 rem.zenoh_rtt_ns.extend(rtt);
                 None
             })
         }
         (Ring::Vs, Some(rem)) => {
-            let b = rem.stage.clone().ok_or("internal: no bridged stage")?;
+            let b = rem.stage.clone().ok_or(no_stage)?;
             let (path, env) = segments_env(dir.path(), r);
             run_ring(opts, ring, r, ticks, dir, progress, vec![env]).and_then(|out| {
                 let (rtt, rows) = read_segments(&path, b.role, &out.timing)?;
@@ -355,7 +359,7 @@ fn rings_loop(
     ticks: u64,
     rounds: u32,
     done_ticks: &mut u64,
-) -> Result<(), String> {
+) -> Result<(), LatencyError> {
     for r in 0..rounds {
         for ring in opts.order(r) {
             bar.note(&format!("round {}/{rounds}: {}", r + 1, ring.label()));
@@ -377,7 +381,11 @@ fn rings_loop(
             });
             let out = out.map_err(|e| {
                 bar.failed();
-                format!("{} ring, round {}: {e}", ring.key(), r + 1)
+                LatencyError::Ring {
+                    ring: ring.key(),
+                    round: r + 1,
+                    source: Box::new(e),
+                }
             })?;
             *done_ticks += ticks;
             bar.position(*done_ticks);
@@ -387,7 +395,7 @@ fn rings_loop(
             let slot = results
                 .iter_mut()
                 .find(|x| x.ring == ring)
-                .ok_or("internal: ring missing")?;
+                .ok_or(LatencyError::Internal("ring missing"))?;
             let offset = slot.timing.len();
             slot.missed_ticks
                 .extend(out.missed_ticks.iter().map(|k| offset + k));
@@ -414,7 +422,7 @@ fn run_ring(
     dir: &RunDir,
     progress: Arc<AtomicU64>,
     stage_env: Vec<(String, String)>,
-) -> Result<RingResult, String> {
+) -> Result<RingResult, LatencyError> {
     let (scenario, resolved, file) = match (&opts.vs, ring) {
         (Some((s, text)), Ring::Vs) => (s, text, "scenario.vs.resolved.toml"),
         _ => (&opts.scenario, &opts.resolved, "scenario.resolved.toml"),
@@ -442,23 +450,21 @@ fn run_ring(
     if ring == Ring::Live {
         session = session.live(LiveSpec::LoopbackViewer);
     }
-    let report = session
-        .run(|ran| {
-            let ticks = ran.outcome.records().len();
-            let summary = RunSummary {
-                mode: Some("bench latency".into()),
-                ticks: Some(ticks as u64),
-                ..RunSummary::default()
-            };
-            Ok((summary, ()))
-        })
-        .map_err(|e| e.to_string())?;
+    let report = session.run(|ran| {
+        let ticks = ran.outcome.records().len();
+        let summary = RunSummary {
+            mode: Some("bench latency".into()),
+            ticks: Some(ticks as u64),
+            ..RunSummary::default()
+        };
+        Ok((summary, ()))
+    })?;
     let closed = report.closed;
     let out = report
         .ran
         .outcome
         .into_ring()
-        .ok_or("internal: a latency ring ran in process")?;
+        .ok_or(LatencyError::Internal("a latency ring ran in process"))?;
     let (blocked, bytes) = match &closed.log {
         Some((path, stats)) => (
             stats.sender_blocked,

@@ -10,6 +10,7 @@
 //! account of every round trip (qc_runtime::names::ENV_BRIDGE_SEGMENTS), which gives the
 //! segments: the local half's own time, Zenoh both ways, and the host's parts on its clock.
 
+use super::LatencyError;
 use super::*;
 use qc_runtime::names::{BRIDGE_SEGMENT_FIELDS, ENV_BRIDGE_SEGMENTS};
 use qc_stages::StageName;
@@ -119,7 +120,7 @@ pub fn run_zenoh_ring(
     round: u32,
     ticks: u64,
     dir: &Path,
-) -> Result<Vec<u64>, String> {
+) -> Result<Vec<u64>, LatencyError> {
     let out = dir.join(format!("round{}-zenoh.rtt", round + 1));
     let mut cmd = Command::new(&b.program);
     cmd.args(["ping", "--connect", &b.connect, "--certs", &b.certs])
@@ -143,23 +144,28 @@ pub fn run_zenoh_ring(
     let res = cmd
         .stdout(std::process::Stdio::null())
         .output()
-        .map_err(|e| format!("{} ping: cannot start: {e}", b.program))?;
+        .map_err(|source| LatencyError::PingStart {
+            program: b.program.clone(),
+            source,
+        })?;
     if !res.status.success() {
         let err = String::from_utf8_lossy(&res.stderr);
-        return Err(format!(
-            "{} ping ({}): {}",
-            b.program,
-            res.status,
-            err.trim().lines().last().unwrap_or("no message")
-        ));
+        return Err(LatencyError::Ping {
+            program: b.program.clone(),
+            status: res.status,
+            message: err.trim().lines().last().unwrap_or("no message").into(),
+        });
     }
-    let bytes = std::fs::read(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let bytes = std::fs::read(&out).map_err(|source| LatencyError::Read {
+        path: out.clone(),
+        source,
+    })?;
     if bytes.len() % 8 != 0 || bytes.len() as u64 / 8 != ticks {
-        return Err(format!(
-            "{}: {} bytes, expected {ticks} round trips of 8",
-            out.display(),
-            bytes.len()
-        ));
+        return Err(LatencyError::RoundTrips {
+            path: out,
+            bytes: bytes.len(),
+            ticks,
+        });
     }
     Ok(bytes
         .chunks_exact(8)
@@ -184,15 +190,18 @@ pub fn read_segments(
     path: &Path,
     role: StageName,
     timing: &[TickTiming],
-) -> Result<(Vec<u64>, Vec<SegmentRow>), String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+) -> Result<(Vec<u64>, Vec<SegmentRow>), LatencyError> {
+    let bytes = std::fs::read(path).map_err(|source| LatencyError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let row_bytes = 4 * BRIDGE_SEGMENT_FIELDS;
     if bytes.len() % row_bytes != 0 {
-        return Err(format!(
-            "{}: {} bytes, not rows of {row_bytes}",
-            path.display(),
-            bytes.len()
-        ));
+        return Err(LatencyError::Segments {
+            path: path.to_path_buf(),
+            bytes: bytes.len(),
+            row_bytes,
+        });
     }
     let stage_ns = |t: &TickTiming| match role {
         StageName::Sensor => t.sensor_pub_ns.checked_sub(t.sensor_in_ns),

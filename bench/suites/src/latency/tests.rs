@@ -318,5 +318,8 @@ fn the_bridged_segments_join_the_rings_ticks() {
     assert_eq!(seg[1], [100, 430, 10, 100, 200, 100, 50, 10]);
     std::fs::write(&path, &bytes[..31]).unwrap();
     let e = read_segments(&path, qc_stages::StageName::Controller, &timing).unwrap_err();
-    assert!(e.contains("not rows of 32"), "{e}");
+    assert_eq!(
+        e.to_string(),
+        format!("{}: 31 bytes, not rows of 32", path.display())
+    );
 }

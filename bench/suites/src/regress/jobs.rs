@@ -10,8 +10,8 @@ pub struct Outcome {
     pub results: Vec<CaseResult>,
 }
 
-/// How one seed of a case is run: its metrics as a JSON object, or an error.
-pub type RunFn = dyn Fn(&Case, u64) -> Result<Map<String, Value>, String> + Sync;
+/// How one seed of a case is run: its metrics as a JSON object, or why it gave none.
+pub type RunFn = dyn Fn(&Case, u64) -> Result<Map<String, Value>, RunError> + Sync;
 
 /// How one seed of a fault case is run (across the stage processes): how the run ended.
 pub type FaultFn = dyn Fn(&Case, u64) -> FaultOutcome + Sync;
@@ -26,8 +26,8 @@ pub fn jobs_of(cases: &[Case]) -> Vec<(usize, u64)> {
         .collect()
 }
 
-/// What one job produced: a seed's metrics (or the error of its run), or how a fault case's
-/// seed ended.
+/// What one job produced: a seed's metrics (or the error of its run, as the text the reports
+/// show: a part file carries it to the merge), or how a fault case's seed ended.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum JobOutcome {
@@ -122,7 +122,7 @@ pub fn run_jobs(
     let (t0, c0) = (std::time::Instant::now(), qc_rt::process_cpu_seconds());
     let out = parallel_map(&plain, |&j| {
         let (i, seed) = jobs[j];
-        let r = timed(|| run(&cases[i], seed));
+        let r = timed(|| run(&cases[i], seed).map_err(|e| e.to_string()));
         progress.step();
         r
     });

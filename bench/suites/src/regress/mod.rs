@@ -13,7 +13,9 @@ use qc_analysis::scenario_file;
 use qc_scenario::run_in_process;
 use qc_scenario::{Band, BandStat, FaultCfg, FaultKind, Scenario, ScenarioError};
 use qc_session::orchestrator::{run_multiprocess, MpError, MpOptions};
-use qc_stages::score::RunMetrics;
+use qc_session::RunDirError;
+use qc_stages::divergence::Divergence;
+use qc_stages::score::{RunMetrics, ScoreError};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
@@ -56,17 +58,73 @@ impl Case {
     }
 }
 
+/// Why `bench regress` found no scenario files to run.
+#[derive(Debug, thiserror::Error)]
+pub enum DiscoverError {
+    /// A folder given cannot be listed.
+    #[error("{}: cannot read the folder: {source}", path.display())]
+    Folder {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// The folders and files given hold no `*.toml`.
+    #[error("no scenario files (*.toml) in {}", paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))]
+    NoScenarios { paths: Vec<PathBuf> },
+}
+
+/// Why one seed of a case gave no metrics (the text a report and a part file carry).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The run stopped at a value a stage rejected.
+    #[error("{0}")]
+    Diverged(#[from] Divergence),
+    /// The run's records do not score.
+    #[error("{0}")]
+    Score(#[from] ScoreError),
+    /// The metrics are not a JSON object.
+    #[error("cannot encode metrics")]
+    Encode,
+    /// The paired run of a signal-fault case (its faults off) diverged.
+    #[error("the paired run without faults: {0}")]
+    PairedDiverged(Divergence),
+    /// The paired run of a signal-fault case (its faults off) does not score.
+    #[error("the paired run without faults: {0}")]
+    PairedScore(ScoreError),
+    /// The run stopped before the window its signal faults are measured in.
+    #[error("the run ended before its faults' window")]
+    BeforeFaultWindow,
+    /// The robustness metrics are not a JSON object.
+    #[error("cannot encode the robustness metrics")]
+    EncodeRobustness,
+}
+
+/// Why a fault case's run could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum FaultStartError {
+    /// The private folder for its resolved scenario cannot be made.
+    #[error(transparent)]
+    Folder(#[from] RunDirError),
+    /// The resolved scenario cannot be written.
+    #[error("{}: cannot write: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
 /// Lists the `*.toml` files of the folders (or files) given, sorted, and those of their
 /// subfolders (after the folder's own files; a subfolder without any is skipped).
-pub fn discover(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+pub fn discover(paths: &[PathBuf]) -> Result<Vec<PathBuf>, DiscoverError> {
     let mut out = Vec::new();
     for p in paths {
         if p.is_file() {
             out.push(p.clone());
             continue;
         }
-        let rd = std::fs::read_dir(p)
-            .map_err(|e| format!("{}: cannot read the folder: {e}", p.display()))?;
+        let rd = std::fs::read_dir(p).map_err(|source| DiscoverError::Folder {
+            path: p.clone(),
+            source,
+        })?;
         let entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
         let mut files: Vec<PathBuf> = entries
             .iter()
@@ -86,14 +144,9 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
         }
     }
     if out.is_empty() {
-        return Err(format!(
-            "no scenario files (*.toml) in {}",
-            paths
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        return Err(DiscoverError::NoScenarios {
+            paths: paths.to_vec(),
+        });
     }
     Ok(out)
 }
@@ -145,7 +198,7 @@ pub const FAULT_EXIT_STATUS: i32 = qc_runtime::stage::INJECTED_EXIT_STATUS;
 
 /// How a fault case's run ended: `Ok(None)` it completed, `Ok(Some(e))` it failed with `e`,
 /// `Err` it could not be started.
-pub type FaultOutcome = Result<Option<MpError>, String>;
+pub type FaultOutcome = Result<Option<MpError>, FaultStartError>;
 
 /// One seed of a fault case: what happened (one line) and whether it is what the fault expects
 /// ([`fault_verdict`]).
@@ -302,7 +355,10 @@ pub fn run_fault_case(scn: &Scenario, seed: u64) -> FaultOutcome {
     let dir = qc_session::private_tmp::dir("qcbench-fault-")?;
     let path = dir.path().join("scenario.resolved.toml");
     std::fs::write(&path, scn.to_toml_string())
-        .map_err(|e| format!("{}: cannot write: {e}", path.display()))
+        .map_err(|source| FaultStartError::Write {
+            path: path.clone(),
+            source,
+        })
         .map(|_| {
             let opts = MpOptions {
                 watchdog: FAULT_WATCHDOG,
@@ -313,16 +369,16 @@ pub fn run_fault_case(scn: &Scenario, seed: u64) -> FaultOutcome {
 }
 
 /// Runs one seed of a case in process.
-pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Value>, String> {
+pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Value>, RunError> {
     let scn = Scenario {
         seed,
         ..scn.clone()
     };
-    let recs = run_in_process(&scn).map_err(|d| d.to_string())?;
-    let m: RunMetrics = scn.score(&recs).map_err(|e| e.to_string())?;
+    let recs = run_in_process(&scn)?;
+    let m: RunMetrics = scn.score(&recs)?;
     let mut o = match serde_json::to_value(&m) {
         Ok(Value::Object(o)) => o,
-        _ => return Err("cannot encode metrics".into()),
+        _ => return Err(RunError::Encode),
     };
     if !scn.faults.is_empty() {
         o.extend(robustness_metrics(&scn, &recs)?);
@@ -335,21 +391,18 @@ pub fn run_case_in_process(scn: &Scenario, seed: u64) -> Result<Map<String, Valu
 fn robustness_metrics(
     scn: &Scenario,
     faulted: &[qc_stages::TickRecord],
-) -> Result<Map<String, Value>, String> {
+) -> Result<Map<String, Value>, RunError> {
     let clean_scn = Scenario {
         faults: Vec::new(),
         ..scn.clone()
     };
-    let clean =
-        run_in_process(&clean_scn).map_err(|d| format!("the paired run without faults: {d}"))?;
-    clean_scn
-        .score(&clean)
-        .map_err(|e| format!("the paired run without faults: {e}"))?;
+    let clean = run_in_process(&clean_scn).map_err(RunError::PairedDiverged)?;
+    clean_scn.score(&clean).map_err(RunError::PairedScore)?;
     let r = qc_stages::fault::robustness(faulted, &clean, &scn.fault_plan())
-        .ok_or("the run ended before its faults' window")?;
+        .ok_or(RunError::BeforeFaultWindow)?;
     match serde_json::to_value(r) {
         Ok(Value::Object(o)) => Ok(o),
-        _ => Err("cannot encode the robustness metrics".into()),
+        _ => Err(RunError::EncodeRobustness),
     }
 }
 

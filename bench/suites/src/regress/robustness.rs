@@ -75,14 +75,23 @@ pub fn phase_of(from: u64, to: u64, switch_on: u64) -> Phase {
     }
 }
 
+/// Why a seed has no value of a band's metric.
+#[derive(Debug, thiserror::Error)]
+enum NoSeedValue {
+    #[error("the run failed")]
+    RunFailed,
+    #[error("no finite `{0}`")]
+    NotFinite(String),
+}
+
 /// A seed's metric: its value, or why there is none (the run failed, or the metric is not a
 /// finite number).
-fn seed_value(run: &Result<Map<String, Value>, String>, key: &str) -> Result<f64, String> {
+fn seed_value(run: &Result<Map<String, Value>, String>, key: &str) -> Result<f64, NoSeedValue> {
     match run {
-        Err(_) => Err("the run failed".into()),
+        Err(_) => Err(NoSeedValue::RunFailed),
         Ok(m) => match m.get(key).and_then(Value::as_f64) {
             Some(v) if v.is_finite() => Ok(v),
-            _ => Err(format!("no finite `{key}`")),
+            _ => Err(NoSeedValue::NotFinite(key.into())),
         },
     }
 }
@@ -135,7 +144,7 @@ pub fn band_outcome(
             match seed_value(run, &b.metric) {
                 Ok(v) if band_holds(b, v) => held.push(v),
                 Ok(v) => failed.push((*seed, fmt_sig(v, 4))),
-                Err(why) => failed.push((*seed, why)),
+                Err(why) => failed.push((*seed, why.to_string())),
             }
         }
         // Seeds without a run (a partial outcome) fail too: the band is a claim about each.

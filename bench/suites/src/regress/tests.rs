@@ -58,7 +58,16 @@ fn a_fault_case_passes_only_when_the_run_fails_as_the_fault_says() {
     ));
     assert!(!ok(&exit, watchdog(StageName::Estimator, 1000, false)));
     assert!(!ok(&exit, Ok(None)));
-    assert!(!ok(&exit, Err("cannot write".into())));
+    let unwritable = FaultStartError::Write {
+        path: "scenario.resolved.toml".into(),
+        source: std::io::Error::from(std::io::ErrorKind::PermissionDenied),
+    };
+    let (observed, passed) = fault_verdict(&exit, &Err(unwritable));
+    assert!(!passed);
+    assert!(
+        observed.starts_with("could not run: scenario.resolved.toml: cannot write: "),
+        "{observed}"
+    );
     assert_eq!(
         fault_verdict(&exit, &Ok(None)).0,
         "the run completed without error"

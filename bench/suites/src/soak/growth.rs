@@ -145,18 +145,15 @@ pub fn bytes_per_tick() -> u64 {
 }
 
 /// An error when `ticks` would hold more than 80 % of the `available` memory (bytes).
-pub fn check_memory(ticks: u64, available: u64) -> Result<(), String> {
+pub fn check_memory(ticks: u64, available: u64) -> Result<(), super::SoakError> {
     let need = ticks.saturating_mul(bytes_per_tick());
     if need as f64 > 0.8 * available as f64 {
-        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
-        return Err(format!(
-            "a soak of {ticks} ticks keeps every tick in memory ({} bytes per tick: the physics \
-             record, the timing and the platform sample): {:.1} GiB, more than 80 % of the \
-             {:.1} GiB available (MemAvailable in /proc/meminfo); choose a shorter --duration",
-            bytes_per_tick(),
-            gib(need),
-            gib(available)
-        ));
+        return Err(super::SoakError::Memory {
+            ticks,
+            per_tick: bytes_per_tick(),
+            need,
+            available,
+        });
     }
     Ok(())
 }
@@ -265,7 +262,7 @@ mod tests {
         // An hour fits in 24 GiB; a day does not.
         let gib24 = 24u64 << 30;
         assert!(check_memory(3_600_000, gib24).is_ok());
-        let e = check_memory(86_400_000, gib24).unwrap_err();
+        let e = check_memory(86_400_000, gib24).unwrap_err().to_string();
         assert!(
             e.contains("86400000 ticks") && e.contains("24.0 GiB available"),
             "{e}"

@@ -24,9 +24,11 @@
 //! timing say: the trend of each resource against its bound, the latency per bucket, the
 //! memory a soak needs), [`report`] (the JSON, the Markdown and the figure's data).
 
+mod error;
 pub mod growth;
 pub mod report;
 
+pub use error::SoakError;
 pub use growth::{
     bytes_per_tick, check_memory, growth, growth_on_ring_clock, memory_bound_kib, per_bucket,
     Growth, INDEX_BYTES_PER_CHUNK,
@@ -123,16 +125,9 @@ impl SoakResult {
 
 /// The soak's summary (its timing, the attribution of its misses, the platform's stalls) and
 /// the attribution.
-fn summarise(opts: &SoakOptions, ran: &Ran) -> Result<(RunSummary, Attribution), String> {
-    let out = ran
-        .outcome
-        .ring()
-        .ok_or("internal: the soak ran in process")?;
-    let platform = ran
-        .watched
-        .platform
-        .as_ref()
-        .ok_or("internal: the soak ran without its platform thread")?;
+fn summarise(opts: &SoakOptions, ran: &Ran) -> Result<(RunSummary, Attribution), SoakError> {
+    let out = ran.outcome.ring().ok_or(IN_PROCESS)?;
+    let platform = ran.watched.platform.as_ref().ok_or(NO_PLATFORM)?;
     let missed: Vec<usize> = out.missed_ticks.iter().map(|&k| k as usize).collect();
     let attribution = qc_analysis::attribution::attribute(
         &out.timing,
@@ -161,8 +156,11 @@ fn summarise(opts: &SoakOptions, ran: &Ran) -> Result<(RunSummary, Attribution),
     Ok((summary, attribution))
 }
 
+const IN_PROCESS: SoakError = SoakError::Internal("the soak ran in process");
+const NO_PLATFORM: SoakError = SoakError::Internal("the soak ran without its platform thread");
+
 /// Runs the soak.
-pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
+pub fn run(opts: &SoakOptions) -> Result<SoakResult, SoakError> {
     let ticks = (opts.duration_s * 1000.0).round().max(1.0) as u64;
     if let Some(avail) = mem_available() {
         check_memory(ticks, avail)?;
@@ -188,25 +186,16 @@ pub fn run(opts: &SoakOptions) -> Result<SoakResult, String> {
             capacity: (ticks + 10_000) as usize,
         })
         .sample_resources(opts.sample)
-        .run(|ran| summarise(opts, ran))
-        .map_err(|e| e.to_string())?;
+        .run(|ran| summarise(opts, ran).map_err(|e| e.to_string()))?;
     let (log, rs) = report
         .closed
         .log
-        .ok_or("internal: the soak's log is missing")?;
+        .ok_or(SoakError::Internal("the soak's log is missing"))?;
     let attribution = report.value;
     let mut samples = report.ran.watched.samples.unwrap_or_default();
-    let platform = report
-        .ran
-        .watched
-        .platform
-        .ok_or("internal: the soak ran without its platform thread")?;
-    let out = report
-        .ran
-        .outcome
-        .into_ring()
-        .ok_or("internal: the soak ran in process")?;
-    let back = qc_analysis::log_analysis::read_log(&log, true).map_err(|e| e.to_string())?;
+    let platform = report.ran.watched.platform.ok_or(NO_PLATFORM)?;
+    let out = report.ran.outcome.into_ring().ok_or(IN_PROCESS)?;
+    let back = qc_analysis::log_analysis::read_log(&log, true)?;
     let warmup = (opts.duration_s * 0.1).max(opts.sample.as_secs_f64() * 0.5);
     let expected_samples = (opts.duration_s / opts.sample.as_secs_f64()).floor() as usize;
     Ok(SoakResult {

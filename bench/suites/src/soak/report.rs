@@ -174,11 +174,14 @@ pub fn write_figure(
     path: &std::path::Path,
     opts: &SoakOptions,
     r: &SoakResult,
-) -> Result<(), String> {
+) -> Result<(), super::SoakError> {
     let buckets = per_bucket(&r.timing, opts.bucket_s)
         .into_iter()
         .map(|(t, loop_latency, _)| (t, loop_latency))
         .collect::<Vec<_>>();
-    qc_report::figures::soak::write_buckets(path, opts.bucket_s, &buckets)
-        .map_err(|e| e.to_string())
+    Ok(qc_report::figures::soak::write_buckets(
+        path,
+        opts.bucket_s,
+        &buckets,
+    )?)
 }

@@ -5,11 +5,12 @@
 //! the exact filter's window with the rule off the maximum-likelihood fit of that window: the
 //! information bound of Table 7.2).
 
+use super::{ClaimsError, PlanError, RunError, RunFailure};
 use crate::regress::{discover, expand, Case};
 use qc_analysis::parallel::parallel_map;
 use qc_scenario::run_in_process;
 use qc_scenario::Scenario;
-use qc_stages::ml::ds0_bound;
+use qc_stages::ml::{ds0_bound, FitError};
 use qc_stages::score::RunMetrics;
 use qc_stages::types::{Ds0Stop, Measurement, TickRecord};
 use std::path::Path;
@@ -100,10 +101,10 @@ fn digest(meas: &[Measurement]) -> u64 {
 }
 
 /// The ML fits of a window.
-fn fit_window(scn: &Scenario, meas: &[Measurement]) -> Result<WindowFit, String> {
+fn fit_window(scn: &Scenario, meas: &[Measurement]) -> Result<WindowFit, FitError> {
     let (fit, bracket) = scn.ds0_fit();
-    let exact = ds0_bound(meas, &fit, bracket, &T72_STOP_TICKS).map_err(|e| e.to_string())?;
-    let euler = ds0_bound(meas, &fit.with_euler(), bracket, &[]).map_err(|e| e.to_string())?;
+    let exact = ds0_bound(meas, &fit, bracket, &T72_STOP_TICKS)?;
+    let euler = ds0_bound(meas, &fit.with_euler(), bracket, &[])?;
     Ok(WindowFit {
         ds0: exact.ds0,
         sd: exact.sd,
@@ -160,7 +161,7 @@ impl StudyRuns {
     }
     /// The case of scenario `name` whose swept values are exactly `vals` (`key`, value as in
     /// the TOML file, strings quoted), e.g. `("controller.kind", "\"osmc\"")`.
-    pub fn get(&self, name: &str, vals: &[(&str, &str)]) -> Result<&CaseRuns, String> {
+    pub fn get(&self, name: &str, vals: &[(&str, &str)]) -> Result<&CaseRuns, ClaimsError> {
         let label = vals
             .iter()
             .map(|(k, v)| format!("{k}={v}"))
@@ -169,10 +170,9 @@ impl StudyRuns {
         self.cases
             .iter()
             .find(|c| c.case.name == name && c.case.label == label)
-            .ok_or_else(|| {
-                format!(
-                    "the study needs the case `{name} [{label}]`; its scenario file must sweep exactly these keys in this order"
-                )
+            .ok_or_else(|| ClaimsError::NoCase {
+                name: name.into(),
+                label,
             })
     }
 }
@@ -198,15 +198,19 @@ fn keep_for(case: &Case) -> Keep {
     }
 }
 
-fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, String> {
+fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, RunError> {
     let t0 = std::time::Instant::now();
     let scn = Scenario {
         seed,
         ..scn.clone()
     };
-    let failed = |e: String| format!("{} seed {seed}: {e}", scn.name);
-    let recs: Vec<TickRecord> = run_in_process(&scn).map_err(|d| failed(d.to_string()))?;
-    let m = scn.score(&recs).map_err(|e| failed(e.to_string()))?;
+    let failed = |why: RunFailure| RunError {
+        scenario: scn.name.clone(),
+        seed,
+        why,
+    };
+    let recs: Vec<TickRecord> = run_in_process(&scn).map_err(|d| failed(d.into()))?;
+    let m = scn.score(&recs).map_err(|e| failed(e.into()))?;
     let start = m.active_start_tick as usize;
     let mut run = Run {
         seed,
@@ -235,11 +239,11 @@ fn run_one(scn: &Scenario, seed: u64, keep: Keep) -> Result<Run, String> {
         let meas: Vec<Measurement> = recs[..start].iter().map(|r| r.meas).collect();
         run.window = digest(&meas);
         if keep.fit {
-            run.fit = Some(fit_window(&scn, &meas).map_err(|e| {
-                failed(format!(
-                    "no maximum-likelihood fit of its {}-tick d_s0 window: {e}",
-                    meas.len()
-                ))
+            run.fit = Some(fit_window(&scn, &meas).map_err(|source| {
+                failed(RunFailure::NoFit {
+                    ticks: meas.len(),
+                    source,
+                })
             })?);
         }
     }
@@ -269,9 +273,11 @@ impl StudyPlan {
 /// Loads the study folder (its `*.toml` files, not its subfolders), checks that every family
 /// the study needs is there, and settles the seeds: `seeds` (1..=N) or the files' own seeds,
 /// which must be the same in every file so that cases pair by seed.
-pub fn plan(dir: &Path, seeds: Option<u64>) -> Result<StudyPlan, String> {
+pub fn plan(dir: &Path, seeds: Option<u64>) -> Result<StudyPlan, PlanError> {
     if !dir.is_dir() {
-        return Err(format!("{}: not a folder of scenario files", dir.display()));
+        return Err(PlanError::NotAFolder {
+            dir: dir.to_path_buf(),
+        });
     }
     let files: Vec<_> = discover(&[dir.to_path_buf()])?
         .into_iter()
@@ -279,39 +285,36 @@ pub fn plan(dir: &Path, seeds: Option<u64>) -> Result<StudyPlan, String> {
         .collect();
     let mut cases = Vec::new();
     for f in &files {
-        cases.extend(expand(f, &[]).map_err(|e| e.to_string())?);
+        cases.extend(expand(f, &[])?);
     }
     for name in REQUIRED {
         if !cases.iter().any(|c| c.name == name) {
-            return Err(format!(
-                "{}: no scenario named `{name}` (the study needs {})",
-                dir.display(),
-                REQUIRED.join(", ")
-            ));
+            return Err(PlanError::MissingFamily {
+                dir: dir.to_path_buf(),
+                name,
+            });
         }
     }
     let seed_list: Vec<u64> = match seeds {
-        Some(0) => return Err("--seeds: must be at least 1".into()),
+        Some(0) => return Err(PlanError::NoSeeds),
         Some(n) => (1..=n).collect(),
         None => {
             let first = cases[0].seeds.clone();
             if let Some(c) = cases.iter().find(|c| c.seeds != first) {
-                return Err(format!(
-                    "{}: runs seeds {:?} but {} runs {:?}: the study pairs cases by seed, so every file needs the same [sweep] seeds",
-                    c.file.display(),
-                    c.seeds,
-                    cases[0].file.display(),
-                    first
-                ));
+                return Err(PlanError::OtherSeeds {
+                    file: c.file.clone(),
+                    seeds: c.seeds.clone(),
+                    first_file: cases[0].file.clone(),
+                    first,
+                });
             }
             first
         }
     };
     if let Some(c) = cases.iter().find(|c| c.scenario.fault.is_some()) {
-        return Err(format!(
-            "{}: a [fault] scenario has no metrics; it does not belong in the study",
-            c.file.display()
-        ));
+        return Err(PlanError::FaultScenario {
+            file: c.file.clone(),
+        });
     }
     for c in &mut cases {
         c.seeds = seed_list.clone();
@@ -326,7 +329,7 @@ pub fn plan(dir: &Path, seeds: Option<u64>) -> Result<StudyPlan, String> {
 
 /// Runs the jobs `selected` (indices into the plan's jobs) on all cores. A run that went
 /// non-finite or diverged has no metrics: the study fails naming it.
-pub fn run_jobs(plan: &StudyPlan, selected: &[usize]) -> Result<Vec<Run>, String> {
+pub fn run_jobs(plan: &StudyPlan, selected: &[usize]) -> Result<Vec<Run>, RunError> {
     let keeps: Vec<Keep> = plan.cases.iter().map(keep_for).collect();
     parallel_map(selected, |&j| {
         let (i, seed) = plan.jobs[j];

@@ -7,9 +7,13 @@
 
 pub mod cases;
 pub mod claims;
+mod error;
 pub mod junit;
 pub mod markdown;
 pub mod verdict;
+
+pub use claims::ClaimsError;
+pub use error::{PlanError, RunError, RunFailure};
 
 /// The default study folder and report folder.
 pub const DEFAULT_DIR: &str = "scenarios/thesis";

@@ -4,11 +4,13 @@
 //! test seeds the search never saw, paired by seed, with the 95 % interval of the paired ratio
 //! (`HeldOut`); the report, the figure and the tuned scenario (`report`).
 
+mod error;
 pub mod optimise;
 pub mod problem;
 pub mod report;
 pub mod spec;
 
+pub use error::{NoValue, SpecError, TuneError, UnknownMetric};
 use problem::{Evaluation, Problem};
 use qc_analysis::progress::Progress;
 use qc_analysis::stats::{paired_ratio, Summary};
@@ -85,10 +87,10 @@ pub fn tune(
     test: &[u64],
     iterations: u64,
     progress: &dyn Progress,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, TuneError> {
     let start_u = problem.start_unit();
     let trace = optimise::search(problem, train, &start_u, iterations, progress)?;
-    let best = trace.best().ok_or("the search evaluated no point")?;
+    let best = trace.best().ok_or(TuneError::NoPoint)?;
     let mut held_out = held_out(problem, &start_u, &trace.evaluations[best].u, test)?;
     if let Some(r) = reference {
         held_out.reference = Some(r.evaluate(&start_u, test)?);
@@ -108,16 +110,16 @@ fn held_out(
     start: &[f64],
     tuned: &[f64],
     seeds: &[u64],
-) -> Result<HeldOut, String> {
+) -> Result<HeldOut, TuneError> {
     let start = problem.evaluate(start, seeds)?;
     let tuned = problem.evaluate(tuned, seeds)?;
     let (a, b) = (
         problem
             .per_run(&start.runs)
-            .map_err(|e| format!("the starting settings on the test seeds: {e}"))?,
+            .map_err(TuneError::StartOnTest)?,
         problem
             .per_run(&tuned.runs)
-            .map_err(|e| format!("the tuned settings on the test seeds: {e}"))?,
+            .map_err(TuneError::TunedOnTest)?,
     );
     let difference = Summary::of(&a.iter().zip(&b).map(|(a, b)| b - a).collect::<Vec<_>>());
     Ok(HeldOut {

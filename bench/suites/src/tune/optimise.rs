@@ -7,6 +7,7 @@
 //! is deterministic: the same arguments give the same points in the same order.
 
 use super::problem::{Evaluation, Problem};
+use super::TuneError;
 use argmin::core::{CostFunction, Error, Executor};
 use argmin::solver::neldermead::NelderMead;
 use qc_analysis::progress::Progress;
@@ -103,7 +104,7 @@ pub fn search(
     start: &[f64],
     iterations: u64,
     progress: &dyn Progress,
-) -> Result<Trace, String> {
+) -> Result<Trace, TuneError> {
     let trace = Arc::new(Mutex::new(Trace::default()));
     let cost = Cost {
         problem,
@@ -114,14 +115,12 @@ pub fn search(
     };
     let solver: NelderMead<Vec<f64>, f64> = NelderMead::new(initial_simplex(start))
         .with_sd_tolerance(1e-9)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| TuneError::Solver(e.to_string()))?;
     Executor::new(cost, solver)
         .configure(|s| s.max_iters(iterations))
         .run()
-        .map_err(|e| format!("the search failed: {e}"))?;
-    let mut t = trace
-        .lock()
-        .map_err(|_| "the search's trace is poisoned".to_string())?;
+        .map_err(|e| TuneError::Search(e.to_string()))?;
+    let mut t = trace.lock().map_err(|_| TuneError::Poisoned)?;
     Ok(std::mem::take(&mut *t))
 }
 

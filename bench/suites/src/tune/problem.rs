@@ -3,11 +3,12 @@
 //! process, on all cores): the objective and the constraints of the runs.
 
 use super::spec::{metric_value, Constraint, Objective, Param, Stat};
+use super::{NoValue, TuneError};
 use crate::regress::{self, Case};
 use qc_analysis::parallel::parallel_map;
 use qc_analysis::scenario_file;
 pub use qc_analysis::seeds::run_one;
-use qc_scenario::{ControllerKind, Scenario};
+use qc_scenario::{ControllerKind, Scenario, ScenarioError};
 use qc_stages::score::RunMetrics;
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -75,14 +76,13 @@ impl Problem {
         params: Vec<Param>,
         objective: Objective,
         constraints: Vec<Constraint>,
-    ) -> Result<Problem, String> {
-        let loaded = scenario_file::load(&file, &sets).map_err(|e| e.to_string())?;
-        let base: toml::Table = toml::from_str(&loaded.resolved).map_err(|e| {
-            format!(
-                "{}: the resolved scenario does not parse: {e}",
-                file.display()
-            )
-        })?;
+    ) -> Result<Problem, TuneError> {
+        let loaded = scenario_file::load(&file, &sets)?;
+        let base: toml::Table =
+            toml::from_str(&loaded.resolved).map_err(|source| TuneError::Resolved {
+                file: file.clone(),
+                source,
+            })?;
         let p = Problem {
             file,
             sets,
@@ -96,18 +96,19 @@ impl Problem {
         Ok(p)
     }
 
-    fn check_params(&self) -> Result<(), String> {
+    fn check_params(&self) -> Result<(), TuneError> {
         for (i, p) in self.params.iter().enumerate() {
             if self.params[..i].iter().any(|q| q.key == p.key) {
-                return Err(format!("--param {}: named twice", p.key));
+                return Err(TuneError::ParamTwice { key: p.key.clone() });
             }
             if let (base, Some(idx)) = p.split_index() {
                 let len = self.array(base).map(|a| a.len());
                 if len.is_none_or(|n| idx >= n) {
-                    return Err(format!(
-                        "--param {}: `{base}` is not an array of the scenario with an element {idx}",
-                        p.key
-                    ));
+                    return Err(TuneError::NoElement {
+                        key: p.key.clone(),
+                        base: base.to_string(),
+                        index: idx,
+                    });
                 }
             }
             // Both ends and a point inside that no round value hits (a key that takes whole
@@ -119,15 +120,15 @@ impl Problem {
             ] {
                 let mut at = self.start_unit();
                 at[i] = u;
-                self.cases(&self.values(&at)).map_err(|e| {
-                    format!(
-                        "--param {}={}..{}: {end} = {} is rejected: {e}",
-                        p.key,
-                        p.lo,
-                        p.hi,
-                        p.value(u)
-                    )
-                })?;
+                self.cases(&self.values(&at))
+                    .map_err(|source| TuneError::Rejected {
+                        key: p.key.clone(),
+                        lo: p.lo,
+                        hi: p.hi,
+                        end,
+                        value: p.value(u),
+                        source: Box::new(source),
+                    })?;
             }
         }
         Ok(())
@@ -224,13 +225,13 @@ impl Problem {
     }
 
     /// The cases of the scenario (its sweep) with the point `x`.
-    pub fn cases(&self, x: &[f64]) -> Result<Vec<Case>, String> {
-        regress::expand(&self.file, &self.sets_for(x)).map_err(|e| e.to_string())
+    pub fn cases(&self, x: &[f64]) -> Result<Vec<Case>, ScenarioError> {
+        regress::expand(&self.file, &self.sets_for(x))
     }
 
     /// Runs the point `u` on `seeds` (every case of the sweep, every seed; on all cores, in a
     /// fixed order) and scores it.
-    pub fn evaluate(&self, u: &[f64], seeds: &[u64]) -> Result<Evaluation, String> {
+    pub fn evaluate(&self, u: &[f64], seeds: &[u64]) -> Result<Evaluation, ScenarioError> {
         let u: Vec<f64> = u.iter().map(|v| v.clamp(0.0, 1.0)).collect();
         let x = self.values(&u);
         let jobs: Vec<(String, Scenario)> = self
@@ -276,7 +277,7 @@ impl Problem {
         let values = self.per_run(&runs);
         let (objective, rejected) = match &values {
             Ok(v) => (Some(statistic(v, self.objective.stat)), None),
-            Err(why) => (None, Some(why.clone())),
+            Err(why) => (None, Some(why.to_string())),
         };
         let constraints: Vec<(f64, bool)> = self
             .constraints
@@ -315,27 +316,38 @@ impl Problem {
     }
 
     /// The objective's value of each run, or why a run has none.
-    pub fn per_run(&self, runs: &[Run]) -> Result<Vec<f64>, String> {
+    pub fn per_run(&self, runs: &[Run]) -> Result<Vec<f64>, NoValue> {
         runs.iter().map(|r| self.value_of(r)).collect()
     }
 
-    fn value_of(&self, r: &Run) -> Result<f64, String> {
+    fn value_of(&self, r: &Run) -> Result<f64, NoValue> {
         let case = if r.case.is_empty() {
             String::new()
         } else {
             format!(" ({})", r.case)
         };
         let at = format!("seed {}{case}", r.seed);
-        let m = r.metrics.as_ref().map_err(|e| format!("{at}: {e}"))?;
+        let m = r.metrics.as_ref().map_err(|e| NoValue::Run {
+            at: at.clone(),
+            why: e.to_string(),
+        })?;
         let p = match &r.passive {
-            Some(Err(e)) => return Err(format!("{at}, the passive twin: {e}")),
+            Some(Err(e)) => {
+                return Err(NoValue::Twin {
+                    at,
+                    why: e.to_string(),
+                })
+            }
             Some(Ok(p)) => Some(p),
             None => None,
         };
         self.objective
             .per_run(m, p)
             .filter(|v| v.is_finite())
-            .ok_or_else(|| format!("{} has no finite value on {at}", self.objective.describe()))
+            .ok_or_else(|| NoValue::NotFinite {
+                objective: self.objective.describe(),
+                at,
+            })
     }
 }
 

@@ -5,7 +5,7 @@
 
 use super::problem::{Evaluation, Problem};
 use super::spec::Direction;
-use super::{Outcome, Verdict};
+use super::{Outcome, TuneError, Verdict};
 use qc_analysis::fmt::fmt_sig;
 use qc_analysis::fmt::md_table;
 #[cfg(feature = "figures")]
@@ -16,11 +16,13 @@ use std::path::Path;
 pub const FIG_CONVERGENCE: &str = "convergence.svg";
 
 /// Writes tune.md, tune.json, tuned.toml and the figure into `dir`.
-pub fn write(dir: &Path, problem: &Problem, o: &Outcome, command: &str) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+pub fn write(dir: &Path, problem: &Problem, o: &Outcome, command: &str) -> Result<(), TuneError> {
+    std::fs::create_dir_all(dir).map_err(|source| TuneError::Create {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let best = &o.trace.evaluations[o.best];
-    let tuned = qc_analysis::scenario_file::load(&problem.file, &problem.sets_for(&best.x))
-        .map_err(|e| e.to_string())?;
+    let tuned = qc_analysis::scenario_file::load(&problem.file, &problem.sets_for(&best.x))?;
     let header = format!(
         "# Tuned by `{command}`\n# objective {}: training {} -> {}; held-out paired ratio {}\n",
         problem.objective.describe(),
@@ -35,11 +37,10 @@ pub fn write(dir: &Path, problem: &Problem, o: &Outcome, command: &str) -> Resul
     ];
     for (name, text) in files {
         let path = dir.join(name);
-        std::fs::write(&path, text)
-            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        std::fs::write(&path, text).map_err(|source| TuneError::Write { path, source })?;
     }
     #[cfg(feature = "figures")]
-    write_convergence(dir, FIG_CONVERGENCE, &convergence(problem, o)).map_err(|e| e.to_string())?;
+    write_convergence(dir, FIG_CONVERGENCE, &convergence(problem, o))?;
     Ok(())
 }
 

@@ -2,6 +2,7 @@
 //! and the seeds, parsed from the command line's text. Every error is one line that names the
 //! flag and the text given.
 
+use super::{SpecError, UnknownMetric};
 use qc_stages::score::RunMetrics;
 
 /// A parameter to tune: a scenario key (`estimator.q1`, or one element of an array key:
@@ -48,9 +49,10 @@ fn split_index(key: &str) -> (&str, Option<usize>) {
 }
 
 /// Parses `--param KEY=LO..HI`; `log` when the key was named by `--log`.
-pub fn parse_param(text: &str, log_keys: &[String]) -> Result<Param, String> {
-    let bad = |why: &str| {
-        format!("--param {text}: {why} (expected KEY=LO..HI, e.g. estimator.q1=1e-6..1e-2)")
+pub fn parse_param(text: &str, log_keys: &[String]) -> Result<Param, SpecError> {
+    let bad = |why: &'static str| SpecError::Param {
+        text: text.into(),
+        why,
     };
     let (key, range) = text.split_once('=').ok_or_else(|| bad("no `=`"))?;
     let key = key.trim();
@@ -84,14 +86,16 @@ pub fn parse_param(text: &str, log_keys: &[String]) -> Result<Param, String> {
         ("description", "not a number"),
     ] {
         if key == fixed {
-            return Err(format!("--param {text}: `{key}` cannot be tuned ({why})"));
+            return Err(SpecError::Fixed {
+                text: text.into(),
+                key: key.into(),
+                why,
+            });
         }
     }
     let log = log_keys.iter().any(|k| k == key);
     if log && lo <= 0.0 {
-        return Err(format!(
-            "--param {text}: a --log range must be positive (LO > 0)"
-        ));
+        return Err(SpecError::LogRange { text: text.into() });
     }
     Ok(Param {
         key: key.to_string(),
@@ -199,9 +203,10 @@ impl Constraint {
 }
 
 /// Parses `--constraint METRIC<=X`, `METRIC>=X`, optionally followed by `@P%`.
-pub fn parse_constraint(text: &str) -> Result<Constraint, String> {
-    let bad = |why: String| {
-        format!("--constraint {text}: {why} (expected METRIC<=X or METRIC>=X, optionally @P% of the runs)")
+pub fn parse_constraint(text: &str) -> Result<Constraint, SpecError> {
+    let bad = |why: String| SpecError::Constraint {
+        text: text.into(),
+        why,
     };
     let (body, share) = match text.split_once('@') {
         Some((b, s)) => {
@@ -223,7 +228,10 @@ pub fn parse_constraint(text: &str) -> Result<Constraint, String> {
         return Err(bad("no `<=` or `>=`".into()));
     };
     let metric = metric.trim().to_string();
-    check_metric(&metric).map_err(|e| format!("--constraint {text}: {e}"))?;
+    check_metric(&metric).map_err(|source| SpecError::ConstraintMetric {
+        text: text.into(),
+        source,
+    })?;
     let limit = limit
         .trim()
         .parse::<f64>()
@@ -240,18 +248,21 @@ pub fn parse_constraint(text: &str) -> Result<Constraint, String> {
 }
 
 /// Parses a seed list: `1..20` (inclusive), `7`, or `1,4,9`.
-pub fn parse_seeds(flag: &str, text: &str) -> Result<Vec<u64>, String> {
-    let bad =
-        || format!("{flag} {text}: expected a range A..B (inclusive), a seed, or a list A,B,C");
+pub fn parse_seeds(flag: &str, text: &str) -> Result<Vec<u64>, SpecError> {
+    let bad = || SpecError::Seeds {
+        flag: flag.into(),
+        text: text.into(),
+    };
     let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
         let (a, b) = (
             a.trim().parse::<u64>().map_err(|_| bad())?,
             b.trim().parse::<u64>().map_err(|_| bad())?,
         );
         if a > b || b - a >= 100_000 {
-            return Err(format!(
-                "{flag} {text}: A..B needs A <= B and at most 100000 seeds"
-            ));
+            return Err(SpecError::SeedRange {
+                flag: flag.into(),
+                text: text.into(),
+            });
         }
         (a..=b).collect()
     } else {
@@ -263,7 +274,10 @@ pub fn parse_seeds(flag: &str, text: &str) -> Result<Vec<u64>, String> {
     sorted.sort_unstable();
     sorted.dedup();
     if sorted.len() != seeds.len() {
-        return Err(format!("{flag} {text}: a seed is named twice"));
+        return Err(SpecError::SeedTwice {
+            flag: flag.into(),
+            text: text.into(),
+        });
     }
     Ok(seeds)
 }
@@ -290,14 +304,11 @@ pub const METRICS: [&str; 15] = [
 ];
 
 /// An error naming the known metrics unless `name` is one.
-pub fn check_metric(name: &str) -> Result<(), String> {
+pub fn check_metric(name: &str) -> Result<(), UnknownMetric> {
     if METRICS.contains(&name) {
         Ok(())
     } else {
-        Err(format!(
-            "`{name}` is not a metric (one of: {})",
-            METRICS.join(", ")
-        ))
+        Err(UnknownMetric { name: name.into() })
     }
 }
 
@@ -356,9 +367,11 @@ mod tests {
         ] {
             assert!(parse_param(bad, &[]).is_err(), "{bad}");
         }
-        assert!(parse_param("seed=1..100", &[])
-            .unwrap_err()
-            .contains("--train-seeds"));
+        assert_eq!(
+            parse_param("seed=1..100", &[]).unwrap_err().to_string(),
+            "--param seed=1..100: `seed` cannot be tuned (the seeds are --train-seeds and \
+             --test-seeds)"
+        );
         assert!(
             parse_param("x=0..1", &["x".into()]).is_err(),
             "log range from 0"

@@ -8,6 +8,7 @@ use super::helpers::{aw, q, ALT, LOADS, PRINTED};
 use super::table_7_3::suspension;
 use super::table_7_4::cell;
 use super::types::Section;
+use super::ClaimsError;
 use crate::study::cases::{CaseRuns, Run, StudyRuns, ISO_SPRING, ISO_SUSPENSIONS, SPRING};
 use qc_analysis::fmt::{fmt_sig, fmt_summary, md_table};
 use qc_analysis::stats::Summary;
@@ -115,7 +116,7 @@ struct Target<'a> {
 }
 
 /// The thesis's absolute a_w of Tables 7.1, 7.3 and 7.4.
-fn targets(st: &StudyRuns) -> Result<Vec<Target<'_>>, String> {
+fn targets(st: &StudyRuns) -> Result<Vec<Target<'_>>, ClaimsError> {
     let mut t = Vec::new();
     for (cls, thesis) in [("B", 0.4332), ("C", 0.8627), ("D", 1.7239), ("E", 3.4519)] {
         let c = st.get(SPRING, &[("road.class", &q(cls)), ("plant.k2s", "32000.0")])?;
@@ -150,7 +151,7 @@ fn targets(st: &StudyRuns) -> Result<Vec<Target<'_>>, String> {
 }
 
 /// The road factors (g_w, g_u) per seed, from the passive car of Table 7.1 on road B.
-fn road_factors(st: &StudyRuns) -> Result<Vec<(f64, f64)>, String> {
+fn road_factors(st: &StudyRuns) -> Result<Vec<(f64, f64)>, ClaimsError> {
     let c = st.get(SPRING, &[("road.class", "\"B\""), ("plant.k2s", "32000.0")])?;
     let speed = c.case.scenario.road.speed;
     Ok(c.runs
@@ -193,7 +194,7 @@ fn within5(r: &[f64]) -> usize {
 
 /// The section: every value against every reading, the scores, the best reading and what no
 /// reading explains.
-pub(super) fn section(st: &StudyRuns) -> Result<Section, String> {
+pub(super) fn section(st: &StudyRuns) -> Result<Section, ClaimsError> {
     let targets = targets(st)?;
     let g = road_factors(st)?;
     let scored: Vec<[Vec<f64>; 2]> = HYPOTHESES
@@ -293,7 +294,7 @@ fn road_factor_text(g: &[(f64, f64)]) -> String {
 
 /// The road factor's estimate against the measurement: the same cases run on the ISO 8608 road
 /// (`iso_7_1_spring`, `iso_7_3_suspensions`), their a_w against g_w times the thesis road's a_w.
-fn road_factor_check(st: &StudyRuns, g: &[(f64, f64)]) -> Result<String, String> {
+fn road_factor_check(st: &StudyRuns, g: &[(f64, f64)]) -> Result<String, ClaimsError> {
     let mut pairs: Vec<(String, &CaseRuns, &CaseRuns)> = Vec::new();
     for cls in ["B", "C", "D", "E"] {
         let thesis = st.get(SPRING, &[("road.class", &q(cls)), ("plant.k2s", "32000.0")])?;
@@ -356,7 +357,7 @@ fn verdict_text(
     st: &StudyRuns,
     targets: &[Target],
     scored: &[[Vec<f64>; 2]],
-) -> Result<String, String> {
+) -> Result<String, ClaimsError> {
     let pooled: Vec<Vec<f64>> = scored
         .iter()
         .map(|s| [s[0].clone(), s[1].clone()].concat())
@@ -426,7 +427,7 @@ fn defl_ratio(
     kind: &str,
     thesis: f64,
     f: fn(&qc_stages::score::RunMetrics) -> f64,
-) -> Result<String, String> {
+) -> Result<String, ClaimsError> {
     let c = suspension(st, kind, PRINTED)?;
     Ok(fmt_sig(thesis / Summary::of(&c.metric(f)).mean, 3))
 }

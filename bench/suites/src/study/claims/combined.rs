@@ -7,6 +7,7 @@ use super::table_7_3::suspension;
 use super::table_7_4::cell;
 use super::types::{Claim, Section};
 use super::why::side;
+use super::ClaimsError;
 use crate::study::cases::{CaseRuns, Run, StudyRuns, COMBINED, COMBINED_FALLBACK};
 use crate::study::verdict::Rule;
 use qc_analysis::fmt::{fmt_sig, fmt_summary};
@@ -32,7 +33,7 @@ const FALLBACK_TRUE: &str = "-0.15092";
 const FALLBACK_FULL: &str = "-0.2";
 
 impl<'a> Cases<'a> {
-    fn get(st: &'a StudyRuns, form: &str) -> Result<Cases<'a>, String> {
+    fn get(st: &'a StudyRuns, form: &str) -> Result<Cases<'a>, ClaimsError> {
         let fq = q(form);
         let combined = |kind: &str, start: &str| {
             st.get(
@@ -80,7 +81,7 @@ struct Ratios {
 }
 
 /// The section of the combined run under the estimator's noise form `form`.
-pub(super) fn section(st: &StudyRuns, form: &str) -> Result<Section, String> {
+pub(super) fn section(st: &StudyRuns, form: &str) -> Result<Section, ClaimsError> {
     let c = Cases::get(st, form)?;
     let mut sec = Section {
         title: "The combined run: estimate d_s0, then control with it".into(),

@@ -2,6 +2,7 @@
 //! metric the tables judge (a_w), shares, paired changes, quantiles and percent formatting.
 
 use super::types::Section;
+use super::ClaimsError;
 use crate::study::cases::Run;
 use qc_analysis::fmt::fmt_sig;
 use qc_analysis::stats::{paired_ratios, Summary};
@@ -65,21 +66,21 @@ pub(super) const ALT: &str = "tau";
 /// The section built under [`PRINTED`] with every claim paired with the same claim of the
 /// section built under [`ALT`] (the same claims in the same order), and the alternative's
 /// details after its own.
-pub(super) fn pair(mut a: Section, b: Section) -> Result<Section, String> {
+pub(super) fn pair(mut a: Section, b: Section) -> Result<Section, ClaimsError> {
     if a.claims.len() != b.claims.len() {
-        return Err(format!(
-            "{}: {} claims with noise_form \"{PRINTED}\" but {} with \"{ALT}\"",
-            a.title,
-            a.claims.len(),
-            b.claims.len()
-        ));
+        return Err(ClaimsError::ClaimCount {
+            title: a.title,
+            printed: a.claims.len(),
+            alt: b.claims.len(),
+        });
     }
     for (x, y) in a.claims.iter_mut().zip(&b.claims) {
         if x.id != y.id {
-            return Err(format!(
-                "{}: claim `{}` paired with `{}`",
-                a.title, x.id, y.id
-            ));
+            return Err(ClaimsError::ClaimOrder {
+                title: a.title.clone(),
+                printed: x.id.to_string(),
+                alt: y.id.to_string(),
+            });
         }
         x.alt = Some(y.reading());
     }

@@ -12,6 +12,7 @@
 
 mod absolute_level;
 mod combined;
+mod error;
 mod helpers;
 mod table_7_1;
 mod table_7_2;
@@ -22,6 +23,7 @@ mod tables_7_5_to_7_7;
 mod types;
 mod why;
 
+pub use error::ClaimsError;
 pub use types::{
     Claim, Ds0Band, Ds0Panel, Figure, FigureData, PsdBands, PsdSeries, RatioGroup, Reading,
     Section, Study, FIGURES, FIG_DS0, FIG_GRID, FIG_PSD, FIG_RATIOS,
@@ -33,7 +35,7 @@ use helpers::{pair, ALT, PRINTED};
 use super::cases::StudyRuns;
 
 /// Builds every section from the runs.
-pub fn build(st: &StudyRuns) -> Result<Study, String> {
+pub fn build(st: &StudyRuns) -> Result<Study, ClaimsError> {
     let s71 = table_7_1::section(st)?;
     let (s72, ds0_fig) = table_7_2::section(st)?;
     let (s73, psd, psd_seed, ratios) = table_7_3::section(st, PRINTED)?;

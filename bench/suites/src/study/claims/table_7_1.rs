@@ -4,6 +4,7 @@
 use super::helpers::{aw, pct, pct_change, q};
 use super::types::{Claim, Section};
 use super::why::{moves, side, within_sym};
+use super::ClaimsError;
 use crate::study::cases::{CaseRuns, StudyRuns, ISO_SPRING, SPRING};
 use crate::study::verdict::Rule;
 use qc_analysis::fmt::{fmt_sig, fmt_summary, md_table};
@@ -48,7 +49,7 @@ struct ClassRows {
 }
 
 /// The section of Table 7.1.
-pub(super) fn section(st: &StudyRuns) -> Result<Section, String> {
+pub(super) fn section(st: &StudyRuns) -> Result<Section, ClaimsError> {
     let mut sec = Section {
         title: "Table 7.1: linear against non-linear spring, roads B-E".into(),
         intro: "Passive car (unloaded: the same sprung mass on both springs), 10 s on roads B-E, with the cubic spring (k2s = 32000 N/m³) and the linear one (k2s = 0). The change is the per-seed paired change of the Wk-weighted RMS, linear against non-linear, in %.".into(),
@@ -77,7 +78,7 @@ fn class_claims(
     class: RoadClass,
     t_nl: f64,
     t_change: f64,
-) -> Result<ClassRows, String> {
+) -> Result<ClassRows, ClaimsError> {
     let nl = st.get(SPRING, &[("road.class", &q(cls)), ("plant.k2s", "32000.0")])?;
     let lin = st.get(SPRING, &[("road.class", &q(cls)), ("plant.k2s", "0.0")])?;
     let ch = pct_change(&nl.metric(aw), &lin.metric(aw));

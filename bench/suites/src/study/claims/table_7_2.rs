@@ -7,6 +7,7 @@ use super::table_7_2_bound::{
     at_stop_claims, bias_text, bound_details, excludes_0, load_bounds, sd_rule_details, LoadBound,
 };
 use super::types::{Claim, Ds0Band, Ds0Panel, Figure, Section};
+use super::ClaimsError;
 use crate::study::cases::{CaseRuns, Run, StudyRuns, DS0};
 use crate::study::verdict::Rule;
 use qc_analysis::fmt::{fmt_sig, md_table};
@@ -32,7 +33,7 @@ fn replay_stop(run: &Run, p55: f64, std: f64, window: usize) -> Option<(f64, f64
 }
 
 /// The d_s0 case of one load (its quoted value) and noise form.
-fn ds0_case<'a>(st: &'a StudyRuns, form: &str, lq: &str) -> Result<&'a CaseRuns, String> {
+fn ds0_case<'a>(st: &'a StudyRuns, form: &str, lq: &str) -> Result<&'a CaseRuns, ClaimsError> {
     st.get(
         DS0,
         &[("plant.load", lq), ("estimator.noise_form", &q(form))],
@@ -40,7 +41,7 @@ fn ds0_case<'a>(st: &'a StudyRuns, form: &str, lq: &str) -> Result<&'a CaseRuns,
 }
 
 /// The section of Table 7.2 and the d_s0 bands of its figure.
-pub(super) fn section(st: &StudyRuns) -> Result<(Section, Vec<Ds0Panel>), String> {
+pub(super) fn section(st: &StudyRuns) -> Result<(Section, Vec<Ds0Panel>), ClaimsError> {
     let mut sec = Section {
         title: "Table 7.2: estimating d_s0 for the three loads".into(),
         intro: "The 5-state EKF on the passive car, road B, from x5 = -0.2 m, with the thesis's stop rule (P55 < 1e-5, then 100 consecutive estimates with a sample standard deviation < 1e-6) and the bench's limit of 5 s; per load and per process-noise form (`estimator.noise_form`: `tau2` is the thesis's W Q Wᵀ as printed, `tau` is τ Q, `unit` is Q). The claims show `tau2` and `tau`, the two readings of the thesis (docs/model.md section 5); `unit` is in the tables below, beside the exact filter (`estimator.kind = \"exact\"`, scenario `thesis_7_2_exact`, docs/model.md section 5.1), the maximum-likelihood fit of the same windows and the information bound (section 5.2). The error is (estimate - true) / |true| in %, judged over the accepted estimates; a rejected estimate (ms outside 600-3000 kg, replaced by the fallback) is counted by its own row, and with its raw value in the medians below.".into(),
@@ -304,7 +305,7 @@ fn form_details(form_rows: &[Vec<String>]) -> String {
 
 /// Stop-rule thresholds that would reproduce the thesis's stop times: every form and threshold
 /// pair replayed, and the closest that fires on at least 90 % of the seeds.
-fn stop_rule_details(st: &StudyRuns, lb: &[LoadBound]) -> Result<String, String> {
+fn stop_rule_details(st: &StudyRuns, lb: &[LoadBound]) -> Result<String, ClaimsError> {
     let mut rows = Vec::new();
     let mut best: Option<(f64, String)> = None;
     for form in FORMS {
@@ -352,7 +353,7 @@ fn replay_thresholds(
     form: &str,
     p55: f64,
     std: f64,
-) -> Result<(Vec<String>, f64, f64, f64), String> {
+) -> Result<(Vec<String>, f64, f64, f64), ClaimsError> {
     let mut cells = vec![form.to_string(), format!("{p55:.0e}"), format!("{std:.0e}")];
     let mut fired_all = 0usize;
     let mut total = 0usize;

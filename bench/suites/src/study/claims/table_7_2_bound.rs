@@ -7,6 +7,7 @@
 
 use super::helpers::{q, FORMS, LOADS};
 use super::types::Claim;
+use super::ClaimsError;
 use crate::study::cases::{CaseRuns, StudyRuns, WindowFit, DS0, DS0_EXACT, T72_STOP_TICKS};
 use crate::study::verdict::Rule;
 use qc_analysis::bound::{ScoreOver, Scored};
@@ -22,7 +23,7 @@ pub(super) fn exact_case<'a>(
     st: &'a StudyRuns,
     lq: &str,
     stop: &str,
-) -> Result<&'a CaseRuns, String> {
+) -> Result<&'a CaseRuns, ClaimsError> {
     st.get(
         DS0_EXACT,
         &[("plant.load", lq), ("estimator.stop", &q(stop))],
@@ -38,17 +39,15 @@ pub(super) struct Bound<'a> {
 }
 
 impl<'a> Bound<'a> {
-    pub(super) fn of(st: &'a StudyRuns, lq: &str) -> Result<Bound<'a>, String> {
+    pub(super) fn of(st: &'a StudyRuns, lq: &str) -> Result<Bound<'a>, ClaimsError> {
         let case = exact_case(st, lq, "none")?;
         let fits = case
             .runs
             .iter()
             .map(|r| {
-                r.fit.as_ref().ok_or_else(|| {
-                    format!(
-                        "{} seed {}: no maximum-likelihood fit of its window",
-                        case.case.name, r.seed
-                    )
+                r.fit.as_ref().ok_or_else(|| ClaimsError::NoFit {
+                    case: case.case.name.clone(),
+                    seed: r.seed,
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -97,7 +96,7 @@ impl<'a> Bound<'a> {
 
     /// The windows of `c` (an estimator's case of the same load) scored against this bound:
     /// its estimate and P55 at the window's end. Its windows must be the fit's, seed by seed.
-    pub(super) fn score(&self, c: &CaseRuns) -> Result<Vec<Scored>, String> {
+    pub(super) fn score(&self, c: &CaseRuns) -> Result<Vec<Scored>, ClaimsError> {
         c.runs
             .iter()
             .zip(&self.case.runs)
@@ -105,20 +104,25 @@ impl<'a> Bound<'a> {
             .map(|((r, b), f)| {
                 let same = r.seed == b.seed && (r.window == 0 || r.window == b.window);
                 if !same {
-                    return Err(format!(
-                        "{} [{}] seed {}: its d_s0 window is not the one of {} [{}] seed {} (the bound is of another window)",
-                        c.case.name, c.case.label, r.seed, self.case.case.name, self.case.case.label, b.seed
-                    ));
+                    return Err(ClaimsError::OtherWindow {
+                        case: c.case.name.clone(),
+                        label: c.case.label.clone(),
+                        seed: r.seed,
+                        bound_case: self.case.case.name.clone(),
+                        bound_label: self.case.case.label.clone(),
+                        bound_seed: b.seed,
+                    });
                 }
-                let (d, p55) = r.end_estimate().ok_or_else(|| {
-                    format!("{} [{}] seed {}: no d_s0 phase", c.case.name, c.case.label, r.seed)
+                let (d, p55) = r.end_estimate().ok_or_else(|| ClaimsError::NoPhase {
+                    case: c.case.name.clone(),
+                    label: c.case.label.clone(),
+                    seed: r.seed,
                 })?;
                 Ok(Scored {
                     err_pct: self.pct(d),
                     ml_err_pct: self.pct(f.ds0),
                     sd_pct: self.sd_pct(f.sd),
-                    z55: (p55.is_finite() && p55 > 0.0)
-                        .then(|| (d - self.true_ds0).powi(2) / p55),
+                    z55: (p55.is_finite() && p55 > 0.0).then(|| (d - self.true_ds0).powi(2) / p55),
                     accepted: !r.rejected(),
                 })
             })
@@ -175,8 +179,11 @@ fn score_row(load: &str, name: &str, s: &ScoreOver) -> Vec<String> {
 }
 
 /// The figures over seeds of one estimator of one load.
-fn over(scored: &[Scored], what: &str, load: &str) -> Result<ScoreOver, String> {
-    ScoreOver::of(scored).ok_or_else(|| format!("Table 7.2 {load}, {what}: no accepted estimate"))
+fn over(scored: &[Scored], what: &str, load: &str) -> Result<ScoreOver, ClaimsError> {
+    ScoreOver::of(scored).ok_or_else(|| ClaimsError::NoAcceptedEstimate {
+        load: load.into(),
+        what: what.into(),
+    })
 }
 
 /// The per-load figures the section's sentences state.
@@ -190,7 +197,7 @@ pub(super) struct LoadBound {
 }
 
 /// Every load's estimators against the bound.
-pub(super) fn load_bounds(st: &StudyRuns) -> Result<Vec<LoadBound>, String> {
+pub(super) fn load_bounds(st: &StudyRuns) -> Result<Vec<LoadBound>, ClaimsError> {
     let mut out = Vec::new();
     for (load, lq) in LOADS {
         let b = Bound::of(st, lq)?;
@@ -298,7 +305,7 @@ pub(super) fn bound_details(lb: &[LoadBound]) -> String {
 }
 
 /// The exact filter with its sd rule on: how often it fires, when, and its error at the stop.
-pub(super) fn sd_rule_details(st: &StudyRuns) -> Result<String, String> {
+pub(super) fn sd_rule_details(st: &StudyRuns) -> Result<String, ClaimsError> {
     let mut rows = Vec::new();
     for (load, lq) in LOADS {
         let c = exact_case(st, lq, "sd")?;
@@ -367,7 +374,7 @@ pub(super) fn normal_cdf(z: f64) -> f64 {
 pub(super) fn at_stop_claims(
     st: &StudyRuns,
     stop_times: &[f64; 3],
-) -> Result<(Vec<Claim>, String), String> {
+) -> Result<(Vec<Claim>, String), ClaimsError> {
     let mut claims = Vec::new();
     let mut rows = Vec::new();
     let mut chance = 1.0;

@@ -4,6 +4,7 @@
 use super::helpers::{aw, q};
 use super::types::{Claim, Figure, PsdSeries, RatioGroup, Section};
 use super::why::side;
+use super::ClaimsError;
 use crate::study::cases::{CaseRuns, StudyRuns, ISO_SUSPENSIONS, SUSPENSIONS, TRUE_STATES};
 use crate::study::verdict::Rule;
 use qc_analysis::fmt::{fmt_sig, fmt_summary, md_table};
@@ -86,7 +87,7 @@ struct ThesisRow<'a> {
 pub(super) fn section(
     st: &StudyRuns,
     form: &str,
-) -> Result<(Section, Vec<PsdSeries>, u64, Vec<RatioGroup>), String> {
+) -> Result<(Section, Vec<PsdSeries>, u64, Vec<RatioGroup>), ClaimsError> {
     let c = Cases {
         p: suspension(st, "passive", form)?,
         o: suspension(st, "osmc", form)?,
@@ -161,7 +162,7 @@ pub(super) fn suspension<'a>(
     st: &'a StudyRuns,
     kind: &str,
     form: &str,
-) -> Result<&'a CaseRuns, String> {
+) -> Result<&'a CaseRuns, ClaimsError> {
     suspension_on(st, SUSPENSIONS, kind, form)
 }
 
@@ -172,7 +173,7 @@ fn suspension_on<'a>(
     name: &str,
     kind: &str,
     form: &str,
-) -> Result<&'a CaseRuns, String> {
+) -> Result<&'a CaseRuns, ClaimsError> {
     st.get(
         name,
         &[

@@ -4,6 +4,7 @@
 use super::helpers::{aw, q, LOADS};
 use super::types::{Claim, Figure, Section};
 use super::why::{moves, side};
+use super::ClaimsError;
 use crate::study::cases::{CaseRuns, StudyRuns, LOAD_GRID};
 use crate::study::verdict::Rule;
 use qc_analysis::fmt::{fmt_sig, fmt_summary, md_table};
@@ -28,7 +29,7 @@ pub(super) fn cell<'a>(
     r: usize,
     a: usize,
     form: &str,
-) -> Result<&'a CaseRuns, String> {
+) -> Result<&'a CaseRuns, ClaimsError> {
     st.get(
         LOAD_GRID,
         &[
@@ -58,7 +59,7 @@ struct Grid {
 pub(super) fn section(
     st: &StudyRuns,
     form: &str,
-) -> Result<(Section, Grid3<f64>, Grid3<Summary>, Grid3<f64>), String> {
+) -> Result<(Section, Grid3<f64>, Grid3<Summary>, Grid3<f64>), ClaimsError> {
     let mut sec = Section {
         title: "Table 7.4: the wrong load in the controller".into(),
         intro: "OSMC on road B, 10 s, no estimation phase: the real load (rows) against the load the controller (its sliding surface, its ms and its EKF) assumes (columns), with the process noise of each reading (`tau2` and `tau` in two columns). Ratios are per-seed paired ratios to the row's diagonal cell (the same car and road).".into(),
@@ -107,7 +108,7 @@ pub(super) fn section(
 }
 
 /// Every cell of the grid, with a claim for each off-diagonal cell.
-fn grid(st: &StudyRuns, sec: &mut Section, form: &str) -> Result<Grid, String> {
+fn grid(st: &StudyRuns, sec: &mut Section, form: &str) -> Result<Grid, ClaimsError> {
     let mut means = [[0.0; 3]; 3];
     let nan = Summary::of(&[]);
     let mut ratios = [[nan; 3]; 3];
@@ -173,7 +174,7 @@ fn wrong_load_claim(r: usize, a: usize, ratio: Summary) -> Claim {
 
 /// The suspension deflection's claims: the full car with the unloaded design (Table 7.4's
 /// text), and conclusion 4 (designing for the full load).
-fn deflection_claims(st: &StudyRuns, sec: &mut Section, form: &str) -> Result<(), String> {
+fn deflection_claims(st: &StudyRuns, sec: &mut Section, form: &str) -> Result<(), ClaimsError> {
     let (full_unl, full_full) = (cell(st, 2, 0, form)?, cell(st, 2, 2, form)?);
     let r = paired_ratio(&defl(full_full), &defl(full_unl));
     sec.claims.push(
