@@ -65,8 +65,9 @@ pub fn execute(a: &PlayArgs) -> Result<(), CliError> {
     check_rate(a.rate)?;
     let run = qc_analysis::log_analysis::read_log(&a.log, true)?;
     let term = rt::scoped_termination_flags().map_err(|e| CliError::run(e.to_string()))?;
-    qc_session::check_live_addr(&a.live).map_err(CliError::input)?;
-    let srv = qc_session::live::serve(&a.live, &run.meta, &[]).map_err(CliError::run)?;
+    qc_session::check_live_addr(&a.live).map_err(|e| CliError::input(e.to_string()))?;
+    let srv = qc_session::live::serve(&a.live, &run.meta, &[])
+        .map_err(|e| CliError::run(e.to_string()))?;
     if !a.no_wait {
         eprintln!("bench: live: waiting for a viewer to subscribe (Ctrl-C to stop)");
         if !srv.wait_for_viewer(|| rt::termination_signal().is_some()) {

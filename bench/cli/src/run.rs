@@ -89,7 +89,7 @@ pub fn execute(a: &RunArgs) -> Result<(), CliError> {
         if !cfg!(feature = "live") {
             return Err(CliError::not_built("--live", "live"));
         }
-        check_live_addr(addr).map_err(CliError::input)?;
+        check_live_addr(addr).map_err(|e| CliError::input(e.to_string()))?;
     }
     if let Some(n) = a.seeds {
         if !a.in_process {

@@ -13,7 +13,7 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::http::HeaderValue;
 use tungstenite::Message;
 
-use super::SUBPROTOCOL;
+use super::{ViewerError, SUBPROTOCOL};
 
 /// What a viewer received.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -35,25 +35,22 @@ pub fn spawn_viewer(
     addr: SocketAddr,
     cpus: &[usize],
     keep: usize,
-) -> Result<JoinHandle<Result<Received, String>>, String> {
+) -> Result<JoinHandle<Result<Received, ViewerError>>, ViewerError> {
     let stream = TcpStream::connect_timeout(&addr, Duration::from_secs(5))
-        .map_err(|e| format!("viewer: cannot connect to {addr}: {e}"))?;
-    let mut req = format!("ws://{addr}/")
-        .into_client_request()
-        .map_err(|e| format!("viewer: {e}"))?;
+        .map_err(|source| ViewerError::Connect { addr, source })?;
+    let mut req = format!("ws://{addr}/").into_client_request()?;
     req.headers_mut().insert(
         "sec-websocket-protocol",
         HeaderValue::from_static(SUBPROTOCOL),
     );
     let (mut ws, _) =
-        tungstenite::client(req, stream).map_err(|e| format!("viewer: handshake: {e}"))?;
+        tungstenite::client(req, stream).map_err(|e| ViewerError::Handshake(e.to_string()))?;
     let mut got = Received::default();
     // serverInfo, then advertise.
     while got.channels.is_empty() {
-        match ws.read().map_err(|e| format!("viewer: {e}"))? {
+        match ws.read()? {
             Message::Text(t) => {
-                let v: Value =
-                    serde_json::from_str(t.as_str()).map_err(|e| format!("viewer: {e}"))?;
+                let v: Value = serde_json::from_str(t.as_str())?;
                 match v["op"].as_str() {
                     Some("serverInfo") => got.server_info = v,
                     Some("advertise") => {
@@ -62,7 +59,7 @@ pub fn spawn_viewer(
                     _ => {}
                 }
             }
-            Message::Close(_) => return Err("viewer: closed before advertising".into()),
+            Message::Close(_) => return Err(ViewerError::ClosedEarly),
             _ => {}
         }
     }
@@ -79,7 +76,7 @@ pub fn spawn_viewer(
     ws.send(Message::text(
         json!({"op": "subscribe", "subscriptions": subs}).to_string(),
     ))
-    .map_err(|e| format!("viewer: subscribe: {e}"))?;
+    .map_err(ViewerError::Subscribe)?;
     let cpus = cpus.to_vec();
     std::thread::Builder::new()
         .name("qc-viewer-client".into())
@@ -103,9 +100,9 @@ pub fn spawn_viewer(
                     Ok(_) => {}
                     Err(tungstenite::Error::ConnectionClosed)
                     | Err(tungstenite::Error::AlreadyClosed) => return Ok(got),
-                    Err(e) => return Err(format!("viewer: {e}")),
+                    Err(e) => return Err(ViewerError::Ws(e)),
                 }
             }
         })
-        .map_err(|e| format!("viewer: {e}"))
+        .map_err(ViewerError::Thread)
 }

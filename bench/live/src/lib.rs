@@ -31,6 +31,7 @@
 //! message goes out, then each viewer's queue is sent (for at most [`CLOSE_GRACE`]) and the
 //! connection is closed (code 1000, "run finished").
 
+mod error;
 mod protocol;
 mod viewer;
 
@@ -44,6 +45,7 @@ use std::time::Duration;
 
 use crossbeam::channel::{self, Receiver, Sender, TrySendError};
 
+pub use error::{LiveError, ViewerError};
 use qc_log::fault_log::{self, FaultLog};
 use qc_log::handover::{handover, LiveMsg, LiveTx};
 pub use qc_log::handover::{LiveStats, ViewerStats};
@@ -80,15 +82,17 @@ pub struct LiveServer {
 impl LiveServer {
     /// Binds `addr` (port 0: a free port; [`LiveServer::local_addr`] says which) and starts the
     /// live thread, pinned to `cpus` when not empty.
-    pub fn start(addr: &str, meta: &RunMeta, cpus: &[usize]) -> Result<LiveServer, String> {
-        let listener =
-            TcpListener::bind(addr).map_err(|e| format!("--live {addr}: cannot listen: {e}"))?;
-        let local = listener
-            .local_addr()
-            .map_err(|e| format!("--live {addr}: {e}"))?;
-        listener
-            .set_nonblocking(true)
-            .map_err(|e| format!("--live {addr}: {e}"))?;
+    pub fn start(addr: &str, meta: &RunMeta, cpus: &[usize]) -> Result<LiveServer, LiveError> {
+        let listener = TcpListener::bind(addr).map_err(|source| LiveError::Listen {
+            addr: addr.into(),
+            source,
+        })?;
+        let socket = |source| LiveError::Socket {
+            addr: addr.into(),
+            source,
+        };
+        let local = listener.local_addr().map_err(socket)?;
+        listener.set_nonblocking(true).map_err(socket)?;
         let (tx, rx) = handover();
         let shared = Arc::new(Shared {
             ready: Mutex::new(false),
@@ -111,7 +115,10 @@ impl LiveServer {
                 }
                 live_thread(listener, rx, sh, hello, faults)
             })
-            .map_err(|e| format!("--live {addr}: cannot start the live thread: {e}"))?;
+            .map_err(|source| LiveError::Thread {
+                addr: addr.into(),
+                source,
+            })?;
         Ok(LiveServer {
             addr: local,
             tx,

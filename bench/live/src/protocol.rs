@@ -2,6 +2,7 @@
 //! spec of foxglove/ws-protocol): the JSON ops it sends and reads, and the binary `messageData`
 //! frame.
 
+use super::error::OpError;
 use serde_json::{json, Value};
 
 use qc_log::fault_log::{FAULT_SCHEMA, FAULT_SCHEMA_NAME, FAULT_TOPIC};
@@ -112,30 +113,30 @@ pub(super) enum ClientOp {
 }
 
 /// Parses a client's text message; an error says what is wrong with it.
-pub(super) fn parse_client(text: &str) -> Result<ClientOp, String> {
-    let v: Value = serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
-    let op = v
-        .get("op")
-        .and_then(Value::as_str)
-        .ok_or("no \"op\" string")?;
-    let u32_of = |x: &Value, what: &str| -> Result<u32, String> {
+pub(super) fn parse_client(text: &str) -> Result<ClientOp, OpError> {
+    let v: Value = serde_json::from_str(text).map_err(OpError::NotJson)?;
+    let op = v.get("op").and_then(Value::as_str).ok_or(OpError::NoOp)?;
+    let u32_of = |x: &Value, what: &'static str| -> Result<u32, OpError> {
         x.as_u64()
             .and_then(|n| u32::try_from(n).ok())
-            .ok_or(format!("{op}: {what} must be a 32-bit unsigned integer"))
+            .ok_or_else(|| OpError::NotU32 {
+                op: op.into(),
+                what,
+            })
     };
     match op {
         "subscribe" => {
             let subs = v
                 .get("subscriptions")
                 .and_then(Value::as_array)
-                .ok_or("subscribe: no \"subscriptions\" array")?;
+                .ok_or(OpError::NoSubscriptions)?;
             let mut out = Vec::with_capacity(subs.len());
             for s in subs {
                 let id = u32_of(s.get("id").unwrap_or(&Value::Null), "id")?;
                 let ch = s
                     .get("channelId")
                     .and_then(Value::as_u64)
-                    .ok_or("subscribe: channelId must be an unsigned integer")?;
+                    .ok_or(OpError::ChannelId)?;
                 out.push((id, ch));
             }
             Ok(ClientOp::Subscribe(out))
@@ -144,7 +145,7 @@ pub(super) fn parse_client(text: &str) -> Result<ClientOp, String> {
             let ids = v
                 .get("subscriptionIds")
                 .and_then(Value::as_array)
-                .ok_or("unsubscribe: no \"subscriptionIds\" array")?;
+                .ok_or(OpError::NoSubscriptionIds)?;
             let ids = ids
                 .iter()
                 .map(|x| u32_of(x, "subscriptionIds[]"))

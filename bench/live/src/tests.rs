@@ -198,17 +198,23 @@ fn a_client_without_the_subprotocol_is_refused() {
 fn protocol_ops_parse_and_bad_ones_are_named() {
     use super::protocol::{parse_client, ClientOp};
     assert_eq!(
-        parse_client(r#"{"op":"subscribe","subscriptions":[{"id":1,"channelId":3}]}"#),
-        Ok(ClientOp::Subscribe(vec![(1, 3)]))
+        parse_client(r#"{"op":"subscribe","subscriptions":[{"id":1,"channelId":3}]}"#).unwrap(),
+        ClientOp::Subscribe(vec![(1, 3)])
     );
     assert_eq!(
-        parse_client(r#"{"op":"unsubscribe","subscriptionIds":[1,2]}"#),
-        Ok(ClientOp::Unsubscribe(vec![1, 2]))
+        parse_client(r#"{"op":"unsubscribe","subscriptionIds":[1,2]}"#).unwrap(),
+        ClientOp::Unsubscribe(vec![1, 2])
     );
-    assert!(parse_client("{").unwrap_err().contains("not JSON"));
-    assert!(parse_client(r#"{"op":"subscribe"}"#)
-        .unwrap_err()
-        .contains("subscriptions"));
+    let err = |text: &str| parse_client(text).unwrap_err().to_string();
+    assert!(err("{").starts_with("not JSON: "), "{}", err("{"));
+    assert_eq!(
+        err(r#"{"op":"subscribe"}"#),
+        "subscribe: no \"subscriptions\" array"
+    );
+    assert_eq!(
+        err(r#"{"op":"unsubscribe","subscriptionIds":[-1]}"#),
+        "unsubscribe: subscriptionIds[] must be a 32-bit unsigned integer"
+    );
 }
 
 /// The shipped Foxglove layout plots fields that exist: every path `/topic.field` names a

@@ -16,6 +16,7 @@ use tungstenite::protocol::frame::coding::CloseCode;
 use tungstenite::protocol::{CloseFrame, WebSocketConfig};
 use tungstenite::{Error as WsError, Message, WebSocket};
 
+use super::error::ServeError;
 use super::protocol::{message_data, parse_client, status, ClientOp, Hello, MAX_CHANNELS};
 use super::{ViewerStats, CLOSE_GRACE, SUBPROTOCOL};
 
@@ -115,7 +116,7 @@ pub(super) fn spawn(
         .spawn(move || {
             let why = match serve(stream, &sh, &rx, &hello, &*on_subscribe) {
                 Ok(why) => why,
-                Err(e) => e,
+                Err(e) => e.to_string(),
             };
             sh.leave(&why);
         });
@@ -173,15 +174,15 @@ fn check_subprotocol(req: &Request, mut resp: Response) -> Result<Response, Erro
 
 /// The WebSocket handshake (subprotocol `foxglove.websocket.v1`) with bounded buffers, then the
 /// server's hello (serverInfo, advertise); the socket is non-blocking afterwards.
-fn handshake(stream: TcpStream, hello: &Hello) -> Result<WebSocket<TcpStream>, String> {
+fn handshake(stream: TcpStream, hello: &Hello) -> Result<WebSocket<TcpStream>, ServeError> {
     let _ = stream.set_nodelay(true);
     set_send_buffer(&stream);
     stream
         .set_read_timeout(Some(HANDSHAKE_TIMEOUT))
-        .map_err(|e| e.to_string())?;
+        .map_err(ServeError::Setup)?;
     stream
         .set_write_timeout(Some(HANDSHAKE_TIMEOUT))
-        .map_err(|e| e.to_string())?;
+        .map_err(ServeError::Setup)?;
     let mut cfg = WebSocketConfig::default();
     cfg.read_buffer_size = 16 << 10;
     cfg.write_buffer_size = 16 << 10;
@@ -190,14 +191,14 @@ fn handshake(stream: TcpStream, hello: &Hello) -> Result<WebSocket<TcpStream>, S
     cfg.max_frame_size = Some(1 << 20);
     let mut ws: WebSocket<TcpStream> =
         tungstenite::accept_hdr_with_config(stream, check_subprotocol, Some(cfg))
-            .map_err(|e| format!("handshake failed: {e}"))?;
+            .map_err(|e| ServeError::Handshake(e.to_string()))?;
     ws.send(Message::text(hello.server_info.clone()))
-        .map_err(|e| format!("sending serverInfo: {e}"))?;
+        .map_err(ServeError::ServerInfo)?;
     ws.send(Message::text(hello.advertise.clone()))
-        .map_err(|e| format!("sending advertise: {e}"))?;
+        .map_err(ServeError::Advertise)?;
     ws.get_mut()
         .set_nonblocking(true)
-        .map_err(|e| e.to_string())?;
+        .map_err(ServeError::Setup)?;
 
     Ok(ws)
 }
@@ -209,7 +210,7 @@ fn serve(
     rx: &Receiver<Frame>,
     hello: &Hello,
     on_subscribe: &(dyn Fn() + Send + Sync),
-) -> Result<String, String> {
+) -> Result<String, ServeError> {
     let mut ws = handshake(stream, hello)?;
 
     // Channel index -> subscription id.
@@ -253,14 +254,14 @@ fn serve(
                 Err(WsError::ConnectionClosed) | Err(WsError::AlreadyClosed) => {
                     return Ok("closed by the viewer".into())
                 }
-                Err(e) => return Err(format!("read: {e}")),
+                Err(e) => return Err(ServeError::Read(e)),
             }
         }
         if pending {
             match ws.flush() {
                 Ok(()) => pending = false,
                 Err(e) if would_block(&e) => {}
-                Err(e) => return Err(format!("write: {e}")),
+                Err(e) => return Err(ServeError::Write(e)),
             }
         }
         if !pending {
@@ -290,7 +291,7 @@ fn serve(
                         pending = true;
                         break;
                     }
-                    Err(e) => return Err(format!("write: {e}")),
+                    Err(e) => return Err(ServeError::Write(e)),
                 }
             }
             if wrote > 0 {
@@ -298,7 +299,7 @@ fn serve(
                 match ws.flush() {
                     Ok(()) => {}
                     Err(e) if would_block(&e) => pending = true,
-                    Err(e) => return Err(format!("write: {e}")),
+                    Err(e) => return Err(ServeError::Write(e)),
                 }
             }
         }

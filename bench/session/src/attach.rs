@@ -14,7 +14,7 @@
 //! Each step takes the attachment out of its slot, so none is finished twice; what is left
 //! when the value drops (a panic in the bench) is aborted then, so every path closes the log.
 
-use super::live::{LiveAttachment, LiveSpec};
+use super::live::{LiveAttachError, LiveAttachment, LiveSpec};
 use crate::load::{Load, LoadError, LoadIntensity, LoadSpec};
 use crate::platform::PlatformProbe;
 use crate::resources::{ResourceSample, Sampler};
@@ -54,17 +54,26 @@ pub enum AttachError {
     #[error(transparent)]
     Recorder(#[from] qc_log::LogError),
     /// The live server or the session's own viewer.
-    #[error("{0}")]
-    Live(String),
+    #[error(transparent)]
+    Live(#[from] LiveAttachError),
     /// The load workers.
     #[error(transparent)]
     Load(#[from] LoadError),
-    /// The platform thread.
-    #[error("{0}")]
-    Platform(String),
-    /// The resource sampler.
-    #[error("{0}")]
-    Sampler(String),
+    /// The platform thread did not start.
+    #[error(transparent)]
+    Platform(ThreadError),
+    /// The resource sampler did not start.
+    #[error(transparent)]
+    Sampler(ThreadError),
+}
+
+/// A watcher's thread that the system would not start.
+#[derive(Debug, thiserror::Error)]
+#[error("{thread}: cannot start: {source}")]
+pub struct ThreadError {
+    /// `platform thread`, `resource sampler`.
+    pub thread: &'static str,
+    pub source: std::io::Error,
 }
 
 /// For the callers that still return their errors as text.

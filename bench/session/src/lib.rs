@@ -30,9 +30,9 @@ mod run_dir;
 mod scored;
 
 pub use attach::{
-    AttachError, Attachments, Closed, Plan, PlatformSpec, Watched, RECORDER_CAPACITY,
+    AttachError, Attachments, Closed, Plan, PlatformSpec, ThreadError, Watched, RECORDER_CAPACITY,
 };
-pub use live::{check_live_addr, LiveSpec};
+pub use live::{check_live_addr, LiveAttachError, LiveSpec};
 pub use run_dir::{default_out_dir, RunDir, RunDirError, LOCK_FILE};
 pub use scored::Scored;
 

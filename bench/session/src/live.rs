@@ -20,17 +20,42 @@ pub enum LiveSpec {
 pub const LIVE_WAIT_INTERRUPTED: &str =
     "interrupted while waiting for a live viewer (--live-wait): no tick ran";
 
+/// Why a run could not be served live, or its own viewer did not read it to the end.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveAttachError {
+    /// `--live ADDR` is not an address HOST:PORT.
+    #[error("--live {addr}: expected an address HOST:PORT such as 127.0.0.1:8765")]
+    BadAddr { addr: String },
+    /// The live server did not start.
+    #[cfg(feature = "live")]
+    #[error(transparent)]
+    Server(#[from] qc_live::LiveError),
+    /// The session's own viewer did not connect or read to the end.
+    #[cfg(feature = "live")]
+    #[error(transparent)]
+    Viewer(#[from] qc_live::ViewerError),
+    #[error("the live viewer panicked")]
+    ViewerPanicked,
+    /// Ctrl-C could not be caught for the wait (`--live-wait`).
+    #[error(transparent)]
+    Signals(#[from] qc_rt::RtError),
+    /// Ctrl-C ended the wait (`--live-wait`).
+    #[error("{LIVE_WAIT_INTERRUPTED}")]
+    WaitInterrupted,
+    /// A bench built without the live view.
+    #[error("{LIVE_NOT_BUILT}")]
+    NotBuilt,
+}
+
 /// Checks that `addr` is an address HOST:PORT (bad input, before anything starts).
-pub fn check_live_addr(addr: &str) -> Result<(), String> {
+pub fn check_live_addr(addr: &str) -> Result<(), LiveAttachError> {
     use std::net::ToSocketAddrs;
     if addr
         .to_socket_addrs()
         .map(|mut a| a.next().is_none())
         .unwrap_or(true)
     {
-        return Err(format!(
-            "--live {addr}: expected an address HOST:PORT such as 127.0.0.1:8765"
-        ));
+        return Err(LiveAttachError::BadAddr { addr: addr.into() });
     }
     Ok(())
 }
@@ -42,16 +67,16 @@ pub const LIVE_NOT_BUILT: &str =
 
 #[cfg(feature = "live")]
 mod served {
-    use super::{LiveSpec, LIVE_WAIT_INTERRUPTED};
+    use super::{LiveAttachError, LiveSpec};
     use qc_live::client::{spawn_viewer, Received};
-    use qc_live::{LiveServer, LiveStats};
+    use qc_live::{LiveError, LiveServer, LiveStats, ViewerError};
     use qc_log::handover::LiveTx;
     use qc_log::RunMeta;
     use serde_json::{json, Value};
     use std::thread::JoinHandle;
 
     /// Starts the live server on `addr` (its thread on `cpus`) and says where on stderr.
-    pub fn serve(addr: &str, meta: &RunMeta, cpus: &[usize]) -> Result<LiveServer, String> {
+    pub fn serve(addr: &str, meta: &RunMeta, cpus: &[usize]) -> Result<LiveServer, LiveError> {
         let srv = LiveServer::start(addr, meta, cpus)?;
         eprintln!(
             "bench: live: serving ws://{} ({}; in Foxglove: Open connection > Foxglove WebSocket)",
@@ -64,17 +89,21 @@ mod served {
     /// A started live server, and the session's own viewer if it has one.
     pub struct LiveAttachment {
         server: LiveServer,
-        viewer: Option<JoinHandle<Result<Received, String>>>,
+        viewer: Option<JoinHandle<Result<Received, ViewerError>>>,
     }
 
     impl LiveAttachment {
-        pub fn start(spec: &LiveSpec, meta: &RunMeta, cpus: &[usize]) -> Result<Self, String> {
+        pub fn start(
+            spec: &LiveSpec,
+            meta: &RunMeta,
+            cpus: &[usize],
+        ) -> Result<Self, LiveAttachError> {
             match spec {
                 LiveSpec::Serve { addr, wait } => {
                     let server = serve(addr, meta, cpus)?;
                     if *wait {
                         if let Err(reason) = wait_for_a_viewer(&server) {
-                            server.finish(&json!({ "error": reason }));
+                            server.finish(&json!({ "error": reason.to_string() }));
                             return Err(reason);
                         }
                     }
@@ -101,7 +130,7 @@ mod served {
 
         /// Closes the server with `summary`; its figures go to stderr for viewers of the user's.
         /// Returns them and, with the session's own viewer, the messages it received.
-        pub fn finish(self, summary: &Value) -> Result<(LiveStats, Option<u64>), String> {
+        pub fn finish(self, summary: &Value) -> Result<(LiveStats, Option<u64>), LiveAttachError> {
             let own_viewer = self.viewer.is_some();
             let stats = self.server.finish(summary);
             if !own_viewer {
@@ -112,9 +141,7 @@ mod served {
             let received = match self.viewer {
                 None => None,
                 Some(v) => {
-                    let got = v
-                        .join()
-                        .map_err(|_| "the live viewer panicked".to_string())??;
+                    let got = v.join().map_err(|_| LiveAttachError::ViewerPanicked)??;
                     Some(got.counts.values().sum())
                 }
             };
@@ -129,15 +156,15 @@ mod served {
 
     /// Waits until a viewer subscribes; Ctrl-C from the moment the bench says it waits ends the
     /// wait, and the server is then closed with the reason.
-    fn wait_for_a_viewer(server: &LiveServer) -> Result<(), String> {
-        let term = qc_rt::scoped_termination_flags().map_err(|e| e.to_string())?;
+    fn wait_for_a_viewer(server: &LiveServer) -> Result<(), LiveAttachError> {
+        let term = qc_rt::scoped_termination_flags()?;
         eprintln!("bench: live: waiting for a viewer to subscribe");
         let viewer = server.wait_for_viewer(|| qc_rt::termination_signal().is_some());
         drop(term);
         if viewer {
             Ok(())
         } else {
-            Err(LIVE_WAIT_INTERRUPTED.to_string())
+            Err(LiveAttachError::WaitInterrupted)
         }
     }
 }
@@ -146,7 +173,7 @@ mod served {
 /// every path that would serve a run is unreachable, and starting one is refused.
 #[cfg(not(feature = "live"))]
 mod unbuilt {
-    use super::{LiveSpec, LIVE_NOT_BUILT};
+    use super::{LiveAttachError, LiveSpec};
     use qc_log::handover::{LiveStats, LiveTx};
     use qc_log::RunMeta;
     use serde_json::Value;
@@ -154,15 +181,15 @@ mod unbuilt {
     pub enum LiveAttachment {}
 
     impl LiveAttachment {
-        pub fn start(_: &LiveSpec, _: &RunMeta, _: &[usize]) -> Result<Self, String> {
-            Err(LIVE_NOT_BUILT.to_string())
+        pub fn start(_: &LiveSpec, _: &RunMeta, _: &[usize]) -> Result<Self, LiveAttachError> {
+            Err(LiveAttachError::NotBuilt)
         }
 
         pub fn sender(&self) -> LiveTx {
             match *self {}
         }
 
-        pub fn finish(self, _: &Value) -> Result<(LiveStats, Option<u64>), String> {
+        pub fn finish(self, _: &Value) -> Result<(LiveStats, Option<u64>), LiveAttachError> {
             match self {}
         }
 

@@ -13,6 +13,7 @@
 //! The samples go to a buffer allocated before the thread starts; when it is full the thread
 //! counts the wake-ups it could not keep (`dropped`) and allocates nothing.
 
+use crate::ThreadError;
 use qc_analysis::platform::{PlatformRecord, PlatformSample};
 use qc_rt as rt;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -53,13 +54,16 @@ impl PlatformProbe {
         fifo: Option<i32>,
         tau_ns: u64,
         capacity: usize,
-    ) -> Result<PlatformProbe, String> {
+    ) -> Result<PlatformProbe, ThreadError> {
         let stop = Arc::new(AtomicBool::new(false));
         let s2 = stop.clone();
         let handle = std::thread::Builder::new()
             .name("qc-platform".into())
             .spawn(move || probe(cpu, fifo, tau_ns, capacity, &s2))
-            .map_err(|e| format!("platform thread: cannot start: {e}"))?;
+            .map_err(|source| ThreadError {
+                thread: "platform thread",
+                source,
+            })?;
         Ok(PlatformProbe { stop, handle })
     }
 

@@ -134,7 +134,7 @@ impl Sampler {
         prefix: String,
         root: PathBuf,
         cpus: Vec<usize>,
-    ) -> Result<Sampler, String> {
+    ) -> Result<Sampler, crate::ThreadError> {
         let (stop, stop_rx) = mpsc::channel::<()>();
         let thread = std::thread::Builder::new()
             .name("qc-soak-sampler".into())
@@ -154,7 +154,10 @@ impl Sampler {
                 }
                 v
             })
-            .map_err(|e| format!("resource sampler: cannot start: {e}"))?;
+            .map_err(|source| crate::ThreadError {
+                thread: "resource sampler",
+                source,
+            })?;
         Ok(Sampler { stop, thread })
     }
 
