@@ -16,13 +16,22 @@ pub struct StageSet {
     pub controller: bool,
 }
 
+/// Why `--stages` names no set of stages (bad input).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum StagesError {
+    #[error("--stages: unknown stage `{0}` (plant, sensor, estimator, controller)")]
+    Unknown(String),
+    #[error("--stages: name at least one stage")]
+    Empty,
+}
+
 impl StageSet {
-    pub fn parse(list: &str) -> Result<StageSet, String> {
+    pub fn parse(list: &str) -> Result<StageSet, StagesError> {
         let mut s = StageSet::default();
         for name in list.split(',').map(str::trim).filter(|x| !x.is_empty()) {
-            let stage: StageName = name.parse().map_err(|_| {
-                format!("--stages: unknown stage `{name}` (plant, sensor, estimator, controller)")
-            })?;
+            let stage: StageName = name
+                .parse()
+                .map_err(|_| StagesError::Unknown(name.into()))?;
             match stage {
                 StageName::Plant => s.plant = true,
                 StageName::Sensor => s.sensor = true,
@@ -31,7 +40,7 @@ impl StageSet {
             }
         }
         if s == StageSet::default() {
-            return Err("--stages: name at least one stage".into());
+            return Err(StagesError::Empty);
         }
         Ok(s)
     }

@@ -1,5 +1,6 @@
 //! Reading scenario files from disk: the only place where a scenario touches the file system.
 
+use qc_scenario::road::FileError;
 use qc_scenario::{Scenario, ScenarioError};
 use std::path::Path;
 
@@ -17,31 +18,43 @@ pub struct Loaded {
 /// memory until the machine runs out.
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 
+/// Why a scenario file's text cannot be had.
+#[derive(Debug, thiserror::Error)]
+pub enum TextError {
+    /// Not a regular file, or it cannot be read.
+    #[error(transparent)]
+    File(#[from] FileError),
+    #[error("the scenario file is larger than {} MiB: not a scenario", MAX_SCENARIO_BYTES >> 20)]
+    TooLarge,
+    #[error("the scenario file is not UTF-8 text: {0}")]
+    NotUtf8(std::string::FromUtf8Error),
+}
+
 /// The text of a scenario file, at most [`MAX_SCENARIO_BYTES`] of UTF-8.
-pub fn read_text(path: &Path) -> Result<String, String> {
+pub fn read_text(path: &Path) -> Result<String, TextError> {
     use std::io::Read;
     let file = qc_scenario::road::open_regular(path, "scenario file")?;
     let mut bytes = Vec::new();
     file.take(MAX_SCENARIO_BYTES + 1)
         .read_to_end(&mut bytes)
-        .map_err(|e| format!("cannot read the scenario file: {e}"))?;
+        .map_err(|source| FileError::Read {
+            what: "scenario file",
+            source,
+        })?;
     if bytes.len() as u64 > MAX_SCENARIO_BYTES {
-        return Err(format!(
-            "the scenario file is larger than {} MiB: not a scenario",
-            MAX_SCENARIO_BYTES >> 20
-        ));
+        return Err(TextError::TooLarge);
     }
-    String::from_utf8(bytes).map_err(|e| format!("the scenario file is not UTF-8 text: {e}"))
+    String::from_utf8(bytes).map_err(TextError::NotUtf8)
 }
 
 /// Reads, parses, applies `--set` overrides and validates. Every error is one line that names
 /// the file (and the key).
 pub fn load(path: &Path, sets: &[String]) -> Result<Loaded, ScenarioError> {
     let origin = path.display().to_string();
-    let given = read_text(path).map_err(|msg| ScenarioError {
+    let given = read_text(path).map_err(|e| ScenarioError {
         origin: origin.clone(),
         key: String::new(),
-        msg,
+        msg: e.to_string(),
     })?;
     let mut scenario = Scenario::from_toml_with_sets(&given, sets, &origin)?;
     // A measured road's file resolves against the scenario's folder.

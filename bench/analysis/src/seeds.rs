@@ -9,7 +9,8 @@ use crate::parallel::parallel_map;
 use crate::stats::{median_index, paired_ratios, Summary};
 use qc_scenario::run_in_process;
 use qc_scenario::{ControllerKind, Scenario};
-use qc_stages::score::RunMetrics;
+use qc_stages::divergence::Divergence;
+use qc_stages::score::{RunMetrics, ScoreError};
 use std::fmt::Write as _;
 
 /// One row of the table: a metric with its unit and how to read it.
@@ -78,28 +79,50 @@ pub struct SeedStudy {
     pub median_seed: u64,
 }
 
+/// Why a run in process has no metrics.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum RunFailed {
+    /// A value a stage rejected (not finite, diverged).
+    #[error("{0}")]
+    Diverged(#[from] Divergence),
+    /// The records do not score.
+    #[error("{0}")]
+    Score(#[from] ScoreError),
+}
+
+/// Why one seed of a set of runs has no metrics.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("seed {seed}: {source}")]
+pub struct SeedFailed {
+    pub seed: u64,
+    pub source: RunFailed,
+}
+
 /// One run in process and its metrics, or why it has none (a value not finite or diverged).
-pub fn run_one(scn: &Scenario) -> Result<RunMetrics, String> {
-    let recs = run_in_process(scn).map_err(|d| d.to_string())?;
-    scn.score(&recs).map_err(|e| e.to_string())
+pub fn run_one(scn: &Scenario) -> Result<RunMetrics, RunFailed> {
+    let recs = run_in_process(scn)?;
+    Ok(scn.score(&recs)?)
 }
 
 /// Each (scenario, seed) run in process with its seed replaced, on all cores, in order: their
 /// metrics, or the first failure naming its seed.
-pub fn metrics_over_seeds(jobs: &[(Scenario, u64)]) -> Result<Vec<RunMetrics>, String> {
+pub fn metrics_over_seeds(jobs: &[(Scenario, u64)]) -> Result<Vec<RunMetrics>, SeedFailed> {
     parallel_map(jobs, |(s, seed)| {
         let s = Scenario {
             seed: *seed,
             ..s.clone()
         };
-        run_one(&s).map_err(|e| format!("seed {seed}: {e}"))
+        run_one(&s).map_err(|source| SeedFailed {
+            seed: *seed,
+            source,
+        })
     })
     .into_iter()
     .collect()
 }
 
 /// Runs `scn` (with its seed replaced) and its passive twin on seeds 1..=n, on all cores.
-pub fn run(scn: &Scenario, n: u64) -> Result<SeedStudy, String> {
+pub fn run(scn: &Scenario, n: u64) -> Result<SeedStudy, SeedFailed> {
     let mut twin = scn.clone();
     twin.controller.kind = ControllerKind::Passive;
     let jobs: Vec<(Scenario, u64)> = (1..=n)

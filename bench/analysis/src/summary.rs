@@ -64,10 +64,15 @@ impl RunSummary {
 
     /// A log's `/summary` read back. A summary that does not have this shape (written by
     /// another version of the bench) is an error naming what does not fit.
-    pub fn from_value(v: &serde_json::Value) -> Result<RunSummary, String> {
-        RunSummary::deserialize(v).map_err(|e| format!("the log's /summary: {e}"))
+    pub fn from_value(v: &serde_json::Value) -> Result<RunSummary, SummaryShapeError> {
+        RunSummary::deserialize(v).map_err(SummaryShapeError)
     }
 }
+
+/// A log's `/summary` that is not of the shape of this bench's [`RunSummary`].
+#[derive(Debug, thiserror::Error)]
+#[error("the log's /summary: {0}")]
+pub struct SummaryShapeError(pub serde_json::Error);
 
 /// A ring's background load (`--load`), as its summary and `bench run --json` state it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -139,7 +144,9 @@ mod tests {
 
     #[test]
     fn a_summary_of_another_shape_is_an_error_naming_it() {
-        let e = RunSummary::from_value(&serde_json::json!({"ticks": "many"})).unwrap_err();
-        assert!(e.contains("/summary"), "{e}");
+        let e = RunSummary::from_value(&serde_json::json!({"ticks": "many"}))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("the log's /summary: "), "{e}");
     }
 }

@@ -31,7 +31,7 @@ pub struct ReplayArgs {
 pub fn execute(a: &ReplayArgs) -> Result<(), CliError> {
     use qc_analysis::log_analysis::{logged_scenario, read_physics};
     use qc_analysis::replay::{first_difference, output_comparison, replay, StageSet};
-    let stages = StageSet::parse(&a.stages).map_err(CliError::input)?;
+    let stages = StageSet::parse(&a.stages).map_err(|e| CliError::input(e.to_string()))?;
     let run = read_physics(&a.log)?;
     let scn = logged_scenario(&run, &a.log, &a.sets)?;
     let new = replay(&run.records, &scn, stages);

@@ -107,7 +107,8 @@ pub fn seeds_report(
             loaded.origin
         )));
     }
-    let study = qc_analysis::seeds::run(&loaded.scenario, n).map_err(CliError::run)?;
+    let study =
+        qc_analysis::seeds::run(&loaded.scenario, n).map_err(|e| CliError::run(e.to_string()))?;
     let mut sets = a.sets.clone();
     sets.push(format!("seed={}", study.median_seed));
     let median = scenario_file::load(&a.target, &sets)?;

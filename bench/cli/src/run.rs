@@ -177,7 +177,8 @@ fn needs_fmu(scn: &Scenario) -> Result<(), CliError> {
 /// `--seeds N` (in process): seeds 1..=N on all cores, each metric's mean and sd.
 fn run_seeds(scn: &Scenario, n: u64, json: bool) -> Result<(), CliError> {
     let jobs: Vec<(Scenario, u64)> = (1..=n).map(|seed| (scn.clone(), seed)).collect();
-    let metrics = qc_analysis::seeds::metrics_over_seeds(&jobs).map_err(CliError::run)?;
+    let metrics =
+        qc_analysis::seeds::metrics_over_seeds(&jobs).map_err(|e| CliError::run(e.to_string()))?;
     let runs: Vec<Map<String, Value>> = metrics.iter().map(metrics_json).collect();
     let (mean, std) = aggregate(&runs);
     if json {

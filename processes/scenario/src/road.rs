@@ -121,10 +121,10 @@ impl RoadCfg {
         };
         let path = std::path::absolute(&path).unwrap_or(path);
         let origin = path.display().to_string();
-        let text = read_capped(&path).map_err(|msg| ScenarioError {
+        let text = read_capped(&path).map_err(|e| ScenarioError {
             origin: origin.clone(),
             key: String::new(),
-            msg,
+            msg: e.to_string(),
         })?;
         let table = parse_profile_csv(&text, self.speed, &origin)?;
         let need = self.speed * max_ticks as f64 * 1e-3;
@@ -146,22 +146,42 @@ impl RoadCfg {
     }
 }
 
+/// Why a file a scenario names (its road file; the scenario file itself, in qc-analysis) cannot
+/// be read.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    /// It cannot be opened or read.
+    #[error("cannot read the {what}: {source}")]
+    Read {
+        what: &'static str,
+        source: std::io::Error,
+    },
+    /// A FIFO, a device, a folder, a socket.
+    #[error("the {what} is {kind}, not a regular file")]
+    NotRegular {
+        what: &'static str,
+        kind: &'static str,
+    },
+    #[error("the road file is larger than {} MiB", ROAD_FILE_MAX_BYTES >> 20)]
+    RoadTooLarge,
+    #[error("the road file is not UTF-8 text")]
+    RoadNotUtf8,
+}
+
 /// The file's text, at most [`ROAD_FILE_MAX_BYTES`].
 /// Opens `path` for reading if it is a regular file (after links): a FIFO, a device or a
 /// folder is refused, `what` naming the file. Opened without blocking (a FIFO with no writer
 /// would block a plain open for ever), then checked on the open file itself (no race with a
 /// file swapped in between).
-pub fn open_regular(path: &Path, what: &str) -> Result<std::fs::File, String> {
+pub fn open_regular(path: &Path, what: &'static str) -> Result<std::fs::File, FileError> {
     use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+    let unreadable = |source| FileError::Read { what, source };
     let f = std::fs::OpenOptions::new()
         .read(true)
         .custom_flags(libc::O_NONBLOCK)
         .open(path)
-        .map_err(|e| format!("cannot read the {what}: {e}"))?;
-    let t = f
-        .metadata()
-        .map_err(|e| format!("cannot read the {what}: {e}"))?
-        .file_type();
+        .map_err(unreadable)?;
+    let t = f.metadata().map_err(unreadable)?.file_type();
     let kind = if t.is_file() {
         return Ok(f);
     } else if t.is_fifo() {
@@ -177,22 +197,22 @@ pub fn open_regular(path: &Path, what: &str) -> Result<std::fs::File, String> {
     } else {
         "not a regular file"
     };
-    Err(format!("the {what} is {kind}, not a regular file"))
+    Err(FileError::NotRegular { what, kind })
 }
 
-fn read_capped(path: &Path) -> Result<String, String> {
+fn read_capped(path: &Path) -> Result<String, FileError> {
     let f = open_regular(path, "road file")?;
     let mut bytes = Vec::new();
     f.take(ROAD_FILE_MAX_BYTES + 1)
         .read_to_end(&mut bytes)
-        .map_err(|e| format!("cannot read the road file: {e}"))?;
+        .map_err(|source| FileError::Read {
+            what: "road file",
+            source,
+        })?;
     if bytes.len() as u64 > ROAD_FILE_MAX_BYTES {
-        return Err(format!(
-            "the road file is larger than {} MiB",
-            ROAD_FILE_MAX_BYTES >> 20
-        ));
+        return Err(FileError::RoadTooLarge);
     }
-    String::from_utf8(bytes).map_err(|_| "the road file is not UTF-8 text".into())
+    String::from_utf8(bytes).map_err(|_| FileError::RoadNotUtf8)
 }
 
 /// The first column of a profile CSV.
@@ -228,7 +248,7 @@ pub fn parse_profile_csv(
     let (hline, header) = lines
         .next()
         .ok_or_else(|| err(0, "the road file has no header line".into()))?;
-    let abscissa = parse_header(header).map_err(|m| err(hline, m))?;
+    let abscissa = parse_header(header).map_err(|e| err(hline, e.to_string()))?;
     let scale = match abscissa {
         Abscissa::Distance => 1.0,
         Abscissa::Time => speed,
@@ -264,36 +284,41 @@ pub fn parse_profile_csv(
     })
 }
 
+/// What is wrong with a profile CSV's header.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+enum HeaderError {
+    #[error("the header must be `distance_m,height_m` or `time_s,height_m` (got `{0}`)")]
+    Columns(String),
+    #[error("distance unit `{0}` is not metres (write distance_m)")]
+    DistanceUnit(String),
+    #[error("time unit `{0}` is not seconds (write time_s)")]
+    TimeUnit(String),
+    #[error("the first column must be distance_m or time_s (got `{0}`)")]
+    First(String),
+    #[error("height unit `{0}` is not metres (write height_m)")]
+    HeightUnit(String),
+    #[error("the second column must be height_m (got `{0}`)")]
+    Second(String),
+}
+
 /// `distance_m,height_m` or `time_s,height_m`; another unit is named in the error.
-fn parse_header(header: &str) -> Result<Abscissa, String> {
+fn parse_header(header: &str) -> Result<Abscissa, HeaderError> {
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
     let [first, second] = cols[..] else {
-        return Err(format!(
-            "the header must be `distance_m,height_m` or `time_s,height_m` (got `{header}`)"
-        ));
+        return Err(HeaderError::Columns(header.into()));
     };
     let unit = |c: &str, quantity: &str| c.strip_prefix(quantity).map(|u| u.to_string());
     let abscissa = match (unit(first, "distance_"), unit(first, "time_")) {
         (Some(u), _) if u == "m" => Abscissa::Distance,
-        (Some(u), _) => {
-            return Err(format!(
-                "distance unit `{u}` is not metres (write distance_m)"
-            ))
-        }
+        (Some(u), _) => return Err(HeaderError::DistanceUnit(u)),
         (_, Some(u)) if u == "s" => Abscissa::Time,
-        (_, Some(u)) => return Err(format!("time unit `{u}` is not seconds (write time_s)")),
-        _ => {
-            return Err(format!(
-                "the first column must be distance_m or time_s (got `{first}`)"
-            ))
-        }
+        (_, Some(u)) => return Err(HeaderError::TimeUnit(u)),
+        _ => return Err(HeaderError::First(first.into())),
     };
     match unit(second, "height_") {
         Some(u) if u == "m" => Ok(abscissa),
-        Some(u) => Err(format!("height unit `{u}` is not metres (write height_m)")),
-        None => Err(format!(
-            "the second column must be height_m (got `{second}`)"
-        )),
+        Some(u) => Err(HeaderError::HeightUnit(u)),
+        None => Err(HeaderError::Second(second.into())),
     }
 }
 

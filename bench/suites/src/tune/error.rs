@@ -1,5 +1,6 @@
 //! Why a tuning problem cannot be made, searched or written.
 
+use qc_analysis::seeds::RunFailed;
 use qc_scenario::ScenarioError;
 use std::path::PathBuf;
 
@@ -56,10 +57,10 @@ pub struct UnknownMetric {
 pub enum NoValue {
     /// A run gave no metrics (it diverged, a signal went non-finite).
     #[error("{at}: {why}")]
-    Run { at: String, why: String },
+    Run { at: String, why: RunFailed },
     /// The passive twin of a run gave no metrics.
     #[error("{at}, the passive twin: {why}")]
-    Twin { at: String, why: String },
+    Twin { at: String, why: RunFailed },
     /// The objective is not a finite number on a run.
     #[error("{objective} has no finite value on {at}")]
     NotFinite { objective: String, at: String },

@@ -7,7 +7,7 @@ use super::{NoValue, TuneError};
 use crate::regress::{self, Case};
 use qc_analysis::parallel::parallel_map;
 use qc_analysis::scenario_file;
-pub use qc_analysis::seeds::run_one;
+pub use qc_analysis::seeds::{run_one, RunFailed};
 use qc_scenario::{ControllerKind, Scenario, ScenarioError};
 use qc_stages::score::RunMetrics;
 use std::collections::HashMap;
@@ -30,7 +30,7 @@ pub struct Problem {
     base: toml::Table,
     /// The passive twins' metrics by (twin's resolved TOML, seed): a twin that the parameters
     /// do not change is run once.
-    twins: Mutex<HashMap<(String, u64), Result<RunMetrics, String>>>,
+    twins: Mutex<HashMap<(String, u64), Result<RunMetrics, RunFailed>>>,
 }
 
 /// One run of a point: its case (the sweep's label), seed, metrics and passive twin's (or why
@@ -39,8 +39,8 @@ pub struct Problem {
 pub struct Run {
     pub case: String,
     pub seed: u64,
-    pub metrics: Result<RunMetrics, String>,
-    pub passive: Option<Result<RunMetrics, String>>,
+    pub metrics: Result<RunMetrics, RunFailed>,
+    pub passive: Option<Result<RunMetrics, RunFailed>>,
 }
 
 /// A point's result over a set of seeds.
@@ -258,7 +258,7 @@ impl Problem {
         Ok(self.score(u, x, runs))
     }
 
-    fn twin(&self, scn: &Scenario) -> Result<RunMetrics, String> {
+    fn twin(&self, scn: &Scenario) -> Result<RunMetrics, RunFailed> {
         let mut twin = scn.clone();
         twin.controller.kind = ControllerKind::Passive;
         let key = (twin.to_toml_string(), twin.seed);
@@ -329,15 +329,10 @@ impl Problem {
         let at = format!("seed {}{case}", r.seed);
         let m = r.metrics.as_ref().map_err(|e| NoValue::Run {
             at: at.clone(),
-            why: e.to_string(),
+            why: *e,
         })?;
         let p = match &r.passive {
-            Some(Err(e)) => {
-                return Err(NoValue::Twin {
-                    at,
-                    why: e.to_string(),
-                })
-            }
+            Some(Err(e)) => return Err(NoValue::Twin { at, why: *e }),
             Some(Ok(p)) => Some(p),
             None => None,
         };
