@@ -49,7 +49,7 @@ pub fn execute(a: &ReportArgs) -> Result<(), CliError> {
             }
         }
         let (report, why) = log_report(&a.target).map_err(|e| match e {
-            qc_report::ReportError::Log(m) => CliError::input(m),
+            qc_report::ReportError::Log(e) => CliError::input(e.to_string()),
             e => CliError::run(e.to_string()),
         })?;
         incomplete = why.map(|w| (w, report.runs.last().map_or(0, |r| r.records.len())));
@@ -70,7 +70,8 @@ pub fn execute(a: &ReportArgs) -> Result<(), CliError> {
         let dir = PathBuf::from("reports").join(&loaded.scenario.name);
         match a.seeds {
             None => (
-                scenario_report(&a.target, &loaded, &a.sets).map_err(CliError::run)?,
+                scenario_report(&a.target, &loaded, &a.sets)
+                    .map_err(|e| CliError::run(e.to_string()))?,
                 dir,
             ),
             Some(n) => (seeds_report(a, &loaded, n)?, dir),
@@ -112,8 +113,8 @@ pub fn seeds_report(
     let mut sets = a.sets.clone();
     sets.push(format!("seed={}", study.median_seed));
     let median = scenario_file::load(&a.target, &sets)?;
-    let mut report =
-        qc_report::scenario_report(&a.target, &median, &sets).map_err(CliError::run)?;
+    let mut report = qc_report::scenario_report(&a.target, &median, &sets)
+        .map_err(|e| CliError::run(e.to_string()))?;
     report.title = format!(
         "{}: {} vs passive over seeds 1..={n} (in-process)",
         study.name, study.label

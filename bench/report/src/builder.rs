@@ -6,7 +6,7 @@
 
 use super::road_psd::RoadPsd;
 use super::{FaultWindow, LatencyData, ReportInput, ReportRun, ScenarioText, TimingSection};
-use crate::ReportError;
+use crate::{ReportError, RunError};
 use qc_analysis::log_analysis::logged_summary;
 use qc_analysis::platform::LoggedStalls;
 use qc_analysis::scenario_file::Loaded;
@@ -121,7 +121,7 @@ enum Facts<'a> {
 
 /// The report of a scenario (`bench report SCENARIO`): the scenario run in process and, when it
 /// has a controller, its passive twin on the same seed.
-pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Result<Report, String> {
+pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Result<Report, RunError> {
     build(
         &loaded.scenario,
         Subject::Scenario {
@@ -138,10 +138,8 @@ pub fn scenario_report(path: &Path, loaded: &Loaded, sets: &[String]) -> Result<
 /// same seed. Errors name the file. The second value says why the log is not a complete run
 /// (`log_analysis::incomplete_reason`: its run ended in an error, or the file is truncated), if so.
 pub fn log_report(path: &Path) -> Result<(Report, Option<String>), ReportError> {
-    let log_err = |e: &dyn std::fmt::Display| ReportError::Log(e.to_string());
-    let run = qc_analysis::log_analysis::read_log(path, true).map_err(|e| log_err(&e))?;
-    let scn =
-        qc_analysis::log_analysis::logged_scenario(&run, path, &[]).map_err(|e| log_err(&e))?;
+    let run = qc_analysis::log_analysis::read_log(path, true)?;
+    let scn = qc_analysis::log_analysis::logged_scenario(&run, path, &[])?;
     let incomplete = qc_analysis::log_analysis::incomplete_reason(&run);
     let report = build(
         &scn,
@@ -183,13 +181,20 @@ fn controller_label(scn: &Scenario) -> String {
 
 /// The metrics of a run of `scn`; `partial`: the ticks an incomplete run's log holds (and its
 /// twin cut to them), whose window may be shorter than the scenario's.
-fn metrics_of(scn: &Scenario, records: &[TickRecord], partial: bool) -> Result<RunMetrics, String> {
+fn metrics_of(
+    scn: &Scenario,
+    records: &[TickRecord],
+    partial: bool,
+) -> Result<RunMetrics, RunError> {
     if partial {
         scn.score_partial(records)
     } else {
         scn.score(records)
     }
-    .map_err(|e| format!("{}: {e}", scn.name))
+    .map_err(|source| RunError::Score {
+        scenario: scn.name.clone(),
+        source,
+    })
 }
 
 /// The loop latency of each tick in µs (command received by the plant - plant sample
@@ -250,7 +255,7 @@ fn main_run<'a>(
     scn: &Scenario,
     twin: Option<&Scenario>,
     subject: Subject<'a>,
-) -> Result<MainRun<'a>, String> {
+) -> Result<MainRun<'a>, RunError> {
     let seed = scn.seed;
     match subject {
         Subject::Scenario { path, given, sets } => {
@@ -259,8 +264,13 @@ fn main_run<'a>(
             let ran = qc_analysis::parallel::parallel_map(&scns, |s| run_in_process(s));
             let mut recs = ran
                 .into_iter()
-                .map(|r| r.map_err(|d| format!("{}: {d}", scn.name)))
-                .collect::<Result<Vec<_>, String>>()?;
+                .map(|r| {
+                    r.map_err(|source| RunError::Diverged {
+                        scenario: scn.name.clone(),
+                        source,
+                    })
+                })
+                .collect::<Result<Vec<_>, RunError>>()?;
             let records = recs.pop().unwrap_or_default();
             let sets_text = if sets.is_empty() {
                 String::new()
@@ -286,7 +296,7 @@ fn main_run<'a>(
             let mut twin_recs = twin
                 .map(run_in_process)
                 .transpose()
-                .map_err(|d| format!("the passive twin: {d}"))?;
+                .map_err(RunError::TwinDiverged)?;
             let incomplete = qc_analysis::log_analysis::incomplete_reason(&run);
             if incomplete.is_some() {
                 // Compare like with like: the twin over the logged prefix only.
@@ -307,7 +317,7 @@ fn main_run<'a>(
                 }
             );
             let summary = logged_summary(&run, path)
-                .map_err(|e| e.to_string())?
+                .map_err(RunError::Summary)?
                 .map(Box::new);
             let LoggedRun {
                 meta,
@@ -337,7 +347,7 @@ fn main_run<'a>(
 
 /// Everything a report shows, for either subject: the main run (run now, or as logged), its
 /// passive twin (run now on the same seed) when the scenario has a controller, and the timing.
-fn build(scn: &Scenario, subject: Subject) -> Result<Report, String> {
+fn build(scn: &Scenario, subject: Subject) -> Result<Report, RunError> {
     // A logged run whose controller was a program or an FMU of its own (`[stages]`) ran that
     // controller, whatever `controller.kind` says (a Python controller's scenario may well
     // say "passive"): it is named, and compared with the passive twin.

@@ -1,5 +1,8 @@
 //! Why a report or a figure could not be written: each names the file or folder.
 
+use qc_analysis::log_analysis::AnalysisError;
+use qc_stages::divergence::Divergence;
+use qc_stages::score::ScoreError;
 use std::path::PathBuf;
 
 /// A report or a figure that could not be written.
@@ -23,12 +26,35 @@ pub enum ReportError {
     #[error("{}: cannot draw the figure: {message}", path.display())]
     Draw { path: PathBuf, message: String },
     /// A log to report cannot be read, or its scenario not rebuilt (bad input).
-    #[error("{0}")]
-    Log(String),
+    #[error(transparent)]
+    Log(#[from] AnalysisError),
     /// What a report shows cannot be computed: the run has no metrics (a ride that never
     /// happened), or its passive twin failed.
-    #[error("{0}")]
-    Run(String),
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+/// Why what a report shows cannot be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario's run stopped at a value a stage rejected.
+    #[error("{scenario}: {source}")]
+    Diverged {
+        scenario: String,
+        source: Divergence,
+    },
+    /// The passive twin's run stopped at a value a stage rejected.
+    #[error("the passive twin: {0}")]
+    TwinDiverged(Divergence),
+    /// A run's records do not score.
+    #[error("{scenario}: {source}")]
+    Score {
+        scenario: String,
+        source: ScoreError,
+    },
+    /// The log's `/summary` is not of this bench's shape.
+    #[error(transparent)]
+    Summary(AnalysisError),
 }
 
 impl ReportError {

@@ -42,7 +42,7 @@ mod tables;
 mod write;
 
 pub use builder::{log_report, loop_latency_us, scenario_report, OwnedRun, Report};
-pub use error::ReportError;
+pub use error::{ReportError, RunError};
 pub use tables::{metrics_table_md, timing_table_md};
 pub use write::{write_report, FIGURES_NOT_BUILT};
 
