@@ -104,14 +104,14 @@ pub fn execute(a: &ReplayArgs) -> Result<(), CliError> {
         .in_dir(&dir)
         .record("run.mcap")
         .run(|ran| {
-            let metrics = score_of(ran.outcome.records()).map_err(|e| e.to_string())?;
+            let metrics = score_of(ran.outcome.records())?;
             let summary = RunSummary {
                 metrics: Some(metrics.clone()),
                 replay_of: Some(a.log.display().to_string()),
                 outputs: Some(cmp.clone()),
                 ..RunSummary::default()
             };
-            Ok((summary, metrics))
+            Ok::<_, qc_stages::score::ScoreError>((summary, metrics))
         })
         .map_err(|e| CliError::run(e.to_string()))?;
     let m_new = report.value;

@@ -18,8 +18,8 @@ pub struct StageCmd {
 pub struct StageNameArg(pub qc_stages::StageName);
 
 impl std::str::FromStr for StageNameArg {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = qc_stages::UnknownStage;
+    fn from_str(s: &str) -> Result<Self, qc_stages::UnknownStage> {
         s.parse().map(StageNameArg)
     }
 }

@@ -42,6 +42,7 @@ use attach::SamplerSpec;
 use qc_analysis::summary::RunSummary;
 use qc_log::run_meta;
 use qc_scenario::Scenario;
+use qc_stages::divergence::Divergence;
 use qc_stages::TickRecord;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -140,8 +141,32 @@ pub enum SessionError {
     Ring(MpError),
     /// The run went wrong after it started: in process, a non-finite or diverged value; the
     /// summary that could not be computed; a log not closed complete.
+    #[error(transparent)]
+    Failed(#[from] RunFailure),
+}
+
+/// What went wrong in a session's run after it started.
+#[derive(Debug, thiserror::Error)]
+pub enum RunFailure {
+    /// In process: a value a stage rejected (not finite, diverged).
     #[error("{0}")]
-    Failed(String),
+    Diverged(#[from] Divergence),
+    /// A tick could not be handed to the recorder.
+    #[error(transparent)]
+    Recorder(#[from] qc_log::LogError),
+    /// The caller's `summarise` failed (its own error, e.g. records that do not score).
+    #[error("{0}")]
+    Summary(Box<dyn std::error::Error + Send + Sync>),
+    /// The log was closed without every tick (the recorder's account of what is missing).
+    #[error("{}: {detail}", path.display())]
+    Incomplete { path: PathBuf, detail: String },
+    /// The log holds another number of ticks than the run made.
+    #[error("{}: the log holds {logged} ticks, the run {ran}", path.display())]
+    TickCount {
+        path: PathBuf,
+        logged: u64,
+        ran: u64,
+    },
 }
 
 impl<'a> Session<'a> {
@@ -264,9 +289,9 @@ impl<'a> Session<'a> {
     /// Runs the session: starts the attachments, runs the ticks, stops the watchers, computes
     /// the summary with `summarise` and closes the sinks with it. On any failure everything
     /// attached is closed with the reason, which is the error.
-    pub fn run<T>(
+    pub fn run<T, E: Into<Box<dyn std::error::Error + Send + Sync>>>(
         self,
-        summarise: impl FnOnce(&Ran) -> Result<(RunSummary, T), String>,
+        summarise: impl FnOnce(&Ran) -> Result<(RunSummary, T), E>,
     ) -> Result<RunReport<T>, SessionError> {
         let Session {
             scenario: scn,
@@ -324,7 +349,7 @@ impl<'a> Session<'a> {
                 match run_in_process(scn, &att) {
                     Ok(records) => (att, Outcome::InProcess(records)),
                     Err(e) => {
-                        att.abort(&e);
+                        att.abort(&e.to_string());
                         return Err(SessionError::Failed(e));
                     }
                 }
@@ -334,7 +359,7 @@ impl<'a> Session<'a> {
                 match record_all(scn, &records, &att) {
                     Ok(()) => (att, Outcome::InProcess(records)),
                     Err(e) => {
-                        att.abort(&e);
+                        att.abort(&e.to_string());
                         return Err(SessionError::Failed(e));
                     }
                 }
@@ -361,7 +386,7 @@ fn sampler_for(opts: &mut MpOptions, period: Duration) -> Result<SamplerSpec, Se
 
 /// The four stages in process, every tick sent to the recorder (when attached) as it goes.
 /// A non-finite or diverged value ends the run: the error names it.
-fn run_in_process(scn: &Scenario, att: &Attachments) -> Result<Vec<TickRecord>, String> {
+fn run_in_process(scn: &Scenario, att: &Attachments) -> Result<Vec<TickRecord>, RunFailure> {
     let tx = att.record_sink();
     let mut out = Vec::with_capacity(scn.max_ticks() as usize);
     let mut send_err = None;
@@ -372,31 +397,31 @@ fn run_in_process(scn: &Scenario, att: &Attachments) -> Result<Vec<TickRecord>, 
             send_err = tx.send_tick(r, [t; 4]).err();
         }
     });
-    ran.map_err(|d| d.to_string())?;
+    ran?;
     match send_err {
-        Some(e) => Err(e.to_string()),
+        Some(e) => Err(e.into()),
         None => Ok(out),
     }
 }
 
 /// Sends every record to the recorder (when attached), log time t_k.
-fn record_all(scn: &Scenario, records: &[TickRecord], att: &Attachments) -> Result<(), String> {
+fn record_all(scn: &Scenario, records: &[TickRecord], att: &Attachments) -> Result<(), RunFailure> {
     let Some(tx) = att.record_sink() else {
         return Ok(());
     };
     for r in records {
         let t = r.k * scn.tau_ns();
-        tx.send_tick(r, [t; 4]).map_err(|e| e.to_string())?;
+        tx.send_tick(r, [t; 4])?;
     }
     Ok(())
 }
 
 /// After the ticks: stop the watchers, compute the summary, close the sinks with it, and check
 /// that the log holds every tick.
-fn finish<T>(
+fn finish<T, E: Into<Box<dyn std::error::Error + Send + Sync>>>(
     mut att: Attachments,
     outcome: Outcome,
-    summarise: impl FnOnce(&Ran) -> Result<(RunSummary, T), String>,
+    summarise: impl FnOnce(&Ran) -> Result<(RunSummary, T), E>,
 ) -> Result<RunReport<T>, SessionError> {
     let log_path: Option<PathBuf> = att.log_path().map(PathBuf::from);
     let watched = match att.stop_watchers() {
@@ -410,21 +435,26 @@ fn finish<T>(
     let (summary, value) = match summarise(&ran) {
         Ok(s) => s,
         Err(e) => {
-            att.abort(&e);
+            let e = RunFailure::Summary(e.into());
+            att.abort(&e.to_string());
             return Err(SessionError::Failed(e));
         }
     };
     let closed = att.finish(&summary.to_value())?;
     if let (Some(path), Some((_, st))) = (&log_path, &closed.log) {
         st.check_complete()
-            .map_err(|e| SessionError::Failed(format!("{}: {e}", path.display())))?;
+            .map_err(|detail| RunFailure::Incomplete {
+                path: path.clone(),
+                detail,
+            })?;
         let ticks = ran.outcome.records().len() as u64;
         if st.ticks != ticks {
-            return Err(SessionError::Failed(format!(
-                "{}: the log holds {} ticks, the run {ticks}",
-                path.display(),
-                st.ticks
-            )));
+            return Err(RunFailure::TickCount {
+                path: path.clone(),
+                logged: st.ticks,
+                ran: ticks,
+            }
+            .into());
         }
     }
     Ok(RunReport {

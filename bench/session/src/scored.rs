@@ -9,7 +9,7 @@ use qc_analysis::attribution::{attribute, Attribution};
 use qc_analysis::summary::{LoadSummary, RunSummary};
 use qc_analysis::timing::TimingStats;
 use qc_scenario::Scenario;
-use qc_stages::score::RunMetrics;
+use qc_stages::score::{RunMetrics, ScoreError};
 
 /// What a run gives beside its log: its metrics, and across the stage processes its timing, the
 /// attribution of its misses and its load (`--load`).
@@ -31,10 +31,8 @@ pub fn summarise(
     mode: &str,
     threshold_us: u64,
     ring_cpus: &[usize],
-) -> Result<(RunSummary, Scored), String> {
-    let metrics = scn
-        .score(ran.outcome.records())
-        .map_err(|e| e.to_string())?;
+) -> Result<(RunSummary, Scored), ScoreError> {
+    let metrics = scn.score(ran.outcome.records())?;
     let Some(out) = ran.outcome.ring() else {
         let summary = RunSummary {
             metrics: Some(metrics.clone()),

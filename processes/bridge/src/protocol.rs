@@ -300,7 +300,9 @@ impl OpenRequest {
                 f[1], f[2]
             )));
         }
-        let role: StageName = f[3].parse().map_err(BridgeError::Contract)?;
+        let role: StageName = f[3]
+            .parse()
+            .map_err(|e: qc_stages::UnknownStage| BridgeError::Contract(e.to_string()))?;
         qc_runtime::names::validate_run_id(f[4])
             .map_err(|e| BridgeError::Contract(e.to_string()))?;
         let input_timeout_ms = f[5]

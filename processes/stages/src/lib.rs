@@ -21,7 +21,7 @@ pub mod stage_name;
 pub mod stiffness;
 pub mod types;
 
-pub use stage_name::StageName;
+pub use stage_name::{StageName, UnknownStage};
 pub use types::*;
 pub mod controller;
 pub mod runner;

@@ -49,14 +49,19 @@ impl std::fmt::Display for StageName {
     }
 }
 
+/// A name that is not one of the four stages'.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown stage {name:?}: one of plant, sensor, estimator, controller")]
+pub struct UnknownStage {
+    pub name: String,
+}
+
 impl std::str::FromStr for StageName {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownStage;
+    fn from_str(s: &str) -> Result<Self, UnknownStage> {
         StageName::ALL
             .into_iter()
             .find(|n| n.name() == s)
-            .ok_or_else(|| {
-                format!("unknown stage {s:?}: one of plant, sensor, estimator, controller")
-            })
+            .ok_or_else(|| UnknownStage { name: s.into() })
     }
 }

@@ -457,7 +457,7 @@ fn run_ring(
             ticks: Some(ticks as u64),
             ..RunSummary::default()
         };
-        Ok((summary, ()))
+        Ok::<_, std::convert::Infallible>((summary, ()))
     })?;
     let closed = report.closed;
     let out = report

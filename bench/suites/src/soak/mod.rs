@@ -186,7 +186,7 @@ pub fn run(opts: &SoakOptions) -> Result<SoakResult, SoakError> {
             capacity: (ticks + 10_000) as usize,
         })
         .sample_resources(opts.sample)
-        .run(|ran| summarise(opts, ran).map_err(|e| e.to_string()))?;
+        .run(|ran| summarise(opts, ran))?;
     let (log, rs) = report
         .closed
         .log
