@@ -75,6 +75,7 @@ impl ReportError {
     }
 
     /// The figure `path` could not be drawn.
+    #[cfg(feature = "figures")]
     pub(crate) fn draw<'a>(
         path: &'a std::path::Path,
     ) -> impl Fn(&dyn std::fmt::Display) -> Self + 'a {

@@ -11,6 +11,7 @@ use qc_stages::score::FS_HZ;
 use qc_stages::Stage;
 
 /// The file of the figure inside a report's folder.
+#[cfg(feature = "figures")]
 pub const FIG_ROAD_PSD: &str = "road_psd.svg";
 /// Bands of n per octave in the figure.
 pub(crate) const BANDS_PER_OCTAVE: f64 = 4.0;
