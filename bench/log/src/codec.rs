@@ -12,6 +12,7 @@
 use std::borrow::Cow;
 use std::fmt;
 
+use crate::error::DecodeError;
 use crate::read::SampleCols;
 use crate::TickTiming;
 use qc_stages::{Command, Estimate, Measurement, PlantSample};
@@ -355,7 +356,7 @@ macro_rules! sample_codec {
 
             /// Decodes one message: the canonical bytes directly, anything else through serde.
             #[inline]
-            pub fn decode(bytes: &[u8]) -> Result<(u64, $ty), String> {
+            pub fn decode(bytes: &[u8]) -> Result<(u64, $ty), DecodeError> {
                 match Self::decode_canonical(bytes) {
                     Some(r) => Ok(r),
                     None => Self::decode_serde(bytes),
@@ -383,8 +384,8 @@ macro_rules! sample_codec {
 
             /// Decodes one message through serde: every f64 field is either a number or in
             /// `nonfinite`.
-            pub(super) fn decode_serde(bytes: &[u8]) -> Result<(u64, $ty), String> {
-                let m: $msg = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+            pub(super) fn decode_serde(bytes: &[u8]) -> Result<(u64, $ty), DecodeError> {
+                let m: $msg = serde_json::from_slice(bytes)?;
                 #[allow(unused_mut)]
                 let mut v = <$ty>::default();
                 $(
@@ -393,21 +394,18 @@ macro_rules! sample_codec {
                         (None, Some(Bits(bits))) => {
                             let x = f64::from_bits(bits);
                             if x.is_finite() {
-                                return Err(format!(
-                                    "nonfinite.{} = {bits:016x} is a finite value",
-                                    stringify!($f)
-                                ));
+                                return Err(DecodeError::FiniteInNonfinite {
+                                    field: stringify!($f),
+                                    bits,
+                                });
                             }
                             x
                         }
                         (None, None) => {
-                            return Err(concat!("field `", stringify!($f), "` is missing").into())
+                            return Err(DecodeError::Missing { field: stringify!($f) })
                         }
                         (Some(_), Some(_)) => {
-                            return Err(concat!(
-                                "field `", stringify!($f), "` is given both as a number and in `nonfinite`"
-                            )
-                            .into())
+                            return Err(DecodeError::Both { field: stringify!($f) })
                         }
                     };
                 )*
@@ -624,7 +622,7 @@ impl TimingCodec {
 
     /// Decodes one message: the canonical bytes directly, anything else through serde.
     #[inline]
-    pub fn decode(bytes: &[u8]) -> Result<(u64, TickTiming), String> {
+    pub fn decode(bytes: &[u8]) -> Result<(u64, TickTiming), DecodeError> {
         match Self::decode_canonical(bytes) {
             Some(t) => Ok((t.tick, t)),
             None => Self::decode_serde(bytes),
@@ -650,8 +648,8 @@ impl TimingCodec {
         Some(t)
     }
 
-    pub(super) fn decode_serde(bytes: &[u8]) -> Result<(u64, TickTiming), String> {
-        let m: TimingMsg = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+    pub(super) fn decode_serde(bytes: &[u8]) -> Result<(u64, TickTiming), DecodeError> {
+        let m: TimingMsg = serde_json::from_slice(bytes)?;
         Ok((m.tick, timing_fields!(copy_timing!(m, TickTiming;))))
     }
 }
@@ -673,8 +671,8 @@ pub fn summary_schema() -> String {
 }
 
 /// Parses the `/summary` message (numbers exact: `float_roundtrip`).
-pub(super) fn parse_summary(bytes: &[u8]) -> Result<serde_json::Value, String> {
-    serde_json::from_slice(bytes).map_err(|e| e.to_string())
+pub(super) fn parse_summary(bytes: &[u8]) -> Result<serde_json::Value, serde_json::Error> {
+    serde_json::from_slice(bytes)
 }
 
 #[cfg(test)]

@@ -264,7 +264,10 @@ fn mcap_log_codec_canonical_path_agrees_with_serde() {
         TimingCodec::encode(k, &t, &mut fast);
         TimingCodec::encode_serde(&t, &mut slow);
         assert_eq!(fast, slow, "tick {k}");
-        assert_eq!(TimingCodec::decode(&fast), TimingCodec::decode_serde(&fast));
+        assert_eq!(
+            TimingCodec::decode(&fast).unwrap(),
+            TimingCodec::decode_serde(&fast).unwrap()
+        );
         assert!(TimingCodec::decode_canonical(&fast).is_some());
     }
     // every finite sample takes the canonical path

@@ -37,6 +37,90 @@ pub enum LogError {
     LateSamples { path: PathBuf, count: u64 },
     /// A bug: the reader or writer panicked. Reported instead of unwinding into the caller.
     Internal { path: PathBuf, detail: String },
+    /// A message breaks the qcbench log contract (as [`LogError::Content`]): it does not
+    /// decode, its time is not its tick's, its channel's encoding is not JSON. `at`: where in
+    /// the file (a chunk, the loose records).
+    Message {
+        path: PathBuf,
+        at: String,
+        source: MessageError,
+    },
+    /// A topic's ticks are not `from`, `from + 1`, ... (as [`LogError::Content`]).
+    Ticks { path: PathBuf, source: TickError },
+}
+
+/// Why one message's payload does not decode (its codec's account).
+#[derive(Debug, thiserror::Error)]
+pub enum DecodeError {
+    /// Not the topic's JSON: a syntax error, a field of the wrong type, an unknown field.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+    /// A value in `nonfinite` that is finite (it belongs in the field itself).
+    #[error("nonfinite.{field} = {bits:016x} is a finite value")]
+    FiniteInNonfinite { field: &'static str, bits: u64 },
+    #[error("field `{field}` is missing")]
+    Missing { field: &'static str },
+    #[error("field `{field}` is given both as a number and in `nonfinite`")]
+    Both { field: &'static str },
+}
+
+/// Why one message breaks the log contract.
+#[derive(Debug, thiserror::Error)]
+pub enum MessageError {
+    /// Its payload does not decode.
+    #[error("{topic} message at log_time {log_time}: {source}")]
+    Decode {
+        topic: &'static str,
+        log_time: u64,
+        source: DecodeError,
+    },
+    /// Its log_time is not its tick's.
+    #[error(
+        "{topic} message of tick {tick} has log_time {log_time} (expected {})",
+        tick.saturating_mul(crate::format::TICK_NS)
+    )]
+    Time {
+        topic: &'static str,
+        tick: u64,
+        log_time: u64,
+    },
+    /// Its channel's message encoding is not JSON.
+    #[error("channel {topic} has message encoding `{encoding}`, expected `json`")]
+    Encoding { topic: String, encoding: String },
+}
+
+/// A topic whose ticks are not `from`, `from + 1`, ...
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TickError {
+    #[error("missing message on {topic} at tick {tick} (the next one is tick {next})")]
+    Missing {
+        topic: &'static str,
+        tick: u64,
+        next: u64,
+    },
+    #[error("repeated or out-of-order message on {topic}: tick {tick} after tick {after}")]
+    OutOfOrder {
+        topic: &'static str,
+        tick: u64,
+        after: u64,
+    },
+}
+
+/// Why a closed log is not complete ([`RecordStats::check_complete`](crate::RecordStats::check_complete)).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum IncompleteLog {
+    /// Ticks were handed over out of order (the recorder's account of them).
+    #[error("ticks out of order: {}", problems.join("; "))]
+    OutOfOrder { problems: Vec<String> },
+    /// A topic has another number of messages than the run has ticks.
+    #[error("{topic} has {messages} messages for {ticks} ticks")]
+    Count {
+        topic: &'static str,
+        messages: u64,
+        ticks: u64,
+    },
+    #[error("{} does not have exactly one message", crate::format::SUMMARY_TOPIC)]
+    Summary,
 }
 
 impl LogError {
@@ -51,7 +135,9 @@ impl LogError {
             | LogError::Content { path, .. }
             | LogError::Writer { path, .. }
             | LogError::LateSamples { path, .. }
-            | LogError::Internal { path, .. } => path,
+            | LogError::Internal { path, .. }
+            | LogError::Message { path, .. }
+            | LogError::Ticks { path, .. } => path,
         }
     }
 }
@@ -75,6 +161,10 @@ impl fmt::Display for LogError {
                 "{p}: {count} sample(s) were sent after finish() closed the log and are not in it"
             ),
             LogError::Internal { detail, .. } => write!(f, "{p}: internal error: {detail}"),
+            LogError::Message { at, source, .. } => {
+                write!(f, "{p}: not a valid qcbench log: {at}: {source}")
+            }
+            LogError::Ticks { source, .. } => write!(f, "{p}: not a valid qcbench log: {source}"),
         }
     }
 }
@@ -84,6 +174,8 @@ impl std::error::Error for LogError {
         match self {
             LogError::Io { source, .. } => Some(source),
             LogError::Mcap { source, .. } => Some(source),
+            LogError::Message { source, .. } => Some(source),
+            LogError::Ticks { source, .. } => Some(source),
             _ => None,
         }
     }

@@ -105,7 +105,7 @@ pub(crate) struct FaultRow {
 }
 
 /// Decodes one `/fault` message (unknown fields are refused, as for the other topics).
-pub(crate) fn decode(bytes: &[u8]) -> Result<FaultRow, String> {
+pub(crate) fn decode(bytes: &[u8]) -> Result<FaultRow, crate::DecodeError> {
     #[derive(serde::Deserialize)]
     #[serde(deny_unknown_fields)]
     struct Msg {
@@ -116,7 +116,7 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<FaultRow, String> {
         before: Option<f64>,
         after: Option<f64>,
     }
-    let m: Msg = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+    let m: Msg = serde_json::from_slice(bytes)?;
     Ok(FaultRow {
         tick: m.tick,
         fault: m.fault,

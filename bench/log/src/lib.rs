@@ -55,7 +55,7 @@
 //!
 //! # Where things are
 //! - [`format`]: the format constants (topics, chunking, compression) and [`RunMeta`];
-//!   [`error`]: [`LogError`].
+//!   [`error`]: [`LogError`], with the typed reasons it carries ([`MessageError`], [`TickError`]).
 //! - [`codec`]: the sample messages (serde + schemars) and their schemas.
 //! - [`writer`]: the MCAP file of one run; [`recorder`]: the thread that owns it, fed from
 //!   the control path.
@@ -87,7 +87,7 @@ pub use codec::{
     summary_schema, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec, SUMMARY_NAME,
 };
 pub use columns::{read_columns, ColumnRun, Selection};
-pub use error::LogError;
+pub use error::{DecodeError, IncompleteLog, LogError, MessageError, TickError};
 pub use fault_log::{read_fault_events, LoggedFault, FAULT_TOPIC};
 pub use format::{
     RunMeta, CHUNK_SIZE, COMPRESSION_LEVEL, COMPRESSION_THREADS, LOG_FORMAT, PHYSICS_TOPICS,

@@ -589,7 +589,16 @@ fn mcap_log_out_of_order_ticks_are_reported_by_the_recorder() {
     }
     let stats = rec.finish(&serde_json::json!(null)).unwrap();
     assert_eq!(stats.problems.len(), 1, "{:?}", stats.problems);
-    assert!(stats.check_complete().is_err());
+    assert_eq!(
+        stats.check_complete(),
+        Err(IncompleteLog::OutOfOrder {
+            problems: stats.problems.clone()
+        })
+    );
+    assert_eq!(
+        stats.check_complete().unwrap_err().to_string(),
+        format!("ticks out of order: {}", stats.problems[0])
+    );
     let e = read_run(&path).unwrap_err().to_string();
     assert!(e.contains("tick 2"), "{e}");
 }
@@ -606,4 +615,183 @@ fn mcap_log_fixture_for_independent_reader() {
     let stats = write_run(&path, 2000, true);
     stats.check_complete().unwrap();
     assert_eq!(read_run(&path).unwrap().records.len(), 2000);
+}
+
+/// `crafted`'s clean log of `n` ticks, with the /meas message of tick 5 written by `meas5`
+/// (its payload and log_time).
+fn crafted_meas5(path: &Path, n: u64, meas5: impl Fn(&mut Vec<u8>) -> u64) {
+    let mut st =
+        WriterState::open(path, &synthetic_meta(n), Hooks::default().open, CHUNK_SIZE).unwrap();
+    for k in 0..n {
+        let r = special_record(k);
+        let mut t = k * TICK_NS;
+        for topic in 0..4 {
+            st.buf.clear();
+            match topic {
+                0 => PlantCodec::encode(k, &r.plant, &mut st.buf),
+                1 if k == 5 => t = meas5(&mut st.buf),
+                1 => MeasCodec::encode(k, &r.meas, &mut st.buf),
+                2 => EstimateCodec::encode(k, &r.est, &mut st.buf),
+                _ => CommandCodec::encode(k, &r.cmd, &mut st.buf),
+            }
+            st.write_buf(topic, k, t, t).unwrap();
+            t = k * TICK_NS;
+        }
+    }
+    st.next_tick = n;
+    st.finish(&serde_json::json!({}), 0).unwrap();
+}
+
+/// A message that breaks the contract is a typed `LogError::Message`, read as the text it
+/// replaced: the file, the chunk, the topic and its log_time, the reason.
+#[test]
+fn mcap_log_a_bad_message_is_a_typed_error_with_the_same_text() {
+    let d = tmpdir("bad-message");
+    let p = d.join("run.mcap");
+    let prefix = format!("{}: not a valid qcbench log: chunk #", p.display());
+
+    // Its log_time is not its tick's.
+    crafted_meas5(&p, 10, |buf| {
+        MeasCodec::encode(5, &special_record(5).meas, buf);
+        5 * TICK_NS + 1
+    });
+    let e = read_run(&p).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        matches!(
+            &e,
+            LogError::Message {
+                source: MessageError::Time {
+                    topic: "/meas",
+                    tick: 5,
+                    log_time: 5_000_001
+                },
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(text.starts_with(&prefix), "{text}");
+    assert!(
+        text.ends_with(": /meas message of tick 5 has log_time 5000001 (expected 5000000)"),
+        "{text}"
+    );
+
+    // Its payload lacks a field (the codec's account of it).
+    crafted_meas5(&p, 10, |buf| {
+        buf.extend_from_slice(b"{\"tick\":5}");
+        5 * TICK_NS
+    });
+    let e = read_run(&p).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        matches!(
+            &e,
+            LogError::Message {
+                source: MessageError::Decode {
+                    topic: "/meas",
+                    log_time: 5_000_000,
+                    source: DecodeError::Missing { field: "acc_u" }
+                },
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(
+        text.starts_with(&prefix)
+            && text.ends_with(": /meas message at log_time 5000000: field `acc_u` is missing"),
+        "{text}"
+    );
+    assert!(std::error::Error::source(&e).is_some(), "{e:?}");
+}
+
+/// The typed reasons read exactly as the texts they replaced (the old `format!`s).
+#[test]
+fn mcap_log_typed_reasons_read_as_before() {
+    let field = "acc_s";
+    let bits = 1.5f64.to_bits();
+    assert_eq!(
+        DecodeError::FiniteInNonfinite { field, bits }.to_string(),
+        format!("nonfinite.{field} = {bits:016x} is a finite value")
+    );
+    assert_eq!(
+        DecodeError::Missing { field }.to_string(),
+        "field `acc_s` is missing"
+    );
+    assert_eq!(
+        DecodeError::Both { field }.to_string(),
+        "field `acc_s` is given both as a number and in `nonfinite`"
+    );
+    assert_eq!(
+        MessageError::Encoding {
+            topic: "/meas".into(),
+            encoding: "cbor".into()
+        }
+        .to_string(),
+        "channel /meas has message encoding `cbor`, expected `json`"
+    );
+    assert_eq!(
+        MessageError::Time {
+            topic: "/timing",
+            tick: u64::MAX,
+            log_time: 7
+        }
+        .to_string(),
+        format!(
+            "/timing message of tick {} has log_time 7 (expected {})",
+            u64::MAX,
+            u64::MAX
+        )
+    );
+    assert_eq!(
+        TickError::Missing {
+            topic: "/plant",
+            tick: 3,
+            next: 5
+        }
+        .to_string(),
+        "missing message on /plant at tick 3 (the next one is tick 5)"
+    );
+    assert_eq!(
+        TickError::OutOfOrder {
+            topic: "/plant",
+            tick: 2,
+            after: 3
+        }
+        .to_string(),
+        "repeated or out-of-order message on /plant: tick 2 after tick 3"
+    );
+    let e = LogError::Ticks {
+        path: "run.mcap".into(),
+        source: TickError::Missing {
+            topic: "/plant",
+            tick: 3,
+            next: 5,
+        },
+    };
+    assert_eq!(
+        e.to_string(),
+        "run.mcap: not a valid qcbench log: missing message on /plant at tick 3 (the next one is tick 5)"
+    );
+    assert_eq!(
+        IncompleteLog::OutOfOrder {
+            problems: vec!["a".into(), "b".into()]
+        }
+        .to_string(),
+        "ticks out of order: a; b"
+    );
+    assert_eq!(
+        IncompleteLog::Count {
+            topic: "/timing",
+            messages: 3,
+            ticks: 4
+        }
+        .to_string(),
+        "/timing has 3 messages for 4 ticks"
+    );
+    assert_eq!(
+        IncompleteLog::Summary.to_string(),
+        "/summary does not have exactly one message"
+    );
 }

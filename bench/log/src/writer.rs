@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::codec::{
     summary_schema, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec, SUMMARY_NAME,
 };
-use crate::error::{io_err, mcap_err, LogError};
+use crate::error::{io_err, mcap_err, IncompleteLog, LogError};
 use crate::fault_log::{self, FaultLog, FAULT_SCHEMA, FAULT_SCHEMA_NAME, FAULT_TOPIC};
 use crate::format::{
     RunMeta, CHUNK_SIZE, COMPRESSION_LEVEL, COMPRESSION_THREADS, FIXED_TICKS, LOG_FORMAT,
@@ -87,24 +87,31 @@ pub struct RecordStats {
 impl RecordStats {
     /// The end-of-run check: one message per topic per tick on the physics topics, the same
     /// number on `/timing` (or none), one `/summary`, and no tick handed over out of order.
-    pub fn check_complete(&self) -> Result<(), String> {
+    pub fn check_complete(&self) -> Result<(), IncompleteLog> {
         if !self.problems.is_empty() {
-            return Err(format!("ticks out of order: {}", self.problems.join("; ")));
+            return Err(IncompleteLog::OutOfOrder {
+                problems: self.problems.clone(),
+            });
         }
         for t in PHYSICS_TOPICS {
             let n = self.messages.get(t).copied().unwrap_or(0);
             if n != self.ticks {
-                return Err(format!("{t} has {n} messages for {} ticks", self.ticks));
+                return Err(IncompleteLog::Count {
+                    topic: t,
+                    messages: n,
+                    ticks: self.ticks,
+                });
             }
         }
         if self.timing_ticks != 0 && self.timing_ticks != self.ticks {
-            return Err(format!(
-                "{TIMING_TOPIC} has {} messages for {} ticks",
-                self.timing_ticks, self.ticks
-            ));
+            return Err(IncompleteLog::Count {
+                topic: TIMING_TOPIC,
+                messages: self.timing_ticks,
+                ticks: self.ticks,
+            });
         }
         if self.messages.get(SUMMARY_TOPIC).copied().unwrap_or(0) != 1 {
-            return Err(format!("{SUMMARY_TOPIC} does not have exactly one message"));
+            return Err(IncompleteLog::Summary);
         }
         Ok(())
     }

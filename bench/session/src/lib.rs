@@ -158,8 +158,11 @@ pub enum RunFailure {
     #[error("{0}")]
     Summary(Box<dyn std::error::Error + Send + Sync>),
     /// The log was closed without every tick (the recorder's account of what is missing).
-    #[error("{}: {detail}", path.display())]
-    Incomplete { path: PathBuf, detail: String },
+    #[error("{}: {source}", path.display())]
+    Incomplete {
+        path: PathBuf,
+        source: qc_log::IncompleteLog,
+    },
     /// The log holds another number of ticks than the run made.
     #[error("{}: the log holds {logged} ticks, the run {ran}", path.display())]
     TickCount {
@@ -443,9 +446,9 @@ fn finish<T, E: Into<Box<dyn std::error::Error + Send + Sync>>>(
     let closed = att.finish(&summary.to_value())?;
     if let (Some(path), Some((_, st))) = (&log_path, &closed.log) {
         st.check_complete()
-            .map_err(|detail| RunFailure::Incomplete {
+            .map_err(|source| RunFailure::Incomplete {
                 path: path.clone(),
-                detail,
+                source,
             })?;
         let ticks = ran.outcome.records().len() as u64;
         if st.ticks != ticks {

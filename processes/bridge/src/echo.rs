@@ -11,6 +11,7 @@
 //! round trip (ns, little-endian u64) to a file.
 
 use crate::emulate::{EmulatedDelay, HoldStats};
+use crate::error::{EchoError, PingError, ZenohError};
 use crate::link::{self, NoSample, Side, Tls, OPEN_TIMEOUT, WAIT_SLICE};
 use crate::protocol;
 use qc_runtime::rt;
@@ -24,7 +25,7 @@ use zenoh::{Session, Wait};
 /// An echo whose ping has been silent this long is dropped.
 const ECHO_IDLE: Duration = Duration::from_secs(30);
 /// At most this many echoes at once (one per `qc-bridge ping`); more are refused.
-const MAX_ECHOES: usize = 4;
+pub(crate) const MAX_ECHOES: usize = 4;
 
 /// The host's echo service: its thread, stopped with [`EchoService::stop`].
 pub struct EchoService {
@@ -52,11 +53,17 @@ struct Echo {
 /// Starts the host's echo service on `session`: each request on [`protocol::ECHO_KEY`] gets an
 /// echo of its own keys, answered from Zenoh's callback (held by `delay` when the test option
 /// is on), until its ping says goodbye (an empty message) or falls silent.
-pub fn serve(session: &Session, delay: Option<Arc<EmulatedDelay>>) -> Result<EchoService, String> {
+pub fn serve(
+    session: &Session,
+    delay: Option<Arc<EmulatedDelay>>,
+) -> Result<EchoService, ZenohError> {
     let queries = session
         .declare_queryable(protocol::ECHO_KEY)
         .wait()
-        .map_err(|e| format!("Zenoh: cannot declare {}: {e}", protocol::ECHO_KEY))?;
+        .map_err(|source| ZenohError::Declare {
+            key: protocol::ECHO_KEY,
+            source,
+        })?;
     let stop = Arc::new(AtomicBool::new(false));
     let (session, stop2) = (session.clone(), stop.clone());
     let thread = std::thread::spawn(move || {
@@ -86,7 +93,7 @@ pub fn serve(session: &Session, delay: Option<Arc<EmulatedDelay>>) -> Result<Ech
                 .map(|p| String::from_utf8_lossy(&p.to_bytes()).into_owned())
                 .unwrap_or_default();
             let opened = if echoes.len() >= MAX_ECHOES {
-                Err(format!("{MAX_ECHOES} echoes run already"))
+                Err(EchoError::Full)
             } else {
                 open_echo(&session, &id, delay.clone())
             };
@@ -117,8 +124,8 @@ fn open_echo(
     session: &Session,
     id: &str,
     delay: Option<Arc<EmulatedDelay>>,
-) -> Result<Echo, String> {
-    qc_runtime::names::validate_run_id(id).map_err(|e| format!("echo id: {e}"))?;
+) -> Result<Echo, EchoError> {
+    qc_runtime::names::validate_run_id(id).map_err(EchoError::Id)?;
     let publisher = link::publisher(session, protocol::pong_key(id))?;
     // The ping declared its subscriber before it asked.
     link::wait_matched(&publisher)?;
@@ -143,7 +150,7 @@ fn open_echo(
             l2.store(rt::now_ns(), Ordering::Relaxed);
         })
         .wait()
-        .map_err(|e| format!("Zenoh: cannot subscribe to the pings: {e}"))?;
+        .map_err(ZenohError::call("cannot subscribe to the pings"))?;
     Ok(Echo {
         id: id.to_string(),
         _sub: sub,
@@ -174,9 +181,9 @@ pub struct PingOptions {
 }
 
 /// Runs the pings; returns the round trips (ns), also written to `out`.
-pub fn ping(o: &PingOptions) -> Result<Vec<u64>, String> {
+pub fn ping(o: &PingOptions) -> Result<Vec<u64>, PingError> {
     if o.bytes < 8 {
-        return Err(format!("--bytes {}: at least 8", o.bytes));
+        return Err(PingError::Bytes { bytes: o.bytes });
     }
     let session = link::open(Side::Connect, &o.connect, &o.tls)?;
     // A run id's alphabet and length (at most 18): p<pid>-<6 digits of the clock>.
@@ -184,15 +191,17 @@ pub fn ping(o: &PingOptions) -> Result<Vec<u64>, String> {
     let pongs = session
         .declare_subscriber(protocol::pong_key(&id))
         .wait()
-        .map_err(|e| format!("Zenoh: cannot subscribe to the answers: {e}"))?;
+        .map_err(ZenohError::call("cannot subscribe to the answers"))?;
     let pings = link::publisher(&session, protocol::ping_key(&id))?;
     let replies = session
         .get(protocol::ECHO_KEY)
         .payload(id.clone())
         .timeout(OPEN_TIMEOUT)
         .wait()
-        .map_err(|e| format!("Zenoh: the echo request failed: {e}"))?;
-    let none = || format!("no qc-bridge host answered the echo at {}", o.connect);
+        .map_err(ZenohError::call("the echo request failed"))?;
+    let none = || PingError::NoHost {
+        connect: o.connect.clone(),
+    };
     let reply = replies
         .recv_deadline(Instant::now() + OPEN_TIMEOUT * 2)
         .map_err(|_| none())?
@@ -202,10 +211,10 @@ pub fn ping(o: &PingOptions) -> Result<Vec<u64>, String> {
         Err(e) => String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
     };
     if text != "ready" {
-        return Err(format!(
-            "the host at {} answered the echo: {text}",
-            o.connect
-        ));
+        return Err(PingError::Answered {
+            connect: o.connect.clone(),
+            answer: text,
+        });
     }
     link::wait_matched(&pings)?;
     if let Some(c) = o.cpu {
@@ -226,28 +235,26 @@ pub fn ping(o: &PingOptions) -> Result<Vec<u64>, String> {
         pings
             .put(msg.clone())
             .wait()
-            .map_err(|e| format!("Zenoh: cannot send ping {i}: {e}"))?;
+            .map_err(|source| PingError::Send { ping: i, source })?;
         let s = link::next_sample(&pongs, OPEN_TIMEOUT, || {
-            rt::termination_signal().map_or(Ok(()), |sig| {
-                Err(format!("terminated by {}", rt::signal_name(sig)))
-            })
+            rt::termination_signal().map_or(Ok(()), |signal| Err(PingError::Terminated { signal }))
         })
         .map_err(|e| match e {
             NoSample::Stopped(e) => e,
-            NoSample::Closed(e) => format!("Zenoh: the answers' channel closed: {e}"),
-            NoSample::Timeout => format!(
-                "no answer to ping {i} within {} s from {}",
-                OPEN_TIMEOUT.as_secs(),
-                o.connect
-            ),
+            NoSample::Closed(e) => PingError::Closed(e),
+            NoSample::Timeout => PingError::NoAnswer {
+                ping: i,
+                secs: OPEN_TIMEOUT.as_secs(),
+                connect: o.connect.clone(),
+            },
         })?;
         let t1 = rt::now_ns();
         let b = s.payload().to_bytes();
         if b.len() != o.bytes || b[..8] != i.to_le_bytes() {
-            return Err(format!(
-                "ping {i}: the answer is not its echo ({} bytes)",
-                b.len()
-            ));
+            return Err(PingError::NotEcho {
+                ping: i,
+                len: b.len(),
+            });
         }
         if i >= o.warmup {
             rtts.push(t1 - t0);
@@ -257,6 +264,9 @@ pub fn ping(o: &PingOptions) -> Result<Vec<u64>, String> {
     drop(pings);
     let _ = session.close().wait();
     let bytes: Vec<u8> = rtts.iter().flat_map(|x| x.to_le_bytes()).collect();
-    std::fs::write(&o.out, bytes).map_err(|e| format!("--out {}: {e}", o.out.display()))?;
+    std::fs::write(&o.out, bytes).map_err(|source| PingError::Out {
+        path: o.out.clone(),
+        source,
+    })?;
     Ok(rtts)
 }

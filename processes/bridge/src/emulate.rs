@@ -6,6 +6,7 @@
 //! seed and i alone), lock-free, so that Zenoh's callbacks may draw too. The host measures each
 //! hold on its own clock ([`HoldStats`]) and reports them when the session or the echo ends.
 
+use crate::error::DelayError;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
@@ -35,17 +36,15 @@ fn mix(mut z: u64) -> u64 {
 
 impl EmulatedDelay {
     /// The option's values, checked: the error names the option.
-    pub fn new(delay_us: u64, jitter_us: u64, seed: u64) -> Result<Self, String> {
+    pub fn new(delay_us: u64, jitter_us: u64, seed: u64) -> Result<Self, DelayError> {
         if delay_us == 0 || delay_us > MAX_DELAY_US {
-            return Err(format!(
-                "--emulate-delay-us {delay_us}: expected 1 to {MAX_DELAY_US} µs"
-            ));
+            return Err(DelayError::Delay { delay_us });
         }
         if jitter_us > delay_us {
-            return Err(format!(
-                "--emulate-jitter-us {jitter_us}: at most --emulate-delay-us ({delay_us}); a \
-                 delay cannot be negative"
-            ));
+            return Err(DelayError::Jitter {
+                jitter_us,
+                delay_us,
+            });
         }
         Ok(EmulatedDelay {
             delay_us,
@@ -188,15 +187,16 @@ mod tests {
 
     #[test]
     fn bad_values_name_the_option() {
-        assert!(EmulatedDelay::new(0, 0, 1)
-            .unwrap_err()
-            .contains("--emulate-delay-us"));
-        assert!(EmulatedDelay::new(MAX_DELAY_US + 1, 0, 1)
-            .unwrap_err()
-            .contains("--emulate-delay-us"));
-        assert!(EmulatedDelay::new(50, 51, 1)
-            .unwrap_err()
-            .contains("--emulate-jitter-us"));
+        let text = |d, j| EmulatedDelay::new(d, j, 1).unwrap_err().to_string();
+        assert_eq!(text(0, 0), "--emulate-delay-us 0: expected 1 to 100000 µs");
+        assert_eq!(
+            text(MAX_DELAY_US + 1, 0),
+            "--emulate-delay-us 100001: expected 1 to 100000 µs"
+        );
+        assert_eq!(
+            text(50, 51),
+            "--emulate-jitter-us 51: at most --emulate-delay-us (50); a delay cannot be negative"
+        );
     }
 
     #[test]

@@ -12,6 +12,9 @@
 //! session's ring like the bench cleans a run.
 
 use crate::emulate::{EmulatedDelay, HoldStats};
+use crate::error::{
+    HostError, RequestError, SessionError, SessionFailure, StageConfigError, ZenohError,
+};
 use crate::link::{self, Side, Tls, OPEN_TIMEOUT, WAIT_SLICE};
 use crate::protocol::{self, OpenRequest, Received, BUSY, MAX_INPUT_TIMEOUT_MS};
 use crate::protocol::{span_ns, HostTimes};
@@ -68,16 +71,14 @@ pub struct HostOptions {
 /// Serves sessions until SIGINT/SIGTERM (or `sessions` of them), one at a time: a request that
 /// comes while a session runs is refused at once as busy. A failed session is reported (to
 /// stderr and to its local half) and the host goes on serving.
-pub fn serve(opts: &HostOptions) -> Result<(), String> {
+pub fn serve(opts: &HostOptions) -> Result<(), HostError> {
     rt::install_termination_flags()?;
     hygiene::quiet_iceoryx2_logging();
     if opts.role == StageName::Plant {
-        return Err(
-            "the plant cannot be remote: bridge the sensor, the estimator or the controller".into(),
-        );
+        return Err(HostError::PlantRemote);
     }
     if let Some(own) = &opts.stage_config {
-        check_stage_config(opts.role, own).map_err(|e| format!("--stage-config: {e}"))?;
+        check_stage_config(opts.role, own).map_err(HostError::StageConfig)?;
     }
     let swept = hygiene::sweep_dead_runs(&opts.iox_base, "");
     if !swept.is_empty() {
@@ -90,7 +91,10 @@ pub fn serve(opts: &HostOptions) -> Result<(), String> {
     let queries = session
         .declare_queryable(protocol::OPEN_KEY)
         .wait()
-        .map_err(|e| format!("Zenoh: cannot declare {}: {e}", protocol::OPEN_KEY))?;
+        .map_err(|source| ZenohError::Declare {
+            key: protocol::OPEN_KEY,
+            source,
+        })?;
     let echo = crate::echo::serve(&session, opts.delay.clone())?;
     eprintln!(
         "qc-bridge: host of the {} listening on {} (TLS, client certificates of {}){}{}",
@@ -149,46 +153,50 @@ pub fn serve(opts: &HostOptions) -> Result<(), String> {
 }
 
 /// This host's own table: `[stages]` with at most the entry of its role, and a valid one.
-pub fn check_stage_config(role: StageName, text: &str) -> Result<(), String> {
-    let t: toml::Table = text.parse().map_err(|e| format!("not TOML: {e}"))?;
+pub fn check_stage_config(role: StageName, text: &str) -> Result<(), StageConfigError> {
+    let t: toml::Table = text.parse().map_err(StageConfigError::NotToml)?;
     let stages = match t.get("stages") {
         Some(toml::Value::Table(s)) if t.len() == 1 => s,
-        _ => return Err("it holds one table, [stages], and nothing else".into()),
+        _ => return Err(StageConfigError::NotOnlyStages),
     };
     if let Some(k) = stages.keys().find(|k| k.as_str() != role.name()) {
-        return Err(format!(
-            "[stages] names `{k}`: this host runs the {} only",
-            role.name()
-        ));
+        return Err(StageConfigError::OtherStage {
+            key: k.clone(),
+            role: role.name(),
+        });
     }
-    Scenario::from_toml_str(text, "--stage-config").map_err(|e| e.to_string())?;
+    Scenario::from_toml_str(text, "--stage-config")?;
     Ok(())
 }
 
 /// The scenario the host's stage runs: the caller's part (only the stage's own keys, checked)
 /// and this host's own `[stages]` table; parsed, so that a bad one is refused before anything
 /// starts.
-fn host_scenario(opts: &HostOptions, caller_part: &str) -> Result<(String, Scenario), String> {
+fn host_scenario(
+    opts: &HostOptions,
+    caller_part: &str,
+) -> Result<(String, Scenario), RequestError> {
     protocol::check_role_part(opts.role, caller_part)?;
     let mut text = caller_part.to_string();
     if let Some(own) = &opts.stage_config {
         text.push('\n');
         text.push_str(own);
     }
-    let scn =
-        Scenario::from_toml_str(&text, "the session's scenario").map_err(|e| e.to_string())?;
+    let scn = Scenario::from_toml_str(&text, "the session's scenario")?;
     Ok((text, scn))
 }
 
 /// The request, checked: the host's role, the stage's part of a scenario, a bounded timeout.
-fn accept(bytes: &[u8], opts: &HostOptions) -> Result<(OpenRequest, String, Scenario), String> {
+fn accept(
+    bytes: &[u8],
+    opts: &HostOptions,
+) -> Result<(OpenRequest, String, Scenario), RequestError> {
     let mut req = OpenRequest::parse(bytes)?;
     if req.role != opts.role {
-        return Err(format!(
-            "this host runs the {}, not the {}",
-            opts.role.name(),
-            req.role.name()
-        ));
+        return Err(RequestError::OtherRole {
+            host: opts.role.name(),
+            asked: req.role.name(),
+        });
     }
     req.input_timeout_ms = req.input_timeout_ms.clamp(1, MAX_INPUT_TIMEOUT_MS);
     let (text, scn) = host_scenario(opts, &req.scenario)?;
@@ -199,14 +207,18 @@ fn accept(bytes: &[u8], opts: &HostOptions) -> Result<(OpenRequest, String, Scen
 const FAILED_STAGE_GRACE: Duration = Duration::from_secs(1);
 
 /// One session, from its request to the stage's exit and the ring's cleanup.
-fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<String, String> {
+fn run_session(
+    session: &Session,
+    query: Query,
+    opts: &HostOptions,
+) -> Result<String, SessionError> {
     let bytes = query
         .payload()
         .map(|p| p.to_bytes().into_owned())
         .unwrap_or_default();
     let (req, text, scn) = match accept(&bytes, opts) {
         Ok(r) => r,
-        Err(e) => return Err(refuse(&query, e)),
+        Err(e) => return Err(refuse(&query, e).into()),
     };
     let names = RunNames::with_base(&RunNames::fresh_id(), opts.iox_base.clone())?;
     let label = format!(
@@ -224,7 +236,7 @@ fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<St
         Ok(r) => r,
         Err(e) => {
             let _ = hygiene::finish_run(&names);
-            return Err(refuse(&query, format!("session {label}: {e}")));
+            return Err(refuse(&query, SessionError::Failed { label, source: e }));
         }
     };
     let holds = Arc::new(HoldStats::default());
@@ -235,12 +247,14 @@ fn run_session(session: &Session, query: Query, opts: &HostOptions) -> Result<St
     // A failed session's stage was kept for 10 s more, the host refusing every caller as busy.
     ring.end(out.is_ok());
     let _ = hygiene::finish_run(&names);
-    out.map(|()| label.clone())
-        .map_err(|e| format!("session {label}: {e}"))
+    match out {
+        Ok(()) => Ok(label),
+        Err(source) => Err(SessionError::Failed { label, source }),
+    }
 }
 
 /// Answers the request with a refusal; returns the reason.
-fn refuse(query: &Query, why: String) -> String {
+fn refuse<E: std::fmt::Display>(query: &Query, why: E) -> E {
     let _ = query
         .reply(protocol::OPEN_KEY, format!("refused {why}"))
         .wait();
@@ -262,16 +276,18 @@ impl Ring {
         scn: &Scenario,
         names: &RunNames,
         opts: &HostOptions,
-    ) -> Result<Ring, String> {
+    ) -> Result<Ring, SessionFailure> {
         let folder = tempfile::Builder::new()
             .prefix("qcb-session-")
             // Owner only, whatever the umask (tempfile's own default follows the umask).
             .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o700))
             .tempdir()
-            .map_err(|e| format!("cannot create the session's private folder: {e}"))?;
+            .map_err(SessionFailure::Folder)?;
         let scenario = folder.path().join("scenario.toml");
-        std::fs::write(&scenario, text)
-            .map_err(|e| format!("cannot write {}: {e}", scenario.display()))?;
+        std::fs::write(&scenario, text).map_err(|source| SessionFailure::WriteScenario {
+            path: scenario.clone(),
+            source,
+        })?;
         // This host's own program for the stage when its table names one, else the bench's
         // stage (which loads this host's FMU when the table names one).
         let (mut cmd, what) = match scn.stages.get(req.role).filter(|c| c.fmu().is_none()) {
@@ -301,7 +317,7 @@ impl Ring {
         }
         let child = cmd
             .spawn()
-            .map_err(|e| format!("cannot start {what}: {e}"))?;
+            .map_err(|source| SessionFailure::Spawn { what, source })?;
         Ok(Ring {
             child,
             _folder: folder,
@@ -310,11 +326,11 @@ impl Ring {
     }
 
     /// An error when the stage process has exited.
-    fn check_alive(&mut self) -> Result<(), String> {
+    fn check_alive(&mut self) -> Result<(), SessionFailure> {
         match self.child.try_wait() {
-            Ok(Some(status)) => Err(format!("the stage process exited ({status})")),
+            Ok(Some(status)) => Err(SessionFailure::StageExited(status)),
             Ok(None) => Ok(()),
-            Err(e) => Err(format!("cannot wait for the stage process: {e}")),
+            Err(e) => Err(SessionFailure::StageWait(e)),
         }
     }
 
@@ -363,7 +379,7 @@ fn forward_role(
     ring: &mut Ring,
     opts: &HostOptions,
     stats: Arc<HoldStats>,
-) -> Result<(), String> {
+) -> Result<(), SessionFailure> {
     let step = StepOptions {
         delay: opts.delay.clone(),
         stats,
@@ -394,7 +410,7 @@ fn forward<I: WireBytes, O: WireBytes>(
     names: &RunNames,
     ring: &mut Ring,
     step: StepOptions,
-) -> Result<(), String> {
+) -> Result<(), SessionFailure> {
     let node = create_node_in::<Shared>(names, "qc-bridge-host")?;
     let (in_svc, out_svc) = (
         open_topic_in::<I, Shared>(&node, names)?,
@@ -406,7 +422,7 @@ fn forward<I: WireBytes, O: WireBytes>(
     };
     let outputs = match link::publisher(session, protocol::out_key(&req.run_id)) {
         Ok(p) => p,
-        Err(e) => return Err(refuse(&query, e.to_string())),
+        Err(e) => return Err(refuse(&query, e).into()),
     };
     let (events, ended) = std::sync::mpsc::channel();
     let fwd = Arc::new(Forwarder {
@@ -421,15 +437,18 @@ fn forward<I: WireBytes, O: WireBytes>(
         .declare_subscriber(protocol::in_key(&req.run_id))
         .callback(move |sample| fwd2.on_sample(&sample))
         .wait()
-        .map_err(|e| {
+        .map_err(|source| {
             refuse(
                 &query,
-                format!("Zenoh: cannot subscribe to the inputs: {e}"),
+                ZenohError::Call {
+                    what: "cannot subscribe to the inputs",
+                    source,
+                },
             )
         })?;
     // The local half declared its subscriber before it asked.
     if let Err(e) = link::wait_matched(&fwd.outputs) {
-        return Err(refuse(&query, e.to_string()));
+        return Err(refuse(&query, e).into());
     }
     if let Err(e) = wait_connected(&in_svc, &out_svc, ring) {
         return Err(refuse(&query, e));
@@ -437,7 +456,7 @@ fn forward<I: WireBytes, O: WireBytes>(
     query
         .reply(protocol::OPEN_KEY, format!("ready {}", names.run_id))
         .wait()
-        .map_err(|e| format!("Zenoh: cannot answer the request: {e}"))?;
+        .map_err(ZenohError::call("cannot answer the request"))?;
     // Dropping the query finalises the answer.
     drop(query);
     let result = supervise(&fwd, &ended, ring);
@@ -445,7 +464,7 @@ fn forward<I: WireBytes, O: WireBytes>(
     fwd.watch.abort.store(true, Ordering::Release);
     drop(inputs);
     if let Err(e) = &result {
-        let _ = fwd.send(protocol::error_payload(e));
+        let _ = fwd.send(protocol::error_payload(&e.to_string()));
     }
     result
 }
@@ -454,7 +473,7 @@ fn forward<I: WireBytes, O: WireBytes>(
 enum StepsEnd {
     /// The stop went back.
     Stopped,
-    Failed(String),
+    Failed(SessionFailure),
 }
 
 /// Until the steps end: the stage process, the termination flags and the local half's silence
@@ -463,7 +482,7 @@ fn supervise<I: WireBytes, O: WireBytes>(
     fwd: &Forwarder<I, O>,
     ended: &std::sync::mpsc::Receiver<StepsEnd>,
     ring: &mut Ring,
-) -> Result<(), String> {
+) -> Result<(), SessionFailure> {
     let timeout_ns = ring.input_timeout.as_nanos() as u64;
     fwd.watch.last_ns.store(rt::now_ns(), Ordering::Release);
     loop {
@@ -472,19 +491,18 @@ fn supervise<I: WireBytes, O: WireBytes>(
             Ok(StepsEnd::Failed(e)) => return Err(e),
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
-                return Err("the forwarding ended without a reason".into())
+                return Err(SessionFailure::NoReason)
             }
         }
         ring.check_alive()?;
-        if let Some(sig) = rt::termination_signal() {
-            return Err(format!("terminated by {}", rt::signal_name(sig)));
+        if let Some(signal) = rt::termination_signal() {
+            return Err(SessionFailure::Terminated { signal });
         }
         let idle = rt::now_ns().saturating_sub(fwd.watch.last_ns.load(Ordering::Acquire));
         if !fwd.watch.busy.load(Ordering::Acquire) && idle >= timeout_ns {
-            return Err(format!(
-                "no input from the local half within {} ms",
-                ring.input_timeout.as_millis()
-            ));
+            return Err(SessionFailure::Silent {
+                ms: ring.input_timeout.as_millis(),
+            });
         }
     }
 }
@@ -530,8 +548,8 @@ impl<I: WireBytes, O: WireBytes> Forwarder<I, O> {
         let t_rx = rt::now_ns();
         let stepped = match protocol::decode::<I>(&sample.payload().to_bytes()) {
             Ok(Received::Message(m)) => self.step(m, t_rx),
-            Ok(Received::Error(e)) => Err(format!("the local half: {e}")),
-            Err(e) => Err(e.to_string()),
+            Ok(Received::Error(e)) => Err(SessionFailure::LocalHalf(e)),
+            Err(e) => Err(e.into()),
         };
         self.watch.last_ns.store(rt::now_ns(), Ordering::Release);
         self.watch.busy.store(false, Ordering::Release);
@@ -545,11 +563,11 @@ impl<I: WireBytes, O: WireBytes> Forwarder<I, O> {
     }
 
     /// Input `m` into the ring and its output back; true when it was the stop.
-    fn step(&self, m: I, t_rx: u64) -> Result<bool, String> {
+    fn step(&self, m: I, t_rx: u64) -> Result<bool, SessionFailure> {
         let mut ports = self
             .ports
             .lock()
-            .map_err(|_| "a step panicked".to_string())?;
+            .map_err(|_| SessionFailure::StepPanicked)?;
         let t_pub = rt::now_ns();
         ports.to_stage.publish(m)?;
         let o = self.wait_output(&ports.from_stage, t_pub)?;
@@ -576,7 +594,7 @@ impl<I: WireBytes, O: WireBytes> Forwarder<I, O> {
     /// The stage's output of the input published at `t_pub`: polled until `--poll-us` has
     /// passed, then waited for on its notifier, at most the input timeout; an error when the
     /// session ends meanwhile (the stage died, a signal).
-    fn wait_output(&self, inbox: &Inbox<O, Shared>, t_pub: u64) -> Result<O, String> {
+    fn wait_output(&self, inbox: &Inbox<O, Shared>, t_pub: u64) -> Result<O, SessionFailure> {
         let poll_until = t_pub + self.step.poll.as_nanos() as u64;
         while rt::now_ns() < poll_until {
             if let Some(o) = inbox.try_recv()? {
@@ -590,22 +608,23 @@ impl<I: WireBytes, O: WireBytes> Forwarder<I, O> {
                 return Ok(o);
             }
             if self.watch.abort.load(Ordering::Acquire) {
-                return Err("the session ended while the stage stepped".into());
+                return Err(SessionFailure::Ended);
             }
             if rt::now_ns() >= until {
-                return Err(format!(
-                    "the stage gave no output within {} ms",
-                    self.step.input_timeout.as_millis()
-                ));
+                return Err(SessionFailure::NoOutput {
+                    ms: self.step.input_timeout.as_millis(),
+                });
             }
         }
     }
 
-    fn send(&self, bytes: Vec<u8>) -> Result<(), String> {
-        self.outputs
-            .put(bytes)
-            .wait()
-            .map_err(|e| format!("Zenoh: cannot send an output: {e}"))
+    fn send(&self, bytes: Vec<u8>) -> Result<(), SessionFailure> {
+        self.outputs.put(bytes).wait().map_err(|source| {
+            SessionFailure::Zenoh(ZenohError::Call {
+                what: "cannot send an output",
+                source,
+            })
+        })
     }
 }
 
@@ -615,7 +634,7 @@ fn wait_connected<I: TopicMsg, O: TopicMsg>(
     in_svc: &TopicServices<I, Shared>,
     out_svc: &TopicServices<O, Shared>,
     ring: &mut Ring,
-) -> Result<(), String> {
+) -> Result<(), SessionFailure> {
     let until = Instant::now() + OPEN_TIMEOUT;
     loop {
         let (i, o) = (in_svc.counts(), out_svc.counts());
@@ -624,10 +643,9 @@ fn wait_connected<I: TopicMsg, O: TopicMsg>(
         }
         ring.check_alive()?;
         if Instant::now() > until {
-            return Err(format!(
-                "the stage did not connect within {} s",
-                OPEN_TIMEOUT.as_secs()
-            ));
+            return Err(SessionFailure::NotConnected {
+                secs: OPEN_TIMEOUT.as_secs(),
+            });
         }
         // iceoryx2 has no event for a port's arrival: poll the counts, as the bench's own
         // start-up handshake does.

@@ -28,4 +28,7 @@ pub mod local;
 pub mod protocol;
 pub mod wire_bytes;
 
-pub use error::BridgeError;
+pub use error::{
+    BridgeError, DelayError, EchoError, HostError, OpenError, PingError, RequestError,
+    SegmentsError, SessionError, SessionFailure, StageConfigError, ZenohError,
+};

@@ -3,6 +3,7 @@
 //! any other for the local ring: the runtime's own loop ([`run_chain`]) with a [`RemoteStage`],
 //! whose step is one exchange with the host: input k out, output k back.
 
+use crate::error::{OpenError, SegmentsError, ZenohError};
 use crate::link::{self, NoSample, Side, Tls, OPEN_TIMEOUT};
 use crate::protocol::{self, OpenRequest, Received};
 use crate::wire_bytes::WireBytes;
@@ -46,22 +47,24 @@ impl RemoteLink {
         tls: &Tls,
         role: StageName,
         args: &StageArgs,
-    ) -> Result<Self, String> {
-        let text = std::fs::read_to_string(&args.scenario)
-            .map_err(|e| format!("cannot read the scenario {}: {e}", args.scenario.display()))?;
+    ) -> Result<Self, OpenError> {
+        let text =
+            std::fs::read_to_string(&args.scenario).map_err(|source| OpenError::ReadScenario {
+                path: args.scenario.clone(),
+                source,
+            })?;
         let scenario = protocol::role_part(role, &text)?;
         // Every tick of the run is kept (the stop's tick too): the run's bound of ticks.
         let ticks =
             qc_scenario::Scenario::from_toml_str(&text, &args.scenario.display().to_string())
-                .map(|s| s.max_ticks() as usize + 1)
-                .map_err(|e| e.to_string())?;
+                .map(|s| s.max_ticks() as usize + 1)?;
         let session = link::open(Side::Connect, endpoint, tls)?;
         // Both directions are declared before the request, so the host finds this half's
         // subscriber when it answers.
         let outputs = session
             .declare_subscriber(protocol::out_key(&args.run_id))
             .wait()
-            .map_err(|e| format!("Zenoh: cannot subscribe to the outputs: {e}"))?;
+            .map_err(ZenohError::call("cannot subscribe to the outputs"))?;
         let inputs = link::publisher(&session, protocol::in_key(&args.run_id))?;
         let req = OpenRequest {
             role,
@@ -164,30 +167,29 @@ impl Segments {
         }
     }
 
-    fn write(&self) -> Result<(), String> {
+    fn write(&self) -> Result<(), SegmentsError> {
         let bytes: Vec<u8> = self
             .rows
             .iter()
             .flat_map(|r| r.iter().flat_map(|x| x.to_le_bytes()))
             .collect();
-        std::fs::write(&self.path, bytes)
-            .map_err(|e| format!("{ENV_BRIDGE_SEGMENTS} {}: {e}", self.path.display()))
+        std::fs::write(&self.path, bytes).map_err(|source| SegmentsError {
+            path: self.path.clone(),
+            source,
+        })
     }
 }
 
 /// The session request, and the host's answer: its run id, or why it refused.
-pub fn ask(session: &Session, req: &OpenRequest, endpoint: &str) -> Result<String, String> {
+pub fn ask(session: &Session, req: &OpenRequest, endpoint: &str) -> Result<String, OpenError> {
     let replies = session
         .get(protocol::OPEN_KEY)
         .payload(req.to_bytes())
         .timeout(ASK_TIMEOUT)
         .wait()
-        .map_err(|e| format!("Zenoh: the session request failed: {e}"))?;
-    let none = || {
-        format!(
-            "no qc-bridge host answered at {endpoint} (is `qc-bridge host --listen {endpoint}` \
-             running there?)"
-        )
+        .map_err(ZenohError::call("the session request failed"))?;
+    let none = || OpenError::NoHost {
+        endpoint: endpoint.to_string(),
     };
     let reply = replies
         .recv_deadline(Instant::now() + ASK_TIMEOUT + OPEN_TIMEOUT)
@@ -202,8 +204,14 @@ pub fn ask(session: &Session, req: &OpenRequest, endpoint: &str) -> Result<Strin
     };
     match text.split_once(' ') {
         Some(("ready", id)) => Ok(id.to_string()),
-        Some(("refused", why)) => Err(format!("the host at {endpoint} refused: {why}")),
-        _ => Err(format!("the host at {endpoint} answered {text:?}")),
+        Some(("refused", why)) => Err(OpenError::Refused {
+            endpoint: endpoint.to_string(),
+            why: why.to_string(),
+        }),
+        _ => Err(OpenError::Answered {
+            endpoint: endpoint.to_string(),
+            answer: text.clone(),
+        }),
     }
 }
 
@@ -265,7 +273,7 @@ impl<I: WireBytes, O: WireBytes> TryStage for RemoteStage<I, O> {
         if let Some(s) = &mut self.link.segments {
             // The stop's own exchange is not a tick.
             s.rows.pop();
-            s.write().map_err(StageError::Other)?;
+            s.write().map_err(|e| StageError::Other(e.to_string()))?;
         }
         Ok(())
     }
@@ -289,7 +297,7 @@ pub fn run(
     let tls = Tls::in_dir(certs, Side::Connect).map_err(|e| StageError::Other(e.to_string()))?;
     let tls = &tls;
     let (env, link) = set_up_stage(role, args, |_| {
-        RemoteLink::open(endpoint, tls, role, args).map_err(StageError::Other)
+        RemoteLink::open(endpoint, tls, role, args).map_err(|e| StageError::Other(e.to_string()))
     })?;
     let StageEnv {
         names, node, ctx, ..

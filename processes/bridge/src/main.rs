@@ -75,7 +75,7 @@ fn host_options(h: HostArgs) -> Result<HostOptions, Result<String, String>> {
                 h.emulate_jitter_us.unwrap_or(0),
                 h.seed.unwrap_or(1),
             )
-            .map_err(Ok)?,
+            .map_err(|e| Ok(e.to_string()))?,
         )),
         None => None,
     };

@@ -152,7 +152,7 @@ fn request(role: StageName, run_id: &str, scenario: &str) -> OpenRequest {
 /// The answer to `req` from a session with `tls`, or why there was none.
 fn ask_with(tls: &Tls, endpoint: &str, req: &OpenRequest) -> Result<String, String> {
     let session = link::open(Side::Connect, endpoint, tls)?;
-    ask(&session, req, endpoint)
+    ask(&session, req, endpoint).map_err(|e| e.to_string())
 }
 
 #[test]
@@ -253,6 +253,7 @@ fn a_second_request_while_a_session_runs_is_refused_as_busy_at_once() {
                 .wait()
                 .unwrap();
             ask(&s, &request(StageName::Controller, "1-first", part), &ep)
+                .map_err(|e| e.to_string())
         })
     };
     host.wait_for("session controller (run 1-first");

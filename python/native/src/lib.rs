@@ -22,6 +22,8 @@ fn kind_and_detail(e: &LogError) -> (&'static str, String) {
         LogError::Truncated { detail, .. } => ("truncated", detail.clone()),
         LogError::Corrupt { detail, .. } => ("damaged", detail.clone()),
         LogError::Content { detail, .. } => ("content", detail.clone()),
+        LogError::Message { at, source, .. } => ("content", format!("{at}: {source}")),
+        LogError::Ticks { source, .. } => ("content", source.to_string()),
         LogError::Internal { detail, .. } => ("internal", detail.clone()),
         other => ("io", other.to_string()),
     }

@@ -14,7 +14,7 @@ use super::decode::{
     Kind, SummaryMsg, WorkError, FAULT, SAMPLE_TOPICS, TIMING,
 };
 use super::scan::{Scanned, TopLevel};
-use crate::error::{content, corrupt, LogError};
+use crate::error::{content, corrupt, LogError, MessageError, TickError};
 use crate::fault_log::FAULT_TOPIC;
 use crate::format::{
     RunMeta, FIXED_TICKS, LOG_FORMAT, PHYSICS_TOPICS, SUMMARY_TOPIC, TIMING_TOPIC,
@@ -121,7 +121,7 @@ impl<'a> Merger<'a> {
         let mut out = match r {
             Some(Ok(o)) => o,
             Some(Err(WorkError::Corrupt(e))) => return Err(corrupt(path, format!("{label}: {e}"))),
-            Some(Err(WorkError::Content(e))) => return Err(content(path, format!("{label}: {e}"))),
+            Some(Err(WorkError::Content(e))) => return Err(message(path, label, e)),
             None => {
                 return Err(LogError::Internal {
                     path: path.to_path_buf(),
@@ -164,7 +164,7 @@ impl<'a> Merger<'a> {
                     ));
                 };
                 decode_message(kind, h, &payload, &self.filter, &mut tmp)
-                    .map_err(|e| content(path, format!("{label}: {e}")))?;
+                    .map_err(|e| message(path, label, e))?;
             }
             self.take(&mut tmp);
         }
@@ -405,7 +405,10 @@ pub(super) fn ticks(
     let range = filter.ticks;
     for (i, topic) in SAMPLE_TOPICS.iter().enumerate().take(5) {
         let ticks = &m.samples[i].ticks;
-        contiguous(topic, range.from, ticks.iter().copied()).map_err(|e| content(path, e))?;
+        contiguous(topic, range.from, ticks.iter().copied()).map_err(|source| LogError::Ticks {
+            path: path.to_path_buf(),
+            source,
+        })?;
         // The range's last ticks must be there too (those of the file, when it is cut).
         let total = t.lens[i] as u64;
         let want = range.to.min(total).saturating_sub(range.from.min(total));
@@ -459,21 +462,39 @@ pub(super) fn ticks(
 }
 
 /// The ticks of one topic are `from`, `from + 1`, ...
-fn contiguous(topic: &str, from: u64, ticks: impl Iterator<Item = u64>) -> Result<(), String> {
+fn contiguous(
+    topic: &'static str,
+    from: u64,
+    ticks: impl Iterator<Item = u64>,
+) -> Result<(), TickError> {
     for (i, t) in ticks.enumerate() {
         let i = from + i as u64;
         if t != i {
             return Err(if t > i {
-                format!("missing message on {topic} at tick {i} (the next one is tick {t})")
+                TickError::Missing {
+                    topic,
+                    tick: i,
+                    next: t,
+                }
             } else {
-                format!(
-                    "repeated or out-of-order message on {topic}: tick {t} after tick {}",
-                    i - 1
-                )
+                TickError::OutOfOrder {
+                    topic,
+                    tick: t,
+                    after: i - 1,
+                }
             });
         }
     }
     Ok(())
+}
+
+/// A message of the work item `label` that breaks the log contract.
+fn message(path: &Path, label: &str, source: MessageError) -> LogError {
+    LogError::Message {
+        path: path.to_path_buf(),
+        at: label.to_string(),
+        source,
+    }
 }
 
 /// The warnings of a truncated file, or of one without a summary.

@@ -13,6 +13,7 @@ use crate::fault_log::{self, FAULT_SCHEMA_NAME, FAULT_TOPIC};
 use crate::codec::{
     parse_summary, CommandCodec, EstimateCodec, MeasCodec, PlantCodec, TimingCodec, SUMMARY_NAME,
 };
+use crate::error::{DecodeError, MessageError};
 use crate::format::{CHUNK_LIMIT, TICK_NS};
 
 /// The sample topics the reader decodes, by index: the four physics topics, `/timing`, `/fault`.
@@ -57,7 +58,11 @@ pub(super) enum Kind {
     Sample(usize),
     Summary,
     Other(String),
-    Bad(String),
+    /// A known topic on a channel whose message encoding is not JSON.
+    Bad {
+        topic: String,
+        encoding: String,
+    },
     /// One of [`SAMPLE_TOPICS`], counted, not decoded (not selected, `skip_timing`).
     Counted(usize),
 }
@@ -78,9 +83,10 @@ fn classify(topic: &str, encoding: &str) -> Kind {
         },
     };
     if encoding != "json" {
-        return Kind::Bad(format!(
-            "channel {topic} has message encoding `{encoding}`, expected `json`"
-        ));
+        return Kind::Bad {
+            topic: topic.to_string(),
+            encoding: encoding.to_string(),
+        };
     }
     known
 }
@@ -161,16 +167,16 @@ pub(crate) fn empty_samples() -> [SampleCols; 5] {
 
 pub(super) enum WorkError {
     Corrupt(String),
-    Content(String),
+    Content(MessageError),
 }
 
-fn check_time(topic: &str, tick: u64, h: MsgHead) -> Result<(), String> {
+fn check_time(topic: &'static str, tick: u64, h: MsgHead) -> Result<(), MessageError> {
     if tick.checked_mul(TICK_NS) != Some(h.log_time) {
-        return Err(format!(
-            "{topic} message of tick {tick} has log_time {} (expected {})",
-            h.log_time,
-            tick.saturating_mul(TICK_NS)
-        ));
+        return Err(MessageError::Time {
+            topic,
+            tick,
+            log_time: h.log_time,
+        });
     }
     Ok(())
 }
@@ -181,8 +187,12 @@ pub(super) fn decode_message(
     payload: &[u8],
     filter: &Filter,
     out: &mut ChunkOut,
-) -> Result<(), String> {
-    let ctx = |topic: &str, e: String| format!("{topic} message at log_time {}: {e}", h.log_time);
+) -> Result<(), MessageError> {
+    let ctx = |topic: &'static str, e: DecodeError| MessageError::Decode {
+        topic,
+        log_time: h.log_time,
+        source: e,
+    };
     macro_rules! sample {
         ($i:expr, $codec:ident) => {{
             let topic = SAMPLE_TOPICS[$i];
@@ -214,14 +224,19 @@ pub(super) fn decode_message(
             f.after.push(e.after);
         }
         Kind::Summary => {
-            let value = parse_summary(payload).map_err(|e| ctx("/summary", e))?;
+            let value = parse_summary(payload).map_err(|e| ctx("/summary", e.into()))?;
             // parse_summary read it as JSON, which is UTF-8
             let text = String::from_utf8_lossy(payload).into_owned();
             out.summary.push(SummaryMsg { value, text });
         }
         Kind::Other(topic) => *out.other.entry(topic.clone()).or_default() += 1,
         Kind::Counted(i) => out.counted[*i] += 1,
-        Kind::Bad(reason) => return Err(reason.clone()),
+        Kind::Bad { topic, encoding } => {
+            return Err(MessageError::Encoding {
+                topic: topic.clone(),
+                encoding: encoding.clone(),
+            })
+        }
     }
     Ok(())
 }
