@@ -526,33 +526,51 @@ fn mcap_log_dropped_recorder_leaves_a_readable_prefix() {
 /// Writes a log by hand: ticks 0..n, leaving out `skip` = (topic index, tick), repeating
 /// `dup`.
 pub(super) fn crafted(path: &Path, n: u64, skip: Option<(usize, u64)>, dup: Option<(usize, u64)>) {
+    let times = |topic, k| {
+        if skip == Some((topic, k)) {
+            0
+        } else if dup == Some((topic, k)) {
+            2
+        } else {
+            1
+        }
+    };
+    crafted_by(path, n, times, clean_message);
+}
+
+/// Writes a log by hand: ticks 0..n, for each tick and topic `times(topic, tick)` messages
+/// whose payload and log_time `message(topic, tick, buf)` gives.
+fn crafted_by(
+    path: &Path,
+    n: u64,
+    times: impl Fn(usize, u64) -> usize,
+    message: impl Fn(usize, u64, &mut Vec<u8>) -> u64,
+) {
     let mut st =
         WriterState::open(path, &synthetic_meta(n), Hooks::default().open, CHUNK_SIZE).unwrap();
     for k in 0..n {
-        let r = special_record(k);
-        let t = k * TICK_NS;
         for topic in 0..4 {
-            let times = if skip == Some((topic, k)) {
-                0
-            } else if dup == Some((topic, k)) {
-                2
-            } else {
-                1
-            };
-            for _ in 0..times {
+            for _ in 0..times(topic, k) {
                 st.buf.clear();
-                match topic {
-                    0 => PlantCodec::encode(k, &r.plant, &mut st.buf),
-                    1 => MeasCodec::encode(k, &r.meas, &mut st.buf),
-                    2 => EstimateCodec::encode(k, &r.est, &mut st.buf),
-                    _ => CommandCodec::encode(k, &r.cmd, &mut st.buf),
-                }
+                let t = message(topic, k, &mut st.buf);
                 st.write_buf(topic, k, t, t).unwrap();
             }
         }
     }
     st.next_tick = n;
     st.finish(&serde_json::json!({}), 0).unwrap();
+}
+
+/// The message of `topic` at tick `k` of a clean log (the special record's), at the tick's time.
+fn clean_message(topic: usize, k: u64, buf: &mut Vec<u8>) -> u64 {
+    let r = special_record(k);
+    match topic {
+        0 => PlantCodec::encode(k, &r.plant, buf),
+        1 => MeasCodec::encode(k, &r.meas, buf),
+        2 => EstimateCodec::encode(k, &r.est, buf),
+        _ => CommandCodec::encode(k, &r.cmd, buf),
+    }
+    k * TICK_NS
 }
 
 #[test]
@@ -620,26 +638,15 @@ fn mcap_log_fixture_for_independent_reader() {
 /// `crafted`'s clean log of `n` ticks, with the /meas message of tick 5 written by `meas5`
 /// (its payload and log_time).
 fn crafted_meas5(path: &Path, n: u64, meas5: impl Fn(&mut Vec<u8>) -> u64) {
-    let mut st =
-        WriterState::open(path, &synthetic_meta(n), Hooks::default().open, CHUNK_SIZE).unwrap();
-    for k in 0..n {
-        let r = special_record(k);
-        let mut t = k * TICK_NS;
-        for topic in 0..4 {
-            st.buf.clear();
-            match topic {
-                0 => PlantCodec::encode(k, &r.plant, &mut st.buf),
-                1 if k == 5 => t = meas5(&mut st.buf),
-                1 => MeasCodec::encode(k, &r.meas, &mut st.buf),
-                2 => EstimateCodec::encode(k, &r.est, &mut st.buf),
-                _ => CommandCodec::encode(k, &r.cmd, &mut st.buf),
-            }
-            st.write_buf(topic, k, t, t).unwrap();
-            t = k * TICK_NS;
-        }
-    }
-    st.next_tick = n;
-    st.finish(&serde_json::json!({}), 0).unwrap();
+    crafted_by(
+        path,
+        n,
+        |_, _| 1,
+        |topic, k, buf| match (topic, k) {
+            (1, 5) => meas5(buf),
+            _ => clean_message(topic, k, buf),
+        },
+    );
 }
 
 /// A message that breaks the contract is a typed `LogError::Message`, read as the text it
