@@ -22,6 +22,7 @@ mod partition;
 mod readme;
 mod regress;
 mod session;
+mod shared_builds;
 mod slow;
 mod temp_paths;
 mod trust;
