@@ -2,7 +2,10 @@
 //! values and a digest of every record of three thesis-estimator runs are pinned to the bits they
 //! had before the estimator kinds existed (the d_s0 phase under tau2 and tau, the rule firing or
 //! not, both starts, OSMC and IOSMC after it, a run without a phase). The bits are those of the
-//! platform the bench is built on (x86_64 Linux, glibc's libm for atan).
+//! platform the bench is built on (x86_64 Linux, glibc's libm for atan). The run on the ISO road
+//! was pinned again once, when the road's FFT became rustfft's scalar code (qc_stages::fft): the
+//! road's heights changed in their last bits, the estimator did not (the thesis-road runs keep
+//! their first pins).
 
 use qc_scenario::{run_in_process, Scenario};
 use qc_stages::TickRecord;
@@ -127,6 +130,7 @@ fn the_thesis_phase_under_tau2_then_osmc_keeps_its_bits() {
 }
 
 /// tau with the rule firing (stop_std = 1e-4) on the ISO road, the reset start, then IOSMC.
+/// Pinned again with the scalar FFT's road (the rule fires at the same tick).
 #[test]
 fn the_thesis_phase_under_tau_with_a_reset_then_iosmc_keeps_its_bits() {
     let recs = run("seed = 7\nduration = 1.0\n[plant]\nload = \"half\"\n\
@@ -147,23 +151,23 @@ fn the_thesis_phase_under_tau_with_a_reset_then_iosmc_keeps_its_bits() {
             ],
             [
                 0x1f4,
-                0xbfc654a57802b17a,
-                0x3ef33f963d8a23c3,
+                0xbfc654a57802b1b4,
+                0x3ef33f963d8a2885,
                 0xbff0000000000000,
-                0x3fadc35a3772817b,
+                0x3fadc35a3772825e,
                 0x0
             ],
             [
                 0x3a2,
-                0xbfc61be0f9bde030,
-                0x3ed31508e65f1cc6,
-                0x3f199f5e89806f82,
-                0xbfa122f8b9b2f6ed,
+                0xbfc61be0f9bde036,
+                0x3ed31508e65f1ef9,
+                0x3f199f5e89806c79,
+                0xbfa122f8b9b2f656,
                 0x0
             ],
             [
                 0x3a3,
-                0xbfc61be0f9bde030,
+                0xbfc61be0f9bde036,
                 0x0,
                 0xbff0000000000000,
                 0xbf21b7a123f450e9,
@@ -171,15 +175,15 @@ fn the_thesis_phase_under_tau_with_a_reset_then_iosmc_keeps_its_bits() {
             ],
             [
                 0x78a,
-                0xbfc61be0f9bde030,
+                0xbfc61be0f9bde036,
                 0x0,
                 0xbff0000000000000,
-                0x3fb1ee8903f10438,
-                0xc088843d943f2b05
+                0x3fb1ee8903f10484,
+                0xc088843d943f2b48
             ],
         ]
     );
-    assert_eq!(digest(&recs), 0x2217b73ff58e4880);
+    assert_eq!(digest(&recs), 0x154b1aa50396bd76);
 }
 
 /// No phase: the 4-state EKF from tick 0 with an assumed load, OSMC.

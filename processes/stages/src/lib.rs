@@ -6,6 +6,7 @@ pub mod divergence;
 pub mod ekf;
 pub mod exact_model;
 pub mod fault;
+pub mod fft;
 pub mod metrics;
 pub mod ml;
 pub mod params;

@@ -18,7 +18,6 @@
 //! finite value (0.0 or empty vectors) on empty input.
 
 use rustfft::num_complex::Complex64;
-use rustfft::FftPlanner;
 
 /// Band-limit high-pass corner f1 (Hz).
 pub const WK_F1_HZ: f64 = 0.4;
@@ -285,9 +284,7 @@ pub fn one_sided_psd(x: &[f64], fs_hz: f64) -> (Vec<f64>, Vec<f64>) {
         return (Vec::new(), Vec::new());
     }
     let mut buf: Vec<Complex64> = x.iter().map(|&v| Complex64::new(v, 0.0)).collect();
-    FftPlanner::<f64>::new()
-        .plan_fft_forward(n)
-        .process(&mut buf);
+    crate::fft::forward(&mut buf);
     let nbins = n / 2 + 1;
     let df = fs_hz / n as f64;
     let scale = 1.0 / (n as f64 * fs_hz);

@@ -8,7 +8,6 @@ use crate::road_class::RoadClass;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardUniform};
 use rustfft::num_complex::Complex64;
-use rustfft::FftPlanner;
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -143,9 +142,7 @@ pub fn iso8608_profile(class: RoadClass, mut rng: ChaCha8Rng) -> ProfileTable {
         *c = Complex64::from_polar(amp, 2.0 * PI * u);
     }
     // z_j = Re sum_k A_k exp(i (2 pi k j / n + phi_k)): rustfft's inverse is unnormalised.
-    FftPlanner::<f64>::new()
-        .plan_fft_inverse(n)
-        .process(&mut spec);
+    crate::fft::inverse(&mut spec);
     let z0 = spec[0].re;
     let mut z: Vec<f64> = spec.iter().map(|c| c.re - z0).collect();
     z.push(0.0);
@@ -214,6 +211,28 @@ impl ProfileRoad {
 mod tests {
     use super::*;
     use crate::rng::{stream, StreamId};
+
+    /// FNV-1a over the heights' bits.
+    fn digest(z: &[f64]) -> u64 {
+        z.iter().fold(0xcbf2_9ce4_8422_2325, |h, v| {
+            v.to_bits()
+                .to_le_bytes()
+                .iter()
+                .fold(h, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+        })
+    }
+
+    /// The heights of class B, seed 1, recorded once. rustfft's own choice of code from the CPU
+    /// (crate::fft) gave another digest on an AVX2+FMA CPU, the recorded one on SSE or scalar.
+    const DIGEST_CLASS_B_SEED_1: u64 = 0xa453_9626_e24a_94b3;
+
+    #[test]
+    fn the_iso_road_has_the_same_bits_on_every_cpu() {
+        let road = iso8608_profile(RoadClass::B, stream(1, StreamId::Road));
+        assert_eq!(road.z.len(), ISO_POINTS + 1);
+        let d = digest(&road.z);
+        assert_eq!(d, DIGEST_CLASS_B_SEED_1, "digest {d:#018x}");
+    }
 
     #[test]
     fn a_table_rejects_too_few_unsorted_and_non_finite_points() {
