@@ -4,7 +4,7 @@
 //! process side, listed first, never on the bench side); each heavy or outward-facing library
 //! is known to one crate only.
 
-use serde_json::Value;
+use crate::common::{cargo, json_of};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -24,24 +24,15 @@ fn members_in_order() -> Vec<String> {
 /// Every workspace package: its name, its manifest folder (relative to the root), and the names
 /// of its normal and build dependencies.
 fn packages() -> Vec<(String, String, Vec<String>)> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = std::process::Command::new(cargo)
-        .args([
-            "metadata",
-            "--format-version",
-            "1",
-            "--no-deps",
-            "--offline",
-        ])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let meta: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let mut cmd = cargo();
+    cmd.args([
+        "metadata",
+        "--format-version",
+        "1",
+        "--no-deps",
+        "--offline",
+    ]);
+    let meta = json_of(cmd);
     let root = meta["workspace_root"].as_str().unwrap().to_string();
     meta["packages"]
         .as_array()

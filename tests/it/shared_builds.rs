@@ -7,6 +7,7 @@
 //! checks, over cargo's unit graph (nothing is built), that every unit the wheel's build shares a
 //! package with is one the test build made.
 
+use crate::common::{cargo, json_of};
 use serde_json::Value;
 use std::collections::hash_map::DefaultHasher;
 use std::collections::HashSet;
@@ -15,21 +16,11 @@ use std::hash::{Hash, Hasher};
 /// `cargo ARGS --unit-graph`: the units a build would compile, with their dependencies.
 /// `--unit-graph` is unstable, so these two calls alone run with RUSTC_BOOTSTRAP=1.
 fn unit_graph(args: &[&str]) -> Vec<Value> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = std::process::Command::new(cargo)
-        .args(args)
+    let mut cmd = cargo();
+    cmd.args(args)
         .args(["--offline", "-Z", "unstable-options", "--unit-graph"])
-        .env("RUSTC_BOOTSTRAP", "1")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "cargo {args:?} --unit-graph: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let graph: Value = serde_json::from_slice(&out.stdout).unwrap();
-    graph["units"].as_array().unwrap().clone()
+        .env("RUSTC_BOOTSTRAP", "1");
+    json_of(cmd)["units"].as_array().unwrap().clone()
 }
 
 /// Each unit's identity: its package, target, mode, platform and features, and the identities

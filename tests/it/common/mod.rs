@@ -25,6 +25,13 @@ fn at_first_use() {
     ONCE.call_once(python_env::build_ahead);
 }
 
+/// The cargo that runs this build (`$CARGO`), in the repository's folder.
+pub fn cargo() -> Command {
+    let mut cmd = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+    cmd
+}
+
 /// Runs `cmd`, asserts that it succeeded (else shows its stderr) and parses its stdout as JSON.
 pub fn json_of(mut cmd: Command) -> serde_json::Value {
     let out = cmd.output().unwrap();
